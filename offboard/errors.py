@@ -1,0 +1,33 @@
+"""Typed errors. Each subclasses a built-in so callers can catch either."""
+
+
+class OffboardError(Exception):
+    """Base of every error this package raises on purpose."""
+
+
+class ConfigError(OffboardError, ValueError):
+    """A configuration value is unknown, mistyped or out of range; the message names the key."""
+
+
+class GeometryError(OffboardError, ValueError):
+    """Target geometry is degenerate (no points, coincident points, non-finite values)."""
+
+
+class LinkError(OffboardError, RuntimeError):
+    """The MAVLink link failed: no heartbeat, malformed traffic, timeouts."""
+
+
+class OffboardRejected(LinkError):
+    """The autopilot refused a command; carries the MAV_RESULT code."""
+
+    def __init__(self, message: str, result: int | None = None):
+        super().__init__(message)
+        self.result = result
+
+
+class LogError(OffboardError, ValueError):
+    """A flight log is truncated or corrupt; carries the byte offset where reading stopped."""
+
+    def __init__(self, message: str, offset: int | None = None):
+        super().__init__(message)
+        self.offset = offset
