@@ -1,0 +1,175 @@
+"""The controller object: law + dynamic extension + mapping to autopilot setpoints + limits.
+
+Pure: no I/O, clock, randomness or asyncio. dt comes from the observations' own timestamps,
+so the same object gives the same commands live, in the SITL and in replay.
+
+Per step: delta1 from the bearings -> law (w1, w2, v) -> thrust extension udot += v dt,
+u += udot dt -> rates (lead: Omega_sp = Omega + tau w; integrate: Omega_sp += w dt) -> limits.
+Limits keep the extension consistent (no wind-up): when thrust saturates u is clamped and udot
+zeroed; when a rate saturates the integrated setpoint is clamped; past the tilt limit the rate
+component that tilts further is removed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from offboard.config import Config
+from offboard.control.backstepping import LawGains, centroid_error, law
+from offboard.control.features import desired_bearings_ned
+from offboard.control.thrust import ThrustModel
+from offboard.frames import quat_to_rot
+from offboard.types import (SAT_RATE, SAT_THRUST_HIGH, SAT_THRUST_LOW, SAT_THRUST_RATE, SAT_TILT,
+                            Command, ControllerStatus, Observation, Vec3)
+
+
+@dataclass(slots=True)
+class ControllerState:
+    """Everything the controller remembers between steps."""
+
+    t_s: float | None = None
+    u_n: float = 0.0
+    udot_n_s: float = 0.0
+    rate_sp_frd_rad_s: Vec3 = (0.0, 0.0, 0.0)
+    engaged: bool = False
+
+
+class Controller:
+    """Visual-servo controller for one config. Call reset() when servoing begins."""
+
+    def __init__(self, cfg: Config, hover_thrust_norm: float | None = None):
+        self.cfg = cfg
+        g = cfg.gains
+        self.gains = LawGains(cfg.vehicle.mass_kg, g.k1, g.k2, g.k3, g.k4)
+        self.weights = cfg.weights
+        pbar = desired_bearings_ned(cfg.target.points_m, cfg.desired.position_m)
+        self.sstar_ned: Vec3 = tuple(sum(a * p[i] for a, p in zip(self.weights, pbar)) for i in range(3))  # type: ignore[assignment]
+        self.cond_ned: Vec3 | None = (1.0, 1.0, g.depth_gain) if g.feature == "conditioned" else None
+        self.thrust = ThrustModel(hover_thrust_norm or cfg.vehicle.hover_thrust_norm, cfg.vehicle.mass_kg)
+        lim = cfg.limits
+        self._u_min = self.thrust.thrust_from_norm(lim.thrust_min_norm)
+        self._u_max = self.thrust.thrust_from_norm(lim.thrust_max_norm)
+        self._cos_tilt_max = math.cos(math.radians(lim.max_tilt_deg))
+        self.state = ControllerState()
+
+    # ------------------------------------------------------------------------------------
+    def set_thrust_model(self, model: ThrustModel) -> None:
+        """Swap the thrust model (e.g. a new hover estimate); u keeps its meaning in newtons."""
+        self.thrust = model
+        lim = self.cfg.limits
+        self._u_min = max(1e-3, model.thrust_from_norm(lim.thrust_min_norm))
+        self._u_max = model.thrust_from_norm(lim.thrust_max_norm)
+
+    def reset(self, obs: Observation | None = None, thrust_n: float | None = None) -> None:
+        """Start servoing: u at hover (m g) or a given thrust, udot = 0, rate setpoint = measured."""
+        s = self.state
+        s.t_s = obs.t_s if obs is not None else None
+        s.u_n = thrust_n if thrust_n is not None else self.gains.mass_kg * self.gains.gravity_m_s2
+        s.udot_n_s = 0.0
+        s.rate_sp_frd_rad_s = obs.rate_frd_rad_s if obs is not None else (0.0, 0.0, 0.0)
+        s.engaged = True
+
+    # ------------------------------------------------------------------------------------
+    def step(self, obs: Observation) -> tuple[Command, ControllerStatus]:
+        """One control step. Needs obs.bearings_frd; the runtime's safety gate has checked the
+        sample is finite and fresh. Never raises: a failure inside becomes a level-hold command
+        with status.extra['fault'] set."""
+        try:
+            return self._step(obs)
+        except Exception as exc:  # noqa: BLE001 - per-tick code must not raise
+            return self.hold_command(obs, fault=f"{type(exc).__name__}: {exc}")
+
+    def _step(self, obs: Observation) -> tuple[Command, ControllerStatus]:
+        s = self.state
+        cfg = self.cfg
+        if not s.engaged:
+            self.reset(obs)
+        dt = cfg.control.max_dt_s if s.t_s is None else obs.t_s - s.t_s
+        if dt > cfg.control.max_dt_s:
+            dt = cfg.control.max_dt_s
+        elif not dt > 0.0:
+            dt = 0.0
+        s.t_s = obs.t_s
+        R = quat_to_rot(obs.q_wxyz)
+        vn = obs.vel_ned_m_s
+        vel_frd = (R[0] * vn[0] + R[3] * vn[1] + R[6] * vn[2],
+                   R[1] * vn[0] + R[4] * vn[1] + R[7] * vn[2],
+                   R[2] * vn[0] + R[5] * vn[1] + R[8] * vn[2])
+        rate = obs.rate_frd_rad_s
+        if obs.bearings_frd is None:
+            return self.hold_command(obs, fault="target not seen")
+        d1 = centroid_error(R, obs.bearings_frd, self.weights, self.sstar_ned, self.cond_ned)
+        out = law(self.gains, R, rate, vel_frd, d1, s.u_n, s.udot_n_s)
+        w3 = -cfg.gains.k_yaw * rate[2]
+        sat = 0
+
+        # thrust: dynamic extension, clamped without wind-up
+        lim = cfg.limits
+        udot = s.udot_n_s + out.v * dt
+        if udot > lim.max_thrust_rate_n_s:
+            udot, sat = lim.max_thrust_rate_n_s, sat | SAT_THRUST_RATE
+        elif udot < -lim.max_thrust_rate_n_s:
+            udot, sat = -lim.max_thrust_rate_n_s, sat | SAT_THRUST_RATE
+        u = s.u_n + udot * dt
+        if u > self._u_max:
+            u, sat = self._u_max, sat | SAT_THRUST_HIGH
+            udot = min(udot, 0.0)
+        elif u < self._u_min:
+            u, sat = self._u_min, sat | SAT_THRUST_LOW
+            udot = max(udot, 0.0)
+        s.u_n, s.udot_n_s = u, udot
+
+        # rates
+        if cfg.control.rate_mapping == "lead":
+            tau = cfg.control.inner_tau_s
+            wx, wy, wz = rate[0] + tau * out.w1, rate[1] + tau * out.w2, rate[2] + tau * w3
+        else:
+            sp = s.rate_sp_frd_rad_s
+            wx, wy, wz = sp[0] + out.w1 * dt, sp[1] + out.w2 * dt, sp[2] + w3 * dt
+        # tilt: d(cos tilt)/dt = gb1*wy - gb2*wx with gb = R^T e3; cut the part that tilts further
+        gb1, gb2, gb3 = R[6], R[7], R[8]
+        if gb3 < self._cos_tilt_max:
+            dcos = gb1 * wy - gb2 * wx
+            nrm2 = gb1 * gb1 + gb2 * gb2
+            if dcos < 0.0 and nrm2 > 1e-12:
+                k = dcos / nrm2
+                wx, wy = wx + k * gb2, wy - k * gb1
+                sat |= SAT_TILT
+        mr, my = lim.max_rate_rad_s, lim.max_yaw_rate_rad_s
+        n2 = math.hypot(wx, wy)
+        if n2 > mr:
+            wx, wy = wx * mr / n2, wy * mr / n2
+            sat |= SAT_RATE
+        if wz > my:
+            wz, sat = my, sat | SAT_RATE
+        elif wz < -my:
+            wz, sat = -my, sat | SAT_RATE
+        s.rate_sp_frd_rad_s = (wx, wy, wz)
+
+        thrust_norm = self.thrust.norm_from_thrust(u)
+        # the envelope once more in normalised units (rounding, model swaps)
+        if thrust_norm > lim.thrust_max_norm:
+            thrust_norm = lim.thrust_max_norm
+        elif thrust_norm < lim.thrust_min_norm:
+            thrust_norm = lim.thrust_min_norm
+        if not (math.isfinite(wx) and math.isfinite(wy) and math.isfinite(wz) and math.isfinite(thrust_norm)):
+            return self.hold_command(obs, fault="non-finite command")
+        cmd = Command(obs.t_s, (wx, wy, wz), thrust_norm)
+        status = ControllerStatus(obs.t_s, out.delta1, out.delta2, out.delta3, out.delta4, out.L,
+                                  u, udot, (out.w1, out.w2, w3), out.v, self.thrust.hover_norm,
+                                  self.thrust.slope_m_s2, sat)
+        return cmd, status
+
+    # ------------------------------------------------------------------------------------
+    def hold_command(self, obs: Observation | None, fault: str = "") -> tuple[Command, ControllerStatus]:
+        """Level, zero-yaw-rate, hover-thrust command (a safe output for any input)."""
+        from offboard.safety.envelope import level_hold_command
+
+        cmd = level_hold_command(obs, self.thrust.hover_norm, self.cfg.limits)
+        z = (0.0, 0.0, 0.0)
+        t = cmd.t_s
+        status = ControllerStatus(t, z, z, z, z, float("nan"), self.state.u_n, self.state.udot_n_s,
+                                  z, 0.0, self.thrust.hover_norm, self.thrust.slope_m_s2, 0,
+                                  {"fault": fault})
+        return cmd, status

@@ -1,0 +1,46 @@
+"""The command envelope and the level-hold command: pure, never raise, always finite."""
+
+from __future__ import annotations
+
+import math
+
+from offboard.types import Command, Observation
+
+LEVEL_GAIN_1_S = 2.0  # attitude error (rad) -> rate (rad/s) for the level hold
+
+
+def _finite(*xs: float) -> bool:
+    return all(isinstance(x, (int, float)) and math.isfinite(x) for x in xs)
+
+
+def level_hold_command(obs: Observation | None, hover_norm: float, limits) -> Command:
+    """Rates that bring roll and pitch to zero (small-angle P law on the body z tilt), no yaw
+    rate, hover thrust. With a missing or non-finite attitude: zero rates."""
+    t = obs.t_s if obs is not None and _finite(obs.t_s) else 0.0
+    thrust = min(max(hover_norm if _finite(hover_norm) else 0.5, limits.thrust_min_norm), limits.thrust_max_norm)
+    rates = (0.0, 0.0, 0.0)
+    if obs is not None and len(obs.q_wxyz) == 4 and _finite(*obs.q_wxyz):
+        w, x, y, z = obs.q_wxyz
+        n = math.sqrt(w * w + x * x + y * y + z * z)
+        if n > 1e-6:
+            w, x, y, z = w / n, x / n, y / n, z / n
+            # gravity direction in the body frame, R^T e3
+            gb1, gb2 = 2.0 * (x * z - w * y), 2.0 * (y * z + w * x)
+            # rolled right -> gb2 = sin(roll) > 0 -> roll back; nose up -> gb1 = -sin(pitch) < 0
+            wx, wy = -LEVEL_GAIN_1_S * gb2, LEVEL_GAIN_1_S * gb1
+            mr = limits.max_rate_rad_s
+            nn = math.hypot(wx, wy)
+            if nn > mr:
+                wx, wy = wx * mr / nn, wy * mr / nn
+            rates = (wx, wy, 0.0)
+    return Command(t, rates, thrust)
+
+
+def command_in_envelope(cmd: Command, limits) -> bool:
+    """True when every field is finite and inside the configured rate and thrust limits."""
+    wx, wy, wz = cmd.rate_frd_rad_s
+    if not _finite(wx, wy, wz, cmd.thrust_norm):
+        return False
+    return (math.hypot(wx, wy) <= limits.max_rate_rad_s + 1e-9
+            and abs(wz) <= limits.max_yaw_rate_rad_s + 1e-9
+            and limits.thrust_min_norm - 1e-12 <= cmd.thrust_norm <= limits.thrust_max_norm + 1e-12)
