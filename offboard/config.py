@@ -48,8 +48,8 @@ class Desired:
 class Gains:
     k1: float = P(1.0, "N s/m", "backstepping gain k1 (position error)", 1e-3, 1e3)
     k2: float = P(2.5, "1/m", "backstepping gain k2 (velocity), Theorem 1: k2 > lam_max", 1e-3, 1e4)
-    k3: float = P(12.0, "-", "backstepping gain k3 (force)", 1e-3, 1e5)
-    k4: float = P(16.0, "-", "backstepping gain k4 (force rate)", 1e-3, 1e5)
+    k3: float = P(16.0, "-", "backstepping gain k3 (force)", 1e-3, 1e5)
+    k4: float = P(20.0, "-", "backstepping gain k4 (force rate)", 1e-3, 1e5)
     k_yaw: float = P(1.0, "1/s", "yaw-rate damping: w3 = -k_yaw * yawspeed", 0.0, 100.0)
     feature: str = P("centroid", "-", "centroid (the paper) or conditioned (depth-weighted, see README)",
                      choices=("centroid", "conditioned"))
@@ -74,7 +74,8 @@ class Control:
     rate_hz: float = P(100.0, "Hz", "setpoint rate", 1.0, 1000.0)
     rate_mapping: str = P("lead", "-", "lead: Omega_sp = Omega + tau w; integrate: Omega_sp += w dt",
                           choices=("lead", "integrate"))
-    inner_tau_s: float = P(0.05, "s", "inner rate-loop time constant the lead assumes", 0.0, 2.0)
+    inner_tau_s: float = P(0.05, "s", "inner rate-loop time constant (lead mapping, time-scale check)", 0.0, 2.0)
+    inner_delay_s: float = P(0.0, "s", "inner rate-loop dead time (time-scale check)", 0.0, 2.0)
     max_dt_s: float = P(0.1, "s", "longest step the controller integrates over (longer gaps are clipped)", 1e-4, 1.0)
 
 

@@ -1,0 +1,210 @@
+"""The gain checker: Theorem 1, the 12x12 quadratic form, and time scales vs the inner loop.
+
+Q bounds come from the target geometry and the depth bounds: Q = sum alpha_i pi_i / r_i is
+sampled over camera positions inside a cone (gains.view_cone_deg) above the target centre
+with every point's range in [depth_min_m, depth_max_m]; eigenvalues do not depend on the
+attitude, so positions suffice. With the conditioned feature the law sees Qc = A Q (A =
+diag(1, 1, depth_gain) in NED), which is not symmetric: Theorem 1 is stated for symmetric Q,
+so the quadratic-form check (on every sampled Qc) is then the one that decides.
+
+Quadratic form: with x = (d1, d2, d3, d4), (m/k1) L' = x^T A(Q) x, where A(Q) is the error
+dynamics matrix of DERIVATION.md (skew terms drop out of L'). L' < 0 for all x iff the
+symmetric part S = -(A + A^T)/2 is positive definite. For symmetric Q, A decouples along Q's
+eigenvectors into 4x4 blocks affine in the eigenvalue q, so checking q = lam_min and
+q = lam_max covers the whole range (positive definite matrices form a convex set).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from offboard.config import Config
+
+# Time-scale rules: the fastest closed-loop mode must be slower than the inner loop and the
+# control rate can resolve. Calibrated on DERIVATION.md's findings: (1, 2.5, 12, 16) flies
+# through a 50 ms rate loop at 30-100 Hz, (2, 4, 30, 30) diverges through it at 50 Hz.
+MAX_FAST_MODE_X_LAG = 1.5     # |lambda_fast| * (inner tau + delay)
+MAX_FAST_MODE_X_DT = 0.8      # |lambda_fast| * control period
+
+
+@dataclass
+class Inequality:
+    name: str
+    lhs: float
+    rhs: float
+
+    @property
+    def holds(self) -> bool:
+        return self.lhs > self.rhs
+
+    @property
+    def margin(self) -> float:
+        return self.lhs - self.rhs
+
+
+@dataclass
+class GainReport:
+    lam_min: float
+    lam_max: float
+    inequalities: list[Inequality]
+    qform_min_eig: float
+    qform_samples: int
+    slowest_mode_1_s: float
+    fastest_mode_1_s: float
+    inner_lag_s: float
+    control_dt_s: float
+    feature: str
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def theorem1_ok(self) -> bool:
+        return all(i.holds for i in self.inequalities)
+
+    @property
+    def qform_ok(self) -> bool:
+        return self.qform_min_eig > 0.0
+
+    @property
+    def timescale_ok(self) -> bool:
+        return (self.fastest_mode_1_s * self.inner_lag_s <= MAX_FAST_MODE_X_LAG
+                and self.fastest_mode_1_s * self.control_dt_s <= MAX_FAST_MODE_X_DT)
+
+    @property
+    def ok(self) -> bool:
+        # Theorem 1 is sufficient for symmetric Q only; the quadratic form decides otherwise
+        t1 = self.theorem1_ok if self.feature == "centroid" else True
+        return t1 and self.qform_ok and self.timescale_ok
+
+    def failures(self) -> list[str]:
+        out = []
+        if self.feature == "centroid":
+            for i in self.inequalities:
+                if not i.holds:
+                    out.append(f"{i.name} fails: {i.lhs:.4g} <= {i.rhs:.4g} (short by {-i.margin:.4g})")
+        if not self.qform_ok:
+            out.append(f"12x12 quadratic form not negative definite (min eigenvalue of -sym(A) {self.qform_min_eig:.3g})")
+        lag = self.fastest_mode_1_s * self.inner_lag_s
+        if lag > MAX_FAST_MODE_X_LAG:
+            out.append(f"fastest mode {self.fastest_mode_1_s:.3g} 1/s too fast for the inner loop "
+                       f"(x lag {self.inner_lag_s:.3g} s = {lag:.2f} > {MAX_FAST_MODE_X_LAG})")
+        dtr = self.fastest_mode_1_s * self.control_dt_s
+        if dtr > MAX_FAST_MODE_X_DT:
+            out.append(f"fastest mode {self.fastest_mode_1_s:.3g} 1/s too fast for the control rate "
+                       f"(x dt {self.control_dt_s:.3g} s = {dtr:.2f} > {MAX_FAST_MODE_X_DT})")
+        return out
+
+    def text(self) -> str:
+        yes = lambda b: "ok  " if b else "FAIL"  # noqa: E731
+        lines = [f"feature: {self.feature}",
+                 f"Q bounds: lam_min = {self.lam_min:.4g}, lam_max = {self.lam_max:.4g}, "
+                 f"lam_max/lam_min = {self.lam_max / self.lam_min:.3g}"]
+        for i in self.inequalities:
+            lines.append(f"  [{yes(i.holds)}] {i.name}: {i.lhs:.4g} > {i.rhs:.4g} (margin {i.margin:+.4g})")
+        if self.feature != "centroid":
+            lines.append("  (Theorem 1 assumes symmetric Q; for this feature the quadratic form decides)")
+        lines.append(f"  [{yes(self.qform_ok)}] 12x12 quadratic form negative definite over {self.qform_samples} "
+                     f"Q samples: min eigenvalue of -sym(A) = {self.qform_min_eig:.4g}")
+        lines.append(f"  [{yes(self.timescale_ok)}] time scales: slowest mode {self.slowest_mode_1_s:.3g} 1/s "
+                     f"(tau {1 / self.slowest_mode_1_s:.3g} s), fastest {self.fastest_mode_1_s:.3g} 1/s; "
+                     f"x inner lag {self.inner_lag_s:.3g} s = {self.fastest_mode_1_s * self.inner_lag_s:.2f} "
+                     f"(<= {MAX_FAST_MODE_X_LAG}), x dt {self.control_dt_s:.3g} s = "
+                     f"{self.fastest_mode_1_s * self.control_dt_s:.2f} (<= {MAX_FAST_MODE_X_DT})")
+        lines.extend(f"  note: {n}" for n in self.notes)
+        lines.append("all hold" if self.ok else "NOT OK: " + "; ".join(self.failures()))
+        return "\n".join(lines)
+
+
+def error_dynamics_matrix(Q: np.ndarray, k1: float, k2: float, k3: float, k4: float) -> np.ndarray:
+    """A(Q) with (m/k1) x' = A x + skew terms, x = (d1, d2, d3, d4) in R^12."""
+    n = Q.shape[0]
+    I = np.eye(n)
+    K = k2 * I - Q
+    a = (k1 * k2 + k3) / k1
+    return np.block([
+        [-Q, -Q, 0 * I, 0 * I],
+        [Q, -K, k2 * I, 0 * I],
+        [Q, -K, -(k3 / k1) * I, a * I],
+        [Q, -K, -a * I, -(k4 / k1) * I],
+    ])
+
+
+def qform_min_eig(Q: np.ndarray, k1: float, k2: float, k3: float, k4: float) -> float:
+    A = error_dynamics_matrix(np.atleast_2d(Q), k1, k2, k3, k4)
+    return float(np.linalg.eigvalsh(-(A + A.T) / 2).min())
+
+
+def theorem1(lam_min: float, lam_max: float, k1: float, k2: float, k3: float, k4: float) -> list[Inequality]:
+    out = [Inequality("k1 > 0", k1, 0.0), Inequality("k2 > lam_max", k2, lam_max)]
+    if k2 > lam_max:
+        out.append(Inequality("k3 > k1 lam_max (1/lam_min + 1/(k2 - lam_min))", k3,
+                              k1 * lam_max * (1 / lam_min + 1 / (k2 - lam_min))))
+        out.append(Inequality("k4 > k1 (lam_max/lam_min + (k2 - lam_min)/(k2 - lam_max))", k4,
+                              k1 * (lam_max / lam_min + (k2 - lam_min) / (k2 - lam_max))))
+    else:
+        out.append(Inequality("k3 > k1 lam_max (1/lam_min + 1/(k2 - lam_min))", k3, math.inf))
+        out.append(Inequality("k4 > k1 (lam_max/lam_min + (k2 - lam_min)/(k2 - lam_max))", k4, math.inf))
+    return out
+
+
+def sample_q(cfg: Config, n_theta: int = 6, n_phi: int = 12, n_dist: int = 15) -> list[np.ndarray]:
+    """Q (NED, plain centroid) at camera positions allowed by the depth bounds and view cone."""
+    pts = np.asarray(cfg.target.points_m, dtype=float)
+    w = np.asarray(cfg.weights)
+    centre = (w[:, None] * pts).sum(0) / w.sum()
+    g = cfg.gains
+    rho = float(np.linalg.norm(pts - centre, axis=1).max())
+    cone = math.radians(g.view_cone_deg)
+    out = []
+    for th in np.linspace(0.0, cone, n_theta) if cone > 0 else [0.0]:
+        for ph in (np.linspace(0, 2 * math.pi, n_phi, endpoint=False) if th > 0 else [0.0]):
+            direction = np.array([math.sin(th) * math.cos(ph), math.sin(th) * math.sin(ph), -math.cos(th)])
+            for d in np.linspace(max(g.depth_min_m - rho, 1e-3), g.depth_max_m + rho, n_dist):
+                c = centre + d * direction
+                rel = pts - c
+                r = np.linalg.norm(rel, axis=1)
+                if r.min() < g.depth_min_m - 1e-9 or r.max() > g.depth_max_m + 1e-9:
+                    continue
+                p = rel / r[:, None]
+                Q = sum(wi * (np.eye(3) - np.outer(pi, pi)) / ri for wi, pi, ri in zip(w, p, r))
+                out.append(Q)
+    return out
+
+
+def check_gains(cfg: Config) -> GainReport:
+    """Every check on one config; never raises for a valid Config."""
+    g = cfg.gains
+    k1, k2, k3, k4, m = g.k1, g.k2, g.k3, g.k4, cfg.vehicle.mass_kg
+    notes = []
+    Qs = sample_q(cfg)
+    if not Qs:
+        notes.append("no camera position satisfies the depth bounds: used the analytic bounds only")
+        w = np.asarray(cfg.weights)
+        lam_max = float(w.sum() / g.depth_min_m)
+        lam_min = 1e-9
+        Qs = [np.diag([lam_min, lam_max, lam_max])]
+    A_ned = np.diag([1.0, 1.0, g.depth_gain]) if g.feature == "conditioned" else np.eye(3)
+    Qc = [A_ned @ Q for Q in Qs]
+    if g.feature == "centroid":
+        eigs = np.array([np.linalg.eigvalsh(Q) for Q in Qs])
+    else:  # bounds on the symmetric part, for the report
+        eigs = np.array([np.linalg.eigvalsh((Q + Q.T) / 2) for Q in Qc])
+    lam_min, lam_max = float(eigs.min()), float(eigs.max())
+    ineq = theorem1(lam_min, lam_max, k1, k2, k3, k4)
+    if g.feature == "centroid":
+        qmin = min(qform_min_eig(np.array([[q]]), k1, k2, k3, k4) for q in (lam_min, lam_max))
+    else:
+        qmin = min(qform_min_eig(Q, k1, k2, k3, k4) for Q in Qc)
+    # time scales of the error dynamics (k1/m) A over the sampled range
+    rates = []
+    for Q in (Qc if g.feature != "centroid" else [np.array([[lam_min]]), np.array([[lam_max]])]):
+        ev = np.linalg.eigvals((k1 / m) * error_dynamics_matrix(np.atleast_2d(Q), k1, k2, k3, k4))
+        rates.append(ev)
+    ev = np.concatenate(rates)
+    slow = float(np.abs(ev.real).min())
+    fast = float(np.abs(ev).max())
+    lag = cfg.control.inner_tau_s + cfg.control.inner_delay_s
+    return GainReport(lam_min, lam_max, ineq, qmin, len(Qc), slow, fast, lag,
+                      1.0 / cfg.control.rate_hz, g.feature, notes)

@@ -1,0 +1,57 @@
+"""Simulated camera: projects the target points into unit bearings from the TRUE pose.
+
+Bearings come out in the body frame (FRD), in the order of the target points. The camera
+frame is the body frame after the mount rotation R_bc (roll, pitch, yaw in degrees; zero
+means the optical axis is body +z, i.e. looking down in level flight). A point outside the
+field-of-view cone, or behind the camera, makes the whole target "not seen" (None): the
+centroid feature needs every point. Noise is a seeded Gaussian tilt of each bearing.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from collections.abc import Sequence
+
+from offboard.frames import euler_to_quat, quat_to_rot
+from offboard.types import Quat, Vec3
+
+
+class SimCamera:
+    """A seeded spherical camera looking at fixed NED target points."""
+
+    def __init__(self, points_ned_m: Sequence[Vec3], mount_rpy_deg: Vec3 = (0.0, 0.0, 0.0),
+                 fov_deg: float = 120.0, noise_rad: float = 0.0, seed: int = 0):
+        self.points_ned_m = tuple(tuple(float(c) for c in p) for p in points_ned_m)
+        r, p, y = (math.radians(a) for a in mount_rpy_deg)
+        self.R_bc = quat_to_rot(euler_to_quat(r, p, y))
+        # optical axis (camera +z) in the body frame
+        self.axis_frd = (self.R_bc[2], self.R_bc[5], self.R_bc[8])
+        self.cos_half_fov = math.cos(math.radians(min(fov_deg, 360.0)) / 2.0) if fov_deg < 360.0 else -1.0
+        self.noise_rad = noise_rad
+        self._rng = random.Random(seed)
+
+    def observe(self, pos_ned_m: Vec3, q_wxyz: Quat) -> tuple[Vec3, ...] | None:
+        """Body-frame bearings of every target point, or None when any is out of view."""
+        R = quat_to_rot(q_wxyz)
+        ax, ay, az = self.axis_frd
+        out = []
+        sigma = self.noise_rad
+        for P in self.points_ned_m:
+            dn, de, dd = P[0] - pos_ned_m[0], P[1] - pos_ned_m[1], P[2] - pos_ned_m[2]
+            bx = R[0] * dn + R[3] * de + R[6] * dd
+            by = R[1] * dn + R[4] * de + R[7] * dd
+            bz = R[2] * dn + R[5] * de + R[8] * dd
+            r = math.sqrt(bx * bx + by * by + bz * bz)
+            if r < 1e-6:
+                return None
+            bx, by, bz = bx / r, by / r, bz / r
+            if bx * ax + by * ay + bz * az < self.cos_half_fov:
+                return None
+            if sigma > 0.0:
+                g = self._rng.gauss
+                bx, by, bz = bx + sigma * g(0, 1), by + sigma * g(0, 1), bz + sigma * g(0, 1)
+                n = math.sqrt(bx * bx + by * by + bz * bz)
+                bx, by, bz = bx / n, by / n, bz / n
+            out.append((bx, by, bz))
+        return tuple(out)
