@@ -1,0 +1,70 @@
+"""Calibrated defaults of the two autopilot flavours.
+
+The inner-loop constants were fitted to sitl/data/sysid/*.json.gz with tools/calibrate_fit.py
+and are checked by tools/calibrate.py and tests/sitl/test_calibration.py. The thrust exponent
+comes from the recorded +-0.08 thrust steps: secant gain ~= p g / h_true.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from sitl.vehicle import AxisLoop, VehicleParams
+
+# Recorded PX4 1.18 SIH (airframe 10040) behaviour
+PX4_VEHICLE = VehicleParams(
+    hover_throttle=0.4759,           # recorded hover_trim; MPC_THR_HOVER says 0.50
+    thrust_exponent=0.945,           # 19.5 m/s^2 per unit near hover vs g/h = 20.6
+    tau_thrust_s=0.03,
+    setpoint_delay_s=0.02,
+    roll=AxisLoop(kp_1_s=27.15, ki_1_s2=3.615, tau_motor_s=0.0494, acc_max_rad_s2=25.15, k_att_1_s=6.5),
+    pitch=AxisLoop(kp_1_s=18.48, ki_1_s2=6.953, tau_motor_s=0.0355, acc_max_rad_s2=16.47, k_att_1_s=6.5),
+    yaw=AxisLoop(kp_1_s=2.253, ki_1_s2=0.9353, tau_motor_s=0.0847, acc_max_rad_s2=3.576, k_att_1_s=2.8),
+    gyro_noise_std_rad_s=(0.0989, 0.0369, 0.0147),   # ATTITUDE rates at hover
+    accel_noise_std_m_s2=(0.328, 1.155, 0.978),      # HIGHRES_IMU at hover
+    pos_wander_std_m=(0.3, 0.065),                   # +-0.6 m / +-0.13 m over 20 s of loiter
+    pos_wander_tau_s=4.0,
+)
+
+# Recorded ArduCopter 4.7-dev SITL (quad +) behaviour
+ARDUPILOT_VEHICLE = VehicleParams(
+    hover_throttle=0.3651,           # recorded hover_trim; MOT_THST_HOVER says 0.39
+    thrust_exponent=0.976,           # 26.2 m/s^2 per unit near hover vs g/h = 26.9
+    tau_thrust_s=0.02,
+    setpoint_delay_s=0.015,
+    roll=AxisLoop(kp_1_s=53.86, tau_motor_s=0.0035, acc_max_rad_s2=104.8, k_att_1_s=2.489, slew_rad_s2=35.94),
+    pitch=AxisLoop(kp_1_s=50.63, tau_motor_s=0.0042, acc_max_rad_s2=103.8, k_att_1_s=2.258, slew_rad_s2=31.14),
+    yaw=AxisLoop(kp_1_s=5.523, tau_motor_s=0.0314, acc_max_rad_s2=17.46, k_att_1_s=2.330, slew_rad_s2=2.947),
+    gyro_noise_std_rad_s=(0.0009, 0.0019, 0.0004),
+    accel_noise_std_m_s2=(0.0008, 0.0006, 0.0027),
+    pos_wander_std_m=(0.02, 0.01),
+    pos_wander_tau_s=4.0,
+)
+
+
+@dataclass(frozen=True)
+class Flavour:
+    """Physical defaults and wire identity of one emulated autopilot."""
+
+    name: str
+    vehicle: VehicleParams
+    hover_param: float            # the autopilot's reported hover parameter
+    recorded_hover_trim: float
+
+
+FLAVOURS = {
+    "px4": Flavour("px4", PX4_VEHICLE, hover_param=0.5, recorded_hover_trim=0.4759),
+    "ardupilot": Flavour("ardupilot", ARDUPILOT_VEHICLE, hover_param=0.39, recorded_hover_trim=0.3651),
+}
+
+
+def flavour(name: str) -> Flavour:
+    """The Flavour called 'px4' or 'ardupilot' (ValueError otherwise)."""
+    try:
+        return FLAVOURS[name]
+    except KeyError:
+        raise ValueError(f"unknown autopilot flavour {name!r}; choose 'px4' or 'ardupilot'") from None
+
+
+assert all(math.isfinite(f.hover_param) for f in FLAVOURS.values())

@@ -1,0 +1,370 @@
+"""The simulated multirotor: rigid body + thrust curve + motor lag + an autopilot-like inner loop.
+
+Frames and units: NED world, FRD body, SI, radians; quaternions (w, x, y, z) body -> NED.
+Thrust acts along body -z. Everything is plain floats and seeded `random.Random` (no global
+random state, no numpy) because `step` runs at 1 kHz and must cost only a few microseconds on
+top of the RK4 body.
+
+Inner loop (what both autopilots run under every mode):
+  setpoint --(input shaping: rate slew limit)--> rate_ff
+  [attitude mode] rate_cmd = rate_ff + K_att * attitude error (target integrated from rate_ff,
+                  as ArduPilot integrates body-rate requests; or set by a position controller)
+  [rate mode]     rate_cmd = rate_ff (PX4 offboard body rates)
+  angular accel command = Kp (rate_cmd - rate) + Ki int(...) - Kd d(rate)/dt, clipped to the
+  axis authority, then a first-order motor lag turns it into the applied torque.
+Collective: normalised thrust x in 0..1 -> first-order motor lag -> thrust_n = m g (x / h)^p,
+with h the throttle that truly hovers and p the curve exponent (p < 1: the local gain near
+hover is p g / h, below the linear-through-zero g / h).
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from dataclasses import dataclass, field, fields, replace
+
+from offboard.types import Quat, Vec3
+from sitl.dynamics import G_M_S2, BodyParams, RigidBody
+
+PHYSICS_DT_S = 0.001
+
+
+@dataclass(frozen=True, slots=True)
+class AxisLoop:
+    """One body axis of the inner loop.
+
+    kp_1_s: angular-acceleration command per rad/s of rate error (1/s).
+    ki_1_s2: integral gain (1/s^2). kd: derivative on measured rate (dimensionless).
+    k_att_1_s: attitude-error gain (rad/s per rad) used in attitude mode.
+    acc_max_rad_s2: authority (torque limit / inertia). tau_motor_s: torque lag.
+    slew_rad_s2: input shaping of the rate request (inf = none; ArduPilot's ATC_ACCEL_x_MAX).
+    """
+
+    kp_1_s: float = 20.0
+    ki_1_s2: float = 0.0
+    kd: float = 0.0
+    k_att_1_s: float = 6.0
+    acc_max_rad_s2: float = 40.0
+    tau_motor_s: float = 0.02
+    slew_rad_s2: float = math.inf
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleParams:
+    """Physical and inner-loop parameters of one simulated airframe (see module docstring).
+
+    hover_throttle: normalised throttle that truly hovers (before `hover_error`).
+    thrust_exponent: p of thrust = m g (x / h)^p. tau_thrust_s: collective motor lag.
+    setpoint_delay_s: latency from a setpoint's arrival to the inner loop (link + scheduling).
+    drag_n_per_m_s: linear aerodynamic drag against the air-relative velocity.
+    wind_ned_m_s / gust_std_m_s / gust_tau_s: mean wind and a first-order gust process.
+    gyro_noise_std_rad_s / accel_noise_std_m_s2: white noise per axis on reported IMU values.
+    pos_wander_std_m (horizontal, vertical) / pos_wander_tau_s: the position estimate's error
+    (an Ornstein-Uhlenbeck process) that telemetry carries and the truth does not.
+    crash_speed_m_s / crash_tilt_rad: ground impacts beyond either are crashes.
+    """
+
+    body: BodyParams = BodyParams()
+    hover_throttle: float = 0.476
+    thrust_exponent: float = 0.95
+    tau_thrust_s: float = 0.03
+    setpoint_delay_s: float = 0.0
+    roll: AxisLoop = AxisLoop()
+    pitch: AxisLoop = AxisLoop()
+    yaw: AxisLoop = AxisLoop(kp_1_s=5.0, k_att_1_s=3.0, acc_max_rad_s2=8.0)
+    drag_n_per_m_s: float = 0.25
+    wind_ned_m_s: Vec3 = (0.0, 0.0, 0.0)
+    gust_std_m_s: float = 0.0
+    gust_tau_s: float = 2.0
+    gyro_noise_std_rad_s: Vec3 = (0.0, 0.0, 0.0)
+    accel_noise_std_m_s2: Vec3 = (0.0, 0.0, 0.0)
+    pos_wander_std_m: tuple[float, float] = (0.0, 0.0)
+    pos_wander_tau_s: float = 4.0
+    crash_speed_m_s: float = 3.0
+    crash_tilt_rad: float = 1.0
+    max_tilt_error_rad: float = 0.8
+
+    def with_overrides(self, **kw: object) -> "VehicleParams":
+        """Copy with fields replaced; unknown names raise ValueError naming the key."""
+        names = {f.name for f in fields(self)}
+        for k in kw:
+            if k not in names:
+                raise ValueError(f"unknown vehicle parameter {k!r}; known: {sorted(names)}")
+        return replace(self, **kw)  # type: ignore[arg-type]
+
+
+class Vehicle:
+    """Rigid body + inner loop + ground contact, stepped at PHYSICS_DT_S.
+
+    Setpoints: `set_rates(rate_frd_rad_s, thrust_norm)` (rate mode) or
+    `set_attitude(q_wxyz, thrust_norm, rate_ff)` / `integrate_rates(rate_ff, thrust_norm)`
+    (attitude mode). `motors_on=False` (disarmed) gives zero thrust and torque.
+    """
+
+    def __init__(self, params: VehicleParams, seed: int = 0,
+                 pos_ned_m: Vec3 = (0.0, 0.0, 0.0), hover_error: float = 0.0,
+                 yaw_rad: float = 0.0):
+        self.p = params
+        self.rng = random.Random(seed)
+        q0 = (math.cos(yaw_rad / 2), 0.0, 0.0, math.sin(yaw_rad / 2))
+        self.body = RigidBody(params.body, pos_ned_m=pos_ned_m, q_wxyz=q0)
+        self.ground_d_m = pos_ned_m[2]
+        self.hover_true = params.hover_throttle * (1.0 + hover_error)
+        self._m = params.body.mass_kg
+        self._g = params.body.gravity_m_s2
+        self._weight_n = self._m * self._g
+        self._thrust_scale_n = self._weight_n / self.hover_true ** params.thrust_exponent
+        ax = (params.roll, params.pitch, params.yaw)
+        self._kp = [a.kp_1_s for a in ax]
+        self._ki = [a.ki_1_s2 for a in ax]
+        self._kd = [a.kd for a in ax]
+        self._katt = [a.k_att_1_s for a in ax]
+        self._amax = [a.acc_max_rad_s2 for a in ax]
+        self._alpha_m = [PHYSICS_DT_S / (a.tau_motor_s + PHYSICS_DT_S) for a in ax]
+        self._slew = [a.slew_rad_s2 * PHYSICS_DT_S for a in ax]
+        self._inertia = params.body.inertia_kg_m2
+        self._alpha_t = PHYSICS_DT_S / (params.tau_thrust_s + PHYSICS_DT_S)
+        # state of the inner loop
+        self.motors_on = False
+        self.attitude_mode = False
+        self.rate_sp: list[float] = [0.0, 0.0, 0.0]   # requested (after delay)
+        self.rate_ff: list[float] = [0.0, 0.0, 0.0]   # after input shaping
+        self.integrate_target = False
+        self.q_target: Quat = q0
+        self.thrust_sp = 0.0
+        self.thrust_state = 0.0          # lagged normalised throttle
+        self.thrust_n = 0.0
+        self._acc = [0.0, 0.0, 0.0]      # applied angular acceleration (after lag)
+        self._integ = [0.0, 0.0, 0.0]
+        self._prev_rate = [0.0, 0.0, 0.0]
+        self._delay_q: list[tuple[float, tuple]] = []
+        self._delay = params.setpoint_delay_s
+        self.t_s = 0.0
+        # environment
+        self.wind_ned_m_s = list(params.wind_ned_m_s)
+        self._gust = [0.0, 0.0, 0.0]
+        self.on_ground = True
+        self.crashed = False
+        self.crash_reason = ""
+        self.impact_speed_m_s = 0.0
+        self.last_specific_force_frd: Vec3 = (0.0, 0.0, -self._g)
+
+    # --- setpoints ---------------------------------------------------------------------
+    def _queue(self, item: tuple) -> None:
+        if self._delay > 0.0:
+            self._delay_q.append((self.t_s + self._delay, item))
+        else:
+            self._apply(item)
+
+    def _apply(self, item: tuple) -> None:
+        kind = item[0]
+        if kind == "rate":
+            self.attitude_mode = False
+            self.integrate_target = False
+            self.rate_sp[:] = item[1]
+            self.thrust_sp = item[2]
+        elif kind == "integ":
+            if not self.attitude_mode or not self.integrate_target:
+                self.q_target = self.body.q_wxyz
+            self.attitude_mode = True
+            self.integrate_target = True
+            self.rate_sp[:] = item[1]
+            self.thrust_sp = item[2]
+        else:  # "att"
+            self.attitude_mode = True
+            self.integrate_target = False
+            self.q_target = item[1]
+            self.rate_sp[:] = item[3]
+            self.thrust_sp = item[2]
+
+    def set_rates(self, rate_frd_rad_s: Vec3, thrust_norm: float) -> None:
+        """Rate mode: track body rates (rad/s, FRD) directly (PX4 offboard body rates)."""
+        self._queue(("rate", rate_frd_rad_s, thrust_norm))
+
+    def integrate_rates(self, rate_frd_rad_s: Vec3, thrust_norm: float) -> None:
+        """Attitude mode with the target integrated from body rates (ArduPilot type_mask 128)."""
+        self._queue(("integ", rate_frd_rad_s, thrust_norm))
+
+    def set_attitude(self, q_wxyz: Quat, thrust_norm: float,
+                     rate_ff: Vec3 = (0.0, 0.0, 0.0)) -> None:
+        """Attitude mode: hold q_wxyz (body -> NED) with a rate feed-forward (rad/s, FRD)."""
+        self._queue(("att", q_wxyz, thrust_norm, rate_ff))
+
+    def reset_loop(self) -> None:
+        """Forget integrators and targets (on arming/disarming)."""
+        self._integ = [0.0, 0.0, 0.0]
+        self.rate_ff = [0.0, 0.0, 0.0]
+        self.rate_sp = [0.0, 0.0, 0.0]
+        self.q_target = self.body.q_wxyz
+        self._delay_q.clear()
+
+    # --- thrust model --------------------------------------------------------------------
+    def thrust_n_of(self, throttle: float) -> float:
+        """Steady-state thrust (N) of a normalised throttle 0..1."""
+        x = min(1.0, max(0.0, throttle))
+        return self._thrust_scale_n * x ** self.p.thrust_exponent
+
+    def throttle_for_accel(self, accel_up_m_s2: float) -> float:
+        """Throttle whose thrust gives this upward specific force (m/s^2), level flight."""
+        t = max(0.0, accel_up_m_s2) * self._m / self._thrust_scale_n
+        return min(1.0, t ** (1.0 / self.p.thrust_exponent))
+
+    # --- one physics step ------------------------------------------------------------------
+    def step(self) -> None:
+        """Advance PHYSICS_DT_S: inner loop, motors, environment, RK4, ground contact."""
+        dt = PHYSICS_DT_S
+        if self._delay_q:
+            t = self.t_s
+            while self._delay_q and self._delay_q[0][0] <= t + 1e-9:
+                self._apply(self._delay_q.pop(0)[1])
+        body = self.body
+        x = body.x
+        rate = (x[10], x[11], x[12])
+        if self.motors_on:
+            ff = self.rate_ff
+            sp = self.rate_sp
+            slew = self._slew
+            for i in 0, 1, 2:
+                d = sp[i] - ff[i]
+                s = slew[i]
+                ff[i] = ff[i] + (d if -s <= d <= s else (s if d > 0 else -s))
+            if self.attitude_mode:
+                w, qx, qy, qz = x[6], x[7], x[8], x[9]
+                if self.integrate_target:
+                    tw, tx, ty, tz = self.q_target
+                    h = 0.5 * dt
+                    a, b, c = ff[0] * h, ff[1] * h, ff[2] * h
+                    tw, tx, ty, tz = (tw - tx * a - ty * b - tz * c, tx + tw * a + ty * c - tz * b,
+                                      ty + tw * b + tz * a - tx * c, tz + tw * c + tx * b - ty * a)
+                    n = 1.0 / math.sqrt(tw * tw + tx * tx + ty * ty + tz * tz)
+                    self.q_target = (tw * n, tx * n, ty * n, tz * n)
+                tw, tx, ty, tz = self.q_target
+                # body-frame error quaternion q^-1 * q_target
+                ew = w * tw + qx * tx + qy * ty + qz * tz
+                ex = w * tx - qx * tw - qy * tz + qz * ty
+                ey = w * ty + qx * tz - qy * tw - qz * tx
+                ez = w * tz - qx * ty + qy * tx - qz * tw
+                if ew < 0.0:
+                    ex, ey, ez = -ex, -ey, -ez
+                ex, ey, ez = 2.0 * ex, 2.0 * ey, 2.0 * ez
+                en = math.sqrt(ex * ex + ey * ey + ez * ez)
+                lim = self.p.max_tilt_error_rad
+                if en > lim and self.integrate_target:
+                    # ArduPilot-like: the target may not run away from the vehicle
+                    k = lim / en
+                    ex, ey, ez = ex * k, ey * k, ez * k
+                    h = 0.5
+                    self.q_target = _qmul((w, qx, qy, qz), _qnorm((1.0, ex * h, ey * h, ez * h)))
+                katt = self._katt
+                cmd = (ff[0] + katt[0] * ex, ff[1] + katt[1] * ey, ff[2] + katt[2] * ez)
+            else:
+                cmd = ff
+            acc = self._acc
+            kp, ki, kd, amax, am = self._kp, self._ki, self._kd, self._amax, self._alpha_m
+            integ, prev = self._integ, self._prev_rate
+            grounded = self.on_ground and self.thrust_n < self._weight_n
+            for i in 0, 1, 2:
+                e = cmd[i] - rate[i]
+                if not grounded:
+                    integ[i] += ki[i] * e * dt
+                    if integ[i] > 0.3 * amax[i]:
+                        integ[i] = 0.3 * amax[i]
+                    elif integ[i] < -0.3 * amax[i]:
+                        integ[i] = -0.3 * amax[i]
+                u = kp[i] * e + integ[i] - kd[i] * (rate[i] - prev[i]) / dt
+                if u > amax[i]:
+                    u = amax[i]
+                elif u < -amax[i]:
+                    u = -amax[i]
+                acc[i] += am[i] * (u - acc[i])
+            thr = self.thrust_sp
+            thr = 0.0 if thr < 0.0 else (1.0 if thr > 1.0 else thr)
+            self.thrust_state += self._alpha_t * (thr - self.thrust_state)
+            ts = self.thrust_state
+            self.thrust_n = self._thrust_scale_n * ts ** self.p.thrust_exponent if ts > 0.0 else 0.0
+        else:
+            acc = self._acc
+            acc[0] = acc[1] = acc[2] = 0.0
+            self.thrust_state = 0.0
+            self.thrust_n = 0.0
+        self._prev_rate[0], self._prev_rate[1], self._prev_rate[2] = rate
+        ix, iy, iz = self._inertia
+        # drag against the air; wind and gusts are updated at 100 Hz by `update_env`
+        c = self.p.drag_n_per_m_s
+        wn = self.wind_ned_m_s
+        gu = self._gust
+        f_ext = (-c * (x[3] - wn[0] - gu[0]), -c * (x[4] - wn[1] - gu[1]), -c * (x[5] - wn[2] - gu[2]))
+        torque = (acc[0] * ix, acc[1] * iy, acc[2] * iz)
+        if self.on_ground and self.thrust_n <= self._weight_n:
+            # resting: ground reaction cancels weight; no sliding, no tipping
+            self.last_specific_force_frd = _rest_sf(body, self._g)
+            body.t_s += dt
+            self.t_s += dt
+            if x[10] or x[11] or x[12] or x[3] or x[4] or x[5]:
+                body.set_state(vel_ned_m_s=(0.0, 0.0, 0.0), rate_frd_rad_s=(0.0, 0.0, 0.0))
+            return
+        body.step(dt, self.thrust_n, torque, f_ext)
+        self.t_s += dt
+        self.last_specific_force_frd = body.specific_force_frd(self.thrust_n, f_ext)
+        x = body.x
+        if x[2] >= self.ground_d_m:
+            self._touch_down()
+        else:
+            self.on_ground = False
+
+    def _touch_down(self) -> None:
+        body = self.body
+        x = body.x
+        vd = x[5]
+        w, qx, qy = x[6], x[7], x[8]
+        tilt = math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (qx * qx + qy * qy))))
+        if not self.on_ground:
+            self.impact_speed_m_s = math.sqrt(x[3] ** 2 + x[4] ** 2 + vd * vd)
+            if vd > self.p.crash_speed_m_s and not self.crashed:
+                self.crashed = True
+                self.crash_reason = f"ground impact at {vd:.1f} m/s"
+            elif tilt > self.p.crash_tilt_rad and not self.crashed:
+                self.crashed = True
+                self.crash_reason = f"ground contact at {math.degrees(tilt):.0f} deg tilt"
+        self.on_ground = True
+        # cannot fall through: settle level on the ground, keep heading
+        yaw = math.atan2(2.0 * (w * x[9] + qx * qy), 1.0 - 2.0 * (qy * qy + x[9] * x[9]))
+        body.set_state(pos_ned_m=(x[0], x[1], self.ground_d_m), vel_ned_m_s=(0.0, 0.0, 0.0),
+                       q_wxyz=(math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)),
+                       rate_frd_rad_s=(0.0, 0.0, 0.0))
+        if self.attitude_mode and not self.integrate_target:
+            return
+        self.q_target = body.q_wxyz
+
+    def update_env(self, dt_s: float) -> None:
+        """Advance the gust process by dt_s (called at ~100 Hz, not every physics step)."""
+        s = self.p.gust_std_m_s
+        if s <= 0.0:
+            return
+        a = dt_s / self.p.gust_tau_s
+        k = s * math.sqrt(2.0 * a)
+        g = self._gust
+        rng = self.rng
+        for i in 0, 1, 2:
+            g[i] += -a * g[i] + k * rng.gauss(0.0, 1.0)
+
+    @property
+    def landed(self) -> bool:
+        return self.on_ground and self.thrust_n < self._weight_n
+
+
+def _rest_sf(body: RigidBody, g: float) -> Vec3:
+    """Specific force (FRD) of a body resting level on the ground: the reaction, -g along z."""
+    return (0.0, 0.0, -g)
+
+
+def _qmul(a: Quat, b: Quat) -> Quat:
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
+
+
+def _qnorm(q: Quat) -> Quat:
+    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    return (q[0] / n, q[1] / n, q[2] / n, q[3] / n)
