@@ -1,0 +1,127 @@
+"""The project's flight-log format: one JSON array per line, written as it goes.
+
+A log is a folder holding `flight.jsonl` (this format) and `mavlink.tlog` (raw MAVLink as
+pymavlink writes it). Every line of flight.jsonl is a JSON array whose first element names the
+record kind; floats are written with repr(), so they read back bit for bit (NaN and
+infinities as JSON's NaN / Infinity, which Python's json module reads). Line-oriented so a
+crash loses at most the line being written.
+
+Kinds (t: seconds on the vehicle's clock unless stated; vectors are lists; frames as in
+offboard/types.py):
+
+  ["hdr", {"format": "offboard-log", "version": 1, "config": {...}, "meta": {...},
+           "wall_time_s": unix seconds}]                              first line
+  ["o", t, [qw,qx,qy,qz], [p,q,r] rad/s FRD, [vn,ve,vd] m/s NED,
+        bearings [[x,y,z], ...] FRD | null, pos [n,e,d] m | null, accel [x,y,z] FRD m/s^2 | null]
+  ["s", t, d1, d2, d3, d4, L, u_n, udot_n_s, [w1,w2,w3] rad/s^2, v_n_s2,
+        hover_thrust_norm, thrust_gain_n_per_norm, saturation bitmask, extra {} ]
+  ["c", t, [p,q,r] rad/s FRD setpoint, thrust_norm 0..1]
+  ["r", t_obs | null, hover_thrust_norm | null, thrust_n | null]   Controller.reset happened
+  ["hs", t, hover_thrust_norm]                                      Controller.set_hover_seed
+  ["tr", t, from_state, to_state, reason]
+  ["fs", t, kind, action, message]
+  ["end", {"summary": {...}, "wall_time_s": unix seconds}]         last line of a clean close
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Any
+
+from offboard.types import Command, ControllerStatus, Observation
+
+FORMAT_NAME = "offboard-log"
+FORMAT_VERSION = 1
+FLIGHT_FILE = "flight.jsonl"
+TLOG_FILE = "mavlink.tlog"
+
+def _fix_nonfinite(body: str) -> str:
+    """repr() writes nan/inf; JSON (as Python's json reads it) wants NaN/Infinity. Float
+    reprs and `null` never contain an 'a' or an 'i', so callers test for those first (cheap)."""
+    return body.replace("nan", "NaN").replace("inf", "Infinity")
+
+
+def _v3(v) -> str:
+    return f"[{v[0]!r},{v[1]!r},{v[2]!r}]"
+
+
+def encode_observation(o: Observation) -> str:
+    q, w, v = o.q_wxyz, o.rate_frd_rad_s, o.vel_ned_m_s
+    b = o.bearings_frd
+    bs = "null" if b is None else "[" + ",".join([f"[{x[0]!r},{x[1]!r},{x[2]!r}]" for x in b]) + "]"
+    p = "null" if o.pos_ned_m is None else _v3(o.pos_ned_m)
+    a = "null" if o.accel_frd_m_s2 is None else _v3(o.accel_frd_m_s2)
+    body = (f'{o.t_s!r},[{q[0]!r},{q[1]!r},{q[2]!r},{q[3]!r}],[{w[0]!r},{w[1]!r},{w[2]!r}],'
+            f'[{v[0]!r},{v[1]!r},{v[2]!r}],{bs},{p},{a}]\n')
+    if "a" in body or "i" in body:
+        body = _fix_nonfinite(body)
+    return '["o",' + body
+
+
+def encode_status(s: ControllerStatus) -> str:
+    d1, d2, d3, d4, w = s.delta1, s.delta2, s.delta3, s.delta4, s.w_rad_s2
+    body = (f'{s.t_s!r},[{d1[0]!r},{d1[1]!r},{d1[2]!r}],[{d2[0]!r},{d2[1]!r},{d2[2]!r}],'
+            f'[{d3[0]!r},{d3[1]!r},{d3[2]!r}],[{d4[0]!r},{d4[1]!r},{d4[2]!r}],{s.L!r},'
+            f'{s.u_n!r},{s.udot_n_s!r},[{w[0]!r},{w[1]!r},{w[2]!r}],{s.v_n_s2!r},'
+            f'{s.hover_thrust_norm!r},{s.thrust_gain_n_per_norm!r},{int(s.saturation)}')
+    if "a" in body or "i" in body:
+        body = _fix_nonfinite(body)
+    extra = json.dumps(s.extra, default=repr) if s.extra else "{}"
+    return '["s",' + body + "," + extra + "]\n"
+
+
+def encode_command(c: Command) -> str:
+    w = c.rate_frd_rad_s
+    body = f'{c.t_s!r},[{w[0]!r},{w[1]!r},{w[2]!r}],{c.thrust_norm!r}]\n'
+    if "a" in body or "i" in body:
+        body = _fix_nonfinite(body)
+    return '["c",' + body
+
+
+def encode_other(kind: str, *fields: Any) -> str:
+    """Rare records (header, transitions, failsafes): plain json.dumps (floats as repr)."""
+    return json.dumps([kind, *fields], default=_json_default) + "\n"
+
+
+def _json_default(x: Any) -> Any:
+    if isinstance(x, tuple):
+        return list(x)
+    if hasattr(x, "item"):  # numpy scalars
+        return x.item()
+    return repr(x)
+
+
+# ---- decoding --------------------------------------------------------------------------
+
+def _t3(v) -> tuple[float, float, float]:
+    return (float(v[0]), float(v[1]), float(v[2]))
+
+
+def decode_observation(r: list) -> Observation:
+    b = r[5]
+    return Observation(
+        float(r[1]), (float(r[2][0]), float(r[2][1]), float(r[2][2]), float(r[2][3])), _t3(r[3]), _t3(r[4]),
+        None if b is None else tuple(_t3(x) for x in b),
+        None if r[6] is None else _t3(r[6]),
+        None if r[7] is None else _t3(r[7]),
+    )
+
+
+def decode_status(r: list) -> ControllerStatus:
+    return ControllerStatus(float(r[1]), _t3(r[2]), _t3(r[3]), _t3(r[4]), _t3(r[5]), float(r[6]), float(r[7]),
+                            float(r[8]), _t3(r[9]), float(r[10]), float(r[11]), float(r[12]), int(r[13]),
+                            dict(r[14]) if len(r) > 14 and isinstance(r[14], dict) else {})
+
+
+def decode_command(r: list) -> Command:
+    return Command(float(r[1]), _t3(r[2]), float(r[3]))
+
+
+# record length (items incl. the kind) each kind must have, for validation on read
+RECORD_LEN = {"o": 8, "s": 15, "c": 4, "r": 4, "hs": 3, "tr": 5, "fs": 5, "hdr": 2, "end": 2}
+
+
+def same_float(a: float, b: float) -> bool:
+    """Bit-for-bit equality that also calls NaN equal to NaN (the hold status carries L=NaN)."""
+    return a == b or (math.isnan(a) and math.isnan(b))

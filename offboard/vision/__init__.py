@@ -1,0 +1,1 @@
+"""Vision: camera models, marker detection, and the virtual camera (virtual.py)."""
