@@ -80,6 +80,16 @@ class Control:
 
 
 @dataclass(frozen=True)
+class Estimator:
+    imu: bool = P(True, "-", "estimate hover throttle and thrust slope from the accelerometer")
+    adaptive: bool = P(True, "-", "adaptive-backstepping hover correction from the servo errors")
+    gamma: float = P(0.5, "N^2/s", "adaptive gain (offboard/control/ESTIMATOR.md)", 0.0, 100.0)
+    motor_tau_s: float = P(0.03, "s", "lag from throttle sent to thrust, for the IMU estimator", 0.0, 1.0)
+    accel_noise_m_s2: float = P(1.0, "m/s^2", "accelerometer noise the IMU estimator assumes (1 sigma)", 1e-4, 50.0)
+    slope_m_s2: float = P(0.0, "m/s^2", "seed of the thrust slope per unit throttle (0: g / hover)", 0.0, 200.0)
+
+
+@dataclass(frozen=True)
 class Camera:
     mount_rpy_deg: tuple = P((0.0, 0.0, 0.0), "deg", "camera->body rotation (roll, pitch, yaw); zero = optical axis along body +z (down)", length=3)
     fov_deg: float = P(120.0, "deg", "full field of view (cone) of the camera", 1.0, 360.0)
@@ -94,7 +104,7 @@ class Safety:
 
 SECTIONS: dict[str, type] = {
     "vehicle": Vehicle, "target": Target, "desired": Desired, "gains": Gains,
-    "limits": Limits, "control": Control, "camera": Camera, "safety": Safety,
+    "limits": Limits, "control": Control, "estimator": Estimator, "camera": Camera, "safety": Safety,
 }
 
 
@@ -106,6 +116,7 @@ class Config:
     gains: Gains = field(default_factory=Gains)
     limits: Limits = field(default_factory=Limits)
     control: Control = field(default_factory=Control)
+    estimator: Estimator = field(default_factory=Estimator)
     camera: Camera = field(default_factory=Camera)
     safety: Safety = field(default_factory=Safety)
 

@@ -58,7 +58,7 @@ class ControllerStatus:
     delta1..delta4: backstepping errors (body frame, dimensionless / scaled). L: storage
     function. u_n, udot_n_s: dynamic-extension thrust state (N, N/s). w_rad_s2: commanded
     angular acceleration (w1, w2, w3). v_n_s2: commanded second derivative of thrust.
-    hover_thrust_norm / thrust_gain_n_per_norm: the thrust model in use (estimated online when
+    hover_thrust_norm / thrust_gain_n_per_norm (N per unit throttle): the thrust model in use (estimated online when
     the estimator is on). saturation: SAT_* bitmask of limits hit on this step.
     """
 

@@ -50,7 +50,9 @@ class IdealLoop:
                  start_q_wxyz: Quat = (1.0, 0.0, 0.0, 0.0), model: str = "torque",
                  rate_tau_s: float = 0.05, thrust_tau_s: float = 0.0,
                  control_hz: float | None = None, physics_hz: float = 1000.0,
-                 camera_fov_deg: float | None = None, noise_rad: float | None = None, seed: int = 0):
+                 camera_fov_deg: float | None = None, noise_rad: float | None = None, seed: int = 0,
+                 true_hover_norm: float | None = None, true_slope_m_s2: float | None = None,
+                 hover_param_norm: float | None = None, imu: bool = False):
         if model not in ("torque", "rate"):
             raise ValueError(f"model must be 'torque' or 'rate', got {model!r}")
         self.cfg = cfg
@@ -69,15 +71,26 @@ class IdealLoop:
         self.goal_ned_m = cfg.desired.position_m
         mg = m * self.body.params.gravity_m_s2
         self.u_n, self.udot_n_s = mg, 0.0  # vehicle thrust (torque model: the extension states)
-        self.controller = Controller(cfg)
+        self.controller = Controller(cfg, hover_thrust_norm=hover_param_norm)
+        est = self.controller.estimator
+        # the true thrust curve (affine around hover); by default the controller's seed model
+        self.true_hover_norm = true_hover_norm if true_hover_norm is not None else est.hover_norm
+        self.true_slope_m_s2 = true_slope_m_s2 if true_slope_m_s2 is not None else est.slope_m_s2
+        self.imu = imu
+        self.La: list[float] = []  # L + (thrust error)^2 / (2 gamma), torque model with hover error
         self.gains = LawGains(m, cfg.gains.k1, cfg.gains.k2, cfg.gains.k3, cfg.gains.k4)
         self.trace = Trace()
 
     # ------------------------------------------------------------------------------------
+    def true_thrust_n(self, thrust_norm: float) -> float:
+        m = self.cfg.vehicle.mass_kg
+        return m * (self.body.params.gravity_m_s2 + self.true_slope_m_s2 * (thrust_norm - self.true_hover_norm))
+
     def observation(self) -> Observation:
         b = self.body
+        acc = b.specific_force_frd(self.u_n) if self.imu else None
         return Observation(b.t_s, b.q_wxyz, b.rate_frd_rad_s, b.vel_ned_m_s,
-                           self.camera.observe(b.pos_ned_m, b.q_wxyz), b.pos_ned_m)
+                           self.camera.observe(b.pos_ned_m, b.q_wxyz), b.pos_ned_m, acc)
 
     def _record(self, L: float) -> None:
         b, gl, tr = self.body, self.goal_ned_m, self.trace
@@ -101,6 +114,7 @@ class IdealLoop:
         ix, iy, iz = b.params.inertia_kg_m2
         ctl = self.controller
         h = self.physics_dt_s
+        m_s = self.cfg.vehicle.mass_kg * self.true_slope_m_s2
         for _ in range(steps):
             obs = self.observation()
             if obs.bearings_frd is None:
@@ -115,6 +129,11 @@ class IdealLoop:
                 d1 = centroid_error(R, obs.bearings_frd, ctl.weights, ctl.sstar_ned, ctl.cond_ned)
                 out = law(gains, R, obs.rate_frd_rad_s, vel_frd, d1, self.u_n, self.udot_n_s)
                 w1, w2, v, L = out.w1, out.w2, out.v, out.L
+                est = ctl.estimator
+                # thrust error Dt = u - u_true = m s (h_true - h) (ESTIMATOR.md)
+                dt_ = m_s * (self.true_hover_norm - est.hover_norm)
+                self.La.append(L + (dt_ * dt_ / (2 * est.p.gamma) if est.p.gamma > 0 else 0.0))
+                est.update_adaptive(1.0 / self.control_hz, out.delta2[2] + out.delta3[2] + out.delta4[2], gains.k1)
             self._record(L)
             if stop_below is not None and self.trace.pos_err_m[-1] < stop_below:
                 return
@@ -127,6 +146,8 @@ class IdealLoop:
                 tz = iz * w3 - (p * iy * q - q * ix * p)
                 # the thrust over the step, u(t) = u + udot t + v t^2 / 2, averaged
                 u_avg = self.u_n + self.udot_n_s * h / 2 + v * h * h / 6
+                # the vehicle's real thrust differs from the law's u by the hover error
+                u_avg -= m_s * (self.true_hover_norm - ctl.estimator.hover_norm)
                 b.step(h, u_avg, (tx, ty, tz))
                 self.u_n += self.udot_n_s * h + 0.5 * v * h * h
                 self.udot_n_s += v * h
@@ -144,13 +165,13 @@ class IdealLoop:
             if obs.bearings_frd is None:
                 self.trace.lost_target += 1
             if first:
-                ctl.reset(obs, thrust_n=self.u_n)
+                ctl.reset(obs)
                 first = False
             cmd, status = ctl.step(obs)
             self._record(status.L)
             if stop_below is not None and self.trace.pos_err_m[-1] < stop_below:
                 return
-            u_cmd = ctl.thrust.thrust_from_norm(cmd.thrust_norm)
+            u_cmd = self.true_thrust_n(cmd.thrust_norm)
             sx, sy, sz = cmd.rate_frd_rad_s
             for _ in range(self.substeps):
                 p, q, r = b.rate_frd_rad_s

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 from offboard.config import Config
 from offboard.control.backstepping import LawGains, centroid_error, law
+from offboard.control.estimator import EstimatorParams, ThrustEstimator
 from offboard.control.features import desired_bearings_ned
 from offboard.control.thrust import ThrustModel
 from offboard.frames import quat_to_rot
@@ -32,6 +33,7 @@ class ControllerState:
     u_n: float = 0.0
     udot_n_s: float = 0.0
     rate_sp_frd_rad_s: Vec3 = (0.0, 0.0, 0.0)
+    thrust_norm_sent: float = 0.0
     engaged: bool = False
 
 
@@ -46,20 +48,31 @@ class Controller:
         pbar = desired_bearings_ned(cfg.target.points_m, cfg.desired.position_m)
         self.sstar_ned: Vec3 = tuple(sum(a * p[i] for a, p in zip(self.weights, pbar)) for i in range(3))  # type: ignore[assignment]
         self.cond_ned: Vec3 | None = (1.0, 1.0, g.depth_gain) if g.feature == "conditioned" else None
-        self.thrust = ThrustModel(hover_thrust_norm or cfg.vehicle.hover_thrust_norm, cfg.vehicle.mass_kg)
-        lim = cfg.limits
-        self._u_min = self.thrust.thrust_from_norm(lim.thrust_min_norm)
-        self._u_max = self.thrust.thrust_from_norm(lim.thrust_max_norm)
-        self._cos_tilt_max = math.cos(math.radians(lim.max_tilt_deg))
-        self.state = ControllerState()
+        e = cfg.estimator
+        hover = hover_thrust_norm or cfg.vehicle.hover_thrust_norm
+        self.estimator = ThrustEstimator(
+            hover, cfg.vehicle.mass_kg,
+            EstimatorParams(imu=e.imu, adaptive=e.adaptive, gamma=e.gamma, motor_tau_s=e.motor_tau_s,
+                            accel_noise_m_s2=e.accel_noise_m_s2),
+            slope_seed=e.slope_m_s2 or None)
+        self._cos_tilt_max = math.cos(math.radians(cfg.limits.max_tilt_deg))
+        self.state = ControllerState(thrust_norm_sent=hover)
 
     # ------------------------------------------------------------------------------------
-    def set_thrust_model(self, model: ThrustModel) -> None:
-        """Swap the thrust model (e.g. a new hover estimate); u keeps its meaning in newtons."""
-        self.thrust = model
-        lim = self.cfg.limits
-        self._u_min = max(1e-3, model.thrust_from_norm(lim.thrust_min_norm))
-        self._u_max = model.thrust_from_norm(lim.thrust_max_norm)
+    @property
+    def thrust(self) -> ThrustModel:
+        """The thrust model in use now (the estimator's current hover and slope)."""
+        est = self.estimator
+        return ThrustModel(est.hover_norm, self.cfg.vehicle.mass_kg, self.gains.gravity_m_s2, est.slope_m_s2)
+
+    def set_hover_seed(self, hover_thrust_norm: float) -> None:
+        """Re-seed the thrust model from the autopilot's hover parameter (resets the estimate)."""
+        est = self.estimator
+        if est.seed_slope == self.gains.gravity_m_s2 / est.seed_hover:
+            est.seed_slope = self.gains.gravity_m_s2 / hover_thrust_norm
+        est.seed_hover = hover_thrust_norm
+        est.reset()
+        self.state.thrust_norm_sent = hover_thrust_norm
 
     def reset(self, obs: Observation | None = None, thrust_n: float | None = None) -> None:
         """Start servoing: u at hover (m g) or a given thrust, udot = 0, rate setpoint = measured."""
@@ -68,6 +81,7 @@ class Controller:
         s.u_n = thrust_n if thrust_n is not None else self.gains.mass_kg * self.gains.gravity_m_s2
         s.udot_n_s = 0.0
         s.rate_sp_frd_rad_s = obs.rate_frd_rad_s if obs is not None else (0.0, 0.0, 0.0)
+        s.thrust_norm_sent = self.estimator.hover_norm
         s.engaged = True
 
     # ------------------------------------------------------------------------------------
@@ -97,26 +111,38 @@ class Controller:
                    R[1] * vn[0] + R[4] * vn[1] + R[7] * vn[2],
                    R[2] * vn[0] + R[5] * vn[1] + R[8] * vn[2])
         rate = obs.rate_frd_rad_s
+        est = self.estimator
+        acc = obs.accel_frd_m_s2
+        if acc is not None:
+            est.update_imu(obs.t_s, s.thrust_norm_sent, acc[2])
         if obs.bearings_frd is None:
             return self.hold_command(obs, fault="target not seen")
         d1 = centroid_error(R, obs.bearings_frd, self.weights, self.sstar_ned, self.cond_ned)
         out = law(self.gains, R, rate, vel_frd, d1, s.u_n, s.udot_n_s)
+        est.update_adaptive(dt, out.delta2[2] + out.delta3[2] + out.delta4[2], self.gains.k1)
         w3 = -cfg.gains.k_yaw * rate[2]
         sat = 0
+        # the thrust model now: x = h + (u/m - g) / s
+        m, g = self.gains.mass_kg, self.gains.gravity_m_s2
+        hover, slope = est.hover_norm, est.slope_m_s2
+        lim = cfg.limits
+        u_min = m * (g + (lim.thrust_min_norm - hover) * slope)
+        u_max = m * (g + (lim.thrust_max_norm - hover) * slope)
+        if u_min < 1e-3 * m * g:
+            u_min = 1e-3 * m * g  # the law divides by u
 
         # thrust: dynamic extension, clamped without wind-up
-        lim = cfg.limits
         udot = s.udot_n_s + out.v * dt
         if udot > lim.max_thrust_rate_n_s:
             udot, sat = lim.max_thrust_rate_n_s, sat | SAT_THRUST_RATE
         elif udot < -lim.max_thrust_rate_n_s:
             udot, sat = -lim.max_thrust_rate_n_s, sat | SAT_THRUST_RATE
         u = s.u_n + udot * dt
-        if u > self._u_max:
-            u, sat = self._u_max, sat | SAT_THRUST_HIGH
+        if u > u_max:
+            u, sat = u_max, sat | SAT_THRUST_HIGH
             udot = min(udot, 0.0)
-        elif u < self._u_min:
-            u, sat = self._u_min, sat | SAT_THRUST_LOW
+        elif u < u_min:
+            u, sat = u_min, sat | SAT_THRUST_LOW
             udot = max(udot, 0.0)
         s.u_n, s.udot_n_s = u, udot
 
@@ -147,7 +173,7 @@ class Controller:
             wz, sat = -my, sat | SAT_RATE
         s.rate_sp_frd_rad_s = (wx, wy, wz)
 
-        thrust_norm = self.thrust.norm_from_thrust(u)
+        thrust_norm = hover + (u / m - g) / slope
         # the envelope once more in normalised units (rounding, model swaps)
         if thrust_norm > lim.thrust_max_norm:
             thrust_norm = lim.thrust_max_norm
@@ -155,10 +181,11 @@ class Controller:
             thrust_norm = lim.thrust_min_norm
         if not (math.isfinite(wx) and math.isfinite(wy) and math.isfinite(wz) and math.isfinite(thrust_norm)):
             return self.hold_command(obs, fault="non-finite command")
+        s.thrust_norm_sent = thrust_norm
         cmd = Command(obs.t_s, (wx, wy, wz), thrust_norm)
         status = ControllerStatus(obs.t_s, out.delta1, out.delta2, out.delta3, out.delta4, out.L,
-                                  u, udot, (out.w1, out.w2, w3), out.v, self.thrust.hover_norm,
-                                  self.thrust.slope_m_s2, sat)
+                                  u, udot, (out.w1, out.w2, w3), out.v, hover, m * slope, sat,
+                                  {"hover_sigma": est.hover_sigma, "hover_adapt": est.h_adapt})
         return cmd, status
 
     # ------------------------------------------------------------------------------------
@@ -166,10 +193,11 @@ class Controller:
         """Level, zero-yaw-rate, hover-thrust command (a safe output for any input)."""
         from offboard.safety.envelope import level_hold_command
 
-        cmd = level_hold_command(obs, self.thrust.hover_norm, self.cfg.limits)
+        est = self.estimator
+        cmd = level_hold_command(obs, est.hover_norm, self.cfg.limits)
+        self.state.thrust_norm_sent = cmd.thrust_norm
         z = (0.0, 0.0, 0.0)
-        t = cmd.t_s
-        status = ControllerStatus(t, z, z, z, z, float("nan"), self.state.u_n, self.state.udot_n_s,
-                                  z, 0.0, self.thrust.hover_norm, self.thrust.slope_m_s2, 0,
+        status = ControllerStatus(cmd.t_s, z, z, z, z, float("nan"), self.state.u_n, self.state.udot_n_s,
+                                  z, 0.0, est.hover_norm, self.cfg.vehicle.mass_kg * est.slope_m_s2, 0,
                                   {"fault": fault})
         return cmd, status

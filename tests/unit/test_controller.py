@@ -32,7 +32,7 @@ def test_first_step_points_toward_the_target():
     # north of and west of the goal: pitch up (accelerate south) and roll right (east)
     assert cmd.rate_frd_rad_s[1] > 0 and cmd.rate_frd_rad_s[0] > 0
     assert command_in_envelope(cmd, CFG.limits)
-    assert st_.L > 0 and st_.extra == {}
+    assert st_.L > 0 and "fault" not in st_.extra
 
 
 def test_at_the_goal_it_commands_hover():
@@ -65,7 +65,7 @@ def test_missing_target_gives_level_hold():
     q = (math.cos(roll / 2), math.sin(roll / 2), 0.0, 0.0)
     cmd, status = c.step(_obs(0.01, q=q, bearings=None))
     assert status.extra["fault"] == "target not seen"
-    assert cmd.rate_frd_rad_s[0] < 0 and cmd.thrust_norm == 0.45  # rolls back toward level
+    assert cmd.rate_frd_rad_s[0] < 0 and abs(cmd.thrust_norm - 0.45) < 1e-12  # rolls back toward level
 
 
 def test_thrust_saturation_does_not_wind_up():

@@ -1,0 +1,73 @@
+"""The thrust-model estimators and the claims of offboard/control/ESTIMATOR.md."""
+
+import math
+import random
+
+import pytest
+
+from offboard.config import load_config
+from offboard.control.estimator import EstimatorParams, ThrustEstimator
+from sitl.ideal import IdealLoop
+
+CFG = load_config()
+
+
+@pytest.mark.parametrize("true_hover", [0.45, 0.55])
+def test_adaptive_term_keeps_La_decreasing_and_removes_a_10pct_hover_error(true_hover):
+    cfg = CFG.replace(estimator={"imu": False, "adaptive": True, "gamma": 2.0})
+    loop = IdealLoop(cfg, model="torque", control_hz=500, physics_hz=500, camera_fov_deg=360,
+                     hover_param_norm=0.5, true_hover_norm=true_hover)
+    tr = loop.run(60.0)
+    worst = max((b - a) / a for a, b in zip(loop.La, loop.La[1:]) if a > 1e-12)
+    assert worst < 0.0, f"L_a increased by {worst:.2e}"
+    assert tr.pos_err_m[-1] < 0.01
+    assert loop.controller.estimator.hover_norm == pytest.approx(true_hover, abs=1e-3)
+
+
+def test_without_the_update_the_same_error_settles_metres_away():
+    cfg = CFG.replace(estimator={"imu": False, "adaptive": False, "gamma": 2.0})
+    loop = IdealLoop(cfg, model="torque", control_hz=500, physics_hz=500, camera_fov_deg=360,
+                     hover_param_norm=0.5, true_hover_norm=0.45)
+    tr = loop.run(60.0)
+    assert tr.pos_err_m[-1] > 1.0
+    assert max((b - a) / a for a, b in zip(loop.La, loop.La[1:])) > 0.0
+
+
+def _rate_loop(imu: bool, adaptive: bool) -> IdealLoop:
+    # PX4's recorded curve: hovers at 0.476 under MPC_THR_HOVER 0.50, slope ~11 m/s^2 per unit
+    cfg = CFG.replace(estimator={"imu": imu, "adaptive": adaptive})
+    return IdealLoop(cfg, model="rate", control_hz=100, hover_param_norm=0.5,
+                     true_hover_norm=0.476, true_slope_m_s2=11.0, imu=True)
+
+
+def test_imu_estimator_finds_px4s_curve_and_the_loop_converges():
+    loop = _rate_loop(imu=True, adaptive=False)
+    tr = loop.run(40.0)
+    est = loop.controller.estimator
+    assert est.hover_norm == pytest.approx(0.476, abs=0.003)
+    assert est.slope_m_s2 == pytest.approx(11.0, rel=0.15)
+    assert tr.pos_err_m[-1] < 0.05 and abs(tr.pos_ned_m[-1][2] - CFG.desired.position_m[2]) < 0.05
+
+
+def test_without_estimation_the_height_settles_far_off():
+    tr = _rate_loop(imu=False, adaptive=False).run(40.0)
+    assert abs(tr.pos_ned_m[-1][2] - CFG.desired.position_m[2]) > 1.0
+
+
+def test_imu_estimator_under_px4_like_noise_and_bounds():
+    rng = random.Random(1)
+    est = ThrustEstimator(0.5, 1.0, EstimatorParams(accel_noise_m_s2=1.0))
+    g, h_true, s_true = 9.80665, 0.476, 11.0
+    t, x = 0.0, 0.5
+    for i in range(500):  # 10 s at 50 Hz, throttle wandering +-0.03 around hover
+        t += 0.02
+        x = 0.476 + 0.03 * math.sin(0.7 * t)
+        acc_z = -(g + s_true * (est.x_eff - h_true)) + rng.gauss(0, 1.0)
+        est.update_imu(t, x, acc_z)
+    assert est.hover_norm == pytest.approx(h_true, abs=0.01)
+    assert est.hover_sigma < 0.01
+    est.update_imu(t + 0.02, float("nan"), -9.8)  # ignored, no exception
+    for _ in range(100):
+        est.update_adaptive(0.01, 1e6, 1.0)
+    assert est.h_adapt == pytest.approx(est.p.adaptive_max)
+    assert 0.05 <= est.hover_norm <= 0.95
