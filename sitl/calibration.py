@@ -174,7 +174,9 @@ def compare(recorded: dict[str, float], simulated: dict[str, float]) -> list[tup
             continue
         s = simulated[k]
         kind, v = tol
-        if not (math.isfinite(r) and math.isfinite(s)):
+        if math.isnan(r) and math.isnan(s):
+            ok = True       # e.g. PX4's yaw never reaches 90% within the step: neither does the sim
+        elif not (math.isfinite(r) and math.isfinite(s)):
             ok = False
         elif kind == "rel":
             ok = abs(s - r) <= v * abs(r)
@@ -184,3 +186,115 @@ def compare(recorded: dict[str, float], simulated: dict[str, float]) -> list[tup
             ok = (r <= 1e-12 and s <= 1e-12) or (r > 0 and s > 0 and 1.0 / v <= s / r <= v)
         rows.append((k, r, s, ok))
     return rows
+
+
+def simulate(autopilot: str, seed: int = 0, rec: dict | None = None, **overrides: Any) -> dict[str, Any]:
+    """Replay a recording's setpoint events through the matching flavour, over MAVLink in lockstep.
+
+    Like the recorder: take off under the autopilot's own control, enter OFFBOARD (PX4) or
+    GUIDED_NOGPS with GUID_OPTIONS = 8 (ArduPilot), find the throttle that holds vz = 0 with a
+    PI loop on LOCAL_POSITION_NED, then send the events (their thrust re-centred on that trim)
+    as SET_ATTITUDE_TARGET type_mask 128 at 100 Hz. Returns a record like the recordings
+    (`messages` with `t_s` = simulated receive time, `events`, `hover_trim`).
+    """
+    from pymavlink.dialects.v20 import ardupilotmega as mav
+
+    from sitl.server import SimVehicle
+
+    rec = rec or load_recording(autopilot)
+    sim = SimVehicle(autopilot, seed=seed, start_pos_ned_m=(0.0, 0.0, 0.0), **overrides)
+    gcs = mav.MAVLink(None, 255, 190)
+    rx = mav.MAVLink(None, 0, 0)
+    rx.robust_parsing = True
+    out: list[dict] = []
+    state = {"vz": 0.0}
+    t_off = [0.0]
+    keep = {"ATTITUDE", "HIGHRES_IMU", "LOCAL_POSITION_NED", "ATTITUDE_QUATERNION"}
+
+    def run(dt: float, record: bool = False) -> None:
+        for m in rx.parse_buffer(sim.advance(dt)) or []:
+            typ = m.get_type()
+            if typ == "LOCAL_POSITION_NED":
+                state["vz"] = m.vz
+            if record and typ in keep:
+                d = m.to_dict()
+                d["t_s"] = round(sim.t_s - t_off[0], 4)
+                out.append(d)
+
+    def cmd(c: int, *p: float) -> None:
+        pp = list(p) + [0.0] * (7 - len(p))
+        sim.receive(mav.MAVLink_command_long_message(1, 1, c, 0, *pp).pack(gcs))
+        run(0.02)
+
+    def sp(rates: tuple[float, float, float], thrust: float) -> None:
+        sim.receive(mav.MAVLink_set_attitude_target_message(
+            sim._ms(), 1, 1, 128, [1.0, 0.0, 0.0, 0.0], rates[0], rates[1], rates[2], thrust).pack(gcs))
+
+    for mid, us in ((mav.MAVLINK_MSG_ID_ATTITUDE, 4000), (mav.MAVLINK_MSG_ID_HIGHRES_IMU, 4000),
+                    (mav.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, 10000),
+                    (mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 20000)):
+        cmd(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mid, us)
+    if autopilot == "px4":
+        cmd(mav.MAV_CMD_DO_SET_MODE, 1, 4, 3)
+        cmd(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        cmd(mav.MAV_CMD_NAV_TAKEOFF, *([math.nan] * 7))
+    else:
+        sim.receive(mav.MAVLink_param_set_message(1, 1, b"GUID_OPTIONS", 8.0, 6).pack(gcs))
+        cmd(mav.MAV_CMD_DO_SET_MODE, 1, 4)
+        cmd(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        cmd(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 2.5)
+    run(6.0)
+    hover_param = sim.params["MPC_THR_HOVER" if autopilot == "px4" else "MOT_THST_HOVER"]
+    trim = hover_param
+    integ = 0.0
+    for i in range(150):        # 1.5 s of stream at the hover parameter before the mode switch
+        sp((0.0, 0.0, 0.0), trim)
+        run(0.01)
+    if autopilot == "px4":
+        cmd(mav.MAV_CMD_DO_SET_MODE, 1, 6)
+    else:
+        cmd(mav.MAV_CMD_DO_SET_MODE, 1, 20)
+    # trim search: PI on vz (NED, m/s) -> throttle, 8 s, then average the last 3 s
+    hist = []
+    for i in range(800):
+        e = state["vz"]
+        integ += 0.05 * e * 0.01
+        trim_cmd = hover_param + integ + 0.08 * e
+        sp((0.0, 0.0, 0.0), trim_cmd)
+        run(0.01)
+        if i >= 500:
+            hist.append(trim_cmd)
+    trim = sum(hist) / len(hist)
+    for i in range(100):
+        sp((0.0, 0.0, 0.0), trim)
+        run(0.01)
+    t_off[0] = sim.t_s
+    rec_trim = rec["hover_trim"]
+    events = []
+    ev = rec["events"]
+    t_end = ev[-1]["t_s"] + ev[-1]["secs"]
+    i = 0
+    k = 0
+    while True:
+        t = sim.t_s - t_off[0]
+        if t >= t_end:
+            break
+        while k + 1 < len(ev) and t >= ev[k + 1]["t_s"] - 1e-6:
+            k += 1
+        e = ev[k] if t >= ev[0]["t_s"] - 1e-6 else None
+        rates = tuple(e["rates"]) if e else (0.0, 0.0, 0.0)
+        thrust = (e["thrust"] - rec_trim + trim) if e else trim
+        if e is not None and (not events or events[-1]["name"] != e["name"] or events[-1]["t_s"] != e["t_s"]):
+            events.append({"name": e["name"], "rates": list(rates), "thrust": thrust,
+                           "secs": e["secs"], "t_s": e["t_s"]})
+        sp(rates, thrust)
+        # 100 Hz, but land exactly on the next event's send time as the recorder did
+        dt = 0.01
+        if k + 1 < len(ev) and t < ev[k + 1]["t_s"] < t + dt - 1e-6:
+            dt = ev[k + 1]["t_s"] - t
+        elif e is None and t < ev[0]["t_s"] < t + dt - 1e-6:
+            dt = ev[0]["t_s"] - t
+        run(dt, record=True)
+        i += 1
+    return {"autopilot": autopilot, "hover_param": hover_param, "hover_trim": trim,
+            "events": events, "messages": out, "sim": sim}

@@ -147,7 +147,7 @@ class Vehicle:
         self.crashed = False
         self.crash_reason = ""
         self.impact_speed_m_s = 0.0
-        self.last_specific_force_frd: Vec3 = (0.0, 0.0, -self._g)
+        self._sf_in: tuple | None = None
 
     # --- setpoints ---------------------------------------------------------------------
     def _queue(self, item: tuple) -> None:
@@ -211,106 +211,123 @@ class Vehicle:
 
     # --- one physics step ------------------------------------------------------------------
     def step(self) -> None:
-        """Advance PHYSICS_DT_S: inner loop, motors, environment, RK4, ground contact."""
+        """Advance PHYSICS_DT_S: inner loop, motors, environment, RK4, ground contact.
+
+        Unrolled per axis on purpose: this runs at 1 kHz and its overhead sets the lockstep
+        speed (the RK4 body alone is ~8 us)."""
         dt = PHYSICS_DT_S
         if self._delay_q:
-            t = self.t_s
-            while self._delay_q and self._delay_q[0][0] <= t + 1e-9:
-                self._apply(self._delay_q.pop(0)[1])
+            t = self.t_s + 1e-9
+            q = self._delay_q
+            while q and q[0][0] <= t:
+                self._apply(q.pop(0)[1])
         body = self.body
         x = body.x
-        rate = (x[10], x[11], x[12])
+        p_, q_, r_ = x[10], x[11], x[12]
+        acc = self._acc
         if self.motors_on:
             ff = self.rate_ff
             sp = self.rate_sp
-            slew = self._slew
-            for i in 0, 1, 2:
-                d = sp[i] - ff[i]
-                s = slew[i]
-                ff[i] = ff[i] + (d if -s <= d <= s else (s if d > 0 else -s))
+            s0, s1, s2 = self._slew
+            f0, f1, f2 = ff
+            d = sp[0] - f0
+            f0 = sp[0] if -s0 <= d <= s0 else (f0 + s0 if d > 0 else f0 - s0)
+            d = sp[1] - f1
+            f1 = sp[1] if -s1 <= d <= s1 else (f1 + s1 if d > 0 else f1 - s1)
+            d = sp[2] - f2
+            f2 = sp[2] if -s2 <= d <= s2 else (f2 + s2 if d > 0 else f2 - s2)
+            ff[0], ff[1], ff[2] = f0, f1, f2
             if self.attitude_mode:
                 w, qx, qy, qz = x[6], x[7], x[8], x[9]
                 if self.integrate_target:
                     tw, tx, ty, tz = self.q_target
-                    h = 0.5 * dt
-                    a, b, c = ff[0] * h, ff[1] * h, ff[2] * h
+                    a, b, c = f0 * 0.5 * dt, f1 * 0.5 * dt, f2 * 0.5 * dt
                     tw, tx, ty, tz = (tw - tx * a - ty * b - tz * c, tx + tw * a + ty * c - tz * b,
                                       ty + tw * b + tz * a - tx * c, tz + tw * c + tx * b - ty * a)
                     n = 1.0 / math.sqrt(tw * tw + tx * tx + ty * ty + tz * tz)
-                    self.q_target = (tw * n, tx * n, ty * n, tz * n)
-                tw, tx, ty, tz = self.q_target
-                # body-frame error quaternion q^-1 * q_target
+                    tw, tx, ty, tz = tw * n, tx * n, ty * n, tz * n
+                    self.q_target = (tw, tx, ty, tz)
+                else:
+                    tw, tx, ty, tz = self.q_target
+                # body-frame error quaternion q^-1 * q_target, as a rotation vector (small angle)
                 ew = w * tw + qx * tx + qy * ty + qz * tz
                 ex = w * tx - qx * tw - qy * tz + qz * ty
                 ey = w * ty + qx * tz - qy * tw - qz * tx
                 ez = w * tz - qx * ty + qy * tx - qz * tw
-                if ew < 0.0:
-                    ex, ey, ez = -ex, -ey, -ez
-                ex, ey, ez = 2.0 * ex, 2.0 * ey, 2.0 * ez
-                en = math.sqrt(ex * ex + ey * ey + ez * ez)
+                k = 2.0 if ew >= 0.0 else -2.0
+                ex, ey, ez = k * ex, k * ey, k * ez
+                en2 = ex * ex + ey * ey + ez * ez
                 lim = self.p.max_tilt_error_rad
-                if en > lim and self.integrate_target:
-                    # ArduPilot-like: the target may not run away from the vehicle
-                    k = lim / en
+                if en2 > lim * lim and self.integrate_target:
+                    # ArduPilot-like: the integrated target may not run away from the vehicle
+                    k = lim / math.sqrt(en2)
                     ex, ey, ez = ex * k, ey * k, ez * k
-                    h = 0.5
-                    self.q_target = _qmul((w, qx, qy, qz), _qnorm((1.0, ex * h, ey * h, ez * h)))
-                katt = self._katt
-                cmd = (ff[0] + katt[0] * ex, ff[1] + katt[1] * ey, ff[2] + katt[2] * ez)
+                    self.q_target = _qmul((w, qx, qy, qz), _qnorm((1.0, ex * 0.5, ey * 0.5, ez * 0.5)))
+                ka = self._katt
+                c0, c1, c2 = f0 + ka[0] * ex, f1 + ka[1] * ey, f2 + ka[2] * ez
             else:
-                cmd = ff
-            acc = self._acc
+                c0, c1, c2 = f0, f1, f2
             kp, ki, kd, amax, am = self._kp, self._ki, self._kd, self._amax, self._alpha_m
             integ, prev = self._integ, self._prev_rate
-            grounded = self.on_ground and self.thrust_n < self._weight_n
-            for i in 0, 1, 2:
-                e = cmd[i] - rate[i]
-                if not grounded:
-                    integ[i] += ki[i] * e * dt
-                    if integ[i] > 0.3 * amax[i]:
-                        integ[i] = 0.3 * amax[i]
-                    elif integ[i] < -0.3 * amax[i]:
-                        integ[i] = -0.3 * amax[i]
-                u = kp[i] * e + integ[i] - kd[i] * (rate[i] - prev[i]) / dt
-                if u > amax[i]:
-                    u = amax[i]
-                elif u < -amax[i]:
-                    u = -amax[i]
-                acc[i] += am[i] * (u - acc[i])
+            e0, e1, e2 = c0 - p_, c1 - q_, c2 - r_
+            if not (self.on_ground and self.thrust_n < self._weight_n):
+                i0 = integ[0] + ki[0] * e0 * dt
+                i1 = integ[1] + ki[1] * e1 * dt
+                i2 = integ[2] + ki[2] * e2 * dt
+                m0, m1, m2 = 0.3 * amax[0], 0.3 * amax[1], 0.3 * amax[2]
+                integ[0] = m0 if i0 > m0 else (-m0 if i0 < -m0 else i0)
+                integ[1] = m1 if i1 > m1 else (-m1 if i1 < -m1 else i1)
+                integ[2] = m2 if i2 > m2 else (-m2 if i2 < -m2 else i2)
+            u0 = kp[0] * e0 + integ[0] - kd[0] * (p_ - prev[0]) / dt
+            u1 = kp[1] * e1 + integ[1] - kd[1] * (q_ - prev[1]) / dt
+            u2 = kp[2] * e2 + integ[2] - kd[2] * (r_ - prev[2]) / dt
+            a0, a1, a2 = amax
+            u0 = a0 if u0 > a0 else (-a0 if u0 < -a0 else u0)
+            u1 = a1 if u1 > a1 else (-a1 if u1 < -a1 else u1)
+            u2 = a2 if u2 > a2 else (-a2 if u2 < -a2 else u2)
+            acc[0] += am[0] * (u0 - acc[0])
+            acc[1] += am[1] * (u1 - acc[1])
+            acc[2] += am[2] * (u2 - acc[2])
             thr = self.thrust_sp
             thr = 0.0 if thr < 0.0 else (1.0 if thr > 1.0 else thr)
-            self.thrust_state += self._alpha_t * (thr - self.thrust_state)
-            ts = self.thrust_state
+            ts = self.thrust_state + self._alpha_t * (thr - self.thrust_state)
+            self.thrust_state = ts
             self.thrust_n = self._thrust_scale_n * ts ** self.p.thrust_exponent if ts > 0.0 else 0.0
         else:
-            acc = self._acc
             acc[0] = acc[1] = acc[2] = 0.0
             self.thrust_state = 0.0
             self.thrust_n = 0.0
-        self._prev_rate[0], self._prev_rate[1], self._prev_rate[2] = rate
-        ix, iy, iz = self._inertia
-        # drag against the air; wind and gusts are updated at 100 Hz by `update_env`
+        prev = self._prev_rate
+        prev[0], prev[1], prev[2] = p_, q_, r_
+        if self.on_ground and self.thrust_n <= self._weight_n:
+            # resting: the ground reaction cancels the weight; no sliding, no tipping
+            self._sf_in = None
+            body.t_s += dt
+            self.t_s += dt
+            if p_ or q_ or r_ or x[3] or x[4] or x[5]:
+                body.set_state(vel_ned_m_s=(0.0, 0.0, 0.0), rate_frd_rad_s=(0.0, 0.0, 0.0))
+            return
+        # linear drag against the air; wind and gusts are updated at 100 Hz by `update_env`
         c = self.p.drag_n_per_m_s
         wn = self.wind_ned_m_s
         gu = self._gust
         f_ext = (-c * (x[3] - wn[0] - gu[0]), -c * (x[4] - wn[1] - gu[1]), -c * (x[5] - wn[2] - gu[2]))
-        torque = (acc[0] * ix, acc[1] * iy, acc[2] * iz)
-        if self.on_ground and self.thrust_n <= self._weight_n:
-            # resting: ground reaction cancels weight; no sliding, no tipping
-            self.last_specific_force_frd = _rest_sf(body, self._g)
-            body.t_s += dt
-            self.t_s += dt
-            if x[10] or x[11] or x[12] or x[3] or x[4] or x[5]:
-                body.set_state(vel_ned_m_s=(0.0, 0.0, 0.0), rate_frd_rad_s=(0.0, 0.0, 0.0))
-            return
-        body.step(dt, self.thrust_n, torque, f_ext)
+        ix, iy, iz = self._inertia
+        body.step(dt, self.thrust_n, (acc[0] * ix, acc[1] * iy, acc[2] * iz), f_ext)
         self.t_s += dt
-        self.last_specific_force_frd = body.specific_force_frd(self.thrust_n, f_ext)
-        x = body.x
-        if x[2] >= self.ground_d_m:
+        self._sf_in = (self.thrust_n, f_ext)   # specific force computed only when asked
+        if body.x[2] >= self.ground_d_m:
             self._touch_down()
         else:
             self.on_ground = False
+
+    @property
+    def last_specific_force_frd(self) -> Vec3:
+        """What the accelerometer reads now (m/s^2, FRD): non-gravitational force / mass."""
+        sf = self._sf_in
+        if sf is None:
+            return (0.0, 0.0, -self._g)
+        return self.body.specific_force_frd(sf[0], sf[1])
 
     def _touch_down(self) -> None:
         body = self.body
@@ -351,11 +368,6 @@ class Vehicle:
     @property
     def landed(self) -> bool:
         return self.on_ground and self.thrust_n < self._weight_n
-
-
-def _rest_sf(body: RigidBody, g: float) -> Vec3:
-    """Specific force (FRD) of a body resting level on the ground: the reaction, -g along z."""
-    return (0.0, 0.0, -g)
 
 
 def _qmul(a: Quat, b: Quat) -> Quat:
