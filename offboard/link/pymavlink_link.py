@@ -15,6 +15,8 @@ Per-tick methods never raise: bad bytes and bad samples are counted and dropped.
 from __future__ import annotations
 
 import math
+import select
+import time
 from typing import Callable
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -462,6 +464,17 @@ class PymavlinkLink:
         self._last_sample_t = t_s
         self.stats.samples += 1
         return obs
+
+    def wait_readable(self, timeout_s: float) -> None:
+        """Block up to timeout_s for input (select on the socket); the real-time driver's sleep."""
+        fd = self.transport.fileno()
+        if fd is None:
+            time.sleep(min(max(timeout_s, 0.0), 0.001))
+            return
+        try:
+            select.select([fd], [], [], max(timeout_s, 0.0))
+        except (OSError, ValueError):
+            time.sleep(min(max(timeout_s, 0.0), 0.001))
 
     def close(self) -> None:
         try:

@@ -44,3 +44,45 @@ def command_in_envelope(cmd: Command, limits) -> bool:
     return (math.hypot(wx, wy) <= limits.max_rate_rad_s + 1e-9
             and abs(wz) <= limits.max_yaw_rate_rad_s + 1e-9
             and limits.thrust_min_norm - 1e-12 <= cmd.thrust_norm <= limits.thrust_max_norm + 1e-12)
+
+
+def clamp_to_envelope(cmd: Command, obs: Observation | None, limits, hover_norm: float) -> tuple[Command, bool]:
+    """The last gate before the wire: returns (command inside the envelope, changed?).
+
+    Non-finite -> the level-hold command. Roll/pitch rate norm and yaw rate clipped, thrust
+    clipped to [thrust_min, thrust_max]; past max_tilt the rate component that tilts further is
+    removed (same rule as the controller, applied again because this gate also guards
+    hold commands and any future command source)."""
+    try:
+        wx, wy, wz = (float(c) for c in cmd.rate_frd_rad_s)
+        th = float(cmd.thrust_norm)
+    except Exception:  # noqa: BLE001 - malformed command object
+        return level_hold_command(obs, hover_norm, limits), True
+    if not _finite(wx, wy, wz, th):
+        return level_hold_command(obs, hover_norm, limits), True
+    changed = False
+    if obs is not None and len(obs.q_wxyz) == 4 and _finite(*obs.q_wxyz):
+        w, x, y, z = obs.q_wxyz
+        n2 = w * w + x * x + y * y + z * z
+        if n2 > 1e-12:
+            gb1, gb2 = 2.0 * (x * z - w * y) / n2, 2.0 * (y * z + w * x) / n2
+            gb3 = 1.0 - 2.0 * (x * x + y * y) / n2
+            if gb3 < math.cos(math.radians(limits.max_tilt_deg)):
+                dcos = gb1 * wy - gb2 * wx  # d(cos tilt)/dt
+                nn = gb1 * gb1 + gb2 * gb2
+                if dcos < 0.0 and nn > 1e-12:
+                    k = dcos / nn
+                    wx, wy = wx + k * gb2, wy - k * gb1
+                    changed = True
+    mr = limits.max_rate_rad_s
+    nxy = math.hypot(wx, wy)
+    if nxy > mr:
+        wx, wy, changed = wx * mr / nxy, wy * mr / nxy, True
+    my = limits.max_yaw_rate_rad_s
+    if abs(wz) > my:
+        wz, changed = math.copysign(my, wz), True
+    if th < limits.thrust_min_norm or th > limits.thrust_max_norm:
+        th, changed = min(max(th, limits.thrust_min_norm), limits.thrust_max_norm), True
+    if not changed:
+        return cmd, False
+    return Command(cmd.t_s, (wx, wy, wz), th), True

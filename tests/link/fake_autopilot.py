@@ -54,6 +54,7 @@ class FakeAutopilot:
         self.acks: list[tuple[int, int]] = []
         self.nan_attitude = False
         self.events: list[tuple[float, str]] = []
+        self.bad_setpoints = 0  # non-finite or wrong type_mask SET_ATTITUDE_TARGETs seen
         self.frozen = False  # tests: hold the state as set, only time runs
 
     # ------------------------------------------------------------------ wire
@@ -147,9 +148,10 @@ class FakeAutopilot:
                 self.params[name] = m.param_value
                 self._send(self.mav.param_value_encode(name.encode(), self.params[name], 9, len(self.params), 0))
         elif t == "SET_ATTITUDE_TARGET":
-            assert m.type_mask == 128, m.type_mask
             vals = (m.body_roll_rate, m.body_pitch_rate, m.body_yaw_rate, m.thrust)
-            assert all(math.isfinite(v) for v in vals), vals
+            if m.type_mask != 128 or not all(math.isfinite(v) for v in vals):
+                self.bad_setpoints += 1
+                return
             if self.autopilot == "ardupilot" and self.mode not in ("GUIDED", "GUIDED_NOGPS"):
                 return  # silently ignored
             self.sp = (self.t_s, vals[:3], vals[3])
@@ -246,6 +248,12 @@ class FakeAutopilot:
         out = bytes(self.out)
         self.out.clear()
         return out
+
+    @property
+    def truth(self):
+        from types import SimpleNamespace
+        return SimpleNamespace(pos_ned_m=tuple(self.pos), vel_ned_m_s=tuple(self.vel), q_wxyz=self.q,
+                               rate_frd_rad_s=tuple(self.rate))
 
     @property
     def landed(self):

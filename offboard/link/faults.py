@@ -1,0 +1,67 @@
+"""Wire-level fault injection for lockstep runs: sits between the simulated vehicle's bytes and
+the link (and between our bytes and the vehicle). Used by `offboard sim --fault` and tests.
+
+Modes (combinable): drop_in (all vehicle->us bytes: link loss), drop_out (us->vehicle),
+drop_telemetry (attitude / position streams only; heartbeats, acks, params still pass),
+nan_attitude (ATTITUDE_QUATERNION / ATTITUDE re-encoded with NaN fields, CRC valid).
+"""
+
+from __future__ import annotations
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+TELEMETRY_IDS = {mavlink.MAVLINK_MSG_ID_ATTITUDE, mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
+                 mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, mavlink.MAVLINK_MSG_ID_HIGHRES_IMU,
+                 mavlink.MAVLINK_MSG_ID_ODOMETRY, mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT}
+
+
+class WireFaults:
+    def __init__(self):
+        self.drop_in = False
+        self.drop_out = False
+        self.drop_telemetry = False
+        self.nan_attitude = False
+        self._parser = mavlink.MAVLink(None)
+        self._parser.robust_parsing = True
+        self._enc: dict[tuple[int, int], mavlink.MAVLink] = {}
+        self.dropped_in = 0
+        self.corrupted = 0
+
+    @property
+    def active(self) -> bool:
+        return self.drop_in or self.drop_telemetry or self.nan_attitude
+
+    def filter_in(self, data: bytes) -> bytes:
+        if not data:
+            return data
+        msgs = self._parser.parse_buffer(data) or []  # always parse: keeps packet framing
+        if self.drop_in:
+            self.dropped_in += len(msgs)
+            return b""
+        if not (self.drop_telemetry or self.nan_attitude):
+            return b"".join(bytes(m.get_msgbuf()) for m in msgs if m.get_msgId() >= 0)
+        out = []
+        for m in msgs:
+            mid = m.get_msgId()
+            if mid < 0:
+                continue
+            if self.drop_telemetry and mid in TELEMETRY_IDS:
+                self.dropped_in += 1
+                continue
+            if self.nan_attitude and mid in (mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, mavlink.MAVLINK_MSG_ID_ATTITUDE):
+                key = (m.get_srcSystem(), m.get_srcComponent())
+                enc = self._enc.setdefault(key, mavlink.MAVLink(None, srcSystem=key[0], srcComponent=key[1]))
+                nan = float("nan")
+                if mid == mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION:
+                    m2 = enc.attitude_quaternion_encode(m.time_boot_ms, nan, nan, nan, nan, m.rollspeed, m.pitchspeed, m.yawspeed)
+                else:
+                    m2 = enc.attitude_encode(m.time_boot_ms, nan, nan, nan, m.rollspeed, m.pitchspeed, m.yawspeed)
+                out.append(bytes(m2.pack(enc)))
+                enc.seq = (enc.seq + 1) % 256
+                self.corrupted += 1
+                continue
+            out.append(bytes(m.get_msgbuf()))
+        return b"".join(out)
+
+    def filter_out(self, data: bytes) -> bytes:
+        return b"" if self.drop_out else data

@@ -1,0 +1,441 @@
+"""The mission state machine: one `step(now_s, obs)` per loop tick, no clock or I/O of its own.
+
+    connect -> telemetry -> [takeoff] -> acquire -> prestream -> engage -> servo -> handback -> done
+
+It talks to the vehicle only through a VehicleLink's non-blocking calls, so the same machine is
+driven by the lockstep SIM clock (tests, `offboard sim`) or by wall time (`offboard fly`).
+
+Safety rules (each one has a test that injects its fault):
+- target unseen > target_timeout_s, or telemetry stale > telemetry_timeout_s (including bad
+  samples dropped): stream a level hover hold and switch to the autopilot's hold mode; stop
+  streaming once the autopilot confirms it (outcome hold:<kind>).
+- no MAVLink traffic > link_timeout_s: stop sending at once and report; the autopilot's own
+  failsafe (offboard loss) takes over (aborted:link-lost).
+- the vehicle leaves offboard while we servo (pilot switch): stop sending at once, reset the
+  controller, report (aborted:pilot-takeover).
+- every setpoint passes clamp_to_envelope (finite, rate, thrust, tilt) before the wire.
+- stop(reason) (Ctrl-C, end of run) always goes through handback: never left in offboard
+  without a stream.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from offboard.config import Config
+from offboard.control.controller import Controller
+from offboard.link.base import Pending, VehicleLink
+from offboard.safety.envelope import clamp_to_envelope, level_hold_command
+from offboard.safety.watchdog import Watchdog
+from offboard.types import Command, ControllerStatus, Observation
+
+STATES = ("connect", "telemetry", "takeoff", "acquire", "prestream", "engage", "servo", "handback", "done")
+
+
+@dataclass(frozen=True)
+class MissionParams:
+    """Timing of the mission (s, on the driving clock) and what to do.
+
+    takeoff_alt_m: None = the vehicle is already flying (fly without --takeoff).
+    servo_duration_s: how long to servo before handing back (None: until stop()).
+    handback: generic mode to hand the vehicle to at the end ('hold' or 'land').
+    """
+
+    takeoff_alt_m: float | None = 3.0
+    servo_duration_s: float | None = 30.0
+    handback: str = "hold"
+    connect_timeout_s: float = 10.0
+    telemetry_timeout_s: float = 10.0
+    takeoff_timeout_s: float = 60.0
+    acquire_timeout_s: float = 15.0
+    acquire_samples: int = 5
+    prestream_s: float = 1.2            # PX4 wants ~1 s of stream before OFFBOARD is allowed
+    engage_timeout_s: float = 5.0
+    handback_timeout_s: float = 5.0
+    link_timeout_s: float = 1.5
+    retry_s: float = 0.5                # re-send an unanswered / refused mode or arm request
+    min_telemetry_hz: float = 20.0
+
+
+@dataclass(slots=True)
+class Failsafe:
+    t_s: float
+    kind: str
+    action: str
+    message: str
+
+
+@dataclass(slots=True)
+class Transition:
+    t_s: float
+    src: str
+    dst: str
+    reason: str
+
+
+@dataclass(slots=True)
+class Tick:
+    """What one step did: the setpoint sent (None: nothing on the wire) and controller status."""
+
+    command: Command | None = None
+    status: ControllerStatus | None = None
+
+
+class Mission:
+    """Drive one flight. Read `state`, `outcome`, `failsafes`, `transitions` from outside."""
+
+    def __init__(self, cfg: Config, link: VehicleLink, params: MissionParams = MissionParams()):
+        self.cfg = cfg
+        self.link = link
+        self.p = params
+        self.state = "connect"
+        self.outcome: str | None = None      # 'done' | 'hold:<kind>' | 'aborted:<reason>'
+        self.message = ""
+        self.failsafes: list[Failsafe] = []
+        self.transitions: list[Transition] = []
+        self.controller: Controller | None = None
+        self.engaged_s: float | None = None  # when servo began (driving clock)
+        self.engaged_t_vehicle_s: float | None = None
+        self.hover_norm = cfg.vehicle.hover_thrust_norm
+        self.hover_source = "config"
+        self.watchdog = Watchdog(cfg.safety.telemetry_timeout_s, cfg.safety.target_timeout_s, params.link_timeout_s)
+        self.last_obs: Observation | None = None
+        self.last_obs_s: float | None = None
+        self.last_cmd: Command | None = None
+        self.setpoints_sent = 0
+        self.servo_setpoints = 0
+        self.envelope_clamps = 0
+        self._entered_s = 0.0
+        self._pending: Pending | None = None
+        self._pending_s = -math.inf
+        self._sub = ""
+        self._seen = 0
+        self._stop_reason: str | None = None
+        self._handback_reason = ""
+        self._handback_kind = ""
+        self._telemetry_n = 0
+        self._home_down_m: float | None = None
+        self._complete = False
+
+    # ---------------------------------------------------------------- external requests
+    def stop(self, reason: str = "interrupted") -> None:
+        """Finish as soon as safely possible (Ctrl-C, end of run): always through handback."""
+        if self._stop_reason is None:
+            self._stop_reason = reason
+
+    def complete(self) -> None:
+        """The servo goal is reached (the caller judged it): hand back with outcome 'done'."""
+        self._complete = True
+
+    @property
+    def finished(self) -> bool:
+        return self.state == "done"
+
+    @property
+    def streaming(self) -> bool:
+        return self.state in ("prestream", "engage", "servo", "handback") and self._streaming
+
+    # ---------------------------------------------------------------- helpers
+    def _go(self, now_s: float, dst: str, reason: str = "") -> None:
+        self.transitions.append(Transition(now_s, self.state, dst, reason))
+        self.state = dst
+        self._entered_s = now_s
+        self._pending = None
+        self._pending_s = -math.inf
+        self._sub = ""
+
+    def _finish(self, now_s: float, outcome: str, message: str) -> None:
+        self.outcome = outcome
+        self.message = message
+        self._streaming = False
+        self._go(now_s, "done", outcome)
+
+    def _failsafe(self, now_s: float, kind: str, action: str, message: str) -> None:
+        t = now_s - self.engaged_s if self.engaged_s is not None else now_s
+        self.failsafes.append(Failsafe(t, kind, action, message))
+
+    def _request(self, now_s: float, make) -> Pending | None:
+        """(Re)issue a request every retry_s until the caller sees its effect."""
+        if self._pending is None or (self._pending.done and now_s - self._pending_s >= self.p.retry_s):
+            self._pending = make()
+            self._pending_s = now_s
+        return self._pending
+
+    def _send(self, now_s: float, cmd: Command, obs: Observation | None) -> Command | None:
+        safe, changed = clamp_to_envelope(cmd, obs, self.cfg.limits, self.hover_norm)
+        if changed:
+            self.envelope_clamps += 1
+        if self.link.send_setpoint(safe, now_s):
+            self.setpoints_sent += 1
+            if self.state == "servo":
+                self.servo_setpoints += 1
+            self.last_cmd = safe
+            return safe
+        return None
+
+    def _hold_cmd(self, now_s: float) -> Command:
+        fresh = self.last_obs is not None and self.last_obs_s is not None and \
+            now_s - self.last_obs_s <= self.cfg.safety.telemetry_timeout_s
+        # stale attitude: zero rates (integrating a P law on an old attitude could tilt us away)
+        return level_hold_command(self.last_obs if fresh else None, self.hover_norm, self.cfg.limits)
+
+    def _update_hover(self) -> None:
+        h = self.link.hover_thrust_norm
+        if h is not None and self.hover_source != "autopilot":
+            self.hover_norm = h
+            self.hover_source = "autopilot"
+
+    def _altitude_m(self) -> float | None:
+        if self.last_obs is None or self.last_obs.pos_ned_m is None:
+            return None
+        ref = self._home_down_m if self._home_down_m is not None else 0.0
+        return ref - self.last_obs.pos_ned_m[2]
+
+    # ---------------------------------------------------------------- the tick
+    def step(self, now_s: float, obs: Observation | None) -> Tick:
+        """One tick. obs: the newest valid observation since the last tick (with bearings, or
+        bearings None when the target is not seen), or None. Never raises."""
+        try:
+            return self._step(now_s, obs)
+        except Exception as exc:  # noqa: BLE001 - per-tick code must not raise
+            # a bug here must not leave the vehicle in offboard without a stream
+            if self.state not in ("handback", "done"):
+                self._failsafe(now_s, "internal-error", "handback", f"{type(exc).__name__}: {exc}")
+                self._handback_reason, self._handback_kind = f"internal error: {exc}", "internal-error"
+                self._go(now_s, "handback", "internal error")
+            return Tick()
+
+    _streaming = False
+    _hb_from_offboard = False
+
+    def _step(self, now_s: float, obs: Observation | None) -> Tick:
+        link = self.link
+        lrx = link.last_rx_s
+        if lrx is not None:
+            self.watchdog.note_rx(lrx)
+        if obs is not None:
+            self.last_obs, self.last_obs_s = obs, now_s
+            self.watchdog.note_observation(now_s, obs.bearings_frd is not None)
+            self._telemetry_n += 1
+        if link.stats.samples_dropped > self.watchdog.dropped:
+            self.watchdog.dropped = link.stats.samples_dropped
+            self.watchdog.last_drop_reason = getattr(link, "last_drop_reason", "") or "bad sample"
+        self._update_hover()
+        st = self.state
+        if st == "done":
+            return Tick()
+        if self._stop_reason is not None and st not in ("handback",):
+            reason = self._stop_reason
+            if st in ("prestream", "engage", "servo"):
+                self._failsafe(now_s, "stop", "handback", f"stop requested: {reason}")
+                self._handback_reason, self._handback_kind = reason, "stopped"
+                self._go(now_s, "handback", reason)
+                return self._handback(now_s)
+            # nothing of ours is flying the vehicle: leave it in whatever mode it is in
+            self._finish(now_s, f"aborted:{reason}", f"stopped before servo ({reason})")
+            return Tick()
+        return getattr(self, "_" + st)(now_s)
+
+    def _connect(self, now_s: float) -> Tick:
+        if self.link.info is not None:
+            self._go(now_s, "telemetry", f"{self.link.info.autopilot} system {self.link.info.system_id}")
+            self._telemetry_n = 0
+            self.link.request_telemetry(self.cfg.control.rate_hz, now_s)
+            self._pending_s = now_s
+        elif now_s - self._entered_s > self.p.connect_timeout_s:
+            self._finish(now_s, "aborted:no-heartbeat", f"no autopilot heartbeat within {self.p.connect_timeout_s:g} s")
+        return Tick()
+
+    def _telemetry(self, now_s: float) -> Tick:
+        el = now_s - self._entered_s
+        if el >= 1.0 and self._telemetry_n >= self.p.min_telemetry_hz * 0.5 and self.last_obs is not None:
+            if self.link.hover_thrust_norm is None and el < 3.0:
+                if now_s - self._pending_s >= 1.0:
+                    self._ask_hover(now_s)
+                    self._pending_s = now_s
+                return Tick()
+            self.watchdog.arm(now_s)
+            nxt = "takeoff" if self.p.takeoff_alt_m is not None else "acquire"
+            if nxt == "acquire" and not self.link.armed:
+                self._finish(now_s, "aborted:not-armed", "vehicle is not armed and no takeoff was requested")
+                return Tick()
+            self._go(now_s, nxt, f"telemetry flowing, hover thrust {self.hover_norm:.3f} ({self.hover_source})")
+            return Tick()
+        if now_s - self._pending_s >= 1.0:  # ask again: a request may have been lost
+            self.link.request_telemetry(self.cfg.control.rate_hz, now_s)
+            self._ask_hover(now_s)
+            self._pending_s = now_s
+            self._telemetry_n = 0 if el < 1.0 else self._telemetry_n
+        if el > self.p.telemetry_timeout_s:
+            self._finish(now_s, "aborted:no-telemetry",
+                         f"telemetry did not arrive within {self.p.telemetry_timeout_s:g} s "
+                         f"({self._telemetry_n} usable samples; {self.link.stats.samples_dropped} dropped)")
+        return Tick()
+
+    def _ask_hover(self, now_s: float) -> None:
+        req = getattr(self.link, "request_param", None)
+        info = self.link.info
+        if req is not None and info is not None:
+            req("MPC_THR_HOVER" if info.autopilot == "px4" else "MOT_THST_HOVER", now_s)
+
+    def _takeoff(self, now_s: float) -> Tick:
+        link, p = self.link, self.p
+        if now_s - self._entered_s > p.takeoff_timeout_s:
+            self._finish(now_s, "aborted:takeoff-failed", f"takeoff not complete after {p.takeoff_timeout_s:g} s ({self._sub})")
+            return Tick()
+        if self._sub == "":
+            self._sub = "mode"
+        if self._sub == "mode":
+            if link.mode_is("takeoff"):
+                self._sub, self._pending = "arm", None
+                if self.last_obs is not None and self.last_obs.pos_ned_m is not None:
+                    self._home_down_m = self.last_obs.pos_ned_m[2]
+            else:
+                self._request(now_s, lambda: link.set_mode("takeoff", now_s))
+        if self._sub == "arm":
+            if link.armed:
+                self._sub, self._pending = "command", None
+            else:
+                self._request(now_s, lambda: link.arm(True, now_s))
+        if self._sub == "command":
+            pend = self._request(now_s, lambda: link.takeoff(p.takeoff_alt_m, now_s))
+            if pend is not None and pend.ok:
+                self._sub, self._pending = "climb", None
+            elif not link.armed and pend is not None and pend.done:
+                self._sub, self._pending = "arm", None  # disarmed again (e.g. DISARM_DELAY)
+        if self._sub == "climb":
+            alt = self._altitude_m()
+            o = self.last_obs
+            if alt is not None and o is not None and alt >= 0.92 * p.takeoff_alt_m and abs(o.vel_ned_m_s[2]) < 0.3:
+                self._go(now_s, "acquire", f"took off to {alt:.2f} m")
+        return Tick()
+
+    def _acquire(self, now_s: float) -> Tick:
+        o = self.last_obs
+        if o is not None and self.last_obs_s == now_s:
+            self._seen = self._seen + 1 if o.bearings_frd is not None else 0
+        if self._seen >= self.p.acquire_samples:
+            self._go(now_s, "prestream", "target in view")
+            self._pending = self.link.prepare_offboard(now_s)
+            self._streaming = True
+            return self._prestream(now_s)
+        if now_s - self._entered_s > self.p.acquire_timeout_s:
+            self._finish(now_s, "aborted:target-not-found", f"target not in view within {self.p.acquire_timeout_s:g} s")
+        return Tick()
+
+    def _stream_hold(self, now_s: float) -> Tick:
+        return Tick(self._send(now_s, self._hold_cmd(now_s), self.last_obs))
+
+    def _prestream(self, now_s: float) -> Tick:
+        tick = self._stream_hold(now_s)
+        pend = self._pending
+        if pend is not None and pend.done and not pend.ok:
+            self._streaming = False
+            self._finish(now_s, "aborted:offboard-not-ready", pend.describe())
+            return tick
+        verdict = self.watchdog.check(now_s)
+        if verdict.problem in ("link-lost", "telemetry-stale"):
+            self._streaming = False
+            self._failsafe(now_s, verdict.problem, "stop", verdict.message)
+            self._finish(now_s, f"aborted:{verdict.problem}", verdict.message)
+            return tick
+        if (pend is None or pend.ok) and now_s - self._entered_s >= self.p.prestream_s:
+            self._go(now_s, "engage", f"streamed {self.p.prestream_s:g} s of hover setpoints")
+        return tick
+
+    def _engage(self, now_s: float) -> Tick:
+        tick = self._stream_hold(now_s)
+        link = self.link
+        if link.mode_is("offboard"):
+            self.controller = Controller(self.cfg, self.hover_norm)
+            self.controller.reset(self.last_obs)  # thrust state starts at hover (u = m g)
+            self.engaged_s = now_s
+            self.engaged_t_vehicle_s = self.last_obs.t_s if self.last_obs is not None else None
+            self.watchdog.arm(now_s)
+            self._go(now_s, "servo", f"vehicle in {link.mode_name}")
+            return tick
+        verdict = self.watchdog.check(now_s)
+        if verdict.problem == "link-lost":
+            self._streaming = False
+            self._failsafe(now_s, verdict.problem, "stop", verdict.message)
+            self._finish(now_s, "aborted:link-lost", verdict.message)
+            return tick
+        if now_s - self._entered_s > self.p.engage_timeout_s:
+            msg = self._pending.describe() if self._pending is not None else "no answer"
+            self._failsafe(now_s, "offboard-rejected", "handback", f"offboard mode refused: {msg}")
+            self._handback_reason, self._handback_kind = f"offboard refused: {msg}", "offboard-rejected"
+            self._go(now_s, "handback", "offboard refused")
+            return tick
+        self._request(now_s, lambda: link.set_mode("offboard", now_s))
+        return tick
+
+    def _servo(self, now_s: float) -> Tick:
+        link = self.link
+        verdict = self.watchdog.check(now_s)
+        if verdict.problem == "link-lost":
+            # nothing we send arrives; the autopilot's offboard-loss failsafe takes over
+            self._failsafe(now_s, "link-lost", "stop sending; autopilot failsafe", verdict.message)
+            self._finish(now_s, "aborted:link-lost", verdict.message + "; stopped sending, the autopilot's own failsafe takes over")
+            return Tick()
+        if not link.mode_is("offboard") and link.mode_name is not None:
+            # the pilot (or the autopilot) took the vehicle: stop at once, never fight the mode
+            if self.controller is not None:
+                self.controller.state.engaged = False
+            msg = f"vehicle left offboard (now {link.mode_name}); stopped sending"
+            self._failsafe(now_s, "pilot-takeover", "stop sending", msg)
+            self._finish(now_s, "aborted:pilot-takeover", msg)
+            return Tick()
+        if verdict.problem is not None:
+            self._failsafe(now_s, verdict.problem, f"level hold, then {self.p.handback}", verdict.message)
+            self._handback_reason, self._handback_kind = verdict.message, verdict.problem
+            self._go(now_s, "handback", verdict.problem)
+            return self._handback(now_s)
+        if self._complete or (self.p.servo_duration_s is not None and now_s - self.engaged_s >= self.p.servo_duration_s):
+            self._handback_reason = "goal reached" if self._complete else "servo duration elapsed"
+            self._handback_kind = "done"
+            self._go(now_s, "handback", self._handback_reason)
+            return self._handback(now_s)
+        o = self.last_obs
+        if o is not None and self.last_obs_s == now_s and o.bearings_frd is not None and self.controller is not None:
+            cmd, status = self.controller.step(o)
+            return Tick(self._send(now_s, cmd, o), status)
+        # no new sample this tick: repeat the last setpoint so the stream stays continuous
+        if self.last_cmd is not None:
+            return Tick(self._send(now_s, self.last_cmd, o))
+        return self._stream_hold(now_s)
+
+    def _handback(self, now_s: float) -> Tick:
+        link = self.link
+        target = self.p.handback
+        if self._stop_reason is not None and self._handback_kind in ("", "stopped"):
+            self._handback_kind = "stopped"
+        if self.watchdog.check(now_s).problem == "link-lost":
+            self._failsafe(now_s, "link-lost", "stop sending; autopilot failsafe", "link lost during hand-back")
+            self._finish(now_s, "aborted:link-lost", "link lost during hand-back; the autopilot's own failsafe takes over")
+            return Tick()
+        if link.mode_is(target):
+            self._finish(now_s, self._handback_outcome(), f"handed back in {link.mode_name}: {self._handback_reason}")
+            return Tick()
+        if self._sub == "":
+            self._hb_from_offboard = link.mode_is("offboard")
+        elif self._hb_from_offboard and link.mode_name is not None and not link.mode_is("offboard") \
+                and not link.mode_is("land"):
+            # it left offboard for a mode we did not ask for (pilot, autopilot failsafe): it is
+            # theirs now; streaming on or re-requesting hold would fight them
+            self._finish(now_s, self._handback_outcome(), f"vehicle in {link.mode_name}: {self._handback_reason}")
+            return Tick()
+        tick = self._stream_hold(now_s)  # keep the stream alive until the autopilot holds
+        if now_s - self._entered_s > self.p.handback_timeout_s and target != "land":
+            target = "land"  # hold refused: land is the last resort
+        self._request(now_s, lambda: link.set_mode(target, now_s))
+        self._sub = "sent"
+        return tick
+
+    def _handback_outcome(self) -> str:
+        k = self._handback_kind
+        if k == "done":
+            return "done"
+        if k == "stopped":
+            return f"aborted:{self._stop_reason or 'interrupted'}"
+        return f"hold:{k}"
