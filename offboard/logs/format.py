@@ -29,7 +29,12 @@ import json
 import math
 from typing import Any
 
+from offboard.errors import LogError
 from offboard.types import Command, ControllerStatus, Observation
+
+
+class LogTruncated(LogError):
+    """The log ends inside a record (a crash or a cut copy): everything before it is good."""
 
 FORMAT_NAME = "offboard-log"
 FORMAT_VERSION = 1

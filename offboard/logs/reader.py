@@ -85,7 +85,7 @@ class OwnLog:
             end = data.find(b"\n", pos)
             line_no += 1
             if end < 0:
-                self.error = LogError(f"{self.path}: truncated at byte {pos} (line {line_no}): the last record is "
+                self.error = fmt.LogTruncated(f"{self.path}: truncated at byte {pos} (line {line_no}): the last record is "
                                       f"incomplete ({n - pos} bytes, no newline); the {line_no - 2} records before it were read", pos)
                 return
             try:

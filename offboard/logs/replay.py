@@ -24,7 +24,7 @@ from typing import Any
 from offboard.config import Config, config_from_dict, load_config
 from offboard.control.controller import Controller
 from offboard.errors import ConfigError
-from offboard.logs.format import same_float
+from offboard.logs.format import LogTruncated, same_float
 from offboard.logs.series import FlightSeries
 from offboard.safety.envelope import command_in_envelope
 from offboard.types import Command, ControllerStatus, Observation
@@ -265,7 +265,7 @@ def replay(source, cfg: Config, features=None, collect: bool = False,
     err = getattr(source, "error", None)
     if err is not None:
         r.res.log_error = {"message": str(err), "offset": err.offset,
-                           "kind": "truncated" if "truncated" in str(err) else "corrupt"}
+                           "kind": "truncated" if isinstance(err, LogTruncated) else "corrupt"}
     if r.series is not None:
         s = r.series
         meta = source.meta or {}

@@ -14,6 +14,7 @@ rates and velocity have all been seen. Units are converted to SI/radians, frames
 
 from __future__ import annotations
 
+import atexit
 import lzma
 import math
 import shutil
@@ -24,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from offboard.errors import LogError
+from offboard.logs.format import LogTruncated
 from offboard.frames import euler_to_quat
 from offboard.types import Observation
 
@@ -62,6 +64,7 @@ def open_log(path: str | Path, tmpdir: str | Path | None = None):
         raise LogError(f"{p}: no such file or folder", 0)
     if p.suffix == ".xz":
         tmp = Path(tempfile.mkdtemp(prefix="offboard-log-", dir=tmpdir))
+        atexit.register(shutil.rmtree, tmp, True)
         out = tmp / p.stem
         try:
             with lzma.open(p) as src, open(out, "wb") as dst:
@@ -124,7 +127,7 @@ class TlogSource:
         mode = None
         while pos < n:
             if n - pos < 10:
-                self.error = LogError(f"{self.path}: truncated at byte {pos}: {n - pos} bytes left, too few for a packet; "
+                self.error = LogTruncated(f"{self.path}: truncated at byte {pos}: {n - pos} bytes left, too few for a packet; "
                                       f"{self.packets} packets before it were read", pos)
                 return
             magic = data[pos + 8]
@@ -141,7 +144,7 @@ class TlogSource:
                 return
             end = pos + 8 + size
             if end > n:
-                self.error = LogError(f"{self.path}: truncated at byte {pos}: packet needs {size} bytes, "
+                self.error = LogTruncated(f"{self.path}: truncated at byte {pos}: packet needs {size} bytes, "
                                       f"{n - pos - 8} left; {self.packets} packets before it were read", pos)
                 return
             if magic == 0xFD:
@@ -368,5 +371,6 @@ class BinSource:
                 if m.Name == "MOT_THST_HOVER" and 0.0 < m.Value < 1.0:
                     self.meta["hover_thrust_norm"] = float(m.Value)
         if r.offset < self.size_bytes - 3:
-            self.error = LogError(f"{self.path}: reading stopped at byte {r.offset} of {self.size_bytes} "
-                                  f"(truncated or corrupt DataFlash data)", r.offset)
+            # DFReader stops when what is left is shorter than the record it starts: a cut tail
+            self.error = LogTruncated(f"{self.path}: truncated at byte {r.offset}: the last {self.size_bytes - r.offset} "
+                                      f"bytes are an incomplete record (ignored)", r.offset)
