@@ -15,10 +15,13 @@ rates and velocity have all been seen. Units are converted to SI/radians, frames
 from __future__ import annotations
 
 import atexit
+import contextlib
 import lzma
 import math
+import os
 import shutil
 import struct
+import sys
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -301,6 +304,21 @@ class UlogSource:
 
 
 # --------------------------------------------------------------------------------------
+@contextlib.contextmanager
+def _quiet_stderr():
+    """Silence file descriptor 2 (pymavlink's indexer prints from C and Python alike)."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 2)
+            yield
+    finally:
+        sys.stderr.flush()
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
 class BinSource:
     """An ArduPilot DataFlash log (pymavlink DFReader). Clock: IMU instance 0 (GyrX..Z rad/s,
     AccX..Z m/s^2, FRD), falling back to RATE (R, P, Y in deg/s) when there is no IMU.
@@ -321,9 +339,36 @@ class BinSource:
         self.error: LogError | None = None
         self.meta: dict[str, Any] = {"source": "bin"}
         try:
-            self._r = DFReader.DFReader_binary(str(self.path), zero_time_base=False)
+            with _quiet_stderr():  # DFReader prints a line per bad byte; we report the first
+                self._r = DFReader.DFReader_binary(str(self.path), zero_time_base=False)
         except Exception as exc:  # noqa: BLE001 - DFReader raises assorted types on bad files
             raise LogError(f"{self.path}: cannot parse DataFlash log: {type(exc).__name__}: {exc}", 0) from None
+        self.first_bad = self._first_gap()
+
+    def _first_gap(self) -> int | None:
+        """Byte offset of the first damage: where a record should start (right after the one
+        before) but none does. DFReader skips such bytes and resyncs; we stop there instead."""
+        import numpy as np
+
+        r = self._r
+        starts, ends = [], []
+        for mtype, offs in enumerate(r.offsets):
+            if offs and mtype in r.formats:
+                a = np.asarray(offs, dtype=np.int64)
+                starts.append(a)
+                ends.append(a + r.formats[mtype].len)
+        if not starts:
+            self.good_end = 0
+            return 0
+        st, en = np.concatenate(starts), np.concatenate(ends)
+        order = np.argsort(st, kind="stable")
+        st, en = st[order], en[order]
+        if st[0] != 0:
+            return 0
+        # where good data ends: a last record cut short, or trailing bytes that start none
+        self.good_end = int(st[-1]) if en[-1] > r.data_len else int(en[-1])
+        bad = np.nonzero(st[1:] != en[:-1])[0]
+        return int(en[bad[0]]) if len(bad) else None
 
     def events(self) -> Iterator[tuple[str, Any]]:
         r = self._r
@@ -332,6 +377,7 @@ class BinSource:
         have_imu = "IMU" in r.name_to_id
         mode = None
         d2r = math.pi / 180.0
+        bad = self.first_bad
         while True:
             try:
                 m = r.recv_match(type=self.TYPES)
@@ -340,6 +386,10 @@ class BinSource:
                 return
             if m is None:
                 break
+            if bad is not None and r.offset > bad:
+                self.error = LogError(f"{self.path}: corrupt at byte {bad}: no DataFlash record starts there "
+                                      f"(bad header); reading stopped, the records before it were used", bad)
+                return
             self.position = r.offset
             typ = m.get_type()
             if typ == "XKQ":
@@ -370,7 +420,7 @@ class BinSource:
             elif typ == "PARM":
                 if m.Name == "MOT_THST_HOVER" and 0.0 < m.Value < 1.0:
                     self.meta["hover_thrust_norm"] = float(m.Value)
-        if r.offset < self.size_bytes - 3:
-            # DFReader stops when what is left is shorter than the record it starts: a cut tail
-            self.error = LogTruncated(f"{self.path}: truncated at byte {r.offset}: the last {self.size_bytes - r.offset} "
-                                      f"bytes are an incomplete record (ignored)", r.offset)
+        end = getattr(self, "good_end", self.size_bytes)
+        if end < self.size_bytes:
+            self.error = LogTruncated(f"{self.path}: truncated at byte {end}: the last {self.size_bytes - end} "
+                                      f"bytes are an incomplete record (ignored)", end)
