@@ -1,0 +1,228 @@
+"""Real-time loopback serving: pymavlink and the mavsdk package attach unchanged.
+
+Each test runs the stub in a thread on non-default ports and stops by itself (timeouts
+everywhere). Real time: a few seconds each.
+"""
+
+from __future__ import annotations
+
+import math
+import socket
+import time
+
+import pytest
+from pymavlink import mavutil
+
+from sitl.server import SimVehicle, TcpServer, UdpServer
+
+pytestmark = pytest.mark.slow
+
+
+def _free_udp() -> int:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    p = s.getsockname()[1]
+    s.close()
+    return p
+
+
+def _free_tcp() -> int:
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    p = s.getsockname()[1]
+    s.close()
+    return p
+
+
+def _ack(m, command: int, timeout: float = 3.0) -> int | None:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        a = m.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.2)
+        if a is not None and a.command == command:
+            return a.result
+    return None
+
+
+def _cmd(m, command: int, *p: float) -> int | None:
+    pp = list(p) + [0.0] * (7 - len(p))
+    m.mav.command_long_send(1, 1, command, 0, *pp)
+    return _ack(m, command)
+
+
+def _wait(cond, timeout: float) -> bool:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if cond():
+            return True
+        time.sleep(0.02)
+    return False
+
+
+def _stream(m, secs: float, thrust: float, rates=(0.0, 0.0, 0.0), hz: float = 50.0) -> None:
+    end = time.monotonic() + secs
+    while time.monotonic() < end:
+        m.mav.set_attitude_target_send(0, 1, 1, 128, [1, 0, 0, 0], *rates, thrust)
+        while m.recv_match(blocking=False) is not None:
+            pass
+        time.sleep(1.0 / hz)
+
+
+def _h(sim: SimVehicle) -> float:
+    return sim.vehicle.ground_d_m - sim.truth.pos_ned_m[2]
+
+
+def _fly_rates_and_check(sim: SimVehicle, send, hover: float, up: float, down: float) -> None:
+    """Climb above hover, descend below, roll and translate: the vehicle responds physically."""
+    z0 = _h(sim)
+    send(1.0, up)
+    assert _h(sim) > z0 + 0.3, "did not climb"
+    send(1.5, down)
+    assert sim.truth.vel_ned_m_s[2] > 0.2, "did not descend"
+    send(1.0, hover)
+    y0 = sim.truth.pos_ned_m[1]
+    send(0.4, hover + 0.01, (0.5, 0.0, 0.0))
+    send(0.6, hover + 0.01)
+    assert sim.truth.pos_ned_m[1] > y0 + 0.05 and sim.truth.vel_ned_m_s[1] > 0.2, "did not translate"
+
+
+def test_pymavlink_px4_udp():
+    port = _free_udp()
+    srv = UdpServer(SimVehicle("px4", seed=1), local_port=0, remote_port=port).start()
+    m = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255, source_component=190)
+    try:
+        hb = m.wait_heartbeat(timeout=5)
+        assert hb is not None and hb.autopilot == mavutil.mavlink.MAV_AUTOPILOT_PX4
+        sim = srv.sim
+        assert _cmd(m, 176, 1, 4, 3) == 0
+        assert _cmd(m, 400, 1) == 0
+        assert _cmd(m, 22, *([math.nan] * 7)) == 0
+        assert _wait(lambda: sim.mode_name == "AUTO.LOITER" and _h(sim) > 2.3, 8.0)
+        assert _cmd(m, 176, 1, 6) == 1                         # no stream yet
+        _stream(m, 1.3, 0.476)
+        m.mav.command_long_send(1, 1, 176, 0, 1, 6, 0, 0, 0, 0, 0)
+        _stream(m, 0.1, 0.476)
+        assert sim.mode_name == "OFFBOARD"
+        _fly_rates_and_check(sim, lambda s, th, r=(0, 0, 0): _stream(m, s, th, r), 0.476, 0.62, 0.36)
+    finally:
+        m.close()
+        srv.stop()
+
+
+def test_pymavlink_ardupilot_tcp():
+    port = _free_tcp()
+    srv = TcpServer(SimVehicle("ardupilot", seed=1), port=port).start()
+    m = mavutil.mavlink_connection(f"tcp:127.0.0.1:{port}", source_system=255, source_component=190)
+    try:
+        hb = m.wait_heartbeat(timeout=5)
+        assert hb is not None and hb.autopilot == mavutil.mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
+        sim = srv.sim
+        assert _cmd(m, 176, 1, 4) == 0
+        assert _cmd(m, 400, 1) == 0
+        assert _cmd(m, 22, 0, 0, 0, 0, 0, 0, 2.5) == 0
+        assert _wait(lambda: _h(sim) > 2.3, 8.0)
+        assert _cmd(m, 511, 30, 10000, 0) == 0
+        assert _cmd(m, 511, 30, 10000, 1) == 2                  # DENIED: p3 must be 0
+        assert m.recv_match(type="ATTITUDE", blocking=True, timeout=2) is not None
+        # climb-rate meaning (GUID_OPTIONS = 0): 0.5 holds, above climbs, below descends
+        _fly_rates_and_check(sim, lambda s, th, r=(0, 0, 0): _stream(m, s, th, r), 0.5, 0.8, 0.2)
+    finally:
+        m.close()
+        srv.stop()
+
+
+def test_udp_stub_holds_telemetry_rates_at_250hz():
+    port = _free_udp()
+    srv = UdpServer(SimVehicle("px4", seed=1), local_port=0, remote_port=port).start()
+    m = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255, source_component=190)
+    try:
+        assert m.wait_heartbeat(timeout=5) is not None
+        assert _cmd(m, 511, 30, 4000) == 0            # ATTITUDE 250 Hz
+        assert _cmd(m, 511, 105, 4000) == 0           # HIGHRES_IMU 250 Hz
+        end = time.monotonic() + 0.5
+        while time.monotonic() < end:          # drain what queued up before the measurement
+            m.recv_match(blocking=True, timeout=0.05)
+        n = {"ATTITUDE": 0, "HIGHRES_IMU": 0}
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 2.0:
+            x = m.recv_match(blocking=True, timeout=0.1)
+            if x is not None and x.get_type() in n:
+                n[x.get_type()] += 1
+        dt = time.monotonic() - t0
+        for k, v in n.items():
+            assert v / dt == pytest.approx(250.0, rel=0.05), (k, v / dt)
+    finally:
+        m.close()
+        srv.stop()
+
+
+mavsdk = pytest.importorskip("mavsdk")
+
+
+def _mavsdk_fly(url: str, srv, autopilot: str) -> None:
+    from mavsdk import ComponentType, Configuration, Mavsdk
+    from mavsdk.plugins.action.action import Action
+    from mavsdk.plugins.offboard.offboard import AttitudeRate, Offboard
+    from mavsdk.plugins.param.param import Param
+    from mavsdk.plugins.telemetry.telemetry import Telemetry
+
+    sim = srv.sim
+    drone = Mavsdk(Configuration.create_with_component_type(ComponentType.COMPANION_COMPUTER))
+    try:
+        drone.add_any_connection(url)
+        system = drone.first_autopilot(10.0)
+        assert system is not None
+        action, offboard, telemetry = Action(system), Offboard(system), Telemetry(system)
+        if autopilot == "ardupilot":
+            Param(system).set_param_int("GUID_OPTIONS", 8)     # thrust = throttle
+            assert sim.params["GUID_OPTIONS"] == 8
+        for _ in range(20):
+            try:
+                action.arm()
+                break
+            except Exception:
+                time.sleep(0.5)
+        assert sim.armed
+        if autopilot == "px4":
+            action.takeoff()
+            assert _wait(lambda: sim.mode_name == "AUTO.LOITER" and _h(sim) > 2.2, 10.0)
+            hover, up, down = 0.476, 0.62, 0.36
+        else:
+            # MAVSDK's takeoff for ArduPilot switches to GUIDED and sends NAV_TAKEOFF
+            action.set_takeoff_altitude(2.5)
+            action.takeoff()
+            assert _wait(lambda: _h(sim) > 2.2, 10.0)
+            hover, up, down = 0.365, 0.46, 0.28
+        del telemetry
+
+        def send(secs: float, thrust: float, rates=(0.0, 0.0, 0.0)) -> None:
+            offboard.set_attitude_rate(AttitudeRate(math.degrees(rates[0]), math.degrees(rates[1]),
+                                                    math.degrees(rates[2]), thrust))
+            time.sleep(secs)
+
+        offboard.set_attitude_rate(AttitudeRate(0.0, 0.0, 0.0, hover))
+        time.sleep(1.2)     # MAVSDK re-sends it at 20 Hz; PX4 wants ~1 s of stream first
+        offboard.start()
+        assert _wait(lambda: sim.mode_name in ("OFFBOARD", "GUIDED"), 3.0)
+        _fly_rates_and_check(sim, send, hover, up, down)
+        offboard.stop()
+        action.land()
+    finally:
+        drone.destroy()
+
+
+def test_mavsdk_px4_udp():
+    port = _free_udp()
+    srv = UdpServer(SimVehicle("px4", seed=2), local_port=0, remote_port=port).start()
+    try:
+        _mavsdk_fly(f"udpin://127.0.0.1:{port}", srv, "px4")
+    finally:
+        srv.stop()
+
+
+def test_mavsdk_ardupilot_tcp():
+    port = _free_tcp()
+    srv = TcpServer(SimVehicle("ardupilot", seed=2), port=port).start()
+    try:
+        _mavsdk_fly(f"tcpout://127.0.0.1:{port}", srv, "ardupilot")
+    finally:
+        srv.stop()
