@@ -95,11 +95,14 @@ class PymavlinkLink:
     vel_max_age_s: an attitude sample is paired with the newest LOCAL_POSITION_NED only if
     their autopilot time stamps differ by less than this; otherwise no observation is made
     (the telemetry watchdog then fires, as it should when velocity stops).
+    offboard_loss_timeout_s: what prepare_offboard sets COM_OF_LOSS_T / GUID_TIMEOUT to (s).
+    heartbeat_hz: HEARTBEAT rate requested with the telemetry (mode changes seen sooner).
     on_rx / on_tx: optional callbacks (now_s, raw bytes) for the flight recorder.
     """
 
     def __init__(self, transport: Transport, *, system_id: int = 1, component_id: int = OUR_COMPONENT_ID,
                  vel_max_age_s: float = 0.3, autopilot: str | None = None,
+                 offboard_loss_timeout_s: float = 0.5, heartbeat_hz: float = 10.0,
                  on_rx: Callable[[float, bytes], None] | None = None,
                  on_tx: Callable[[float, bytes], None] | None = None):
         self.transport = transport
@@ -108,13 +111,16 @@ class PymavlinkLink:
         self.info: VehicleInfo | None = None
         self.stats = LinkStats()
         self.vel_max_age_s = vel_max_age_s
+        self.heartbeat_hz = heartbeat_hz
         self._force_autopilot = autopilot
         self.on_rx, self.on_tx = on_rx, on_tx
         self.params: dict[str, float] = {}
         self.statustext: list[tuple[float, int, str]] = []
         self._pending_cmd: dict[int, Pending] = {}
         self._pending_param: dict[str, tuple[Pending, float]] = {}
-        self._guid_pending: Pending | None = None
+        self._prep: tuple[Pending, dict, dict] | None = None
+        self._prep_retry_s = -1e9
+        self.offboard_loss_timeout_s = offboard_loss_timeout_s
         self._custom_mode: int | None = None
         self._base_mode = 0
         self._mode_name: str | None = None
@@ -276,27 +282,53 @@ class PymavlinkLink:
 
     def request_telemetry(self, rate_hz: float, now_s: float) -> None:
         """SET_MESSAGE_INTERVAL for what an observation needs (p3 = 0: ArduPilot denies others)."""
-        for msg_id, hz in ((ATT_QUAT_ID, rate_hz), (LOCAL_POS_ID, min(rate_hz, 50.0)), (EXT_SYS_STATE_ID, 5.0)):
+        # HEARTBEAT faster than its 1 Hz default: a pilot's mode switch is seen within 0.1 s
+        for msg_id, hz in ((ATT_QUAT_ID, rate_hz), (LOCAL_POS_ID, min(rate_hz, 50.0)), (EXT_SYS_STATE_ID, 5.0),
+                           (mavlink.MAVLINK_MSG_ID_HEARTBEAT, self.heartbeat_hz)):
             self.command_long(CMD_SET_MESSAGE_INTERVAL, (msg_id, 1e6 / hz, 0.0), now_s,
                               f"interval {msg_id} {hz:g} Hz")
 
     def prepare_offboard(self, now_s: float) -> Pending:
-        """PX4: nothing to do. ArduPilot: make sure GUID_OPTIONS bit 3 is set (read, set if clear)."""
+        """Make the autopilot ready for rate setpoints; ACCEPTED once every parameter is right.
+
+        ArduPilot: GUID_OPTIONS bit 3 (thrust is throttle, not a climb rate). Both: the
+        offboard-loss timeout (PX4 COM_OF_LOSS_T, ArduPilot GUID_TIMEOUT) is cut to
+        offboard_loss_timeout_s, because until it expires the autopilot keeps flying our last
+        body RATES: at 1 rad/s the default 1 s (PX4) / 3 s (ArduPilot) is a flip."""
         if self.info is None:
             return Pending("prepare offboard", now_s, 0.0, RESULT_TIMEOUT, "no vehicle identified")
+        lim = self.offboard_loss_timeout_s
         if self.info.autopilot == "px4":
-            return Pending("prepare offboard", now_s, 0.0, RESULT_ACCEPTED)
-        g = self.params.get("GUID_OPTIONS")
-        pend = Pending("GUID_OPTIONS bit 3 (thrust is throttle)", now_s, 3.0)
-        if g is not None and int(g) & GUID_OPTIONS_THRUST_BIT:
-            pend.result = RESULT_ACCEPTED
-            return pend
-        self._guid_pending = pend
-        if g is None:
-            self.request_param("GUID_OPTIONS", now_s)
+            checks = {"COM_OF_LOSS_T": (lambda v: 0.0 < v <= lim + 1e-6, lambda v: lim)}
         else:
-            self.set_param("GUID_OPTIONS", int(g) | GUID_OPTIONS_THRUST_BIT, now_s)
+            checks = {"GUID_OPTIONS": (lambda v: bool(int(v) & GUID_OPTIONS_THRUST_BIT),
+                                       lambda v: float(int(v) | GUID_OPTIONS_THRUST_BIT)),
+                      "GUID_TIMEOUT": (lambda v: 0.0 < v <= lim + 1e-6, lambda v: lim)}
+        pend = Pending("prepare offboard (" + ", ".join(checks) + ")", now_s, 4.0)
+        self._prep = (pend, checks, {})
+        for name in checks:
+            self._prep_check(name, now_s)
         return pend
+
+    def _prep_check(self, name: str, now_s: float) -> None:
+        """Advance the prepare_offboard state for one parameter: read, fix, or mark good."""
+        if self._prep is None:
+            return
+        pend, checks, good = self._prep
+        if pend.done or name not in checks:
+            return
+        v = self.params.get(name)
+        if v is None:
+            self.request_param(name, now_s)
+        elif checks[name][0](v):
+            good[name] = v
+        else:
+            entry = self._pending_param.get(name)
+            if entry is None or entry[0].done:
+                self.set_param(name, checks[name][1](v), now_s)
+        if len(good) == len(checks):
+            pend.result = RESULT_ACCEPTED
+            pend.message = ", ".join(f"{k}={v:g}" for k, v in good.items())
 
     # ---------------------------------------------------------------- periodic
     def service(self, now_s: float) -> None:
@@ -311,9 +343,16 @@ class PymavlinkLink:
             for name, (pend, _) in list(self._pending_param.items()):
                 if not pend.done and now_s - pend.sent_s > pend.timeout_s:
                     pend.result, pend.message = RESULT_TIMEOUT, "no PARAM_VALUE echo"
-            g = self._guid_pending
-            if g is not None and not g.done and now_s - g.sent_s > g.timeout_s:
-                g.result, g.message = RESULT_TIMEOUT, "GUID_OPTIONS not confirmed"
+            if self._prep is not None and not self._prep[0].done:
+                pend, checks, good = self._prep
+                if now_s - pend.sent_s > pend.timeout_s:
+                    missing = [k for k in checks if k not in good]
+                    pend.result, pend.message = RESULT_TIMEOUT, "not confirmed: " + ", ".join(missing)
+                elif now_s - self._prep_retry_s >= 0.5:
+                    self._prep_retry_s = now_s
+                    for k in checks:
+                        if k not in good:
+                            self._prep_check(k, now_s)
             if self._rate_check_s is None:
                 self._rate_check_s = now_s
             elif now_s - self._rate_check_s >= 1.0:
@@ -441,12 +480,8 @@ class PymavlinkLink:
         entry = self._pending_param.get(name)
         if entry is not None and not entry[0].done and abs(entry[1] - value) <= 1e-4 * max(1.0, abs(value)):
             entry[0].result = RESULT_ACCEPTED
-        g = self._guid_pending
-        if name == "GUID_OPTIONS" and g is not None and not g.done:
-            if int(value) & GUID_OPTIONS_THRUST_BIT:
-                g.result = RESULT_ACCEPTED
-            elif name not in self._pending_param or self._pending_param[name][0].done:
-                self.set_param("GUID_OPTIONS", int(value) | GUID_OPTIONS_THRUST_BIT, now_s)
+        if self._prep is not None and name in self._prep[1]:
+            self._prep_check(name, now_s)
 
     def _sample(self, t_s: float, q, rates) -> Observation | None:
         v = self._vel

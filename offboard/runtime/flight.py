@@ -78,6 +78,7 @@ class Metrics:
     goal_ned_m: Vec3
     error_m: float = math.inf
     peak_tilt_deg: float = 0.0
+    peak_tilt_servo_deg: float = 0.0        # only while our setpoints fly the vehicle
     min_altitude_m: float = math.inf
     last_violation_s: float | None = None   # last time (rel. engagement) error >= tol in servo
     below_since_s: float | None = None
@@ -90,6 +91,7 @@ class Metrics:
         self.peak_tilt_deg = max(self.peak_tilt_deg, tilt_deg(q))
         self.min_altitude_m = min(self.min_altitude_m, -pos[2])
         if in_servo:
+            self.peak_tilt_servo_deg = max(self.peak_tilt_servo_deg, tilt_deg(q))
             self.servo_s = rel_s
             self.final_error_m = e
             if e >= SETTLE_TOL_M:
@@ -111,6 +113,7 @@ class FlightResult:
     message: str
     summary: dict = field(default_factory=dict)
     safe: bool = False     # every injected fault ended in its designed safe state
+    mission: Mission | None = None
 
     @property
     def exit_status(self) -> int:
@@ -131,6 +134,7 @@ def _summary(mission: Mission, metrics: Metrics, sim_time_s: float, wall_s: floa
         "settle_time_s": fin(metrics.settle_time_s),
         "peak_tilt_deg": fin(metrics.peak_tilt_deg) if engaged else None,
         "min_altitude_m": fin(metrics.min_altitude_m) if engaged else None,
+        "peak_tilt_servo_deg": fin(metrics.peak_tilt_servo_deg) if engaged else None,
         "setpoints_sent": mission.setpoints_sent,
         "setpoint_rate_hz": fin(mission.servo_setpoints / servo_s) if servo_s > 0 else None,
         "sim_time_s": round(sim_time_s, 3),
@@ -166,7 +170,7 @@ def _judge(outcome: str, faults: list[FaultSpec], fired: list[str], crashed: boo
     if fired[0] != "link-loss" and not airborne:
         return False, f"{fired[0]}: vehicle not airborne after hand-back"
     if fired[0] == "pilot-takeover" and sent_after_stop > 0:
-        return False, f"pilot-takeover: {sent_after_stop} setpoints sent after the mode switch"
+        return False, f"pilot-takeover: {sent_after_stop} setpoints sent after the mode switch was seen"
     return True, f"{fired[0]}: {want}" + (" (autopilot failsafe in charge)" if fired[0] == "link-loss" else ", airborne")
 
 
@@ -214,7 +218,7 @@ def fly_lockstep(vehicle, cfg: Config, params: MissionParams, *, autopilot: str,
 
     driver = Driver(mission, link, bearings_fn, recorder)
     fired: list[str] = []
-    state = {"done_at": None, "engaged_t": None}
+    state = {"done_at": None, "engaged_t": None, "takeover_t": None, "takeover_seen_t": None}
     wall0 = time.perf_counter()
 
     def after_tick(t: float) -> bool:
@@ -232,7 +236,7 @@ def fly_lockstep(vehicle, cfg: Config, params: MissionParams, *, autopilot: str,
                     fired.append(f.kind)
                     if f.kind == "pilot-takeover":
                         vehicle.pilot_set_mode(PILOT_MODE.get(autopilot, "POSCTL"))
-                        counter.armed = True
+                        state["takeover_t"] = t
                 if f.kind == "target-loss":
                     camera_off[0] = on
                 elif f.kind == "telemetry-loss":
@@ -245,6 +249,9 @@ def fly_lockstep(vehicle, cfg: Config, params: MissionParams, *, autopilot: str,
             if mission.state == "servo" and not pending and metrics.below_since_s is not None \
                     and rel - metrics.below_since_s >= confirm_s and not faults:
                 mission.complete()
+        if not counter.armed and any(f.kind == "pilot-takeover" for f in mission.failsafes):
+            counter.armed = True  # from the tick that saw the switch on: nothing may be sent
+            state["takeover_seen_t"] = t
         if progress is not None:
             progress(t, mission, metrics)
         if getattr(vehicle, "crashed", False):
@@ -273,9 +280,11 @@ def fly_lockstep(vehicle, cfg: Config, params: MissionParams, *, autopilot: str,
     extra = {"autopilot": autopilot, "link": "inprocess", "faults": [f"{f.kind}@{f.at_s:g}" + (f":{f.dur_s:g}" if f.dur_s else "") for f in faults],
              "faults_fired": fired, "safe_state": safe if faults else None, "safe_state_message": why if faults else None,
              "vehicle_mode_at_end": getattr(vehicle, "mode_name", None), "airborne_at_end": airborne,
-             "setpoints_after_takeover": counter.count}
+             "setpoints_after_takeover": counter.count,
+             "takeover_detect_s": (round(state["takeover_seen_t"] - state["takeover_t"], 3)
+                                   if state["takeover_seen_t"] is not None and state["takeover_t"] is not None else None)}
     summary = _summary(mission, metrics, vehicle.t_s, wall, link, outcome, extra)
-    return FlightResult(outcome, mission.message, summary, safe)
+    return FlightResult(outcome, mission.message, summary, safe, mission)
 
 
 def fly_realtime(link: VehicleLink, cfg: Config, params: MissionParams, *, autopilot: str | None,
@@ -349,4 +358,4 @@ def fly_realtime(link: VehicleLink, cfg: Config, params: MissionParams, *, autop
              "safe_state": safe if faults else None, "safe_state_message": why if faults else None,
              "airborne_at_end": airborne}
     summary = _summary(mission, metrics, wall, wall, link, outcome, extra)
-    return FlightResult(outcome, mission.message, summary, safe)
+    return FlightResult(outcome, mission.message, summary, safe, mission)

@@ -117,6 +117,7 @@ class Mission:
         self._telemetry_n = 0
         self._home_down_m: float | None = None
         self._complete = False
+        self._started = False
 
     # ---------------------------------------------------------------- external requests
     def stop(self, reason: str = "interrupted") -> None:
@@ -211,6 +212,10 @@ class Mission:
 
     def _step(self, now_s: float, obs: Observation | None) -> Tick:
         link = self.link
+        if not self._started:  # the driving clock's origin is arbitrary (monotonic, sim time)
+            self._started = True
+            self._entered_s = now_s
+            self.watchdog.arm(now_s)
         lrx = link.last_rx_s
         if lrx is not None:
             self.watchdog.note_rx(lrx)
