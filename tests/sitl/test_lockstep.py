@@ -356,3 +356,21 @@ def test_px4_reported_position_wanders_like_sih_in_loiter():
     # the truth is held; the estimate is what wanders
     t = sim.truth.pos_ned_m
     assert abs(t[0] - 1.5) < 0.2 and abs(t[1] + 1.0) < 0.2
+
+
+def test_sitl_command_runs_and_stops_by_itself(capsys):
+    import argparse
+    import socket
+
+    from sitl import command
+
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    p = argparse.ArgumentParser()
+    command.add_arguments(p)
+    args = p.parse_args(["--autopilot", "ardupilot", "--port", str(port), "--duration", "0.5"])
+    assert command.run(args) == 0
+    out = capsys.readouterr().out
+    assert f"tcp:127.0.0.1:{port}" in out and "stopped" in out
