@@ -7,6 +7,7 @@ import math
 from offboard.types import Command, Observation
 
 LEVEL_GAIN_1_S = 2.0  # attitude error (rad) -> rate (rad/s) for the level hold
+WIRE_MARGIN = 1e-6    # relative; > float32 rounding (6e-8) so limits hold after encoding
 
 
 def _finite(*xs: float) -> bool:
@@ -74,15 +75,18 @@ def clamp_to_envelope(cmd: Command, obs: Observation | None, limits, hover_norm:
                     k = dcos / nn
                     wx, wy = wx + k * gb2, wy - k * gb1
                     changed = True
-    mr = limits.max_rate_rad_s
+    # limits pulled in by WIRE_MARGIN so the float32 on the wire is still inside them
+    mr = limits.max_rate_rad_s * (1.0 - WIRE_MARGIN)
     nxy = math.hypot(wx, wy)
     if nxy > mr:
         wx, wy, changed = wx * mr / nxy, wy * mr / nxy, True
-    my = limits.max_yaw_rate_rad_s
+    my = limits.max_yaw_rate_rad_s * (1.0 - WIRE_MARGIN)
     if abs(wz) > my:
         wz, changed = math.copysign(my, wz), True
-    if th < limits.thrust_min_norm or th > limits.thrust_max_norm:
-        th, changed = min(max(th, limits.thrust_min_norm), limits.thrust_max_norm), True
+    lo = limits.thrust_min_norm + WIRE_MARGIN
+    hi = limits.thrust_max_norm - WIRE_MARGIN
+    if th < lo or th > hi:
+        th, changed = min(max(th, lo), hi), True
     if not changed:
         return cmd, False
     return Command(cmd.t_s, (wx, wy, wz), th), True

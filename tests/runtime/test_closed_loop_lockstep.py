@@ -1,0 +1,143 @@
+"""Closed loop through the real link bytes against sitl.server.SimVehicle, lockstep, both
+flavours, and every fault injected mid-servo."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from offboard.cli import main
+from offboard.config import load_config
+from offboard.runtime.flight import FAULT_OUTCOMES, fly_lockstep, parse_fault
+from offboard.runtime.machine import MissionParams
+from offboard.safety.envelope import command_in_envelope
+from offboard.types import Command
+from sitl.camera import SimCamera
+from sitl.server import SimVehicle
+
+CFG = load_config(None)
+CAM = SimCamera(CFG.target.points_m, CFG.camera.mount_rpy_deg, CFG.camera.fov_deg)
+
+
+class WireCheck:
+    """Wraps the vehicle: every SET_ATTITUDE_TARGET we send is decoded and checked."""
+
+    def __init__(self, sim):
+        self.sim = sim
+        self.parser = mavlink.MAVLink(None)
+        self.parser.robust_parsing = True
+        self.setpoints = 0
+        self.bad = []
+
+    def receive(self, data):
+        for m in self.parser.parse_buffer(data) or []:
+            if m.get_type() == "SET_ATTITUDE_TARGET":
+                self.setpoints += 1
+                cmd = Command(0.0, (m.body_roll_rate, m.body_pitch_rate, m.body_yaw_rate), m.thrust)
+                if m.type_mask != 128 or not command_in_envelope(cmd, CFG.limits):
+                    self.bad.append(m)
+        self.sim.receive(data)
+
+    def __getattr__(self, name):
+        return getattr(self.sim, name)
+
+
+def fly(autopilot, faults=(), duration=40.0, **kw):
+    v = WireCheck(SimVehicle(autopilot, seed=0, start_pos_ned_m=(1.5, -1.0, 0.0)))
+    r = fly_lockstep(v, CFG, MissionParams(takeoff_alt_m=3.0, servo_duration_s=duration), autopilot=autopilot,
+                     bearings=lambda tr: CAM.observe(tr.pos_ned_m, tr.q_wxyz),
+                     faults=[parse_fault(f) for f in faults], **kw)
+    return v, r
+
+
+@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
+def test_converges_inprocess(autopilot):
+    v, r = fly(autopilot)
+    s = r.summary
+    print(autopilot, {k: s[k] for k in ("final_error_m", "settle_time_s", "peak_tilt_deg", "wall_time_s")})
+    assert r.outcome == "converged", s["message"]
+    assert s["final_error_m"] < 0.05
+    assert s["peak_tilt_deg"] < 35.0
+    assert s["setpoint_rate_hz"] == pytest.approx(100.0, rel=0.02)
+    assert v.setpoints > 1000 and not v.bad
+    assert s["hover_source"] == "autopilot"
+    assert not v.crashed and v.mode_name in ("AUTO.LOITER", "LOITER")  # handed back to hold
+    assert r.exit_status == 0
+
+
+@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
+@pytest.mark.parametrize("fault", sorted(FAULT_OUTCOMES))
+def test_fault_ends_in_designed_safe_state(autopilot, fault):
+    spec = f"{fault}@4:1" if fault == "nan-telemetry" else f"{fault}@4"
+    v, r = fly(autopilot, [spec])
+    s = r.summary
+    assert r.outcome == FAULT_OUTCOMES[fault], s["message"]
+    assert r.safe and r.exit_status == 0, s["safe_state_message"]
+    assert not v.crashed
+    assert not v.bad  # never a NaN or out-of-envelope setpoint on the wire
+    kinds = [f["kind"] for f in s["failsafes"]]
+    first = {"target-loss": "target-lost", "telemetry-loss": "telemetry-stale", "nan-telemetry": "telemetry-stale",
+             "link-loss": "telemetry-stale", "pilot-takeover": "pilot-takeover"}[fault]
+    assert kinds and kinds[0] == first
+    assert s["failsafes"][0]["time_s"] == pytest.approx(4.0, abs=0.7)
+    assert s["failsafes"][0]["message"]
+    if fault == "link-loss":
+        assert "link-lost" in kinds
+        # the autopilot's own failsafe flies it now: PX4 RTL (lands), ArduPilot guided timeout
+        assert any("offboard signal" in e or "guided timeout" in e for _, e in v.events)
+    else:
+        assert -v.truth.pos_ned_m[2] > 1.0  # airborne
+    if fault == "pilot-takeover":
+        assert s["setpoints_after_takeover"] == 0
+        assert s["takeover_detect_s"] <= 0.15
+        assert v.mode_name in ("POSCTL", "ALT_HOLD")
+    elif fault != "link-loss":
+        assert v.mode_name in ("AUTO.LOITER", "LOITER")
+    if fault == "nan-telemetry":
+        assert s["samples_dropped"] > 10
+
+
+def test_ctrl_c_hands_back_to_hold():
+    state = {"n": 0}
+
+    def progress(t, mission, metrics):
+        if mission.state == "servo":
+            state["n"] += 1
+            if state["n"] == 300:
+                raise KeyboardInterrupt
+
+    v, r = fly("px4", progress=progress)
+    assert r.outcome == "aborted:interrupted"
+    assert v.mode_name == "AUTO.LOITER" and not v.crashed
+    assert any(f["kind"] == "stop" for f in r.summary["failsafes"])
+
+
+def test_default_sim_command(tmp_path):
+    out = tmp_path / "run.json"
+    rc = main(["sim", "--no-log", "--json", str(out)])
+    s = json.loads(out.read_text())
+    for key in ("outcome", "final_error_m", "settle_time_s", "peak_tilt_deg", "min_altitude_m", "setpoints_sent",
+                "setpoint_rate_hz", "sim_time_s", "wall_time_s", "failsafes"):
+        assert key in s
+    assert rc == 0 and s["outcome"] == "converged"
+    assert s["settle_time_s"] is not None and s["settle_time_s"] <= 25.0
+    assert s["wall_time_s"] < 10.0
+
+
+@pytest.mark.parametrize("argv", [["sim", "--fault", "bogus@1"], ["sim", "--start", "1,2"],
+                                  ["sim", "--start", "1,2,0"], ["sim", "--fault", "link-loss@-1"],
+                                  ["sim", "--config", "/nonexistent.toml"]])
+def test_bad_arguments_exit_2(argv, capsys):
+    assert main(argv + ["--no-log"]) == 2
+    assert capsys.readouterr().err.strip()
+
+
+def test_fault_run_exit_status_reflects_safe_state(tmp_path):
+    out = tmp_path / "f.json"
+    assert main(["sim", "--no-log", "--fault", "target-loss@3", "--json", str(out)]) == 0
+    s = json.loads(out.read_text())
+    assert s["outcome"] == "hold:target-lost" and s["failsafes"][0]["kind"] == "target-lost"
+    assert math.isfinite(s["min_altitude_m"]) and s["min_altitude_m"] > 1.0
