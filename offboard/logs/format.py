@@ -100,27 +100,29 @@ def _json_default(x: Any) -> Any:
 # ---- decoding --------------------------------------------------------------------------
 
 def _t3(v) -> tuple[float, float, float]:
-    return (float(v[0]), float(v[1]), float(v[2]))
+    return tuple(map(float, v))  # type: ignore[return-value]
 
 
 def decode_observation(r: list) -> Observation:
+    # map(float, ...) keeps the types exact even if a writer passed ints; it runs in C
     b = r[5]
     return Observation(
-        float(r[1]), (float(r[2][0]), float(r[2][1]), float(r[2][2]), float(r[2][3])), _t3(r[3]), _t3(r[4]),
-        None if b is None else tuple(_t3(x) for x in b),
-        None if r[6] is None else _t3(r[6]),
-        None if r[7] is None else _t3(r[7]),
+        float(r[1]), tuple(map(float, r[2])), tuple(map(float, r[3])), tuple(map(float, r[4])),  # type: ignore[arg-type]
+        None if b is None else tuple([tuple(map(float, x)) for x in b]),  # type: ignore[arg-type]
+        None if r[6] is None else tuple(map(float, r[6])),  # type: ignore[arg-type]
+        None if r[7] is None else tuple(map(float, r[7])),  # type: ignore[arg-type]
     )
 
 
 def decode_status(r: list) -> ControllerStatus:
-    return ControllerStatus(float(r[1]), _t3(r[2]), _t3(r[3]), _t3(r[4]), _t3(r[5]), float(r[6]), float(r[7]),
-                            float(r[8]), _t3(r[9]), float(r[10]), float(r[11]), float(r[12]), int(r[13]),
-                            dict(r[14]) if len(r) > 14 and isinstance(r[14], dict) else {})
+    return ControllerStatus(float(r[1]), tuple(map(float, r[2])), tuple(map(float, r[3])),  # type: ignore[arg-type]
+                            tuple(map(float, r[4])), tuple(map(float, r[5])), float(r[6]), float(r[7]),  # type: ignore[arg-type]
+                            float(r[8]), tuple(map(float, r[9])), float(r[10]), float(r[11]), float(r[12]),  # type: ignore[arg-type]
+                            int(r[13]), dict(r[14]) if isinstance(r[14], dict) else {})
 
 
 def decode_command(r: list) -> Command:
-    return Command(float(r[1]), _t3(r[2]), float(r[3]))
+    return Command(float(r[1]), tuple(map(float, r[2])), float(r[3]))  # type: ignore[arg-type]
 
 
 # record length (items incl. the kind) each kind must have, for validation on read

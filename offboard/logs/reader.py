@@ -77,12 +77,24 @@ class OwnLog:
         data = self._data
         pos = self._body_start
         n = len(data)
-        loads = json.loads
+        raw = json.JSONDecoder().raw_decode
+        if data.isascii():  # then str offsets are byte offsets, and str parsing is faster
+            data = data.decode("ascii")
+
+            def loads(s: str):
+                obj, end = raw(s)
+                if end != len(s):  # raw_decode stops after one value: garbage may follow
+                    raise ValueError(f"unexpected data after the record at column {end}")
+                return obj
+            nl = "\n"
+        else:
+            loads = json.loads
+            nl = b"\n"
         decode = _DECODE
         lens = fmt.RECORD_LEN
         line_no = 1
         while pos < n:
-            end = data.find(b"\n", pos)
+            end = data.find(nl, pos)
             line_no += 1
             if end < 0:
                 self.error = fmt.LogTruncated(f"{self.path}: truncated at byte {pos} (line {line_no}): the last record is "
