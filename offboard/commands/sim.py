@@ -89,8 +89,10 @@ def _run_realtime(args, cfg, params, cam, faults, rec, progress, start, serve):
             link = PymavlinkLink(open_transport(url), vel_max_age_s=cfg.safety.telemetry_timeout_s,
                                  on_rx=rec and rec.mavlink_in, on_tx=rec and rec.mavlink_out)
         else:
-            from offboard.link.mavsdk_link import MavsdkLink
-
+            try:
+                from offboard.link.mavsdk_link import MavsdkLink
+            except ImportError:
+                raise ConfigError("--link mavsdk is not implemented yet (offboard/link/mavsdk_link.py); use udp") from None
             link = MavsdkLink(f"udpin://127.0.0.1:{port}")
 
         def truth():

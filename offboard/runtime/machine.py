@@ -45,7 +45,7 @@ class MissionParams:
     takeoff_alt_m: float | None = 3.0
     servo_duration_s: float | None = 30.0
     handback: str = "hold"
-    connect_timeout_s: float = 10.0
+    connect_timeout_s: float = 5.0
     telemetry_timeout_s: float = 10.0
     takeoff_timeout_s: float = 60.0
     acquire_timeout_s: float = 15.0

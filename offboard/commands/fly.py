@@ -1,0 +1,94 @@
+"""`offboard fly`: the same mission against a real or external SITL autopilot over MAVLink.
+
+Refuses to start unless the config passes the gain checker; the mission itself refuses to
+servo unless the vehicle is identified and telemetry flows (aborted:no-heartbeat /
+aborted:no-telemetry). --camera virtual synthesises bearings from the autopilot's own
+position and attitude estimate and a target at --target-ned; the JSON then reports the
+autopilot's position in place of the truth.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from offboard.config import load_config
+from offboard.errors import ConfigError
+from offboard.runtime import cli_support as cs
+from offboard.runtime.flight import fly_realtime
+from offboard.runtime.machine import MissionParams
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--connect", required=True, metavar="URL",
+                   help="udpin:0.0.0.0:14540 | udpout:HOST:PORT | tcp:HOST:5760 | /dev/ttyACM0,921600")
+    cs.add_common_arguments(p)
+    p.add_argument("--takeoff", type=float, default=None, metavar="H",
+                   help="arm and take off to H m with the autopilot's own takeoff (default: already flying)")
+    p.add_argument("--camera", choices=("virtual",), default=None,
+                   help="virtual: bearings from the autopilot's estimate and --target-ned")
+    p.add_argument("--target-ned", default=None, metavar="N,E,D", help="target centre in the autopilot's local NED frame (m)")
+    p.add_argument("--link", choices=("pymavlink", "mavsdk"), default="pymavlink")
+
+
+def run(args) -> int:
+    cfg = load_config(args.config)
+    if args.camera != "virtual":
+        raise ConfigError("no camera source: this build flies with --camera virtual --target-ned N,E,D "
+                          "(a real detector is not wired into `fly` yet)")
+    if args.target_ned is None:
+        raise ConfigError("--camera virtual needs --target-ned N,E,D")
+    target = cs.parse_vec3(args.target_ned, "--target-ned")
+    if args.takeoff is not None and not 0.5 <= args.takeoff <= 50.0:
+        raise ConfigError("--takeoff must be between 0.5 and 50 m")
+    from offboard.control.gains import check_gains
+
+    report = check_gains(cfg)
+    if not report.ok:
+        print(report.text(), file=sys.stderr)
+        print("offboard fly: the config does not pass the gain checker; refusing to fly", file=sys.stderr)
+        return 2
+    from offboard.vision.virtual import virtual_bearings
+
+    points = [tuple(t + p for t, p in zip(target, pt)) for pt in cfg.target.points_m]
+    goal = tuple(t + d for t, d in zip(target, cfg.desired.position_m))
+    if args.link == "mavsdk":
+        try:
+            from offboard.link.mavsdk_link import MavsdkLink
+        except ImportError:
+            raise ConfigError("--link mavsdk is not implemented yet (offboard/link/mavsdk_link.py); use pymavlink") from None
+        link = MavsdkLink(args.connect)
+    else:
+        from offboard.link.pymavlink_link import PymavlinkLink
+        from offboard.link.transport import open_transport
+
+        link = PymavlinkLink(open_transport(args.connect), vel_max_age_s=cfg.safety.telemetry_timeout_s)
+    rec = cs.open_recorder(args, cfg, {"command": "fly", "connect": args.connect, "target_ned": list(target)})
+    if rec is not None and hasattr(link, "on_rx"):
+        link.on_rx, link.on_tx = rec.mavlink_in, rec.mavlink_out
+    last = {"obs": None}
+
+    def bearings(obs):
+        last["obs"] = obs
+        return virtual_bearings(points, obs.pos_ned_m, obs.q_wxyz, cfg.camera.fov_deg, cfg.camera.mount_rpy_deg)
+
+    def truth():
+        o = last["obs"]
+        return None if o is None or o.pos_ned_m is None else (o.pos_ned_m, o.q_wxyz)
+
+    params = MissionParams(takeoff_alt_m=args.takeoff, servo_duration_s=args.duration)
+    progress = cs.Progress()
+    try:
+        result = fly_realtime(link, cfg, params, autopilot=None, bearings=bearings, truth=truth, recorder=rec,
+                              goal_ned_m=goal, link_name=args.link, progress=progress,
+                              max_time_s=args.duration + (args.takeoff is not None) * 90.0 + 30.0)
+    finally:
+        link.close()
+    progress.done()
+    s = result.summary
+    s["autopilot"] = link.info.autopilot if link.info else None
+    s["position_source"] = "autopilot estimate"
+    cs.print_summary(s)
+    cs.write_json(args.json, s)
+    cs.close_recorder(rec, result.mission, s, args)
+    return result.exit_status
