@@ -72,10 +72,12 @@ class Limits:
 @dataclass(frozen=True)
 class Control:
     rate_hz: float = P(100.0, "Hz", "setpoint rate", 1.0, 1000.0)
-    rate_mapping: str = P("lead", "-", "lead: Omega_sp = Omega + tau w; integrate: Omega_sp += w dt",
+    rate_mapping: str = P("lead", "-", "lead: Omega_sp = Omega + lead_s w; integrate: Omega_sp += w dt",
                           choices=("lead", "integrate"))
-    inner_tau_s: float = P(0.05, "s", "inner rate-loop time constant (lead mapping, time-scale check)", 0.0, 2.0)
-    inner_delay_s: float = P(0.0, "s", "inner rate-loop dead time (time-scale check)", 0.0, 2.0)
+    lead_s: float = P(0.05, "s", "lead time of the lead mapping (about the inner loop's time constant)", 0.0, 2.0)
+    inner_t50_s: float = P(0.0347, "s", "measured rate-step response of the autopilot: time to 50% (time-scale check)", 1e-4, 5.0)
+    inner_t90_s: float = P(0.1151, "s", "... and time to 90% (defaults: a 50 ms first-order loop)", 1e-4, 5.0)
+    rate_filter_hz: float = P(0.0, "Hz", "first-order low-pass on measured body rates before the law (0: off)", 0.0, 500.0)
     max_dt_s: float = P(0.1, "s", "longest step the controller integrates over (longer gaps are clipped)", 1e-4, 1.0)
 
 
@@ -83,9 +85,9 @@ class Control:
 class Estimator:
     imu: bool = P(True, "-", "estimate hover throttle and thrust slope from the accelerometer")
     adaptive: bool = P(True, "-", "adaptive-backstepping hover correction from the servo errors")
-    gamma: float = P(0.5, "N^2/s", "adaptive gain (offboard/control/ESTIMATOR.md)", 0.0, 100.0)
+    gamma: float = P(2.0, "N^2/s", "adaptive gain (offboard/control/ESTIMATOR.md)", 0.0, 100.0)
     motor_tau_s: float = P(0.03, "s", "lag from throttle sent to thrust, for the IMU estimator", 0.0, 1.0)
-    accel_noise_m_s2: float = P(1.0, "m/s^2", "accelerometer noise the IMU estimator assumes (1 sigma)", 1e-4, 50.0)
+    accel_noise_m_s2: float = P(5.0, "m/s^2", "accelerometer noise the IMU estimator assumes (1 sigma)", 1e-4, 50.0)
     slope_m_s2: float = P(0.0, "m/s^2", "seed of the thrust slope per unit throttle (0: g / hover)", 0.0, 200.0)
 
 
@@ -211,6 +213,8 @@ def _cross_checks(cfg: Config) -> None:
     g, lim = cfg.gains, cfg.limits
     if g.depth_min_m > g.depth_max_m:
         raise ConfigError(f"gains.depth_min_m = {g.depth_min_m:g} exceeds gains.depth_max_m = {g.depth_max_m:g}")
+    if cfg.control.inner_t90_s <= cfg.control.inner_t50_s:
+        raise ConfigError("control.inner_t90_s must exceed control.inner_t50_s")
     if lim.thrust_min_norm >= lim.thrust_max_norm:
         raise ConfigError("limits.thrust_min_norm must be below limits.thrust_max_norm")
     try:
@@ -222,19 +226,42 @@ def _cross_checks(cfg: Config) -> None:
 
 
 DEFAULT_TOML = Path(__file__).with_name("default.toml")
+PRESETS_DIR = Path(__file__).with_name("presets")
+AUTOPILOTS = ("px4", "ardupilot")
 
 
-def load_config(path: str | Path | None = None) -> Config:
-    """Read a TOML config; None gives the documented defaults (offboard/default.toml)."""
-    p = Path(path) if path is not None else DEFAULT_TOML
+def _read_toml(p: Path) -> dict[str, Any]:
     try:
         text = p.read_text()
     except OSError as exc:
         raise ConfigError(f"cannot read config {p}: {exc.strerror}") from None
     try:
-        data = tomllib.loads(text)
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{p}: not valid TOML: {exc}") from None
+
+
+def _overlay(base: dict[str, Any], top: dict[str, Any]) -> dict[str, Any]:
+    out = {k: dict(v) if isinstance(v, dict) else v for k, v in base.items()}
+    for sec, vals in top.items():
+        if isinstance(vals, dict) and isinstance(out.get(sec), dict):
+            out[sec].update(vals)
+        else:
+            out[sec] = vals
+    return out
+
+
+def load_config(path: str | Path | None = None, autopilot: str | None = None) -> Config:
+    """The resolved config: defaults (offboard/default.toml), then the autopilot's preset
+    (offboard/presets/<autopilot>.toml: gains and inner-loop response measured on that
+    autopilot), then the user's file. Each layer names only what it changes."""
+    data = _read_toml(DEFAULT_TOML)
+    if autopilot is not None:
+        if autopilot not in AUTOPILOTS:
+            raise ConfigError(f"unknown autopilot {autopilot!r} (known: {', '.join(AUTOPILOTS)})")
+        data = _overlay(data, _read_toml(PRESETS_DIR / f"{autopilot}.toml"))
+    if path is not None:
+        data = _overlay(data, _read_toml(Path(path)))
     return config_from_dict(data)
 
 

@@ -11,6 +11,8 @@ import json
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", metavar="FILE", help="TOML config (default: the built-in defaults)")
+    p.add_argument("--autopilot", choices=("px4", "ardupilot"),
+                   help="start from that autopilot's preset (offboard/presets/) before --config")
     p.add_argument("--json", metavar="PATH", help="also write the report as JSON")
 
 
@@ -18,7 +20,7 @@ def run(args: argparse.Namespace) -> int:
     from offboard.config import load_config
     from offboard.control.gains import check_gains
 
-    cfg = load_config(args.config)
+    cfg = load_config(args.config, autopilot=args.autopilot)
     report = check_gains(cfg)
     g = cfg.gains
     print(f"gains k1..k4 = {g.k1:g}, {g.k2:g}, {g.k3:g}, {g.k4:g}; mass {cfg.vehicle.mass_kg:g} kg; "

@@ -4,7 +4,7 @@ Pure: no I/O, clock, randomness or asyncio. dt comes from the observations' own 
 so the same object gives the same commands live, in the SITL and in replay.
 
 Per step: delta1 from the bearings -> law (w1, w2, v) -> thrust extension udot += v dt,
-u += udot dt -> rates (lead: Omega_sp = Omega + tau w; integrate: Omega_sp += w dt) -> limits.
+u += udot dt -> rates (lead: Omega_sp = Omega + lead_s w; integrate: Omega_sp += w dt) -> limits.
 Limits keep the extension consistent (no wind-up): when thrust saturates u is clamped and udot
 zeroed; when a rate saturates the integrated setpoint is clamped; past the tilt limit the rate
 component that tilts further is removed.
@@ -34,6 +34,7 @@ class ControllerState:
     udot_n_s: float = 0.0
     rate_sp_frd_rad_s: Vec3 = (0.0, 0.0, 0.0)
     thrust_norm_sent: float = 0.0
+    rate_filt_frd_rad_s: Vec3 | None = None
     engaged: bool = False
 
 
@@ -82,6 +83,7 @@ class Controller:
         s.udot_n_s = 0.0
         s.rate_sp_frd_rad_s = obs.rate_frd_rad_s if obs is not None else (0.0, 0.0, 0.0)
         s.thrust_norm_sent = self.estimator.hover_norm
+        s.rate_filt_frd_rad_s = obs.rate_frd_rad_s if obs is not None else None
         s.engaged = True
 
     # ------------------------------------------------------------------------------------
@@ -111,6 +113,18 @@ class Controller:
                    R[1] * vn[0] + R[4] * vn[1] + R[7] * vn[2],
                    R[2] * vn[0] + R[5] * vn[1] + R[8] * vn[2])
         rate = obs.rate_frd_rad_s
+        fc = cfg.control.rate_filter_hz
+        if fc > 0.0:
+            # gyro noise (+-0.1 rad/s on PX4) would pass straight into w through delta4's
+            # c4 u (Omega x e3) term and, with the lead mapping, into the setpoint
+            rf = s.rate_filt_frd_rad_s
+            if rf is None or not (math.isfinite(rf[0]) and math.isfinite(rf[1]) and math.isfinite(rf[2])):
+                rf = rate
+            else:
+                a = 1.0 - math.exp(-2.0 * math.pi * fc * dt)
+                rf = (rf[0] + a * (rate[0] - rf[0]), rf[1] + a * (rate[1] - rf[1]), rf[2] + a * (rate[2] - rf[2]))
+            s.rate_filt_frd_rad_s = rf
+            rate = rf
         est = self.estimator
         acc = obs.accel_frd_m_s2
         if acc is not None:
@@ -148,7 +162,7 @@ class Controller:
 
         # rates
         if cfg.control.rate_mapping == "lead":
-            tau = cfg.control.inner_tau_s
+            tau = cfg.control.lead_s
             wx, wy, wz = rate[0] + tau * out.w1, rate[1] + tau * out.w2, rate[2] + tau * w3
         else:
             sp = s.rate_sp_frd_rad_s

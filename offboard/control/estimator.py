@@ -31,11 +31,11 @@ class EstimatorParams:
     motor_tau_s: float = 0.03     # first-order lag from throttle sent to thrust
     accel_noise_m_s2: float = 1.0  # measurement noise assumed by the Kalman filter (1 sigma)
     c0_walk_m_s2: float = 0.05    # random walk of the intercept, per sqrt(s)
-    slope_walk_m_s2: float = 0.2  # random walk of the slope, per sqrt(s)
-    slope_sigma0_rel: float = 0.5  # initial uncertainty of the slope, relative to its seed
+    slope_walk_m_s2: float = 0.05  # random walk of the slope, per sqrt(s)
+    slope_sigma0_rel: float = 0.25  # initial uncertainty of the slope, relative to its seed
     hover_sigma0: float = 0.05     # initial uncertainty of the hover throttle
     hover_bounds: tuple[float, float] = (0.05, 0.95)
-    slope_bounds_rel: tuple[float, float] = (0.3, 2.0)
+    slope_bounds_rel: tuple[float, float] = (0.4, 1.6)
     adaptive_max: float = 0.15     # largest correction the adaptive term may apply (throttle)
 
 
@@ -124,9 +124,13 @@ class ThrustEstimator:
         S = Ph0 + Ph1 * x + r
         k0, k1 = Ph0 / S, Ph1 / S
         e = y - (self.c0 + self.s * x)
-        # reject gross outliers (5 sigma) rather than letting one sample pull the model
-        if e * e > 25.0 * S:
-            return
+        # Huber-like: clip the innovation at 3 sigma, so one bad sample moves the model only a
+        # little, yet a model that is truly off still gets pulled back (rejecting would lock it)
+        lim = 3.0 * math.sqrt(S)
+        if e > lim:
+            e = lim
+        elif e < -lim:
+            e = -lim
         self.c0 += k0 * e
         self.s += k1 * e
         self.P00 -= k0 * Ph0

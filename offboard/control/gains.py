@@ -102,9 +102,10 @@ class GainReport:
                  f"Q bounds: lam_min = {self.lam_min:.4g}, lam_max = {self.lam_max:.4g}, "
                  f"lam_max/lam_min = {self.lam_max / self.lam_min:.3g}"]
         for i in self.inequalities:
-            lines.append(f"  [{yes(i.holds)}] {i.name}: {i.lhs:.4g} > {i.rhs:.4g} (margin {i.margin:+.4g})")
+            mark = yes(i.holds) if self.feature == "centroid" else "info"
+            lines.append(f"  [{mark}] {i.name}: {i.lhs:.4g} > {i.rhs:.4g} (margin {i.margin:+.4g})")
         if self.feature != "centroid":
-            lines.append("  (Theorem 1 assumes symmetric Q; for this feature the quadratic form decides)")
+            lines.append("  (Theorem 1 assumes a symmetric Q; the conditioned feature's is not, so the quadratic form decides)")
         lines.append(f"  [{yes(self.qform_ok)}] 12x12 quadratic form negative definite over {self.qform_samples} "
                      f"Q samples: min eigenvalue of -sym(A) = {self.qform_min_eig:.4g}")
         lines.append(f"  [{yes(self.timescale_ok)}] time scales: slowest mode {self.slowest_mode_1_s:.3g} 1/s "
@@ -115,6 +116,16 @@ class GainReport:
         lines.extend(f"  note: {n}" for n in self.notes)
         lines.append("all hold" if self.ok else "NOT OK: " + "; ".join(self.failures()))
         return "\n".join(lines)
+
+
+def fopdt_from_step(t50_s: float, t90_s: float) -> tuple[float, float]:
+    """First order plus dead time (tau, delay) with the given times to 50% and 90%:
+    t = delay + tau ln(1 / (1 - fraction)). A delay that would come out negative is zero."""
+    tau = (t90_s - t50_s) / (math.log(10.0) - math.log(2.0))
+    delay = t50_s - tau * math.log(2.0)
+    if delay < 0.0:
+        tau, delay = t50_s / math.log(2.0), 0.0
+    return tau, delay
 
 
 def error_dynamics_matrix(Q: np.ndarray, k1: float, k2: float, k3: float, k4: float) -> np.ndarray:
@@ -205,6 +216,9 @@ def check_gains(cfg: Config) -> GainReport:
     ev = np.concatenate(rates)
     slow = float(np.abs(ev.real).min())
     fast = float(np.abs(ev).max())
-    lag = cfg.control.inner_tau_s + cfg.control.inner_delay_s
+    tau, delay = fopdt_from_step(cfg.control.inner_t50_s, cfg.control.inner_t90_s)
+    lag = tau + delay
+    notes.append(f"inner loop from its step response (t50 {cfg.control.inner_t50_s:.3g} s, t90 "
+                 f"{cfg.control.inner_t90_s:.3g} s): first order {tau:.3g} s plus dead time {delay:.3g} s")
     return GainReport(lam_min, lam_max, ineq, qmin, len(Qc), slow, fast, lag,
                       1.0 / cfg.control.rate_hz, g.feature, notes)
