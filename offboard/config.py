@@ -66,6 +66,7 @@ class Limits:
     thrust_min_norm: float = P(0.08, "0..1", "lowest normalised thrust sent", 0.0, 1.0)
     thrust_max_norm: float = P(0.9, "0..1", "highest normalised thrust sent", 0.0, 1.0)
     max_tilt_deg: float = P(35.0, "deg", "tilt beyond which rates that tilt further are cut", 1.0, 89.0)
+    tilt_time_s: float = P(0.1, "s", "approach to the tilt limit: tilting speed <= (max - tilt) / this (0: hard cut)", 0.0, 5.0)
     max_thrust_rate_n_s: float = P(50.0, "N/s", "limit on the dynamic-extension udot", 0.01, 1e4)
 
 
@@ -94,7 +95,7 @@ class Estimator:
 @dataclass(frozen=True)
 class Camera:
     mount_rpy_deg: tuple = P((0.0, 0.0, 0.0), "deg", "camera->body rotation (roll, pitch, yaw); zero = optical axis along body +z (down)", length=3)
-    fov_deg: float = P(120.0, "deg", "full field of view (cone) of the camera", 1.0, 360.0)
+    fov_deg: float = P(150.0, "deg", "full field of view (cone) of the camera (wide-angle lens)", 1.0, 360.0)
     noise_rad: float = P(0.0, "rad", "simulated bearing noise (1 sigma)", 0.0, 0.5)
 
 

@@ -29,10 +29,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="virtual: bearings from the autopilot's estimate and --target-ned")
     p.add_argument("--target-ned", default=None, metavar="N,E,D", help="target centre in the autopilot's local NED frame (m)")
     p.add_argument("--link", choices=("pymavlink", "mavsdk"), default="pymavlink")
+    p.add_argument("--autopilot", choices=("px4", "ardupilot"), default=None,
+                   help="start from that autopilot's preset (gains tuned to its rate loop) before --config")
 
 
 def run(args) -> int:
-    cfg = load_config(args.config)
+    cfg = load_config(args.config, autopilot=args.autopilot)
     if args.camera != "virtual":
         raise ConfigError("no camera source: this build flies with --camera virtual --target-ned N,E,D "
                           "(a real detector is not wired into `fly` yet)")

@@ -37,7 +37,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    cfg = load_config(args.config)
+    # the autopilot's preset (gains, inner-loop response) under the user's --config
+    cfg = load_config(args.config, autopilot=args.autopilot)
     n, e, d = cs.parse_vec3(args.start, "--start")
     if not d < -0.5:
         raise ConfigError(f"--start D must be below -0.5 m (a takeoff height), got {d:g}")

@@ -56,7 +56,7 @@ class Controller:
             EstimatorParams(imu=e.imu, adaptive=e.adaptive, gamma=e.gamma, motor_tau_s=e.motor_tau_s,
                             accel_noise_m_s2=e.accel_noise_m_s2),
             slope_seed=e.slope_m_s2 or None)
-        self._cos_tilt_max = math.cos(math.radians(cfg.limits.max_tilt_deg))
+        self._tilt_max = math.radians(cfg.limits.max_tilt_deg)
         self.state = ControllerState(thrust_norm_sent=hover)
 
     # ------------------------------------------------------------------------------------
@@ -167,14 +167,22 @@ class Controller:
         else:
             sp = s.rate_sp_frd_rad_s
             wx, wy, wz = sp[0] + out.w1 * dt, sp[1] + out.w2 * dt, sp[2] + w3 * dt
-        # tilt: d(cos tilt)/dt = gb1*wy - gb2*wx with gb = R^T e3; cut the part that tilts further
+        # tilt: d(cos tilt)/dt = gb1*wy - gb2*wx with gb = R^T e3, so the tilting speed is
+        # -(gb1*wy - gb2*wx)/sin(tilt). It may not exceed (max - tilt)/tilt_time_s: the vehicle
+        # slows its tilting before the limit, since the inner loop overshoots a hard cut by
+        # about its lag times the rate (PX4: 0.17 s x 2 rad/s ~ 20 deg)
         gb1, gb2, gb3 = R[6], R[7], R[8]
-        if gb3 < self._cos_tilt_max:
-            dcos = gb1 * wy - gb2 * wx
-            nrm2 = gb1 * gb1 + gb2 * gb2
-            if dcos < 0.0 and nrm2 > 1e-12:
-                k = dcos / nrm2
-                wx, wy = wx + k * gb2, wy - k * gb1
+        sin_t = math.sqrt(gb1 * gb1 + gb2 * gb2)
+        if sin_t > 0.02:
+            tilt = math.atan2(sin_t, gb3)
+            room = self._tilt_max - tilt
+            allowed = room / lim.tilt_time_s if lim.tilt_time_s > 0 else (math.inf if room > 0 else 0.0)
+            if allowed < 0.0:
+                allowed = 0.0
+            p_ = (gb1 * wy - gb2 * wx) / sin_t   # = -tilting speed
+            if p_ < -allowed:
+                k = (-allowed - p_) / sin_t
+                wx, wy = wx - k * gb2, wy + k * gb1
                 sat |= SAT_TILT
         mr, my = lim.max_rate_rad_s, lim.max_yaw_rate_rad_s
         n2 = math.hypot(wx, wy)
