@@ -1,0 +1,53 @@
+"""Plain centroid (the paper) vs the depth-conditioned feature, side by side, on the
+calibrated SITL flavours: settle time, peak tilt and final height error per start, and the
+gain checker's verdict and lam_max/lam_min for each choice.
+
+Run: python tools/bench_features.py [--starts N]. Lockstep, deterministic (seed 0).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from offboard.config import load_config  # noqa: E402
+from offboard.control.gains import check_gains  # noqa: E402
+from sitl.missions import GRID_STARTS, STANDARD_START, fly_mission  # noqa: E402
+
+
+def variants(ap: str):
+    pre = load_config(autopilot=ap)
+    g = pre.gains
+    yield "conditioned (preset)", pre
+    yield "centroid, preset gains", pre.replace(gains={"feature": "centroid"})
+    yield "centroid, paper gains (1,2.5,16,20)", pre.replace(gains={"feature": "centroid", "k1": 1.0, "k2": 2.5, "k3": 16.0, "k4": 20.0})
+    del g
+
+
+def main() -> None:
+    ap_ = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap_.add_argument("--starts", type=int, default=6, help="starts per variant (standard + grid)")
+    args = ap_.parse_args()
+    starts = [STANDARD_START] + GRID_STARTS[: max(0, args.starts - 1)]
+    print(f"{'autopilot':9s} {'feature / gains':36s} {'check':5s} {'lmax/lmin':>9s} {'converged':>9s} "
+          f"{'settle med':>10s} {'settle max':>10s} {'tilt max':>8s} {'|dz| max':>8s}")
+    for ap in ("px4", "ardupilot"):
+        for name, cfg in variants(ap):
+            rep = check_gains(cfg)
+            res = [fly_mission(cfg, ap, s) for s in starts]
+            conv = [r for r in res if r.summary["outcome"] == "converged"]
+            settles = [r.summary["settle_time_s"] for r in conv]
+            tilt = max((r.summary["peak_tilt_deg"] or 0.0) for r in res)
+            dz = max(abs(r.height_error_m) for r in res if r.height_error_m is not None)
+            med = f"{statistics.median(settles):10.2f}" if settles else f"{'-':>10s}"
+            mx = f"{max(settles):10.2f}" if len(settles) == len(res) else f"{'-':>10s}"
+            print(f"{ap:9s} {name:36s} {'ok' if rep.ok else 'FAIL':5s} {rep.lam_max / rep.lam_min:9.1f} "
+                  f"{len(conv):>4d}/{len(res):<4d} {med} {mx} {tilt:8.1f} {dz:8.3f}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
