@@ -116,13 +116,16 @@ class TlogSource:
         self.setpoints: list = []  # SET_ATTITUDE_TARGET seen (t_wall_s, rates, thrust)
 
     def events(self) -> Iterator[tuple[str, Any]]:
-        from pymavlink.dialects.v20.ardupilotmega import MAVError
+        # The six message types needed are unpacked here with pymavlink's own struct layouts
+        # and CRC extras rather than through MAVLink.decode, which builds a message object
+        # per packet and was half of the replay time.
+        from pymavlink.dialects.v20.ardupilotmega import mavlink_map, x25crc
 
         data = self._data
         n = len(data)
         pos = 0
-        decode = self._mav.decode
         want = {0, 30, 31, 32, 105, 82}
+        layouts = {i: (mavlink_map[i].unpacker, mavlink_map[i].crc_extra) for i in want}
         unpack_ts = struct.Struct(">Q").unpack_from
         vehicle = None
         q = rate = vel = pos_ned = acc = None
@@ -157,18 +160,29 @@ class TlogSource:
                 msgid = data[pos + 13]
                 sysid = data[pos + 11]
             if msgid in want:
+                unpacker, crc_extra = layouts[msgid]
+                p0 = pos + 8 + hdr
+                crc = x25crc(data[pos + 9:p0 + plen])
+                crc.accumulate(bytes((crc_extra,)))
+                if crc.crc != data[p0 + plen] | (data[p0 + plen + 1] << 8):
+                    self.error = LogError(f"{self.path}: corrupt packet at byte {pos + 8}: invalid MAVLink CRC "
+                                          f"(message id {msgid}); {self.packets} packets before it were read", pos + 8)
+                    return
+                payload = data[p0:p0 + plen]
+                if plen < unpacker.size:  # MAVLink 2 trims trailing zeros
+                    payload = payload + bytes(unpacker.size - plen)
                 try:
-                    m = decode(bytearray(data[pos + 8:end]))
-                except MAVError as exc:
+                    m = unpacker.unpack(payload[:unpacker.size])
+                except struct.error as exc:
                     self.error = LogError(f"{self.path}: corrupt packet at byte {pos + 8}: {exc}; "
                                           f"{self.packets} packets before it were read", pos + 8)
                     return
                 if msgid == 82:  # SET_ATTITUDE_TARGET: our own setpoints, for comparison/plots
-                    self.setpoints.append((unpack_ts(data, pos)[0] * 1e-6, (m.body_roll_rate, m.body_pitch_rate,
-                                                                          m.body_yaw_rate), m.thrust))
+                    self.setpoints.append((unpack_ts(data, pos)[0] * 1e-6, (m[5], m[6], m[7]), m[8]))
                 elif msgid == 0:
-                    if sysid == vehicle and m.autopilot != 8:  # MAV_AUTOPILOT_INVALID: a GCS
-                        new = (m.base_mode & 128 != 0, m.custom_mode)
+                    # custom_mode, type, autopilot, base_mode, ...
+                    if sysid == vehicle and m[2] != 8:  # MAV_AUTOPILOT_INVALID: a GCS
+                        new = (m[3] & 128 != 0, m[0])
                         if new != mode:
                             if mode is not None and last_t is not None:
                                 yield "tr", [last_t, _mode_name(mode), _mode_name(new), "heartbeat"]
@@ -177,20 +191,20 @@ class TlogSource:
                     vehicle = sysid
                 if sysid == vehicle:
                     if msgid == 31:
-                        q = (m.q1, m.q2, m.q3, m.q4)
-                        rate = (m.rollspeed, m.pitchspeed, m.yawspeed)
+                        q = (m[1], m[2], m[3], m[4])
+                        rate = (m[5], m[6], m[7])
                     elif msgid == 30:
                         if q is None or self._att_only:
                             self._att_only = True
-                            q = euler_to_quat(m.roll, m.pitch, m.yaw)
-                        rate = (m.rollspeed, m.pitchspeed, m.yawspeed)
+                            q = euler_to_quat(m[1], m[2], m[3])
+                        rate = (m[4], m[5], m[6])
                     elif msgid == 32:
-                        vel = (m.vx, m.vy, m.vz)
-                        pos_ned = (m.x, m.y, m.z)
+                        vel = (m[4], m[5], m[6])
+                        pos_ned = (m[1], m[2], m[3])
                     elif msgid == 105:
-                        acc = (m.xacc, m.yacc, m.zacc)
+                        acc = (m[1], m[2], m[3])
                     if msgid in (30, 31) and vel is not None and q is not None:
-                        t = m.time_boot_ms / 1000.0
+                        t = m[0] / 1000.0
                         if last_t is None or t > last_t:
                             last_t = t
                             yield "o", Observation(t, q, rate, vel, None, pos_ned, acc)
