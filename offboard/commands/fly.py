@@ -55,11 +55,9 @@ def run(args) -> int:
     points = [tuple(t + p for t, p in zip(target, pt)) for pt in cfg.target.points_m]
     goal = tuple(t + d for t, d in zip(target, cfg.desired.position_m))
     if args.link == "mavsdk":
-        try:
-            from offboard.link.mavsdk_link import MavsdkLink
-        except ImportError:
-            raise ConfigError("--link mavsdk is not implemented yet (offboard/link/mavsdk_link.py); use pymavlink") from None
-        link = MavsdkLink(args.connect)
+        from offboard.link.mavsdk_link import MavsdkLink
+
+        link = MavsdkLink(args.connect, vel_max_age_s=cfg.safety.telemetry_timeout_s)
     else:
         from offboard.link.pymavlink_link import PymavlinkLink
         from offboard.link.transport import open_transport

@@ -80,21 +80,18 @@ def _run_realtime(args, cfg, params, cam, faults, rec, progress, start, serve):
     from offboard.link.transport import open_transport
 
     ap = args.autopilot
-    server = serve(ap, port=args.port, transport="udp" if args.link == "mavsdk" or ap == "px4" else None,
-                   seed=args.seed, start_pos_ned_m=start, hover_error=args.hover_error)
+    # PX4 over UDP, ArduPilot over TCP (its SITL's serial0), for both links
+    server = serve(ap, port=args.port, seed=args.seed, start_pos_ned_m=start, hover_error=args.hover_error)
     sim = server.sim
     try:
-        port = args.port or 14540
+        url = f"udpin:127.0.0.1:{args.port or 14540}" if ap == "px4" else f"tcp:127.0.0.1:{args.port or 5760}"
         if args.link == "udp":
-            url = f"udpin:127.0.0.1:{port}" if ap == "px4" else f"tcp:127.0.0.1:{args.port or 5760}"
             link = PymavlinkLink(open_transport(url), vel_max_age_s=cfg.safety.telemetry_timeout_s,
                                  on_rx=rec and rec.mavlink_in, on_tx=rec and rec.mavlink_out)
         else:
-            try:
-                from offboard.link.mavsdk_link import MavsdkLink
-            except ImportError:
-                raise ConfigError("--link mavsdk is not implemented yet (offboard/link/mavsdk_link.py); use udp") from None
-            link = MavsdkLink(f"udpin://127.0.0.1:{port}")
+            from offboard.link.mavsdk_link import MavsdkLink
+
+            link = MavsdkLink(url, vel_max_age_s=cfg.safety.telemetry_timeout_s)
 
         def truth():
             with server.lock:
