@@ -370,11 +370,6 @@ class PymavlinkLink:
         data = self.transport.read()
         if not data:
             return []
-        if self.on_rx is not None:
-            try:
-                self.on_rx(now_s, data)
-            except Exception:  # noqa: BLE001
-                pass
         try:
             msgs = self.mav.parse_buffer(data) or []
         except Exception:  # noqa: BLE001 - robust_parsing should prevent this; count anyway
@@ -383,7 +378,15 @@ class PymavlinkLink:
             self.mav.buf_index = 0
             return []
         out: list[Observation] = []
+        rec = self.on_rx
         for m in msgs:
+            if rec is not None:
+                # one packet per call: a .tlog holds whole packets, one timestamp each
+                try:
+                    if m.get_msgId() >= 0:
+                        rec(now_s, bytes(m.get_msgbuf()))
+                except Exception:  # noqa: BLE001
+                    pass
             try:
                 obs = self._handle(m, now_s)
             except Exception:  # noqa: BLE001 - a malformed field must not stop the loop

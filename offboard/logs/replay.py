@@ -26,7 +26,7 @@ from offboard.control.controller import Controller
 from offboard.errors import ConfigError
 from offboard.logs.format import LogTruncated, same_float
 from offboard.logs.series import FlightSeries
-from offboard.safety.envelope import command_in_envelope
+from offboard.safety.envelope import clamp_to_envelope, command_in_envelope
 from offboard.types import Command, ControllerStatus, Observation
 
 Progress = Callable[[int, int], None]  # (bytes consumed, total bytes)
@@ -121,6 +121,8 @@ class _Replayer:
 
     def step(self, obs: Observation) -> tuple[Command, ControllerStatus]:
         cmd, st = self.ctrl.step(obs)  # type: ignore[union-attr]
+        # the runtime's last gate before the wire: what a log records is what was sent
+        cmd = clamp_to_envelope(cmd, obs, self.limits, self.ctrl.estimator.hover_norm)[0]  # type: ignore[union-attr]
         r = self.res
         r.steps += 1
         if st.extra.get("fault"):

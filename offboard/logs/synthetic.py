@@ -17,7 +17,7 @@ from offboard.config import Config, load_config
 from offboard.control.controller import Controller
 from offboard.frames import euler_to_quat, quat_mul, quat_normalize, quat_to_rot
 from offboard.logs.recorder import FlightRecorder
-from offboard.safety.envelope import level_hold_command
+from offboard.safety.envelope import clamp_to_envelope, level_hold_command
 from offboard.types import Observation
 from offboard.vision.virtual import target_points_ned, virtual_bearings
 
@@ -97,6 +97,7 @@ def synthetic_flight(path_dir: str | Path, cfg: Config | None = None, duration_s
                 rec.controller_reset(obs.t_s, cfg.vehicle.hover_thrust_norm, None)
         if state == "servo":
             cmd, st = ctrl.step(obs)
+            cmd = clamp_to_envelope(cmd, obs, cfg.limits, ctrl.estimator.hover_norm)[0]  # the wire gate
             rec.status(st)
             steps += 1
         else:

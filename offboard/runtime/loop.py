@@ -39,6 +39,7 @@ class Driver:
         self.pending_obs: Observation | None = None
         self.ticks = 0
         self.bearing_errors = 0
+        self._recorded_controller = None
 
     def poll(self, now_s: float) -> bool:
         """Read input; True when a new observation is waiting for the next step."""
@@ -63,6 +64,11 @@ class Driver:
         tick = self.mission.step(now_s, obs)
         self.ticks += 1
         if self.recorder is not None:
+            ctl = getattr(self.mission, "controller", None)
+            if ctl is not None and ctl is not self._recorded_controller:
+                # a new engagement: replay must reset at the same observation, same seed
+                self._recorded_controller = ctl
+                _safe(self.recorder.controller_reset, ctl.state.t_s, ctl.estimator.seed_hover, None)
             if tick.status is not None:
                 _safe(self.recorder.status, tick.status)
             if tick.command is not None:

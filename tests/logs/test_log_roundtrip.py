@@ -73,6 +73,8 @@ def test_replay_with_another_config_reports_the_differences(flight):
 
 
 def test_a_log_never_closed_is_readable_and_replays(tmp_path):
+    from offboard.safety.envelope import clamp_to_envelope
+
     """A crash: the recorder is dropped without close(); every record written is there."""
     cfg = load_config(None)
     rec = FlightRecorder(tmp_path / "crash", cfg, {"hover_thrust_norm": 0.5})
@@ -84,6 +86,7 @@ def test_a_log_never_closed_is_readable_and_replays(tmp_path):
         o = Observation(k * 0.01, euler_to_quat(0.01 * k, 0.0, 0.0), (0.01, 0.0, 0.0), (0.0, 0.1, 0.0), b, (0, 0, -2), None)
         rec.observation(o)
         c, s = ctrl.step(o)
+        c = clamp_to_envelope(c, o, cfg.limits, ctrl.estimator.hover_norm)[0]  # what goes on the wire
         rec.status(s)
         rec.command(c)
         cmds.append(c)

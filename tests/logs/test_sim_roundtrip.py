@@ -1,0 +1,28 @@
+"""Round trip through the real runtime: an `offboard sim` flight, replayed, reproduces every
+command bit for bit (including a re-engagement-free target-loss hold)."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+
+@pytest.mark.parametrize("autopilot, extra", [("px4", ["--fault", "target-loss@8:1"]), ("ardupilot", [])])
+def test_offboard_sim_log_replays_exactly(tmp_path, autopilot, extra):
+    log = tmp_path / "log"
+    sim = subprocess.run([sys.executable, "-m", "offboard.cli", "sim", "--autopilot", autopilot, "--log", str(log),
+                          "--json", str(tmp_path / "sim.json"), *extra], capture_output=True, text=True, timeout=300)
+    assert sim.returncode == 0, sim.stdout + sim.stderr
+    assert (log / "flight.jsonl").exists() and (log / "mavlink.tlog").stat().st_size > 10000
+    rep = subprocess.run([sys.executable, "-m", "offboard.cli", "replay", str(log), "--json", str(tmp_path / "r.json")],
+                         capture_output=True, text=True, timeout=300)
+    assert rep.returncode == 0, rep.stdout + rep.stderr
+    r = json.loads((tmp_path / "r.json").read_text())
+    assert r["commands_compared"] > 500
+    assert r["mismatches"] == 0 and r["max_abs_difference"] == 0.0
+    # and the .tlog of the same flight reads back as observations
+    rep2 = subprocess.run([sys.executable, "-m", "offboard.cli", "replay", str(log / "mavlink.tlog"), "--camera", "virtual",
+                           "--target-ned", "0,0,0", "--json", str(tmp_path / "t.json")], capture_output=True, text=True, timeout=300)
+    t = json.loads((tmp_path / "t.json").read_text())
+    assert t["samples"] > 1000, rep2.stdout + rep2.stderr
