@@ -17,6 +17,7 @@ from typing import Any, Callable
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from offboard.frames import rot_to_quat
 from sitl.vehicle import Vehicle
 
 MAV_RESULT_ACCEPTED = 0
@@ -60,24 +61,8 @@ def _q_from_b3_yaw(b3: tuple[float, float, float], yaw: float) -> tuple[float, f
     n = math.sqrt(b2[0] ** 2 + b2[1] ** 2 + b2[2] ** 2) or 1.0
     b2 = (b2[0] / n, b2[1] / n, b2[2] / n)
     b1 = (b2[1] * b3[2] - b2[2] * b3[1], b2[2] * b3[0] - b2[0] * b3[2], b2[0] * b3[1] - b2[1] * b3[0])
-    # R columns are b1, b2, b3
-    r00, r01, r02 = b1[0], b2[0], b3[0]
-    r10, r11, r12 = b1[1], b2[1], b3[1]
-    r20, r21, r22 = b1[2], b2[2], b3[2]
-    tr = r00 + r11 + r22
-    if tr > 0.0:
-        s = math.sqrt(tr + 1.0) * 2.0
-        q = (0.25 * s, (r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s)
-    elif r00 > r11 and r00 > r22:
-        s = math.sqrt(1.0 + r00 - r11 - r22) * 2.0
-        q = ((r21 - r12) / s, 0.25 * s, (r01 + r10) / s, (r02 + r20) / s)
-    elif r11 > r22:
-        s = math.sqrt(1.0 + r11 - r00 - r22) * 2.0
-        q = ((r02 - r20) / s, (r01 + r10) / s, 0.25 * s, (r12 + r21) / s)
-    else:
-        s = math.sqrt(1.0 + r22 - r00 - r11) * 2.0
-        q = ((r10 - r01) / s, (r02 + r20) / s, (r12 + r21) / s, 0.25 * s)
-    return q if q[0] >= 0 else (-q[0], -q[1], -q[2], -q[3])
+    # R columns are b1, b2, b3 (row-major 9-tuple)
+    return rot_to_quat((b1[0], b2[0], b3[0], b1[1], b2[1], b3[1], b1[2], b2[2], b3[2]))
 
 
 class PositionController:
