@@ -59,7 +59,9 @@ class ControllerStatus:
     function. u_n, udot_n_s: dynamic-extension thrust state (N, N/s). w_rad_s2: commanded
     angular acceleration (w1, w2, w3). v_n_s2: commanded second derivative of thrust.
     hover_thrust_norm / thrust_gain_n_per_norm (N per unit throttle): the thrust model in use (estimated online when
-    the estimator is on). saturation: SAT_* bitmask of limits hit on this step.
+    the estimator is on); extra['hover_sigma'] (1-sigma of the IMU estimate: its convergence),
+    extra['hover_adapt'] (the adaptive correction) and extra['hover_bounds'] (the projection).
+    saturation: SAT_* bitmask of limits hit on this step.
     """
 
     t_s: float

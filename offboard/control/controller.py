@@ -207,7 +207,8 @@ class Controller:
         cmd = Command(obs.t_s, (wx, wy, wz), thrust_norm)
         status = ControllerStatus(obs.t_s, out.delta1, out.delta2, out.delta3, out.delta4, out.L,
                                   u, udot, (out.w1, out.w2, w3), out.v, hover, m * slope, sat,
-                                  {"hover_sigma": est.hover_sigma, "hover_adapt": est.h_adapt})
+                                  {"hover_sigma": est.hover_sigma, "hover_adapt": est.h_adapt,
+                                   "hover_bounds": est.p.hover_bounds})
         return cmd, status
 
     # ------------------------------------------------------------------------------------
