@@ -2,9 +2,10 @@
 
 Refuses to start unless the config passes the gain checker; the mission itself refuses to
 servo unless the vehicle is identified and telemetry flows (aborted:no-heartbeat /
-aborted:no-telemetry). --camera virtual synthesises bearings from the autopilot's own
-position and attitude estimate and a target at --target-ned; the JSON then reports the
-autopilot's position in place of the truth.
+aborted:no-telemetry). --camera virtual synthesises bearings from the autopilot's attitude and
+a position that follows its velocity, anchored to its position estimate over --anchor-tau
+seconds (offboard/runtime/anchored.py: the estimate alone wanders and the servo chased it),
+and a target at --target-ned; the JSON then reports that position in place of the truth.
 """
 
 from __future__ import annotations
@@ -31,6 +32,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--link", choices=("pymavlink", "mavsdk"), default="pymavlink")
     p.add_argument("--autopilot", choices=("px4", "ardupilot"), default=None,
                    help="start from that autopilot's preset (gains tuned to its rate loop) before --config")
+    p.add_argument("--anchor-tau", type=float, default=30.0, metavar="S",
+                   help="virtual camera: its position follows the velocity and is pulled to the "
+                        "position estimate with this time constant (s, default 30)")
 
 
 def run(args) -> int:
@@ -50,6 +54,12 @@ def run(args) -> int:
         print(report.text(), file=sys.stderr)
         print("offboard fly: the config does not pass the gain checker; refusing to fly", file=sys.stderr)
         return 2
+    if args.autopilot is None:
+        print("offboard fly: no --autopilot: flying the generic defaults, not a preset tuned to the "
+              "autopilot's rate loop (PX4's is ~3x slower than the paper's gains assume)", file=sys.stderr)
+    if not (args.anchor_tau > 0):
+        raise ConfigError("--anchor-tau must be > 0 s")
+    from offboard.runtime.anchored import AnchoredPosition
     from offboard.vision.virtual import virtual_bearings
 
     points = [tuple(t + p for t, p in zip(target, pt)) for pt in cfg.target.points_m]
@@ -66,15 +76,16 @@ def run(args) -> int:
     rec = cs.open_recorder(args, cfg, {"command": "fly", "connect": args.connect, "target_ned": list(target)})
     if rec is not None and hasattr(link, "on_rx"):
         link.on_rx, link.on_tx = rec.mavlink_in, rec.mavlink_out
-    last = {"obs": None}
+    last = {"obs": None, "pos": None}
+    cam_pos = AnchoredPosition(args.anchor_tau)
 
     def bearings(obs):
-        last["obs"] = obs
-        return virtual_bearings(points, obs.pos_ned_m, obs.q_wxyz, cfg.camera.fov_deg, cfg.camera.mount_rpy_deg)
+        last["obs"], last["pos"] = obs, cam_pos.update(obs)
+        return virtual_bearings(points, last["pos"], obs.q_wxyz, cfg.camera.fov_deg, cfg.camera.mount_rpy_deg)
 
     def truth():
-        o = last["obs"]
-        return None if o is None or o.pos_ned_m is None else (o.pos_ned_m, o.q_wxyz)
+        o, p = last["obs"], last["pos"]
+        return None if o is None or p is None else (p, o.q_wxyz)
 
     params = MissionParams(takeoff_alt_m=args.takeoff, servo_duration_s=args.duration)
     progress = cs.Progress()
@@ -87,7 +98,7 @@ def run(args) -> int:
     progress.done()
     s = result.summary
     s["autopilot"] = link.info.autopilot if link.info else None
-    s["position_source"] = "autopilot estimate"
+    s["position_source"] = f"autopilot velocity anchored to its estimate (tau {args.anchor_tau:g} s)"
     cs.print_summary(s)
     cs.write_json(args.json, s)
     cs.close_recorder(rec, result.mission, s, args)

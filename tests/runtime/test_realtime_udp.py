@@ -20,40 +20,51 @@ def free_port(kind=socket.SOCK_DGRAM) -> int:
     return port
 
 
-@pytest.mark.parametrize("autopilot", [
-    pytest.param("px4", marks=pytest.mark.xfail(reason="converges (0.035 m) but peak tilt measured 37 deg > 35: "
-                                                 "controller transient, reported to the core engineer", strict=False)),
-    "ardupilot"])
+@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
 def test_sim_over_udp_or_tcp_converges(autopilot, tmp_path):
+    """pymavlink over loopback (PX4 UDP, ArduPilot TCP), the flavour's preset (sim loads it)."""
     port = free_port(socket.SOCK_DGRAM if autopilot == "px4" else socket.SOCK_STREAM)
     out = tmp_path / "rt.json"
+    # --duration caps the servo: it settles in ~9 s, then 3 s under 5 cm end it
     rc = main(["sim", "--no-log", "--link", "udp", "--autopilot", autopilot, "--port", str(port),
-               "--duration", "40", "--json", str(out)])
+               "--duration", "20", "--json", str(out)])
     s = json.loads(out.read_text())
     print(autopilot, {k: s[k] for k in ("outcome", "final_error_m", "settle_time_s", "peak_tilt_deg", "setpoint_rate_hz", "wall_time_s")})
     assert rc == 0 and s["outcome"] == "converged", s["message"]
     assert s["final_error_m"] < 0.05 and s["peak_tilt_deg"] < 35.0
     assert s["setpoint_rate_hz"] > 90.0
+    assert s["hover_source"] == "autopilot"
 
 
-@pytest.mark.xfail(reason="virtual camera from the autopilot estimate lost the target 8 s in (hold:target-lost, "
-                          "peak tilt 50 deg); not diagnosed yet", strict=False)
 def test_fly_virtual_camera_against_external_sitl(tmp_path):
-    """`offboard fly` against the SITL server as an external autopilot (PX4 flavour, UDP)."""
+    """`offboard fly --autopilot px4` against the SITL server as an external autopilot (UDP).
+
+    The virtual camera's position follows the velocity, anchored to the wandering estimate
+    (offboard/runtime/anchored.py); the SITL's truth must then be near the goal too, not off by
+    the estimate's +-0.6 m wander (measured before the fix: 0.47 m mean, never converged)."""
+    import math
+
+    from offboard.config import load_config
     from sitl.server import serve
 
     port = free_port()
     server = serve("px4", port=port, start_pos_ned_m=(1.5, -1.0, 0.0))
     try:
         out = tmp_path / "fly.json"
-        rc = main(["fly", "--connect", f"udpin:127.0.0.1:{port}", "--no-log", "--takeoff", "3",
-                   "--camera", "virtual", "--target-ned", "0,0,0", "--duration", "40", "--json", str(out)])
+        rc = main(["fly", "--connect", f"udpin:127.0.0.1:{port}", "--autopilot", "px4", "--no-log", "--takeoff", "3",
+                   "--camera", "virtual", "--target-ned", "0,0,0", "--duration", "20", "--json", str(out)])
+        with server.lock:
+            true_pos = server.sim.truth.pos_ned_m
     finally:
         server.stop()
     s = json.loads(out.read_text())
-    print({k: s[k] for k in ("outcome", "final_error_m", "settle_time_s", "peak_tilt_deg", "wall_time_s")})
+    goal = load_config(None, autopilot="px4").desired.position_m
+    true_err = math.dist(true_pos, goal)
+    print({k: s[k] for k in ("outcome", "final_error_m", "settle_time_s", "peak_tilt_deg", "wall_time_s")}, "truth", true_err)
     assert rc == 0 and s["outcome"] == "converged", s["message"]
-    assert s["autopilot"] == "px4" and s["position_source"] == "autopilot estimate"
+    assert s["final_error_m"] < 0.05 and s["peak_tilt_deg"] < 35.0
+    assert s["autopilot"] == "px4" and s["position_source"].startswith("autopilot velocity anchored")
+    assert true_err < 0.3, f"true position {true_err:.2f} m from the goal"
 
 
 def test_fly_refuses_without_heartbeat(tmp_path):
