@@ -103,6 +103,7 @@ class Camera:
 class Safety:
     target_timeout_s: float = P(0.5, "s", "target not seen for this long -> hold", 0.01, 60.0)
     telemetry_timeout_s: float = P(0.3, "s", "telemetry older than this -> hold", 0.01, 60.0)
+    link_timeout_s: float = P(1.5, "s", "no MAVLink traffic for this long -> stop sending; the autopilot's failsafe takes over", 0.05, 60.0)
 
 
 SECTIONS: dict[str, type] = {

@@ -53,7 +53,7 @@ class MissionParams:
     prestream_s: float = 1.2            # PX4 wants ~1 s of stream before OFFBOARD is allowed
     engage_timeout_s: float = 5.0
     handback_timeout_s: float = 5.0
-    link_timeout_s: float = 1.5
+    link_timeout_s: float | None = None  # None: the config's safety.link_timeout_s
     retry_s: float = 0.5                # re-send an unanswered / refused mode or arm request
     min_telemetry_hz: float = 20.0
 
@@ -99,7 +99,8 @@ class Mission:
         self.engaged_t_vehicle_s: float | None = None
         self.hover_norm = cfg.vehicle.hover_thrust_norm
         self.hover_source = "config"
-        self.watchdog = Watchdog(cfg.safety.telemetry_timeout_s, cfg.safety.target_timeout_s, params.link_timeout_s)
+        link_timeout_s = params.link_timeout_s if params.link_timeout_s is not None else cfg.safety.link_timeout_s
+        self.watchdog = Watchdog(cfg.safety.telemetry_timeout_s, cfg.safety.target_timeout_s, link_timeout_s)
         self.last_obs: Observation | None = None
         self.last_obs_s: float | None = None
         self.last_cmd: Command | None = None

@@ -18,15 +18,16 @@ from offboard.types import Command
 from sitl.camera import SimCamera
 from sitl.server import SimVehicle
 
-CFG = load_config(None)
-CAM = SimCamera(CFG.target.points_m, CFG.camera.mount_rpy_deg, CFG.camera.fov_deg)
+# each flavour flies its preset, as `offboard sim --autopilot X` does
+CFGS = {ap: load_config(None, autopilot=ap) for ap in ("px4", "ardupilot")}
 
 
 class WireCheck:
     """Wraps the vehicle: every SET_ATTITUDE_TARGET we send is decoded and checked."""
 
-    def __init__(self, sim):
+    def __init__(self, sim, cfg):
         self.sim = sim
+        self.cfg = cfg
         self.parser = mavlink.MAVLink(None)
         self.parser.robust_parsing = True
         self.setpoints = 0
@@ -37,7 +38,7 @@ class WireCheck:
             if m.get_type() == "SET_ATTITUDE_TARGET":
                 self.setpoints += 1
                 cmd = Command(0.0, (m.body_roll_rate, m.body_pitch_rate, m.body_yaw_rate), m.thrust)
-                if m.type_mask != 128 or not command_in_envelope(cmd, CFG.limits):
+                if m.type_mask != 128 or not command_in_envelope(cmd, self.cfg.limits):
                     self.bad.append(m)
         self.sim.receive(data)
 
@@ -45,10 +46,12 @@ class WireCheck:
         return getattr(self.sim, name)
 
 
-def fly(autopilot, faults=(), duration=40.0, **kw):
-    v = WireCheck(SimVehicle(autopilot, seed=0, start_pos_ned_m=(1.5, -1.0, 0.0)))
-    r = fly_lockstep(v, CFG, MissionParams(takeoff_alt_m=3.0, servo_duration_s=duration), autopilot=autopilot,
-                     bearings=lambda tr: CAM.observe(tr.pos_ned_m, tr.q_wxyz),
+def fly(autopilot, faults=(), duration=40.0, cfg=None, **kw):
+    cfg = cfg or CFGS[autopilot]
+    cam = SimCamera(cfg.target.points_m, cfg.camera.mount_rpy_deg, cfg.camera.fov_deg)
+    v = WireCheck(SimVehicle(autopilot, seed=0, start_pos_ned_m=(1.5, -1.0, 0.0)), cfg)
+    r = fly_lockstep(v, cfg, MissionParams(takeoff_alt_m=3.0, servo_duration_s=duration), autopilot=autopilot,
+                     bearings=lambda tr: cam.observe(tr.pos_ned_m, tr.q_wxyz),
                      faults=[parse_fault(f) for f in faults], **kw)
     return v, r
 
@@ -98,6 +101,19 @@ def test_fault_ends_in_designed_safe_state(autopilot, fault):
         assert v.mode_name in ("AUTO.LOITER", "LOITER")
     if fault == "nan-telemetry":
         assert s["samples_dropped"] > 10
+
+
+@pytest.mark.parametrize("link_timeout_s", [0.6, 2.5])
+def test_link_timeout_comes_from_the_config(link_timeout_s):
+    """safety.link_timeout_s decides when a silent link counts as lost (was a fixed 1.5 s)."""
+    import dataclasses
+
+    base = CFGS["px4"]
+    cfg = dataclasses.replace(base, safety=dataclasses.replace(base.safety, link_timeout_s=link_timeout_s))
+    v, r = fly("px4", ["link-loss@4"], cfg=cfg)
+    lost = [f for f in r.summary["failsafes"] if f["kind"] == "link-lost"]
+    assert r.outcome == "aborted:link-lost" and lost, r.summary["failsafes"]
+    assert lost[0]["time_s"] == pytest.approx(4.0 + link_timeout_s, abs=0.15)
 
 
 def test_ctrl_c_hands_back_to_hold():
