@@ -106,12 +106,13 @@ class MavsdkLink:
     within this of each other (MAVSDK gives position_velocity_ned no time stamp, so both use
     the monotonic receive clock). offboard_loss_timeout_s: what prepare_offboard sets
     COM_OF_LOSS_T / GUID_TIMEOUT to. use_imu: attach the IMU's specific force when fresh.
-    mavsdk_module: injectable for tests (a fake with the same surface).
+    mavsdk_module / plugin_classes: injectable for tests (fakes with the same surface).
     """
 
     def __init__(self, url: str, *, vel_max_age_s: float = 0.3, autopilot: str | None = None,
                  offboard_loss_timeout_s: float = 0.5, heartbeat_hz: float = 10.0, use_imu: bool = True,
-                 resend_stop_s: float = 0.2, system_timeout_s: float = -1.0, mavsdk_module: Any = None):
+                 resend_stop_s: float = 0.2, system_timeout_s: float = -1.0, mavsdk_module: Any = None,
+                 plugin_classes: dict[str, Any] | None = None):
         self.info: VehicleInfo | None = None
         self.stats = LinkStats()
         self.vel_max_age_s = vel_max_age_s
@@ -124,6 +125,7 @@ class MavsdkLink:
         self.on_rx: Callable[[float, bytes], None] | None = None  # no raw bytes through MAVSDK
         self.on_tx: Callable[[float, bytes], None] | None = None
         self._force_autopilot = autopilot
+        self._classes = plugin_classes
         self._lock = threading.Lock()
         self._sample_event = threading.Event()
         self._results: collections.deque = collections.deque()
@@ -273,13 +275,10 @@ class MavsdkLink:
             system = self._new_system
         if system is None:
             return
-        from mavsdk.plugins.action.action import Action  # noqa: PLC0415 - only with a real mavsdk
-        from mavsdk.plugins.mavlink_direct.mavlink_direct import MavlinkDirect
-        from mavsdk.plugins.param.param import Param
-        from mavsdk.plugins.telemetry.telemetry import Telemetry
+        pc = self._plugin_classes()
         self._system = system
-        tel, md = Telemetry(system), MavlinkDirect(system)
-        self._plugins = {"telemetry": tel, "action": Action(system), "param": Param(system), "direct": md}
+        tel, md = pc["telemetry"](system), pc["direct"](system)
+        self._plugins = {"telemetry": tel, "action": pc["action"](system), "param": pc["param"](system), "direct": md}
         self._offboard = self._make_offboard()
         tel.subscribe_attitude_quaternion(self._cb_quat)
         tel.subscribe_attitude_angular_velocity_body(self._cb_rates)
@@ -288,10 +287,21 @@ class MavsdkLink:
             tel.subscribe_imu(self._cb_imu)
         md.subscribe_message("HEARTBEAT", self._cb_heartbeat)
 
+    def _plugin_classes(self) -> dict[str, Any]:
+        """The MAVSDK plugin and value classes (a test injects fakes through plugin_classes)."""
+        if self._classes is None:
+            from mavsdk.plugins.action.action import Action  # noqa: PLC0415 - only with a real mavsdk
+            from mavsdk.plugins.mavlink_direct.mavlink_direct import MavlinkDirect, MavlinkMessage
+            from mavsdk.plugins.offboard.offboard import AttitudeRate, Offboard
+            from mavsdk.plugins.param.param import Param
+            from mavsdk.plugins.telemetry.telemetry import Telemetry
+            self._classes = {"telemetry": Telemetry, "action": Action, "param": Param, "direct": MavlinkDirect,
+                             "offboard": Offboard, "AttitudeRate": AttitudeRate, "MavlinkMessage": MavlinkMessage}
+        return self._classes
+
     def _make_offboard(self):
-        from mavsdk.plugins.offboard.offboard import Offboard  # noqa: PLC0415
         self._setpoint_set = False
-        return Offboard(self._system)
+        return self._plugin_classes()["offboard"](self._system)
 
     def _identify(self, now_s: float) -> None:
         with self._lock:
@@ -328,7 +338,7 @@ class MavsdkLink:
 
     def _command(self, command: int, params: tuple[float, ...], pend: Pending | None) -> None:
         """COMMAND_LONG through MavlinkDirect (its ack's result is the MAV_RESULT)."""
-        from mavsdk.plugins.mavlink_direct.mavlink_direct import MavlinkMessage  # noqa: PLC0415
+        MavlinkMessage = self._plugin_classes()["MavlinkMessage"]  # noqa: N806
         p = list(params) + [0.0] * (7 - len(params))
         fields = {"target_system": self.info.system_id if self.info else 1,
                   "target_component": self.info.component_id if self.info else 1,
@@ -400,8 +410,7 @@ class MavsdkLink:
             if v is None or self._offboard is None:
                 self.stats.setpoints_refused += 1
                 return False
-            from mavsdk.plugins.offboard.offboard import AttitudeRate  # noqa: PLC0415
-            self._offboard.set_attitude_rate(AttitudeRate(v[0], v[1], v[2], v[3]))
+            self._offboard.set_attitude_rate(self._plugin_classes()["AttitudeRate"](v[0], v[1], v[2], v[3]))
         except Exception:  # noqa: BLE001 - e.g. OffboardError(CONNECTION_ERROR): per tick, never raise
             self.stats.setpoints_refused += 1
             return False

@@ -1,0 +1,258 @@
+"""MavsdkLink: unit checks against fake MAVSDK plugins (deg/s conversion, observation and
+heartbeat mapping, MAVSDK quirks), then the closed loop through the real mavsdk package
+against the SITL's loopback servers (PX4 over UDP, ArduPilot over TCP: real time, slow tier)."""
+
+from __future__ import annotations
+
+import json
+import math
+import socket
+import types
+
+import pytest
+
+from offboard.link.base import RESULT_ACCEPTED, RESULT_DENIED, RESULT_TEMPORARILY_REJECTED, RESULT_TIMEOUT
+from offboard.link.mavsdk_link import MavsdkLink, mav_result, rate_command_deg_s, to_mavsdk_url
+from offboard.types import Command
+
+NS = types.SimpleNamespace
+
+
+# ---------------------------------------------------------------- fakes with MAVSDK's surface
+class FakeMavsdk:
+    def __init__(self, _cfg):
+        self.system_cb = None
+        self.url = None
+        self.destroyed = False
+
+    def add_any_connection(self, url):
+        self.url = url
+        return NS(name="SUCCESS")
+
+    def first_autopilot_async(self, timeout, cb):
+        self.system_cb = cb
+
+    def destroy(self):
+        self.destroyed = True
+
+
+FAKE_MODULE = NS(Mavsdk=FakeMavsdk, ComponentType=NS(COMPANION_COMPUTER=3),
+                 Configuration=NS(create_with_component_type=lambda ct: None))
+
+
+class FakePlugin:
+    instances: list = []
+
+    def __init__(self, system):
+        self.system = system
+        self.calls = []
+        self.subs = {}
+        self.destroyed = False
+        FakePlugin.instances.append(self)
+
+    def __getattr__(self, name):
+        if name.startswith("subscribe_"):
+            def sub(*args):
+                self.subs[name[len("subscribe_"):] if len(args) == 1 else args[0]] = args[-1]
+            return sub
+
+        def call(*args):
+            self.calls.append((name, args))
+        return call
+
+    def destroy(self):
+        self.destroyed = True
+
+
+class AttitudeRate:
+    def __init__(self, roll_deg_s, pitch_deg_s, yaw_deg_s, thrust_value):
+        self.roll_deg_s, self.pitch_deg_s, self.yaw_deg_s, self.thrust_value = roll_deg_s, pitch_deg_s, yaw_deg_s, thrust_value
+
+
+CLASSES = {"telemetry": FakePlugin, "action": FakePlugin, "param": FakePlugin, "direct": FakePlugin,
+           "offboard": FakePlugin, "AttitudeRate": AttitudeRate, "MavlinkMessage": lambda *a: NS(args=a)}
+
+
+def make_link(**kw):
+    FakePlugin.instances = []
+    link = MavsdkLink("udpin:127.0.0.1:14540", mavsdk_module=FAKE_MODULE, plugin_classes=CLASSES, **kw)
+    link._drone.system_cb(NS(name="system"))  # MAVSDK found the autopilot (its thread)
+    link.service(0.0)                        # plugins built, callbacks subscribed
+    return link
+
+
+def plugins(link):
+    tel = link._plugins["telemetry"]
+    return tel, link._plugins["direct"], link._offboard
+
+
+def heartbeat(link, autopilot=12, custom_mode=(4 << 16) | (3 << 24), base_mode=1, mav_type=2):
+    _, direct, _ = plugins(link)
+    direct.subs["HEARTBEAT"](NS(system_id=1, component_id=1, fields_json=json.dumps(
+        {"autopilot": autopilot, "type": mav_type, "base_mode": base_mode, "custom_mode": custom_mode})))
+
+
+def telemetry(link, t_us=1_000_000, q=(0.9, 0.1, -0.2, 0.3), w=(0.1, -0.2, 0.3), pos=(1.0, 2.0, -3.0),
+              vel=(0.4, -0.5, 0.6), acc=(0.1, 0.2, -9.8)):
+    tel, _, _ = plugins(link)
+    tel.subs["attitude_quaternion"](NS(w=q[0], x=q[1], y=q[2], z=q[3], timestamp_us=t_us))
+    tel.subs["attitude_angular_velocity_body"](NS(roll_rad_s=w[0], pitch_rad_s=w[1], yaw_rad_s=w[2]))
+    tel.subs["position_velocity_ned"](NS(position=NS(north_m=pos[0], east_m=pos[1], down_m=pos[2]),
+                                         velocity=NS(north_m_s=vel[0], east_m_s=vel[1], down_m_s=vel[2])))
+    if acc is not None:
+        tel.subs["imu"](NS(acceleration_frd=NS(forward_m_s2=acc[0], right_m_s2=acc[1], down_m_s2=acc[2])))
+
+
+# ---------------------------------------------------------------- units
+def test_rate_conversion_rad_to_deg_only_here():
+    v = rate_command_deg_s(Command(0.0, (math.pi, -math.pi / 2, 0.1), 0.55))
+    assert v == pytest.approx((180.0, -90.0, math.degrees(0.1), 0.55))
+    for bad in (Command(0.0, (math.nan, 0.0, 0.0), 0.5), Command(0.0, (0.0, math.inf, 0.0), 0.5),
+                Command(0.0, (0.0, 0.0, 0.0), 1.01), Command(0.0, (0.0, 0.0, 0.0), -0.01),
+                Command(0.0, (0.0, 0.0, 0.0), math.nan)):
+        assert rate_command_deg_s(bad) is None
+
+
+def test_send_setpoint_hands_mavsdk_deg_s_and_refuses_bad_commands():
+    link = make_link()
+    _, _, off = plugins(link)
+    assert link.send_setpoint(Command(0.0, (0.5, -0.25, 1.0), 0.47), 1.0)
+    (name, (ar,)), = off.calls
+    assert name == "set_attitude_rate"
+    assert (ar.roll_deg_s, ar.pitch_deg_s, ar.yaw_deg_s) == pytest.approx((math.degrees(0.5), math.degrees(-0.25), math.degrees(1.0)))
+    assert ar.thrust_value == pytest.approx(0.47)
+    assert not link.send_setpoint(Command(0.0, (math.nan, 0.0, 0.0), 0.47), 1.01)
+    assert not link.send_setpoint(Command(0.0, (0.0, 0.0, 0.0), 1.5), 1.02)
+    assert len(off.calls) == 1 and link.stats.setpoints_sent == 1 and link.stats.setpoints_refused == 2
+
+
+def test_send_setpoint_never_raises_when_mavsdk_does():
+    link = make_link()
+
+    def boom(_):
+        raise RuntimeError("OffboardError: CONNECTION_ERROR")
+    link._offboard.set_attitude_rate = boom
+    assert link.send_setpoint(Command(0.0, (0.0, 0.0, 0.0), 0.5), 1.0) is False
+    assert link.stats.setpoints_refused == 1
+
+
+def test_observation_mapping_and_autopilot_time():
+    link = make_link()
+    assert link.poll(0.1) == [] and link.info is None
+    heartbeat(link, base_mode=1 | 128)
+    telemetry(link, t_us=2_500_000)
+    obs, = link.poll(0.2)
+    assert link.info.autopilot == "px4" and link.mode_name == "AUTO.LOITER" and link.armed
+    assert link.mode_is("hold") and link.mode_is("takeoff") and not link.mode_is("offboard")
+    assert obs.t_s == pytest.approx(2.5)                      # the autopilot's time_boot
+    assert obs.q_wxyz == pytest.approx((0.9, 0.1, -0.2, 0.3))
+    assert obs.rate_frd_rad_s == pytest.approx((0.1, -0.2, 0.3))  # rad/s, not converted
+    assert obs.vel_ned_m_s == pytest.approx((0.4, -0.5, 0.6))
+    assert obs.pos_ned_m == pytest.approx((1.0, 2.0, -3.0))
+    assert obs.accel_frd_m_s2 == pytest.approx((0.1, 0.2, -9.8))
+    assert link.last_rx_s == 0.2 and link.last_heartbeat_s == 0.2  # on the caller's clock
+    assert link.poll(0.3) == []                                # no new attitude: nothing new
+    telemetry(link, t_us=2_510_000, acc=None)
+    assert link.poll(0.31)[0].t_s == pytest.approx(2.51)
+    assert link.stats.samples == 2
+
+
+def test_stale_velocity_gives_no_observation_and_bad_samples_are_dropped():
+    link = make_link(vel_max_age_s=0.3)
+    heartbeat(link)
+    telemetry(link)
+    link._pv = (link._pv[0], link._pv[1], link._pv[2] - 1.0)   # velocity received 1 s earlier
+    assert link.poll(0.1) == []
+    telemetry(link, t_us=1_100_000, q=(math.nan, 0.0, 0.0, 0.0))
+    assert link.poll(0.2) == [] and link.stats.samples_dropped == 1
+
+
+def test_ardupilot_modes_through_mavsdk():
+    link = make_link()
+    heartbeat(link, autopilot=3, custom_mode=4, base_mode=1 | 128)
+    link.poll(0.1)
+    assert link.info.autopilot == "ardupilot" and link.mode_name == "GUIDED"
+    assert link.mode_is("offboard") and link.mode_is("takeoff")      # Offboard.start is GUIDED there
+    heartbeat(link, autopilot=3, custom_mode=2)
+    link.poll(0.2)
+    assert link.mode_name == "ALT_HOLD" and not link.mode_is("offboard") and not link.armed
+
+
+def test_gcs_heartbeat_is_not_the_vehicle():
+    link = make_link()
+    heartbeat(link, autopilot=8, mav_type=6)
+    link.poll(0.1)
+    assert link.info is None
+
+
+def test_offboard_start_needs_a_setpoint_first_and_results_are_mapped():
+    link = make_link()
+    heartbeat(link)
+    link.poll(0.1)
+    p = link.set_mode("offboard", 0.1)
+    assert p.result == RESULT_TEMPORARILY_REJECTED and "setpoint" in p.message
+    link.send_setpoint(Command(0.0, (0.0, 0.0, 0.0), 0.5), 0.2)
+    p = link.set_mode("offboard", 0.2)
+    assert not p.done
+    (name, (cb,)), = [c for c in link._offboard.calls if c[0] == "start_async"]
+    cb(NS(name="COMMAND_DENIED"), None)                        # from MAVSDK's thread
+    assert not p.done                                          # resolved on the caller's thread only
+    link.service(0.25)
+    assert p.result == RESULT_DENIED and "COMMAND_DENIED" in p.describe()
+    p2 = link.arm(True, 0.3)
+    link.service(10.0)
+    assert p2.result == RESULT_TIMEOUT
+    assert mav_result(NS(name="SUCCESS")) == RESULT_ACCEPTED and mav_result("TIMEOUT") == RESULT_TIMEOUT
+
+
+def test_mavsdk_resend_stops_when_our_stream_stops():
+    """MAVSDK re-sends the last setpoint at 20 Hz: silence from us must end it."""
+    link = make_link(resend_stop_s=0.2)
+    heartbeat(link)
+    link.poll(0.0)
+    for i in range(10):
+        link.send_setpoint(Command(0.0, (1.0, 0.0, 0.0), 0.5), i * 0.01)
+        link.service(i * 0.01)
+    first = link._offboard
+    link.service(0.15)
+    assert link._offboard is first and not first.destroyed     # a short gap: still streaming
+    link.service(0.35)
+    assert first.destroyed and link._offboard is not first    # dropped: its deinit stops the re-send
+    assert link.set_mode("offboard", 0.4).result == RESULT_TEMPORARILY_REJECTED  # needs a new setpoint
+
+
+def test_url_translation():
+    assert to_mavsdk_url("udpin:0.0.0.0:14540") == "udpin://0.0.0.0:14540"
+    assert to_mavsdk_url("tcp:127.0.0.1:5760") == "tcpout://127.0.0.1:5760"
+    assert to_mavsdk_url("/dev/ttyACM0,921600") == "serial:///dev/ttyACM0:921600"
+    assert to_mavsdk_url("udpin://1.2.3.4:5") == "udpin://1.2.3.4:5"
+
+
+# ---------------------------------------------------------------- closed loop, real time
+def _free(kind) -> int:
+    s = socket.socket(socket.AF_INET, kind)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
+def test_sim_through_mavsdk_converges(autopilot, tmp_path):
+    pytest.importorskip("mavsdk")
+    from offboard.cli import main
+
+    port = _free(socket.SOCK_DGRAM if autopilot == "px4" else socket.SOCK_STREAM)
+    out = tmp_path / "m.json"
+    rc = main(["sim", "--no-log", "--link", "mavsdk", "--autopilot", autopilot, "--port", str(port),
+               "--duration", "20", "--json", str(out)])
+    s = json.loads(out.read_text())
+    print(autopilot, {k: s[k] for k in ("outcome", "final_error_m", "settle_time_s", "peak_tilt_deg",
+                                        "setpoint_rate_hz", "wall_time_s")})
+    assert rc == 0 and s["outcome"] == "converged", s["message"]
+    assert s["link"] == "mavsdk"
+    assert s["final_error_m"] < 0.05 and s["peak_tilt_deg"] < 35.0
+    assert s["setpoint_rate_hz"] > 90.0 and s["setpoints_refused"] == 0
+    assert s["hover_source"] == "autopilot"                    # MPC_THR_HOVER / MOT_THST_HOVER via Param
+    assert s["transitions"][-1]["reason"] == "done" and "LOITER" in s["message"]  # handed back to hold
