@@ -5,7 +5,8 @@ PymavlinkLink (udpin); each telemetry sample goes through the link, the sample-t
 step (watchdog, envelope; a fixed command stands in for the law so only the plumbing is timed)
 and SET_ATTITUDE_TARGET back. Latency = send time of the sample -> receipt of the setpoint, on
 one monotonic clock. jitter: a 250 Hz timer-driven stream; period error of the received setpoints.
-Usage: python tools/bench_link.py [--seconds 5]
+--link mavsdk times MavsdkLink instead (MAVSDK's receive thread and callback hop included).
+Usage: python tools/bench_link.py [--seconds 5] [--link pymavlink|mavsdk]
 """
 
 from __future__ import annotations
@@ -57,8 +58,16 @@ def vehicle(port: int, seconds: float, hz: float, sent: dict, recv: list, stop: 
     s.close()
 
 
-def run(port: int, seconds: float, telemetry_hz: float, rate_hz: float, trigger: str):
-    link = PymavlinkLink(open_transport(f"udpin:127.0.0.1:{port}"))
+def make_link(kind: str, port: int):
+    if kind == "mavsdk":
+        from offboard.link.mavsdk_link import MavsdkLink
+
+        return MavsdkLink(f"udpin://127.0.0.1:{port}", use_imu=False)
+    return PymavlinkLink(open_transport(f"udpin:127.0.0.1:{port}"))
+
+
+def run(port: int, seconds: float, telemetry_hz: float, rate_hz: float, trigger: str, kind: str = "pymavlink"):
+    link = make_link(kind, port)
     sent: dict = {}
     recv: list = []
     stop = threading.Event()
@@ -99,9 +108,10 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=5.0)
     ap.add_argument("--port", type=int, default=14701)
+    ap.add_argument("--link", choices=("pymavlink", "mavsdk"), default="pymavlink")
     a = ap.parse_args()
     # latency: each sample answered at once; match each setpoint to the newest sample sent before it
-    sent, sp, _ = run(a.port, a.seconds, 100.0, 100.0, "sample")
+    sent, sp, _ = run(a.port, a.seconds, 100.0, 100.0, "sample", a.link)
     sends = sorted(sent.values())
     lat = []
     import bisect
@@ -110,9 +120,10 @@ def main() -> None:
         if i >= 0:
             lat.append(t - sends[i])
     lat = lat[10:]
+    print(f"link: {a.link}")
     print(f"latency sample->setpoint over UDP loopback: n={len(lat)} median {statistics.median(lat)*1e3:.3f} ms, "
           f"p99 {pct(lat, 99)*1e3:.3f} ms")
-    _, sp, _ = run(a.port + 1, a.seconds, 0.0, 250.0, "timer")
+    _, sp, _ = run(a.port + 1, a.seconds, 0.0, 250.0, "timer", a.link)
     per = [b - a_ for a_, b in zip(sp, sp[1:])][5:]
     err = [abs(p - 1 / 250) for p in per]
     print(f"250 Hz stream: n={len(per)} mean period {statistics.mean(per)*1e3:.3f} ms, "

@@ -32,6 +32,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--link", choices=("pymavlink", "mavsdk"), default="pymavlink")
     p.add_argument("--autopilot", choices=("px4", "ardupilot"), default=None,
                    help="start from that autopilot's preset (gains tuned to its rate loop) before --config")
+    p.add_argument("--connect-timeout", type=float, default=5.0, metavar="S",
+                   help="give up when no autopilot heartbeat came within this (s, default 5)")
     p.add_argument("--anchor-tau", type=float, default=30.0, metavar="S",
                    help="virtual camera: its position follows the velocity and is pulled to the "
                         "position estimate with this time constant (s, default 30)")
@@ -57,6 +59,8 @@ def run(args) -> int:
     if args.autopilot is None:
         print("offboard fly: no --autopilot: flying the generic defaults, not a preset tuned to the "
               "autopilot's rate loop (PX4's is ~3x slower than the paper's gains assume)", file=sys.stderr)
+    if not (args.connect_timeout > 0):
+        raise ConfigError("--connect-timeout must be > 0 s")
     if not (args.anchor_tau > 0):
         raise ConfigError("--anchor-tau must be > 0 s")
     from offboard.runtime.anchored import AnchoredPosition
@@ -87,7 +91,8 @@ def run(args) -> int:
         o, p = last["obs"], last["pos"]
         return None if o is None or p is None else (p, o.q_wxyz)
 
-    params = MissionParams(takeoff_alt_m=args.takeoff, servo_duration_s=args.duration)
+    params = MissionParams(takeoff_alt_m=args.takeoff, servo_duration_s=args.duration,
+                           connect_timeout_s=args.connect_timeout)
     progress = cs.Progress()
     try:
         result = fly_realtime(link, cfg, params, autopilot=None, bearings=bearings, truth=truth, recorder=rec,

@@ -70,6 +70,7 @@ def test_fly_virtual_camera_against_external_sitl(tmp_path):
 def test_fly_refuses_without_heartbeat(tmp_path):
     out = tmp_path / "none.json"
     rc = main(["fly", "--connect", f"udpin:127.0.0.1:{free_port()}", "--no-log", "--camera", "virtual",
-               "--target-ned", "0,0,0", "--json", str(out)])
+               "--target-ned", "0,0,0", "--connect-timeout", "1", "--json", str(out)])
     s = json.loads(out.read_text())
     assert rc == 1 and s["outcome"] == "aborted:no-heartbeat" and s["setpoints_sent"] == 0
+    assert "within 1 s" in s["message"] and 0.9 < s["wall_time_s"] < 3.0
