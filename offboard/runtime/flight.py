@@ -313,7 +313,9 @@ def fly_realtime(link: VehicleLink, cfg: Config, params: MissionParams, *, autop
     state = {"engaged_t": None}
     fired: list[str] = []
     wall0 = clock()
-    sent_at_takeover = [None]
+    sent_at_takeover = [None]   # setpoints sent when the pilot switched
+    seen_takeover = [None]      # (t, setpoints sent) on the tick that saw the switch
+    takeover_t = [None]
 
     def after_tick(t: float) -> bool:
         if mission.engaged_s is not None and state["engaged_t"] is None:
@@ -331,11 +333,14 @@ def fly_realtime(link: VehicleLink, cfg: Config, params: MissionParams, *, autop
                     if f.kind == "pilot-takeover" and pilot_set_mode is not None:
                         pilot_set_mode(PILOT_MODE.get(autopilot or "px4", "POSCTL"))
                         sent_at_takeover[0] = link.stats.setpoints_sent
+                        takeover_t[0] = t
                 if f.kind == "target-loss":
                     camera_off[0] = on
             if mission.state == "servo" and not faults and metrics.below_since_s is not None \
                     and rel - metrics.below_since_s >= confirm_s:
                 mission.complete()
+        if seen_takeover[0] is None and any(f.kind == "pilot-takeover" for f in mission.failsafes):
+            seen_takeover[0] = (t, link.stats.setpoints_sent)
         if progress is not None:
             progress(t, mission, metrics)
         return crashed()
@@ -351,11 +356,14 @@ def fly_realtime(link: VehicleLink, cfg: Config, params: MissionParams, *, autop
         outcome = "converged" if metrics.final_error_m is not None and metrics.final_error_m < SETTLE_TOL_M else "timeout"
     tr = truth()
     airborne = tr is not None and -tr[0][2] > 0.3
-    # "stopped at once": at most the setpoint of the tick in which the switch was seen
-    after = 0 if sent_at_takeover[0] is None else max(0, link.stats.setpoints_sent - sent_at_takeover[0] - 1)
+    # "stopped at once": nothing after the tick that saw the switch (as in lockstep); the
+    # setpoints between the switch and its heartbeat are the detection latency, reported apart
+    after = 0 if seen_takeover[0] is None else max(0, link.stats.setpoints_sent - seen_takeover[0][1])
     safe, why = _judge(outcome, list(faults), fired, crashed(), airborne, after)
     extra = {"autopilot": autopilot, "link": link_name, "faults": [f.kind for f in faults], "faults_fired": fired,
              "safe_state": safe if faults else None, "safe_state_message": why if faults else None,
-             "airborne_at_end": airborne}
+             "airborne_at_end": airborne, "setpoints_after_takeover": after if fired else None,
+             "takeover_detect_s": (round(seen_takeover[0][0] - takeover_t[0], 3)
+                                   if seen_takeover[0] is not None and takeover_t[0] is not None else None)}
     summary = _summary(mission, metrics, wall, wall, link, outcome, extra)
     return FlightResult(outcome, mission.message, summary, safe, mission)
