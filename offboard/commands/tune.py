@@ -57,16 +57,9 @@ def candidates(base: Config, rng: random.Random) -> list[dict]:
 
 
 def fly_one(cfg: Config, autopilot: str, start, duration: float, seed: int) -> dict:
-    from offboard.runtime.flight import fly_lockstep
-    from offboard.runtime.machine import MissionParams
-    from sitl.camera import SimCamera
-    from sitl.server import SimVehicle
+    from sitl.missions import fly_mission
 
-    cam = SimCamera(cfg.target.points_m, cfg.camera.mount_rpy_deg, cfg.camera.fov_deg, cfg.camera.noise_rad, seed=seed)
-    v = SimVehicle(autopilot, seed=seed, start_pos_ned_m=(start[0], start[1], 0.0))
-    r = fly_lockstep(v, cfg, MissionParams(takeoff_alt_m=-start[2], servo_duration_s=duration), autopilot=autopilot,
-                     bearings=lambda tr: cam.observe(tr.pos_ned_m, tr.q_wxyz), max_time_s=duration + 60.0)
-    return r.summary
+    return fly_mission(cfg, autopilot, start, duration_s=duration, seed=seed).summary
 
 
 def run(args: argparse.Namespace) -> int:
