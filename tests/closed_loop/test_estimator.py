@@ -75,3 +75,28 @@ def test_imu_estimator_under_px4_like_noise_and_bounds():
         est.update_adaptive(0.01, 1e6, 1.0)
     assert est.h_adapt == pytest.approx(est.p.adaptive_max)
     assert 0.05 <= est.hover_norm <= 0.95
+
+
+@pytest.mark.parametrize("autopilot, accel_noise", [("px4", 1.0), ("ardupilot", 0.003)])
+def test_imu_estimator_is_faster_than_the_slowest_servo_mode(autopilot, accel_noise):
+    """The time-scale separation ESTIMATOR.md relies on: the hover error of the IMU estimate
+    falls to 1/e at least 3x faster than the slowest closed-loop mode of the preset."""
+    from offboard.control.gains import check_gains
+
+    cfg = load_config(autopilot=autopilot)
+    e = cfg.estimator
+    est = ThrustEstimator(cfg.vehicle.hover_thrust_norm, cfg.vehicle.mass_kg,
+                          EstimatorParams(accel_noise_m_s2=e.accel_noise_m_s2, motor_tau_s=e.motor_tau_s))
+    h_true = cfg.vehicle.hover_thrust_norm * 0.95          # the recorded 5 % gap
+    s_true = 9.80665 / cfg.vehicle.hover_thrust_norm       # the recorded slope is near g/h
+    rng = random.Random(0)
+    e0, t, t_1e = abs(est.hover_norm - h_true), 0.0, None
+    for _ in range(500):  # 5 s at 100 Hz, throttle near hover
+        t += 0.01
+        x = h_true + 0.01 * math.sin(3.0 * t)
+        est.update_imu(t, x, -(9.80665 + s_true * (est.x_eff - h_true)) + rng.gauss(0.0, accel_noise))
+        if t_1e is None and abs(est.hover_norm - h_true) < e0 / math.e:
+            t_1e = t
+    slowest_tau_s = 1.0 / check_gains(cfg).slowest_mode_1_s
+    assert t_1e is not None and t_1e < slowest_tau_s / 3.0, (t_1e, slowest_tau_s)
+    assert abs(est.hover_norm - h_true) < 0.005
