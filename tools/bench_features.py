@@ -1,6 +1,7 @@
 """Plain centroid (the paper) vs the depth-conditioned feature, side by side, on the
 calibrated SITL flavours: settle time, peak tilt and final height error per start, and the
-gain checker's verdict and lam_max/lam_min for each choice.
+gain checker's verdict and lam_max/lam_min for each choice. One more row shows the preset
+with a hard tilt cut (limits.tilt_time_s = 0) instead of the soft approach to the limit.
 
 Run: python tools/bench_features.py [--starts N]. Lockstep, deterministic (seed 0).
 """
@@ -23,6 +24,7 @@ def variants(ap: str):
     pre = load_config(autopilot=ap)
     g = pre.gains
     yield "conditioned (preset)", pre
+    yield "conditioned, hard tilt cut", pre.replace(limits={"tilt_time_s": 0.0})
     yield "centroid, preset gains", pre.replace(gains={"feature": "centroid"})
     yield "centroid, paper gains (1,2.5,16,20)", pre.replace(gains={"feature": "centroid", "k1": 1.0, "k2": 2.5, "k3": 16.0, "k4": 20.0})
     del g
