@@ -102,3 +102,24 @@ def test_tilt_limit_cuts_rates_that_tilt_further():
     # far north: the law wants even more nose-up pitch rate
     cmd, s = c.step(_obs(0.01, pos=(5.0, 0.0, -2.0), q=q))
     assert cmd.rate_frd_rad_s[1] <= 1e-12
+
+
+def test_rate_filter_smooths_gyro_noise_in_the_command():
+    """control.rate_filter_hz low-passes the measured rates the law and the lead mapping use."""
+    import random
+
+    def spread(cfg):
+        c = Controller(cfg)
+        c.reset(_obs(0.0, pos=CFG.desired.position_m))
+        rng = random.Random(3)
+        out = []
+        for k in range(1, 400):
+            rate = (rng.gauss(0, 0.1), rng.gauss(0, 0.1), 0.0)  # PX4-like gyro noise at hover
+            cmd, _ = c.step(_obs(0.01 * k, pos=CFG.desired.position_m, rate=rate))
+            out.append(cmd.rate_frd_rad_s[0])
+        m = sum(out) / len(out)
+        return (sum((x - m) ** 2 for x in out) / len(out)) ** 0.5
+
+    raw = spread(CFG)
+    filtered = spread(CFG.replace(control={"rate_filter_hz": 5.0}))
+    assert filtered < 0.5 * raw
