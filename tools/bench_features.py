@@ -1,7 +1,8 @@
 """Plain centroid (the paper) vs the depth-conditioned feature, side by side, on the
 calibrated SITL flavours: settle time, peak tilt and final height error per start, and the
-gain checker's verdict and lam_max/lam_min for each choice. One more row shows the preset
-with a hard tilt cut (limits.tilt_time_s = 0) instead of the soft approach to the limit.
+gain checker's verdict and lam_max/lam_min for each choice. Two more rows show the preset
+with a hard tilt cut (limits.tilt_time_s = 0) instead of the soft approach to the limit, and
+with a 5 Hz low-pass on the measured rates (control.rate_filter_hz).
 
 Run: python tools/bench_features.py [--starts N]. Lockstep, deterministic (seed 0).
 """
@@ -25,6 +26,7 @@ def variants(ap: str):
     g = pre.gains
     yield "conditioned (preset)", pre
     yield "conditioned, hard tilt cut", pre.replace(limits={"tilt_time_s": 0.0})
+    yield "conditioned, 5 Hz rate filter", pre.replace(control={"rate_filter_hz": 5.0})
     yield "centroid, preset gains", pre.replace(gains={"feature": "centroid"})
     yield "centroid, paper gains (1,2.5,16,20)", pre.replace(gains={"feature": "centroid", "k1": 1.0, "k2": 2.5, "k3": 16.0, "k4": 20.0})
     del g
