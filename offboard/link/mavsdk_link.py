@@ -24,17 +24,43 @@ MAVSDK specifics handled here:
   - Offboard.start() means GUIDED on ArduPilot (not GUIDED_NOGPS): both count as 'offboard'.
 Callbacks run on MAVSDK's thread: they only store tuples under a lock; every Pending is
 resolved on the caller's thread (poll/service) from a queue.
+
+Two ways to the vehicle:
+  raw (MavsdkLink(transport)): MAVSDK's `raw://` connection over one of our Transports
+             (transport.py). Our side does the I/O: bytes read are handed to
+             pass_received_raw_bytes and to on_rx (split into whole packets, one per call, as
+             PymavlinkLink does: the flight recorder's .tlog); the bytes MAVSDK wants to send
+             (subscribe_raw_bytes_to_be_sent, on MAVSDK's thread) go to transport.write and
+             on_tx, under one lock. A socket transport is read by a reader thread (select on
+             its fd: MAVSDK sees a sample as soon as it arrives, as with its own socket); one
+             without a file descriptor (MemoryTransport, PacedTransport) is read on the
+             caller's thread in poll / service / wait_readable. Recorder times are on the
+             caller's clock (its last now_s plus the monotonic time since).
+  direct (MavsdkLink("udpin://...")): MAVSDK opens the socket itself; no raw bytes, so
+             nothing for the recorder (tools/bench_link.py times this path).
+MAVSDK's console log (`[Info ] ...` on stdout) is routed to the Python logger
+"offboard.mavsdk" (mavsdk.log_subscribe, process-wide): debug/info are silent unless logging
+is configured, warnings/errors reach stderr through logging's last-resort handler.
+Lockstep: MAVSDK's timers (heartbeat, command retries/timeouts, the 20 Hz setpoint re-send,
+system timeout) run on its own steady_clock and its parsing is asynchronous (a sample reaches
+the callback ~0.2 ms after pass_received_raw_bytes, on its thread); the C API has no clock
+to inject. So a MAVSDK link cannot run on simulated time: in-process it is driven in real
+time (PacedTransport), never faster.
 """
 
 from __future__ import annotations
 
 import collections
 import json
+import logging
 import math
 import queue
+import select
 import threading
 import time
 from typing import Any, Callable
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from offboard.errors import LinkError
 from offboard.link.base import (RESULT_ACCEPTED, RESULT_DENIED, RESULT_FAILED, RESULT_TEMPORARILY_REJECTED,
@@ -43,8 +69,11 @@ from offboard.link.pymavlink_link import (AP_COPTER_MODES, GUID_OPTIONS_THRUST_B
                                           MAV_AUTOPILOT_ARDUPILOTMEGA, MAV_AUTOPILOT_INVALID, MAV_AUTOPILOT_PX4,
                                           MAV_MODE_FLAG_SAFETY_ARMED, MAV_TYPE_ONBOARD_CONTROLLER,
                                           PX4_GENERIC_NAMES, px4_mode_name)
+from offboard.link.transport import Transport
 from offboard.safety.watchdog import observation_problem
 from offboard.types import Command, Observation
+
+log = logging.getLogger("offboard.mavsdk")
 
 RAD2DEG = 180.0 / math.pi
 
@@ -98,21 +127,93 @@ def rate_command_deg_s(cmd: Command) -> tuple[float, float, float, float] | None
     return wx * RAD2DEG, wy * RAD2DEG, wz * RAD2DEG, th
 
 
+# MAVSDK lines our own WRONG_TYPE probing in _get_param / _set_param provokes: not news
+_EXPECTED_NOISE = ("Wrong type in param", "Comparison type mismatch")
+_LOG_LEVELS = {0: logging.DEBUG, 1: logging.INFO, 2: logging.WARNING, 3: logging.ERROR}
+_log_routed = False
+# "Sending message failed" right after add_any_connection("raw://"): MAVSDK's first heartbeat
+# goes out before the raw-bytes subscription is connected (it cannot be subscribed earlier)
+_raw_added_mono = -1e9
+
+
+def _mavsdk_log(level, message, file, line) -> bool:
+    """MAVSDK's log callback (any of its threads): to the Python logger, never to stdout."""
+    try:
+        lvl = _LOG_LEVELS.get(int(level), logging.INFO)
+        if lvl >= logging.WARNING and (any(n in message for n in _EXPECTED_NOISE) or (
+                "Sending message failed" in message and time.monotonic() - _raw_added_mono < 1.0)):
+            lvl = logging.DEBUG
+        log.log(lvl, "%s (%s:%s)", message, file, line)
+    except Exception:  # noqa: BLE001 - never raise into MAVSDK
+        pass
+    return True  # MAVSDK prints nothing itself
+
+
+def route_mavsdk_log(module: Any) -> bool:
+    """Install _mavsdk_log once per process (mavsdk.log_subscribe is global). False when the
+    module has no log_subscribe (then MAVSDK keeps printing)."""
+    global _log_routed
+    if _log_routed:
+        return True
+    sub = getattr(module, "log_subscribe", None)
+    if sub is None:
+        return False
+    try:
+        sub(_mavsdk_log)
+    except Exception:  # noqa: BLE001
+        return False
+    _log_routed = True
+    return True
+
+
+class PacketSplitter:
+    """Raw bytes (any fragmentation) -> whole MAVLink packets (CRC-checked by pymavlink's
+    parser, unknown ids and garbage dropped and counted in `bad`). Not thread-safe: one per
+    direction."""
+
+    def __init__(self):
+        self.mav = mavlink.MAVLink(None)
+        self.mav.robust_parsing = True
+        self.bad = 0
+
+    def split(self, data: bytes) -> list[bytes]:
+        try:
+            msgs = self.mav.parse_buffer(data) or []
+        except Exception:  # noqa: BLE001 - robust_parsing should prevent this
+            self.bad += 1
+            self.mav = mavlink.MAVLink(None)
+            self.mav.robust_parsing = True
+            return []
+        out = []
+        for m in msgs:
+            if m.get_msgId() < 0:
+                self.bad += 1
+                continue
+            out.append(bytes(m.get_msgbuf()))
+        return out
+
+
 class MavsdkLink:
     """VehicleLink over the mavsdk package.
 
-    url: MAVSDK connection URL or a pymavlink-style one (translated). vel_max_age_s: an
+    url: a Transport (raw mode: our I/O, bytes to on_rx / on_tx), or a MAVSDK connection URL
+    or a pymavlink-style one (translated; direct mode, no raw bytes). vel_max_age_s: an
     attitude sample is paired with the newest position/velocity only if they were received
     within this of each other (MAVSDK gives position_velocity_ned no time stamp, so both use
     the monotonic receive clock). offboard_loss_timeout_s: what prepare_offboard sets
     COM_OF_LOSS_T / GUID_TIMEOUT to. use_imu: attach the IMU's specific force when fresh.
     mavsdk_module / plugin_classes: injectable for tests (fakes with the same surface).
+    on_rx / on_tx: callbacks (now_s, one whole packet) for the flight recorder (raw mode
+    only; they may run on the reader or MAVSDK's thread). rx_thread: read the transport on a
+    thread (default: when it has a file descriptor).
     """
 
-    def __init__(self, url: str, *, vel_max_age_s: float = 0.3, autopilot: str | None = None,
+    def __init__(self, url: "str | Transport", *, vel_max_age_s: float = 0.3, autopilot: str | None = None,
                  offboard_loss_timeout_s: float = 0.5, heartbeat_hz: float = 10.0, use_imu: bool = True,
                  resend_stop_s: float = 0.2, system_timeout_s: float = -1.0, mavsdk_module: Any = None,
-                 plugin_classes: dict[str, Any] | None = None):
+                 plugin_classes: dict[str, Any] | None = None,
+                 on_rx: Callable[[float, bytes], None] | None = None,
+                 on_tx: Callable[[float, bytes], None] | None = None, rx_thread: bool | None = None):
         self.info: VehicleInfo | None = None
         self.stats = LinkStats()
         self.vel_max_age_s = vel_max_age_s
@@ -122,8 +223,7 @@ class MavsdkLink:
         self.resend_stop_s = resend_stop_s
         self.params: dict[str, float] = {}
         self.last_drop_reason = ""
-        self.on_rx: Callable[[float, bytes], None] | None = None  # no raw bytes through MAVSDK
-        self.on_tx: Callable[[float, bytes], None] | None = None
+        self.on_rx, self.on_tx = on_rx, on_tx   # raw mode only (direct mode has no bytes)
         self._force_autopilot = autopilot
         self._classes = plugin_classes
         self._lock = threading.Lock()
@@ -158,14 +258,34 @@ class MavsdkLink:
         self._jobs: queue.Queue = queue.Queue()
         self._worker = threading.Thread(target=self._work, name="mavsdk-link-worker", daemon=True)
 
+        # raw mode (our transport)
+        self.transport: Transport | None = None if isinstance(url, str) else url
+        self.raw_rx_bytes = 0
+        self.raw_tx_bytes = 0
+        self._tx_lock = threading.Lock()
+        self._rx_split = PacketSplitter()   # reader's thread (or the caller's)
+        self._tx_split = PacketSplitter()   # under _tx_lock
+        self._clock_ref: tuple[float, float] | None = None  # (caller's now_s, monotonic then)
+        self._rx_stop = threading.Event()
+        self._rx_thread: threading.Thread | None = None
+        self._rx_threaded = False
+        self._raw_sub = None
+
         self._m = mavsdk_module if mavsdk_module is not None else _load_mavsdk()
+        route_mavsdk_log(self._m)
         self._drone = self._m.Mavsdk(self._m.Configuration.create_with_component_type(
             self._m.ComponentType.COMPANION_COMPUTER))
-        self.url = to_mavsdk_url(url)
+        self.url = "raw://" if self.transport is not None else to_mavsdk_url(url)
+        if self.transport is not None:
+            global _raw_added_mono
+            _raw_added_mono = time.monotonic()
         res = self._drone.add_any_connection(self.url)
-        if getattr(res, "name", "SUCCESS") != "SUCCESS":
+        if getattr(res, "name", "SUCCESS") != "SUCCESS" and res != 0:
             self._drone.destroy()
             raise LinkError(f"MAVSDK could not open {self.url}: {res}")
+        if self.transport is not None:
+            self._raw_sub = self._drone.subscribe_raw_bytes_to_be_sent(self._cb_raw_tx)
+            self._rx_threaded = self.transport.fileno() is not None if rx_thread is None else rx_thread
         self._worker.start()
         self._wait_handle = self._drone.first_autopilot_async(system_timeout_s, self._on_system)
 
@@ -173,6 +293,85 @@ class MavsdkLink:
     def _on_system(self, system) -> None:
         with self._lock:
             self._new_system = system
+
+    def _now_est(self) -> float:
+        """The caller's clock, from any thread: its last now_s plus the monotonic time since."""
+        ref = self._clock_ref
+        t = time.monotonic()
+        return t if ref is None else ref[0] + (t - ref[1])
+
+    def _cb_raw_tx(self, data: bytes) -> None:
+        """MAVSDK wants these bytes sent (raw mode; its thread): transport, then recorder."""
+        try:
+            with self._tx_lock:
+                if self._closed:
+                    return
+                self.transport.write(data)
+                self.raw_tx_bytes += len(data)
+                rec = self.on_tx
+                if rec is not None:
+                    now = self._now_est()
+                    for pkt in self._tx_split.split(data):
+                        try:
+                            rec(now, pkt)
+                        except Exception:  # noqa: BLE001 - the recorder must not stop the link
+                            pass
+        except Exception:  # noqa: BLE001 - never raise into MAVSDK
+            pass
+
+    # ---------------------------------------------------------------- raw receive (reader or caller's thread)
+    def _pump_rx(self) -> bool:
+        """Read what the transport has: to MAVSDK first, then the recorder (whole packets).
+        True when bytes came. Never raises."""
+        if self._closed or self.transport is None:
+            return False
+        try:
+            data = self.transport.read()
+            if not data:
+                return False
+            self._drone.pass_received_raw_bytes(bytes(data))
+            self.raw_rx_bytes += len(data)
+            rec = self.on_rx
+            if rec is not None:
+                now = self._now_est()
+                for pkt in self._rx_split.split(data):
+                    try:
+                        rec(now, pkt)
+                    except Exception:  # noqa: BLE001
+                        pass
+            return True
+        except Exception:  # noqa: BLE001
+            with self._lock:
+                self.stats.rx_bad += 1
+            return False
+
+    def _rx_loop(self) -> None:
+        while not self._rx_stop.is_set():
+            fd = None
+            try:
+                fd = self.transport.fileno()
+                if fd is None:
+                    self._rx_stop.wait(0.01)  # e.g. a TCP peer went away: nothing to select on
+                else:
+                    select.select([fd], [], [], 0.05)
+            except (OSError, ValueError):
+                self._rx_stop.wait(0.01)
+            if not self._rx_stop.is_set():
+                self._pump_rx()
+
+    def _raw_tick(self, now_s: float) -> None:
+        """Caller's thread, every poll / service: note its clock; start the reader thread
+        (lazily, so a recorder attached after construction sees the first packets) or read
+        the transport here."""
+        self._clock_ref = (now_s, time.monotonic())
+        if self.transport is None or self._closed:
+            return
+        if self._rx_threaded:
+            if self._rx_thread is None:
+                self._rx_thread = threading.Thread(target=self._rx_loop, name="mavsdk-link-rx", daemon=True)
+                self._rx_thread.start()
+        else:
+            self._pump_rx()
 
     def _rx(self, kind: str) -> None:  # under _lock
         self._rx_count += 1
@@ -548,6 +747,7 @@ class MavsdkLink:
     def service(self, now_s: float) -> None:
         """Attach, resolve answers, time out requests, stop MAVSDK's re-send. Never raises."""
         try:
+            self._raw_tick(now_s)
             self._attach()
             self._identify(now_s)
             self._apply_results(now_s)
@@ -565,6 +765,7 @@ class MavsdkLink:
     def poll(self, now_s: float) -> list[Observation]:
         """The newest complete sample since the last poll (attitude + rates + velocity)."""
         try:
+            self._raw_tick(now_s)
             self._attach()
             self._identify(now_s)
             self._apply_results(now_s)
@@ -594,20 +795,39 @@ class MavsdkLink:
             return []
 
     def wait_readable(self, timeout_s: float) -> None:
-        """Sleep until MAVSDK delivered an attitude sample or timeout_s (the real-time driver's sleep)."""
-        self._sample_event.wait(max(0.0, min(timeout_s, 0.05)))
+        """Sleep until MAVSDK delivered an attitude sample or timeout_s (the real-time driver's
+        sleep). A transport read on the caller's thread is read every ~1 ms meanwhile."""
+        timeout_s = max(0.0, min(timeout_s, 0.05))
+        if self.transport is not None and not self._rx_threaded and not self._closed:
+            end = time.monotonic() + timeout_s
+            while True:
+                self._pump_rx()
+                left = end - time.monotonic()
+                if self._sample_event.wait(max(0.0, min(left, 0.001))) or left <= 0:
+                    break
+        else:
+            self._sample_event.wait(timeout_s)
         self._sample_event.clear()
 
     def close(self) -> None:
         if self._closed:
             return
-        self._closed = True
+        self._rx_stop.set()
+        if self._rx_thread is not None:
+            self._rx_thread.join(timeout=2.0)  # no pass_received_raw_bytes after destroy
+        with self._tx_lock:
+            self._closed = True  # MAVSDK's last sends go nowhere
         self._jobs.put(None)
         self._worker.join(timeout=5.0)  # a blocking Param call must not outlive the plugins
         try:
             self._drone.destroy()  # plugins first (their deinit stops the setpoint re-send)
         except Exception:  # noqa: BLE001
             pass
+        if self.transport is not None:
+            try:
+                self.transport.close()
+            except Exception:  # noqa: BLE001
+                pass
 
 
 def _load_mavsdk():

@@ -5,14 +5,19 @@
   udpout:HOST:PORT        send to HOST:PORT, read the replies on the same socket
   tcp:HOST:5760           connect (ArduPilot SITL serial 0)
   /dev/ttyACM0,921600     serial (pyserial through pymavlink), baud after the comma
-`MemoryTransport` carries the bytes to / from a lockstep simulated vehicle instead.
+`MemoryTransport` carries the bytes to / from a lockstep simulated vehicle instead;
+`PacedTransport` drives such a vehicle in real time on the reader's thread (for a link whose
+peer runs on wall time: MAVSDK), with writes accepted from any thread.
 """
 
 from __future__ import annotations
 
+import math
 import os
 import socket
-from typing import Callable, Protocol
+import threading
+import time
+from typing import Any, Callable, Protocol
 
 from offboard.errors import LinkError
 
@@ -60,6 +65,71 @@ class MemoryTransport:
 
     def close(self) -> None:
         self._inbox.clear()
+
+
+class PacedTransport:
+    """A lockstep vehicle (`receive(bytes)`, `advance(dt) -> bytes`, `t_s`) run in real time
+    in memory. Every read() first hands the vehicle what was written since, then advances it
+    to the clock (by at most max_step_s: after a stall the vehicle runs late rather than
+    jumping) and returns what it emitted. The vehicle is only touched on the reader's thread;
+    write() may come from any thread (MAVSDK's). `filter_in` / `filter_out` (bytes -> bytes)
+    can sit on the wire (fault injection)."""
+
+    def __init__(self, vehicle: Any, clock: Callable[[], float] = time.monotonic, speed: float = 1.0,
+                 max_step_s: float = 0.05, filter_in: Callable[[bytes], bytes] | None = None,
+                 filter_out: Callable[[bytes], bytes] | None = None):
+        if not (speed > 0 and math.isfinite(speed)):
+            raise ValueError(f"speed must be > 0, got {speed!r}")
+        self.vehicle = vehicle
+        self.clock = clock
+        self.speed = speed
+        self.max_step_s = max_step_s
+        self.filter_in, self.filter_out = filter_in, filter_out
+        self.errors = 0
+        self.closed = False
+        self._outbox = bytearray()          # written, not yet handed to the vehicle
+        self._lock = threading.Lock()
+        self._last: float | None = None
+
+    def read(self) -> bytes:
+        if self.closed:
+            return b""
+        try:
+            with self._lock:
+                data = bytes(self._outbox)
+                self._outbox.clear()
+            if data:
+                self.vehicle.receive(data)
+            now = self.clock()
+            dt = 0.0 if self._last is None else min(self.max_step_s, max(0.0, now - self._last)) * self.speed
+            self._last = now
+            out = self.vehicle.advance(dt) if dt > 0.0 else b""
+            if out and self.filter_in is not None:
+                out = self.filter_in(out)
+            return bytes(out or b"")
+        except Exception:  # noqa: BLE001 - a faulty vehicle is a dead link, not a crash
+            self.errors += 1
+            return b""
+
+    def write(self, data: bytes) -> None:
+        if self.closed:
+            return
+        try:
+            if self.filter_out is not None:
+                data = self.filter_out(data)
+            if data:
+                with self._lock:
+                    self._outbox += data
+        except Exception:  # noqa: BLE001
+            self.errors += 1
+
+    def fileno(self) -> int | None:
+        return None
+
+    def close(self) -> None:
+        self.closed = True
+        with self._lock:
+            self._outbox.clear()
 
 
 class UdpTransport:
@@ -226,5 +296,5 @@ def open_transport(url: str) -> Transport:
                     "tcp:HOST:PORT or /dev/ttyXXX,BAUD")
 
 
-__all__ = ["Transport", "MemoryTransport", "UdpTransport", "TcpTransport", "SerialTransport",
+__all__ = ["Transport", "MemoryTransport", "PacedTransport", "UdpTransport", "TcpTransport", "SerialTransport",
            "open_transport"]
