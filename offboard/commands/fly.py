@@ -69,9 +69,20 @@ def run(args) -> int:
     points = [tuple(t + p for t, p in zip(target, pt)) for pt in cfg.target.points_m]
     goal = tuple(t + d for t, d in zip(target, cfg.desired.position_m))
     if args.link == "mavsdk":
+        from offboard.errors import LinkError
         from offboard.link.mavsdk_link import MavsdkLink
+        from offboard.link.transport import open_transport
 
-        link = MavsdkLink(args.connect, vel_max_age_s=cfg.safety.telemetry_timeout_s)
+        # MAVSDK's raw connection over our transport: the recorder (attached below) gets the bytes
+        try:
+            conn = open_transport(args.connect)
+        except LinkError:
+            if "://" not in args.connect:
+                raise
+            conn = args.connect  # a MAVSDK-only URL (tcpin://, ...): MAVSDK's own socket, no raw bytes
+            print(f"offboard fly: {args.connect} is opened by MAVSDK itself: mavlink.tlog stays empty",
+                  file=sys.stderr)
+        link = MavsdkLink(conn, vel_max_age_s=cfg.safety.telemetry_timeout_s)
     else:
         from offboard.link.pymavlink_link import PymavlinkLink
         from offboard.link.transport import open_transport

@@ -3,7 +3,10 @@
 The vehicle starts on the ground at (N, E) from the target centre (the NED origin), takes off
 with the autopilot's own takeoff to -D, servos to the config's desired pose, hands back.
 --link inprocess (default) runs in lockstep, far faster than real time; udp and mavsdk run in
-real time over loopback against the SITL's socket server. This module is the one shell that
+real time over loopback against the SITL's socket server. --link mavsdk --mavsdk-transport
+memory runs the SITL in this process instead, in real time (MAVSDK's timers run on wall time:
+it cannot run in lockstep, see offboard/link/mavsdk_link.py). The mavsdk link uses MAVSDK's
+raw connection over our transports, so its flight log holds the MAVLink traffic. This module is the one shell that
 wires the product to sitl/ (see tests/unit/test_architecture.py).
 """
 
@@ -34,6 +37,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="inject a fault T s after servo engagement (target-loss, telemetry-loss, "
                         "link-loss, pilot-takeover, nan-telemetry); repeatable")
     p.add_argument("--port", type=int, default=None, help="loopback port for udp/mavsdk (default: the flavour's)")
+    p.add_argument("--mavsdk-transport", choices=("loopback", "memory"), default="loopback",
+                   help="--link mavsdk: loopback sockets to the SITL server (default), or memory: "
+                        "the SITL in this process, driven in real time")
 
 
 def run(args) -> int:
@@ -65,6 +71,9 @@ def run(args) -> int:
         result = fly_lockstep(vehicle, cfg, params, autopilot=args.autopilot,
                               bearings=lambda tr: cam.observe(tr.pos_ned_m, tr.q_wxyz), faults=faults,
                               recorder=rec, progress=progress, max_time_s=args.duration + 120.0)
+    elif args.link == "mavsdk" and args.mavsdk_transport == "memory":
+        vehicle = SimVehicle(args.autopilot, seed=args.seed, start_pos_ned_m=start, hover_error=args.hover_error)
+        result = _run_mavsdk_memory(args, cfg, params, cam, faults, rec, progress, vehicle)
     else:
         result = _run_realtime(args, cfg, params, cam, faults, rec, progress, start, serve)
     progress.done()
@@ -91,7 +100,9 @@ def _run_realtime(args, cfg, params, cam, faults, rec, progress, start, serve):
         else:
             from offboard.link.mavsdk_link import MavsdkLink
 
-            link = MavsdkLink(url, vel_max_age_s=cfg.safety.telemetry_timeout_s)
+            # MAVSDK's raw connection over our socket: the recorder gets every packet
+            link = MavsdkLink(open_transport(url), vel_max_age_s=cfg.safety.telemetry_timeout_s,
+                              on_rx=rec and rec.mavlink_in, on_tx=rec and rec.mavlink_out)
 
         def truth():
             with server.lock:
@@ -120,3 +131,28 @@ def _run_realtime(args, cfg, params, cam, faults, rec, progress, start, serve):
         return result
     finally:
         server.stop()
+
+
+def _run_mavsdk_memory(args, cfg, params, cam, faults, rec, progress, sim):
+    """--link mavsdk --mavsdk-transport memory: MAVSDK (raw connection) against the SITL in
+    this process over a PacedTransport, in real time. The vehicle is advanced on this thread
+    (inside the link's poll / wait), so truth, pilot and crash checks need no lock."""
+    from offboard.link.mavsdk_link import MavsdkLink
+    from offboard.link.transport import PacedTransport
+
+    link = MavsdkLink(PacedTransport(sim), vel_max_age_s=cfg.safety.telemetry_timeout_s,
+                      on_rx=rec and rec.mavlink_in, on_tx=rec and rec.mavlink_out)
+    try:
+        t0 = time.monotonic()
+        result = fly_realtime(link, cfg, params, autopilot=args.autopilot,
+                              bearings=lambda obs: cam.observe(sim.truth.pos_ned_m, sim.truth.q_wxyz),
+                              truth=lambda: (sim.truth.pos_ned_m, sim.truth.q_wxyz), recorder=rec,
+                              link_name="mavsdk", progress=progress, faults=faults,
+                              pilot_set_mode=sim.pilot_set_mode, crashed=lambda: bool(sim.crashed),
+                              max_time_s=args.duration + 60.0, linger_s=2.0)
+        result.summary["sim_time_s"] = round(sim.t_s, 3)
+        result.summary["wall_time_s"] = round(time.monotonic() - t0, 3)
+        result.summary["mavsdk_transport"] = "memory"
+        return result
+    finally:
+        link.close()
