@@ -1,19 +1,28 @@
 """MavsdkLink: unit checks against fake MAVSDK plugins (deg/s conversion, observation and
-heartbeat mapping, MAVSDK quirks), then the closed loop through the real mavsdk package
-against the SITL's loopback servers (PX4 over UDP, ArduPilot over TCP: real time, slow tier)."""
+heartbeat mapping, MAVSDK quirks, the raw connection's byte plumbing and MAVSDK's log), the
+raw connection through the real mavsdk package against the fake autopilot (in memory, ~1 s),
+then the closed loop through the real mavsdk package against the SITL (real time, slow tier):
+PX4 over UDP and ArduPilot over TCP loopback, ArduPilot in memory; the flight logs' .tlog
+read back with mavutil."""
 
 from __future__ import annotations
 
 import json
 import math
 import socket
+import threading
+import time
 import types
+from collections import Counter
 
 import pytest
 
 from offboard.link.base import RESULT_ACCEPTED, RESULT_DENIED, RESULT_TEMPORARILY_REJECTED, RESULT_TIMEOUT
-from offboard.link.mavsdk_link import MavsdkLink, mav_result, rate_command_deg_s, to_mavsdk_url
+from offboard.link import mavsdk_link
+from offboard.link.mavsdk_link import MavsdkLink, PacketSplitter, mav_result, rate_command_deg_s, to_mavsdk_url
+from offboard.link.transport import MemoryTransport, PacedTransport
 from offboard.types import Command
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 NS = types.SimpleNamespace
 
@@ -24,6 +33,7 @@ class FakeMavsdk:
         self.system_cb = None
         self.url = None
         self.destroyed = False
+        self.received = []
 
     def add_any_connection(self, url):
         self.url = url
@@ -31,6 +41,15 @@ class FakeMavsdk:
 
     def first_autopilot_async(self, timeout, cb):
         self.system_cb = cb
+
+    # raw:// connection
+    def pass_received_raw_bytes(self, data):
+        assert not self.destroyed, "bytes passed to a destroyed Mavsdk"
+        self.received.append(bytes(data))
+
+    def subscribe_raw_bytes_to_be_sent(self, cb):
+        self.send = cb  # MAVSDK calls this from its own thread
+        return 7
 
     def destroy(self):
         self.destroyed = True
@@ -228,6 +247,180 @@ def test_url_translation():
     assert to_mavsdk_url("udpin://1.2.3.4:5") == "udpin://1.2.3.4:5"
 
 
+# ---------------------------------------------------------------- raw connection (fakes)
+def _packets(n, sysid=1, compid=1):
+    mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+    out = []
+    for i in range(n):
+        msg = mav.attitude_encode(i, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0) if i % 2 else \
+            mav.heartbeat_encode(2, 12, 1, 0, 3)
+        out.append(msg.pack(mav))
+        mav.seq = (mav.seq + 1) % 256
+    return out
+
+
+def make_raw_link(transport, **kw):
+    FakePlugin.instances = []
+    rx, tx = [], []
+    link = MavsdkLink(transport, mavsdk_module=FAKE_MODULE, plugin_classes=CLASSES,
+                      on_rx=lambda t, b: rx.append((t, b)), on_tx=lambda t, b: tx.append((t, b)), **kw)
+    return link, rx, tx
+
+
+def test_raw_mode_bytes_in_go_to_mavsdk_and_recorder_one_whole_packet_per_call():
+    sent = []
+    tr = MemoryTransport(sent.append)
+    link, rx, _ = make_raw_link(tr)
+    assert link.url == "raw://" and link._drone.url == "raw://"
+    assert not link._rx_threaded                  # no fd: read on the caller's thread
+    pk = _packets(5)
+    blob = b"".join(pk)
+    tr.feed(blob[:7])                             # fragmented, then several in one read, plus garbage
+    link.poll(10.0)
+    assert link._drone.received == [blob[:7]] and rx == []
+    cut = len(pk[0]) + len(pk[1])
+    tr.feed(blob[7:cut] + b"\x00garbage")        # garbage between packets
+    link.service(10.1)
+    tr.feed(blob[cut:])
+    link.poll(10.2)
+    assert b"".join(link._drone.received) == blob[:cut] + b"\x00garbage" + blob[cut:]  # MAVSDK gets every byte
+    assert [b for _, b in rx] == pk               # the recorder: whole packets, one per call, no garbage
+    assert all(10.1 <= t < 10.3 for t, _ in rx)   # on the caller's clock
+    link.close()
+
+
+def test_raw_mode_mavsdk_sends_from_its_thread_to_transport_and_recorder():
+    sent = []
+    tr = MemoryTransport(sent.append)
+    link, _, tx = make_raw_link(tr)
+    link.poll(100.0)
+    pk = _packets(4, compid=191)
+    threads = [threading.Thread(target=link._drone.send, args=(p,)) for p in pk]
+    for th in threads:
+        th.start()
+        th.join()
+    assert sent == pk and sorted(b for _, b in tx) == sorted(pk)
+    assert all(100.0 <= t < 101.0 for t, _ in tx) and link.raw_tx_bytes == sum(map(len, pk))
+    link.close()
+    assert link._drone.destroyed
+    link._drone.send(pk[0])                       # a late send after close: nowhere, no raise
+    assert len(sent) == 4
+    assert link.poll(101.0) == [] and link._drone.received == []  # nothing passed after destroy
+
+
+def test_raw_mode_callbacks_never_raise():
+    class Broken:
+        def read(self):
+            raise OSError("gone")
+
+        def write(self, data):
+            raise OSError("gone")
+
+        def fileno(self):
+            return None
+
+        def close(self):
+            raise OSError("gone")
+
+    link, _, _ = make_raw_link(Broken())
+    link.on_tx = link.on_rx = lambda t, b: 1 / 0
+    link._drone.send(_packets(1)[0])              # would propagate into MAVSDK's C thread
+    assert link.poll(0.0) == []
+    link.service(0.0)
+    link.wait_readable(0.002)
+    assert link.stats.rx_bad >= 1
+    link.close()                                  # transport.close raising is swallowed too
+
+
+def test_raw_mode_socket_transport_is_read_on_a_thread():
+    a = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    a.bind(("127.0.0.1", 0))
+    from offboard.link.transport import UdpTransport
+
+    tr = UdpTransport("127.0.0.1", _free(socket.SOCK_DGRAM), listen=True)
+    link, rx, _ = make_raw_link(tr)
+    assert link._rx_threaded and link._rx_thread is None   # started by the first poll / service
+    link.poll(0.0)
+    pk = _packets(3)
+    a.sendto(b"".join(pk), tr.sock.getsockname())
+    deadline = time.monotonic() + 2.0
+    while len(rx) < 3 and time.monotonic() < deadline:
+        time.sleep(0.005)
+    assert [b for _, b in rx] == pk and b"".join(link._drone.received) == b"".join(pk)
+    link.close()
+    assert not link._rx_thread.is_alive()
+    a.close()
+
+
+def test_packet_splitter_counts_bad_bytes():
+    sp = PacketSplitter()
+    pk = _packets(2)
+    assert sp.split(pk[0][:5]) == [] and sp.split(pk[0][5:] + pk[1]) == pk
+
+
+def test_mavsdk_log_lines_go_to_python_logging(caplog):
+    caplog.set_level("DEBUG", logger="offboard.mavsdk")
+    assert mavsdk_link._mavsdk_log(1, "MAVSDK version: v4.1.0", "mavsdk_impl.cpp", 58) is True  # suppressed
+    assert mavsdk_link._mavsdk_log(3, "Something broke", "x.cpp", 1) is True
+    assert mavsdk_link._mavsdk_log(2, "Wrong type in param set", "p.cpp", 2) is True
+    levels = {r.getMessage().split(" (")[0]: r.levelname for r in caplog.records}
+    assert levels == {"MAVSDK version: v4.1.0": "INFO", "Something broke": "ERROR", "Wrong type in param set": "DEBUG"}
+    assert mavsdk_link.route_mavsdk_log(NS()) in (False, True)  # no log_subscribe: nothing to do
+
+
+def test_paced_transport_runs_the_vehicle_on_the_readers_clock():
+    class Veh:
+        def __init__(self):
+            self.t_s, self.got = 0.0, []
+
+        def receive(self, b):
+            self.got.append((self.t_s, b))
+
+        def advance(self, dt):
+            self.t_s += dt
+            return b"x"
+
+    clock = [0.0]
+    v = Veh()
+    tr = PacedTransport(v, clock=lambda: clock[0], max_step_s=0.05)
+    assert tr.read() == b""                                   # first read: the clock starts
+    threading.Thread(target=tr.write, args=(b"sp",)).start()   # from another thread: queued
+    time.sleep(0.01)
+    assert v.got == []
+    clock[0] = 0.02
+    assert tr.read() == b"x" and v.got == [(0.0, b"sp")] and v.t_s == pytest.approx(0.02)
+    clock[0] = 5.0                                            # a stall: at most max_step_s
+    tr.read()
+    assert v.t_s == pytest.approx(0.07)
+
+
+# ---------------------------------------------------------------- raw connection, real mavsdk, in memory
+def test_real_mavsdk_raw_connection_identifies_the_fake_autopilot_and_records_both_ways():
+    pytest.importorskip("mavsdk")
+    from tests.link.fake_autopilot import FakeAutopilot
+
+    ap = FakeAutopilot("px4")
+    rx, tx = [], []
+    link = MavsdkLink(PacedTransport(ap), on_rx=lambda t, b: rx.append(b), on_tx=lambda t, b: tx.append(b))
+    try:
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 3.0:
+            link.wait_readable(0.01)
+            link.poll(time.monotonic())
+            link.service(time.monotonic())
+            if link.info is not None and link.hover_thrust_norm is not None:
+                break
+        assert link.info is not None and link.info.autopilot == "px4", "MAVSDK did not see the heartbeat"
+        assert link.hover_thrust_norm == pytest.approx(0.5)     # PARAM_REQUEST_READ out, PARAM_VALUE in
+    finally:
+        link.close()
+    ids = lambda pkts: Counter(mavlink.MAVLink(None).parse_char(b).get_type() for b in pkts)  # noqa: E731
+    got, sent = ids(rx), ids(tx)
+    assert got["HEARTBEAT"] >= 1 and got["PARAM_VALUE"] >= 1
+    assert sent["HEARTBEAT"] >= 1 and sent["PARAM_REQUEST_READ"] >= 1
+    assert any(m.get_type() == "HEARTBEAT" and m.get_srcComponent() != 1 for m in ap.received)  # MAVSDK's
+
+
 # ---------------------------------------------------------------- closed loop, real time
 def _free(kind) -> int:
     s = socket.socket(socket.AF_INET, kind)
@@ -237,22 +430,48 @@ def _free(kind) -> int:
     return port
 
 
+def _tlog_types(path) -> Counter:
+    """Message types in a .tlog, read back with pymavlink's own tlog reader."""
+    from pymavlink import mavutil
+
+    m = mavutil.mavlink_connection(str(path))
+    c: Counter = Counter()
+    try:
+        while (msg := m.recv_match()) is not None:
+            c[msg.get_type()] += 1
+    finally:
+        m.close()
+    return c
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
-def test_sim_through_mavsdk_converges(autopilot, tmp_path):
+@pytest.mark.parametrize("autopilot,transport", [("px4", "loopback"), ("ardupilot", "loopback"),
+                                                 ("ardupilot", "memory")])
+def test_sim_through_mavsdk_converges(autopilot, transport, tmp_path, capfd):
+    """The closed loop through MAVSDK's raw connection: over our UDP (PX4) / TCP (ArduPilot)
+    sockets to the SITL server, or to the SITL in this process (memory, real time). The flight
+    log's .tlog holds the traffic both ways; MAVSDK's console lines are not on stdout."""
     pytest.importorskip("mavsdk")
     from offboard.cli import main
 
     port = _free(socket.SOCK_DGRAM if autopilot == "px4" else socket.SOCK_STREAM)
     out = tmp_path / "m.json"
-    rc = main(["sim", "--no-log", "--link", "mavsdk", "--autopilot", autopilot, "--port", str(port),
-               "--duration", "20", "--json", str(out)])
+    rc = main(["sim", "--log", str(tmp_path / "log"), "--link", "mavsdk", "--autopilot", autopilot,
+               "--port", str(port), "--mavsdk-transport", transport, "--duration", "20", "--json", str(out)])
+    stdout = capfd.readouterr().out
     s = json.loads(out.read_text())
-    print(autopilot, {k: s[k] for k in ("outcome", "final_error_m", "settle_time_s", "peak_tilt_deg",
-                                        "setpoint_rate_hz", "wall_time_s")})
+    types_ = _tlog_types(tmp_path / "log" / "mavlink.tlog")
+    print(autopilot, transport, {k: s[k] for k in ("outcome", "final_error_m", "settle_time_s", "peak_tilt_deg",
+                                                    "setpoint_rate_hz", "wall_time_s")},
+          "tlog", sum(types_.values()), dict(types_.most_common(6)))
     assert rc == 0 and s["outcome"] == "converged", s["message"]
     assert s["link"] == "mavsdk"
     assert s["final_error_m"] < 0.05 and s["peak_tilt_deg"] < 35.0
     assert s["setpoint_rate_hz"] > 90.0 and s["setpoints_refused"] == 0
     assert s["hover_source"] == "autopilot"                    # MPC_THR_HOVER / MOT_THST_HOVER via Param
     assert s["transitions"][-1]["reason"] == "done" and "LOITER" in s["message"]  # handed back to hold
+    assert "MAVSDK version" not in stdout and "[Info" not in stdout  # MAVSDK's log goes to logging
+    # every setpoint MAVSDK sent is in the log (plus its own re-sends), and what the vehicle sent
+    assert types_["SET_ATTITUDE_TARGET"] >= s["setpoints_sent"]
+    assert types_["ATTITUDE" if autopilot == "px4" else "ATTITUDE_QUATERNION"] > 500
+    assert types_["HEARTBEAT"] > 20 and types_["COMMAND_ACK"] >= 1 and types_["PARAM_VALUE"] >= 1
