@@ -58,6 +58,8 @@ class FlightRecorder:
         self._flush_every = max(1, int(flush_every))
         self._pending = 0
         self._lock = threading.Lock()  # the tlog may be fed from a link thread
+        self._clock0: float | None = None  # first packet: caller clock and Unix time
+        self._unix0 = 0.0
         self.closed = False
         self.failed: str | None = None
         self.records = 0
@@ -88,8 +90,12 @@ class FlightRecorder:
         if self.closed or self.failed:
             return
         try:
-            data = _TS.pack(int(t_wall_s * 1e6)) + bytes(raw)
+            # a .tlog stamps Unix microseconds; the links pass their own clock (sim time in
+            # lockstep, monotonic in real time), so anchor it to Unix time at the first packet
             with self._lock:
+                if self._clock0 is None:
+                    self._clock0, self._unix0 = t_wall_s, time.time()
+                data = _TS.pack(int((self._unix0 + (t_wall_s - self._clock0)) * 1e6)) + bytes(raw)
                 self._tlog.write(data)
                 self.packets += 1
                 if self._flush_every == 1:
@@ -142,11 +148,12 @@ class FlightRecorder:
         self._write(fmt.encode_other("fs", t_s, str(kind), str(action), str(message)), force=True)
 
     def mavlink_in(self, t_wall_s: float, raw_bytes: bytes) -> None:
-        """One MAVLink packet received (t_wall_s: Unix time, s)."""
+        """One MAVLink packet received (t_wall_s: any monotonic clock in s; the .tlog stamps
+        it as Unix time anchored at the first packet)."""
         self._packet(t_wall_s, raw_bytes)
 
     def mavlink_out(self, t_wall_s: float, raw_bytes: bytes) -> None:
-        """One MAVLink packet sent (t_wall_s: Unix time, s)."""
+        """One MAVLink packet sent (same clock as mavlink_in)."""
         self._packet(t_wall_s, raw_bytes)
 
     def close(self, summary: dict | None = None) -> None:

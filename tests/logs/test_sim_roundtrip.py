@@ -26,3 +26,14 @@ def test_offboard_sim_log_replays_exactly(tmp_path, autopilot, extra):
                            "--target-ned", "0,0,0", "--json", str(tmp_path / "t.json")], capture_output=True, text=True, timeout=300)
     t = json.loads((tmp_path / "t.json").read_text())
     assert t["samples"] > 1000, rep2.stdout + rep2.stderr
+    # a standard tlog: mavutil reads it, stamps are Unix time and never go backwards
+    import time
+
+    from pymavlink import mavutil
+
+    mlog = mavutil.mavlink_connection(str(log / "mavlink.tlog"))
+    stamps = []
+    while (m := mlog.recv_match()) is not None:
+        stamps.append(m._timestamp)
+    assert len(stamps) > 3000
+    assert abs(stamps[0] - time.time()) < 3600 and all(b >= a for a, b in zip(stamps, stamps[1:]))
