@@ -111,6 +111,10 @@ class VehicleLink(Protocol):
         """Whatever the autopilot needs before rate setpoints mean body rate + thrust
         (ArduPilot: GUID_OPTIONS bit 3). ACCEPTED when ready."""
 
+    def restore_params(self, now_s: float) -> list[str]:
+        """Set back every parameter prepare_offboard changed (the offboard-loss timeout,
+        ArduPilot GUID_OPTIONS) to the value read before; returns their names. Never raises."""
+
     def mode_is(self, generic: str) -> bool: ...
 
     @property

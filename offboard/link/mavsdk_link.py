@@ -255,6 +255,7 @@ class MavsdkLink:
         self._last_sp_s: float | None = None
         self._pendings: list[Pending] = []
         self._prep: Pending | None = None
+        self.changed_params: dict[str, float] = {}  # name -> value before prepare_offboard
         self._jobs: queue.Queue = queue.Queue()
         self._worker = threading.Thread(target=self._work, name="mavsdk-link-worker", daemon=True)
 
@@ -709,6 +710,25 @@ class MavsdkLink:
         except Exception:  # noqa: BLE001
             pass
 
+    def restore_params(self, now_s: float) -> list[str]:
+        """Set back what prepare_offboard changed (see VehicleLink.restore_params), on the
+        param worker."""
+        items = list(self.changed_params.items())
+        self.changed_params.clear()
+
+        def job() -> None:
+            for name, value in items:
+                try:
+                    self._set_param(name, value)
+                except Exception:  # noqa: BLE001
+                    pass
+        try:
+            if items:
+                self._submit(job)
+        except Exception:  # noqa: BLE001
+            return []
+        return [n for n, _ in items]
+
     def prepare_offboard(self, now_s: float) -> Pending:
         """As PymavlinkLink.prepare_offboard: offboard-loss timeout cut to offboard_loss_timeout_s
         (PX4 COM_OF_LOSS_T, ArduPilot GUID_TIMEOUT) and ArduPilot GUID_OPTIONS bit 3 set; each
@@ -731,6 +751,7 @@ class MavsdkLink:
                 for name, (ok, fix) in checks.items():
                     v = self._get_param(name)
                     if not ok(v):
+                        self.changed_params.setdefault(name, v)  # restored at the end
                         self._set_param(name, fix(v))
                         v = self._get_param(name)
                     if not ok(v):

@@ -137,6 +137,7 @@ class PymavlinkLink:
         self._rate_check_s: float | None = None
         self._now_s = 0.0
         self.last_drop_reason = ""
+        self.changed_params: dict[str, float] = {}  # name -> value before prepare_offboard
 
     # ---------------------------------------------------------------- state views
     @property
@@ -325,10 +326,23 @@ class PymavlinkLink:
         else:
             entry = self._pending_param.get(name)
             if entry is None or entry[0].done:
+                self.changed_params.setdefault(name, v)  # the user's value, restored at the end
                 self.set_param(name, checks[name][1](v), now_s)
         if len(good) == len(checks):
             pend.result = RESULT_ACCEPTED
             pend.message = ", ".join(f"{k}={v:g}" for k, v in good.items())
+
+    def restore_params(self, now_s: float) -> list[str]:
+        """Set back what prepare_offboard changed (see VehicleLink.restore_params)."""
+        names = []
+        try:
+            for name, value in list(self.changed_params.items()):
+                self.set_param(name, value, now_s)
+                names.append(name)
+            self.changed_params.clear()
+        except Exception:  # noqa: BLE001 - called on the way out, must not raise
+            pass
+        return names
 
     # ---------------------------------------------------------------- periodic
     def service(self, now_s: float) -> None:

@@ -151,6 +151,7 @@ def _summary(mission: Mission, metrics: Metrics, sim_time_s: float, wall_s: floa
         "rx_bad": link.stats.rx_bad,
         "setpoints_refused": link.stats.setpoints_refused,
         "envelope_clamps": mission.envelope_clamps,
+        "params_restored": list(getattr(mission, "params_restored", [])),
         **extra,
     }
 

@@ -107,6 +107,7 @@ class Mission:
         self.setpoints_sent = 0
         self.servo_setpoints = 0
         self.envelope_clamps = 0
+        self.params_restored: list[str] = []
         self._entered_s = 0.0
         self._pending: Pending | None = None
         self._pending_s = -math.inf
@@ -151,6 +152,11 @@ class Mission:
         self.outcome = outcome
         self.message = message
         self._streaming = False
+        # the vehicle is the user's again: give back the parameters we changed to fly it
+        try:
+            self.params_restored = self.link.restore_params(now_s) or []
+        except Exception:  # noqa: BLE001 - never raise on the way out
+            self.params_restored = []
         self._go(now_s, "done", outcome)
 
     def _failsafe(self, now_s: float, kind: str, action: str, message: str) -> None:

@@ -157,3 +157,13 @@ def test_fault_run_exit_status_reflects_safe_state(tmp_path):
     s = json.loads(out.read_text())
     assert s["outcome"] == "hold:target-lost" and s["failsafes"][0]["kind"] == "target-lost"
     assert math.isfinite(s["min_altitude_m"]) and s["min_altitude_m"] > 1.0
+
+
+@pytest.mark.parametrize("autopilot, changed", [("px4", {"COM_OF_LOSS_T": 1.0}),
+                                                ("ardupilot", {"GUID_TIMEOUT": 3.0, "GUID_OPTIONS": 0.0})])
+def test_parameters_changed_for_offboard_are_restored_at_hand_back(autopilot, changed):
+    v, r = fly(autopilot, duration=15.0)
+    assert r.outcome == "converged", r.summary["message"]
+    assert sorted(r.summary["params_restored"]) == sorted(changed)
+    for name, default in changed.items():
+        assert v.params[name] == pytest.approx(default), name
