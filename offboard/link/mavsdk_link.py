@@ -65,10 +65,10 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from offboard.errors import LinkError
 from offboard.link.base import (RESULT_ACCEPTED, RESULT_DENIED, RESULT_FAILED, RESULT_TEMPORARILY_REJECTED,
                                 RESULT_TIMEOUT, RESULT_UNSUPPORTED, LinkStats, Pending, VehicleInfo)
-from offboard.link.pymavlink_link import (AP_COPTER_MODES, GUID_OPTIONS_THRUST_BIT, HOVER_PARAM,
-                                          MAV_AUTOPILOT_ARDUPILOTMEGA, MAV_AUTOPILOT_INVALID, MAV_AUTOPILOT_PX4,
-                                          MAV_MODE_FLAG_SAFETY_ARMED, MAV_TYPE_ONBOARD_CONTROLLER,
-                                          PX4_GENERIC_NAMES, px4_mode_name)
+from offboard.link.pymavlink_link import (AP_COPTER_MODES, HOVER_PARAM, MAV_AUTOPILOT_ARDUPILOTMEGA,
+                                          MAV_AUTOPILOT_INVALID, MAV_AUTOPILOT_PX4, MAV_MODE_FLAG_SAFETY_ARMED,
+                                          MAV_TYPE_ONBOARD_CONTROLLER, PX4_GENERIC_NAMES, offboard_param_checks,
+                                          px4_mode_name)
 from offboard.link.transport import Transport
 from offboard.safety.watchdog import observation_problem
 from offboard.types import Command, Observation
@@ -735,13 +735,7 @@ class MavsdkLink:
         parameter read, fixed if needed and read back. ACCEPTED once all are right."""
         if self.info is None or self._system is None:
             return self._refused("prepare offboard", now_s, RESULT_TIMEOUT, "no vehicle identified")
-        lim = self.offboard_loss_timeout_s
-        if self.info.autopilot == "px4":
-            checks = {"COM_OF_LOSS_T": (lambda v: 0.0 < v <= lim + 1e-6, lambda v: lim)}
-        else:
-            checks = {"GUID_OPTIONS": (lambda v: bool(int(v) & GUID_OPTIONS_THRUST_BIT),
-                                       lambda v: float(int(v) | GUID_OPTIONS_THRUST_BIT)),
-                      "GUID_TIMEOUT": (lambda v: 0.0 < v <= lim + 1e-6, lambda v: lim)}
+        checks = offboard_param_checks(self.info.autopilot, self.offboard_loss_timeout_s)
         pend = self._pending("prepare offboard (" + ", ".join(checks) + ")", now_s, 6.0)
         self._prep = pend
 

@@ -64,6 +64,19 @@ AP_GENERIC_NAMES = {"offboard": {"GUIDED_NOGPS"}, "hold": {"LOITER"}, "takeoff":
 HOVER_PARAM = {"px4": "MPC_THR_HOVER", "ardupilot": "MOT_THST_HOVER"}
 GUID_OPTIONS_THRUST_BIT = 8  # bit 3: SET_ATTITUDE_TARGET thrust is throttle, not climb rate
 
+
+def offboard_param_checks(autopilot: str, loss_timeout_s: float) -> dict:
+    """What prepare_offboard needs of each parameter: name -> (is_ok(value), fixed(value)).
+
+    Both: the offboard-loss timeout (PX4 COM_OF_LOSS_T, ArduPilot GUID_TIMEOUT) at most
+    loss_timeout_s; ArduPilot: GUID_OPTIONS bit 3 (thrust is throttle). Shared by both links."""
+    lim = loss_timeout_s
+    if autopilot == "px4":
+        return {"COM_OF_LOSS_T": (lambda v: 0.0 < v <= lim + 1e-6, lambda v: lim)}
+    return {"GUID_OPTIONS": (lambda v: bool(int(v) & GUID_OPTIONS_THRUST_BIT),
+                             lambda v: float(int(v) | GUID_OPTIONS_THRUST_BIT)),
+            "GUID_TIMEOUT": (lambda v: 0.0 < v <= lim + 1e-6, lambda v: lim)}
+
 # telemetry we ask for, and at what fraction of the setpoint rate
 ATT_QUAT_ID = mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION
 LOCAL_POS_ID = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED
@@ -298,13 +311,7 @@ class PymavlinkLink:
         body RATES: at 1 rad/s the default 1 s (PX4) / 3 s (ArduPilot) is a flip."""
         if self.info is None:
             return Pending("prepare offboard", now_s, 0.0, RESULT_TIMEOUT, "no vehicle identified")
-        lim = self.offboard_loss_timeout_s
-        if self.info.autopilot == "px4":
-            checks = {"COM_OF_LOSS_T": (lambda v: 0.0 < v <= lim + 1e-6, lambda v: lim)}
-        else:
-            checks = {"GUID_OPTIONS": (lambda v: bool(int(v) & GUID_OPTIONS_THRUST_BIT),
-                                       lambda v: float(int(v) | GUID_OPTIONS_THRUST_BIT)),
-                      "GUID_TIMEOUT": (lambda v: 0.0 < v <= lim + 1e-6, lambda v: lim)}
+        checks = offboard_param_checks(self.info.autopilot, self.offboard_loss_timeout_s)
         pend = Pending("prepare offboard (" + ", ".join(checks) + ")", now_s, 4.0)
         self._prep = (pend, checks, {})
         for name in checks:
