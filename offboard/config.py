@@ -278,16 +278,16 @@ def describe() -> str:
             rng = f" [{m['lo']:g} .. {m['hi']:g}]" if m["lo"] is not None else ""
             ch = f" ({' | '.join(m['choices'])})" if m["choices"] else ""
             lines.append(f"# {m['doc']}; {m['unit']}{rng}{ch}")
-            lines.append(f"{f.name} = {_toml_value(default)}")
+            lines.append(f"{f.name} = {toml_value(default)}")
         lines.append("")
     return "\n".join(lines)
 
 
-def _toml_value(v: Any) -> str:
+def toml_value(v: Any) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, str):
         return f'"{v}"'
     if isinstance(v, tuple):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
     return repr(v)

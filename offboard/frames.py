@@ -15,17 +15,8 @@ def cross(a: Vec3, b: Vec3) -> Vec3:
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
-def dot(a: Vec3, b: Vec3) -> float:
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-
-
 def norm(a: Vec3) -> float:
     return math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
-
-
-def sk(a: Vec3) -> Mat3:
-    """Skew matrix: sk(a) b = a x b."""
-    return (0.0, -a[2], a[1], a[2], 0.0, -a[0], -a[1], a[0], 0.0)
 
 
 def quat_to_rot(q: Quat) -> Mat3:
@@ -59,15 +50,6 @@ def rot_to_quat(R: Mat3) -> Quat:
     return q
 
 
-def mat_vec(R: Mat3, v: Vec3) -> Vec3:
-    """R v."""
-    return (
-        R[0] * v[0] + R[1] * v[1] + R[2] * v[2],
-        R[3] * v[0] + R[4] * v[1] + R[5] * v[2],
-        R[6] * v[0] + R[7] * v[1] + R[8] * v[2],
-    )
-
-
 def mat_t_vec(R: Mat3, v: Vec3) -> Vec3:
     """R^T v."""
     return (
@@ -75,17 +57,6 @@ def mat_t_vec(R: Mat3, v: Vec3) -> Vec3:
         R[1] * v[0] + R[4] * v[1] + R[7] * v[2],
         R[2] * v[0] + R[5] * v[1] + R[8] * v[2],
     )
-
-
-def mat_mul(A: Mat3, B: Mat3) -> Mat3:
-    return tuple(
-        A[3 * i] * B[j] + A[3 * i + 1] * B[3 + j] + A[3 * i + 2] * B[6 + j]
-        for i in range(3) for j in range(3)
-    )  # type: ignore[return-value]
-
-
-def transpose(R: Mat3) -> Mat3:
-    return (R[0], R[3], R[6], R[1], R[4], R[7], R[2], R[5], R[8])
 
 
 def quat_normalize(q: Quat) -> Quat:
@@ -133,11 +104,3 @@ def tilt_rad(q: Quat) -> float:
     w, x, y, z = q
     c = 1.0 - 2.0 * (x * x + y * y)
     return math.acos(max(-1.0, min(1.0, c)))
-
-
-def all_finite(*values: float) -> bool:
-    """True when every value is a finite float (cheap per-tick guard)."""
-    for v in values:
-        if not math.isfinite(v):
-            return False
-    return True

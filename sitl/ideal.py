@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from offboard.config import Config
 from offboard.control.backstepping import LawGains, centroid_error, law
 from offboard.control.controller import Controller
-from offboard.frames import euler_to_quat, quat_to_rot, tilt_rad
+from offboard.frames import euler_to_quat, mat_t_vec, quat_to_rot, tilt_rad
 from offboard.types import Observation, Quat, Vec3
 from sitl.camera import SimCamera
 from sitl.dynamics import BodyParams, RigidBody
@@ -123,9 +123,7 @@ class IdealLoop:
                 L = float("nan")
             else:
                 R = quat_to_rot(obs.q_wxyz)
-                vn = obs.vel_ned_m_s
-                vel_frd = (R[0] * vn[0] + R[3] * vn[1] + R[6] * vn[2], R[1] * vn[0] + R[4] * vn[1] + R[7] * vn[2],
-                           R[2] * vn[0] + R[5] * vn[1] + R[8] * vn[2])
+                vel_frd = mat_t_vec(R, obs.vel_ned_m_s)
                 d1 = centroid_error(R, obs.bearings_frd, ctl.weights, ctl.sstar_ned, ctl.cond_ned)
                 out = law(gains, R, obs.rate_frd_rad_s, vel_frd, d1, self.u_n, self.udot_n_s)
                 w1, w2, v, L = out.w1, out.w2, out.v, out.L

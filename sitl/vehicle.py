@@ -21,10 +21,10 @@ from __future__ import annotations
 
 import math
 import random
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, fields, replace
 
 from offboard.types import Quat, Vec3
-from sitl.dynamics import G_M_S2, BodyParams, RigidBody
+from sitl.dynamics import BodyParams, RigidBody
 
 PHYSICS_DT_S = 0.001
 

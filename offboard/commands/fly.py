@@ -15,6 +15,7 @@ import sys
 
 from offboard.config import load_config
 from offboard.errors import ConfigError
+from offboard.commands.args import parse_vec3
 from offboard.runtime import cli_support as cs
 from offboard.runtime.flight import fly_realtime
 from offboard.runtime.machine import MissionParams
@@ -46,7 +47,7 @@ def run(args) -> int:
                           "(a real detector is not wired into `fly` yet)")
     if args.target_ned is None:
         raise ConfigError("--camera virtual needs --target-ned N,E,D")
-    target = cs.parse_vec3(args.target_ned, "--target-ned")
+    target = parse_vec3(args.target_ned, "--target-ned")
     if args.takeoff is not None and not 0.5 <= args.takeoff <= 50.0:
         raise ConfigError("--takeoff must be between 0.5 and 50 m")
     from offboard.control.gains import check_gains

@@ -18,7 +18,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from offboard.commands.replay import parse_vec3
+    from offboard.commands.args import parse_vec3
     from offboard.logs.plot import plot_log
 
     target = parse_vec3(args.target_ned, "--target-ned") if args.target_ned else None

@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import time
 from pathlib import Path
 
+from offboard.commands.args import parse_vec3
 from offboard.errors import ConfigError, LogError
 
 
@@ -28,17 +28,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--features", metavar="CSV", help="side file of bearings (t_s,x0,y0,z0,...) for logs without features")
     p.add_argument("--plot", metavar="PNG", help="also plot the replayed flight to this PNG")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary on stderr")
-
-
-def parse_vec3(text: str, what: str) -> tuple[float, float, float]:
-    """'1,2,-3' -> (1.0, 2.0, -3.0); ConfigError naming `what` otherwise."""
-    try:
-        v = tuple(float(x) for x in text.split(","))
-    except ValueError:
-        v = ()
-    if len(v) != 3 or not all(math.isfinite(x) for x in v):
-        raise ConfigError(f"{what} must be three finite numbers N,E,D in metres, got {text!r}")
-    return v  # type: ignore[return-value]
 
 
 class ProgressBar:

@@ -17,6 +17,7 @@ import time
 
 from offboard.config import load_config
 from offboard.errors import ConfigError
+from offboard.commands.args import parse_vec3
 from offboard.runtime import cli_support as cs
 from offboard.runtime.flight import fly_lockstep, fly_realtime, parse_fault
 from offboard.runtime.machine import MissionParams
@@ -45,7 +46,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args) -> int:
     # the autopilot's preset (gains, inner-loop response) under the user's --config
     cfg = load_config(args.config, autopilot=args.autopilot)
-    n, e, d = cs.parse_vec3(args.start, "--start")
+    n, e, d = parse_vec3(args.start, "--start")
     if not d < -0.5:
         raise ConfigError(f"--start D must be below -0.5 m (a takeoff height), got {d:g}")
     if not (args.duration > 0):

@@ -16,7 +16,7 @@ import math
 import random
 import sys
 
-from offboard.config import Config, _toml_value, load_config
+from offboard.config import Config, toml_value, load_config
 from offboard.errors import ConfigError
 
 STARTS = ((1.5, -1.0, -3.0), (-1.8, 1.2, -2.5), (0.8, 1.8, -3.5))
@@ -111,7 +111,7 @@ def run(args: argparse.Namespace) -> int:
           f"peak tilt {best['peak_tilt_deg']:.1f} deg; passes offboard check-gains")
     print("[gains]")
     for k, v in best["gains"].items():
-        print(f"{k} = {_toml_value(v)}")
+        print(f"{k} = {toml_value(v)}")
     return 0
 
 

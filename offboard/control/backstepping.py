@@ -18,7 +18,8 @@ from offboard.types import Mat3, Vec3
 
 @dataclass(frozen=True, slots=True)
 class LawGains:
-    """Gains k1..k4 (> 0), mass (kg) and gravity (m/s^2), with the law's derived constants."""
+    """Gains k1..k4 (> 0), mass (kg) and gravity (m/s^2). The law derives c3 = m/(k1^2 k2) and
+    c4 = m^2/(k1^2 k2 (k1 k2 + k3)) from them on each call."""
 
     mass_kg: float
     k1: float
@@ -26,16 +27,6 @@ class LawGains:
     k3: float
     k4: float
     gravity_m_s2: float = 9.80665
-
-    @property
-    def c3(self) -> float:
-        """delta3 = c3 F + delta2, c3 = m / (k1^2 k2)."""
-        return self.mass_kg / (self.k1 ** 2 * self.k2)
-
-    @property
-    def c4(self) -> float:
-        """delta4 = c4 (Fdot + Omega x F) + delta3, c4 = m^2 / (k1^2 k2 (k1 k2 + k3))."""
-        return self.mass_kg ** 2 / (self.k1 ** 2 * self.k2 * (self.k1 * self.k2 + self.k3))
 
 
 @dataclass(frozen=True, slots=True)

@@ -19,8 +19,7 @@ from offboard.config import Config
 from offboard.control.backstepping import LawGains, centroid_error, law
 from offboard.control.estimator import EstimatorParams, ThrustEstimator
 from offboard.control.features import desired_bearings_ned
-from offboard.control.thrust import ThrustModel
-from offboard.frames import quat_to_rot
+from offboard.frames import mat_t_vec, quat_to_rot
 from offboard.types import (SAT_RATE, SAT_THRUST_HIGH, SAT_THRUST_LOW, SAT_THRUST_RATE, SAT_TILT,
                             Command, ControllerStatus, Observation, Vec3)
 
@@ -60,12 +59,6 @@ class Controller:
         self.state = ControllerState(thrust_norm_sent=hover)
 
     # ------------------------------------------------------------------------------------
-    @property
-    def thrust(self) -> ThrustModel:
-        """The thrust model in use now (the estimator's current hover and slope)."""
-        est = self.estimator
-        return ThrustModel(est.hover_norm, self.cfg.vehicle.mass_kg, self.gains.gravity_m_s2, est.slope_m_s2)
-
     def set_hover_seed(self, hover_thrust_norm: float) -> None:
         """Re-seed the thrust model from the autopilot's hover parameter (resets the estimate)."""
         est = self.estimator
@@ -108,10 +101,7 @@ class Controller:
             dt = 0.0
         s.t_s = obs.t_s
         R = quat_to_rot(obs.q_wxyz)
-        vn = obs.vel_ned_m_s
-        vel_frd = (R[0] * vn[0] + R[3] * vn[1] + R[6] * vn[2],
-                   R[1] * vn[0] + R[4] * vn[1] + R[7] * vn[2],
-                   R[2] * vn[0] + R[5] * vn[1] + R[8] * vn[2])
+        vel_frd = mat_t_vec(R, obs.vel_ned_m_s)
         rate = obs.rate_frd_rad_s
         fc = cfg.control.rate_filter_hz
         if fc > 0.0:

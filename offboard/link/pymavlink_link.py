@@ -422,7 +422,7 @@ class PymavlinkLink:
         if mid < 0:  # MAVLink_bad_data
             self.stats.rx_bad += 1
             return None
-        src_sys, src_comp = m.get_srcSystem(), m.get_srcComponent()
+        src_sys = m.get_srcSystem()
         if mid == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
             return self._on_heartbeat(m, now_s)
         if self.info is None or src_sys != self.info.system_id:

@@ -9,7 +9,6 @@ traffic such a flight would have had (as the autopilot would send it, float32).
 
 from __future__ import annotations
 
-import math
 import time
 from pathlib import Path
 

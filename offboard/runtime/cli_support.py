@@ -9,7 +9,6 @@ import math
 import sys
 from pathlib import Path
 
-from offboard.errors import ConfigError
 
 
 def add_common_arguments(p: argparse.ArgumentParser) -> None:
@@ -21,16 +20,6 @@ def add_common_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--log", metavar="PATH", help="flight log folder (default: ./flight-logs/<date-time>)")
     g.add_argument("--no-log", action="store_true", help="do not record a flight log")
     p.add_argument("--plot", metavar="PATH", help="plot the flight log to this PNG afterwards")
-
-
-def parse_vec3(text: str, what: str) -> tuple[float, float, float]:
-    try:
-        v = tuple(float(x) for x in text.split(","))
-    except ValueError:
-        raise ConfigError(f"{what} must be N,E,D in metres, got {text!r}") from None
-    if len(v) != 3 or not all(math.isfinite(x) for x in v):
-        raise ConfigError(f"{what} must be three finite numbers N,E,D, got {text!r}")
-    return v  # type: ignore[return-value]
 
 
 def open_recorder(args, cfg, meta: dict):

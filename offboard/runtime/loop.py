@@ -12,7 +12,6 @@ Ctrl-C asks the mission to stop: it keeps ticking until the autopilot holds (bou
 from __future__ import annotations
 
 import dataclasses
-import select
 import time
 from typing import Callable
 

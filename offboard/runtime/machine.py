@@ -21,7 +21,7 @@ Safety rules (each one has a test that injects its fault):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from offboard.config import Config
 from offboard.control.controller import Controller
