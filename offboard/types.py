@@ -23,6 +23,8 @@ class Observation:
     configured target points; None when the target is not seen.
     pos_ned_m: the autopilot's position estimate (logging, virtual camera), optional.
     accel_frd_m_s2: specific force from the IMU (for thrust estimation), optional.
+    t_host_s: when the sample arrived, on the driving clock (the runtime's one clock: sim time
+    in lockstep, time.monotonic() in real time); None where there is no host (a log's own).
     """
 
     t_s: float
@@ -32,6 +34,23 @@ class Observation:
     bearings_frd: tuple[Vec3, ...] | None = None
     pos_ned_m: Vec3 | None = None
     accel_frd_m_s2: Vec3 | None = None
+    t_host_s: float | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class TruthSample:
+    """The simulator's ground truth (PX4 SITL HIL_STATE_QUATERNION, ArduPilot SITL SIM_STATE),
+    in the autopilot's local NED frame (lat/lon/alt converted about the local origin).
+
+    t_s: vehicle time it refers to (s; the time of the estimate it was paired with when the
+    message carries none); t_host_s: arrival on the driving clock. q_wxyz: body FRD -> NED.
+    """
+
+    t_s: float
+    t_host_s: float
+    pos_ned_m: Vec3
+    vel_ned_m_s: Vec3
+    q_wxyz: Quat
 
 
 @dataclass(frozen=True, slots=True)
