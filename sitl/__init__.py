@@ -1,4 +1,5 @@
 """The in-process simulated vehicle: rigid body, autopilot emulation, camera, MAVLink server.
 
-May import offboard's types, frames, errors and link.base; never offboard.control.
+May import offboard.types and offboard.frames only; never offboard.control, .link or .dialect
+(the SITL keeps its own description of each autopilot: it is the independent check).
 """

@@ -1,5 +1,6 @@
 """Benchmark the lockstep SimVehicle: x real time with 1 kHz physics, 100 Hz ATTITUDE (plus the
-flavour's other streams) and a 100 Hz SET_ATTITUDE_TARGET stream. Prints medians of 5 runs.
+flavour's other streams) and a 100 Hz SET_ATTITUDE_TARGET stream. Prints medians of 5 runs,
+against the wall clock and against this process's CPU time (the fair figure on a shared machine).
 
     python tools/bench_sitl.py [--secs 10]
 """
@@ -17,7 +18,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 from sitl.server import SimVehicle
 
 
-def one(autopilot: str, secs: float) -> tuple[float, int]:
+def one(autopilot: str, secs: float) -> tuple[float, int, float]:
     sim = SimVehicle(autopilot, seed=0)
     enc = mav.MAVLink(None, 255, 190)
 
@@ -36,12 +37,14 @@ def one(autopilot: str, secs: float) -> tuple[float, int]:
     sim.advance(4.0)
     n_out = sim.tx_count
     t0 = time.perf_counter()
+    c0 = time.process_time()
     for i in range(int(secs * 100)):
         sim.receive(mav.MAVLink_set_attitude_target_message(0, 1, 1, 128, [1, 0, 0, 0], 0.0, 0.0, 0.0,
                                                             0.47).pack(enc))
         sim.advance(0.01)
     wall = time.perf_counter() - t0
-    return secs / wall, int((sim.tx_count - n_out) / secs)
+    cpu = time.process_time() - c0
+    return secs / wall, int((sim.tx_count - n_out) / secs), secs / max(cpu, 1e-9)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -51,8 +54,10 @@ def main(argv: list[str] | None = None) -> int:
     for autopilot in ("px4", "ardupilot"):
         runs = [one(autopilot, args.secs) for _ in range(5)]
         xs = [r[0] for r in runs]
+        cs = [r[2] for r in runs]
         print(f"{autopilot:9s}: median {statistics.median(xs):5.1f}x real time "
-              f"(min {min(xs):.1f}, max {max(xs):.1f}); {runs[0][1]} messages/s out, 100 setpoints/s in")
+              f"(min {min(xs):.1f}, max {max(xs):.1f}; per CPU second {statistics.median(cs):.1f}x); "
+              f"{runs[0][1]} messages/s out, 100 setpoints/s in")
     return 0
 
 

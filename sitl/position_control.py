@@ -1,0 +1,106 @@
+"""The autopilots' own position cascade (both flavours): position P -> velocity PI ->
+acceleration -> tilt + collective, written into the vehicle's inner loop as an attitude setpoint.
+
+Frames: NED world, FRD body; m, m/s, m/s^2, rad. Runs at the autopilot tick (100 Hz).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+from offboard.frames import quat_to_euler, rot_to_quat
+from offboard.types import Quat
+from sitl.vehicle import Vehicle
+
+
+def yaw_of(q: Quat) -> float:
+    """Heading (rad, ZYX yaw) of an attitude body FRD -> NED."""
+    return quat_to_euler(q)[2]
+
+
+def q_from_b3_yaw(b3: tuple[float, float, float], yaw: float) -> tuple[float, float, float, float]:
+    """Attitude whose body z axis (down) is b3 (unit, NED) with heading yaw (PX4's bodyzToAttitude)."""
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    # body x projected: c = (cos yaw, sin yaw, 0); b2 = b3 x c normalised; b1 = b2 x b3
+    b2 = (b3[1] * 0.0 - b3[2] * sy, b3[2] * cy - b3[0] * 0.0, b3[0] * sy - b3[1] * cy)
+    n = math.sqrt(b2[0] ** 2 + b2[1] ** 2 + b2[2] ** 2) or 1.0
+    b2 = (b2[0] / n, b2[1] / n, b2[2] / n)
+    b1 = (b2[1] * b3[2] - b2[2] * b3[1], b2[2] * b3[0] - b2[0] * b3[2], b2[0] * b3[1] - b2[1] * b3[0])
+    # R columns are b1, b2, b3 (row-major 9-tuple)
+    return rot_to_quat((b1[0], b2[0], b3[0], b1[1], b2[1], b3[1], b1[2], b2[2], b3[2]))
+
+
+class PositionController:
+    """The autopilot's own cascade: position P -> velocity PI -> acceleration -> tilt + collective.
+
+    The collective uses the autopilot's *belief* (its hover parameter, linear in thrust); the
+    vertical velocity integrator absorbs the difference to the true curve, as on the real ones.
+    """
+
+    def __init__(self, vehicle: Vehicle, hover_param: Callable[[], float], tilt_max_rad: float = 0.6):
+        self.v = vehicle
+        self.hover_param = hover_param
+        self.tilt_max = tilt_max_rad
+        self.kp_xy, self.kv_xy, self.ki_xy = 0.95, 1.8, 0.4
+        self.kp_z, self.kv_z, self.ki_z = 1.0, 4.0, 2.0
+        self.vmax_xy, self.vmax_up, self.vmax_dn = 5.0, 3.0, 1.5
+        self.i_xy = [0.0, 0.0]
+        self.i_z = 0.0
+
+    def reset(self) -> None:
+        self.i_xy = [0.0, 0.0]
+        self.i_z = 0.0
+
+    def _collective(self, dt: float, vz_sp: float, vz: float, az_ff: float = 0.0) -> float:
+        """Upward specific force demand (m/s^2) from a vertical-velocity setpoint (NED, m/s)."""
+        e = vz_sp - vz
+        self.i_z = max(-6.0, min(6.0, self.i_z + self.ki_z * e * dt))
+        az = self.kv_z * e + self.i_z + az_ff   # NED down acceleration demand
+        g = self.v.p.body.gravity_m_s2
+        return max(0.5, min(2.0 * g, g - az))
+
+    def _thrust_norm(self, up_m_s2: float, cos_tilt: float) -> float:
+        g = self.v.p.body.gravity_m_s2
+        return max(0.05, min(1.0, self.hover_param() * up_m_s2 / g / max(0.5, cos_tilt)))
+
+    def run(self, dt: float, pos_sp: tuple[float, float, float] | None, yaw_sp: float,
+            vz_sp: float | None = None, hold_xy: bool = True) -> None:
+        """Hold pos_sp (NED, m); vz_sp (m/s, NED) overrides the vertical position loop.
+        hold_xy False: level attitude (ArduPilot ALT_HOLD / guided timeout), no horizontal hold."""
+        x = self.v.body.x
+        pos, vel = (x[0], x[1], x[2]), (x[3], x[4], x[5])
+        if vz_sp is None:
+            vz_sp = 0.0 if pos_sp is None else self.kp_z * (pos_sp[2] - pos[2])
+            vz_sp = max(-self.vmax_up, min(self.vmax_dn, vz_sp))
+        up = self._collective(dt, vz_sp, vel[2])
+        if hold_xy and pos_sp is not None:
+            vn = self.kp_xy * (pos_sp[0] - pos[0])
+            ve = self.kp_xy * (pos_sp[1] - pos[1])
+            s = math.hypot(vn, ve)
+            if s > self.vmax_xy:
+                vn, ve = vn * self.vmax_xy / s, ve * self.vmax_xy / s
+            en, ee = vn - vel[0], ve - vel[1]
+            self.i_xy[0] = max(-2.0, min(2.0, self.i_xy[0] + self.ki_xy * en * dt))
+            self.i_xy[1] = max(-2.0, min(2.0, self.i_xy[1] + self.ki_xy * ee * dt))
+            an = self.kv_xy * en + self.i_xy[0]
+            ae = self.kv_xy * ee + self.i_xy[1]
+            lim = up * math.tan(self.tilt_max)
+            a = math.hypot(an, ae)
+            if a > lim:
+                an, ae = an * lim / a, ae * lim / a
+        else:
+            an = ae = 0.0
+        # body z (down) along -(specific force): f = (an, ae, -up) -> b3 = (-an, -ae, up)/|.|
+        n = math.sqrt(an * an + ae * ae + up * up)
+        b3 = (-an / n, -ae / n, up / n)
+        q = q_from_b3_yaw(b3, yaw_sp)
+        cos_tilt = b3[2]
+        self.v.set_attitude(q, self._thrust_norm(n, 1.0) if hold_xy else self._thrust_norm(up, cos_tilt))
+
+    def thrust_for_climb(self, dt: float, vz_sp: float) -> float:
+        """Collective (0..1) that tracks a vertical velocity (NED, m/s) at the current tilt."""
+        x = self.v.body.x
+        up = self._collective(dt, vz_sp, x[5])
+        cos_tilt = 1.0 - 2.0 * (x[7] * x[7] + x[8] * x[8])
+        return self._thrust_norm(up, cos_tilt)
