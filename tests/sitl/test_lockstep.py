@@ -133,7 +133,12 @@ def test_px4_offboard_rules():
     c.stream(0.6, thrust=0.476)
     assert c.cmd(mav.MAV_CMD_DO_SET_MODE, 1, 6) == ACC
     assert sim.mode_name == "OFFBOARD"
-    assert any("Offboard" in t for _, t in sim.events) or True
+    # the two refusals said why, on the wire and in the events; then the switch happened
+    refusals = [t for _, t in sim.events if t == "Switching to Offboard is currently not possible"]
+    assert len(refusals) == 2
+    texts = [m.text for m in c.msgs if m.get_type() == "STATUSTEXT"]
+    assert texts.count("Switching to Offboard is currently not possible") == 2
+    assert ("mode AUTO.LOITER -> OFFBOARD (commanded)" in [t for _, t in sim.events])
     # a 1 Hz stream is not a stream (gaps > 0.5 s)
     sim2, c2 = px4_airborne(seed=3)
     for _ in range(3):
