@@ -14,10 +14,32 @@ from typing import Any
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sitl.autopilot import AutopilotBase
+from sitl.ground_truth import GroundTruth
+from sitl.params import Param, ParamCodec
 from sitl.position_control import q_from_b3_yaw, yaw_of
 from sitl.protocol import (MAV_PARAM_TYPE_INT8, MAV_PARAM_TYPE_INT16, MAV_PARAM_TYPE_INT32,
                            MAV_PARAM_TYPE_REAL32, MAV_RESULT_ACCEPTED, MAV_RESULT_FAILED, SEV_CRITICAL,
-                           SEV_INFO, TM_ATTITUDE_IGNORE, TM_RATES, TM_THROTTLE_IGNORE, finite)
+                           SEV_INFO, SEV_WARNING, TM_ATTITUDE_IGNORE, TM_RATES, TM_THROTTLE_IGNORE,
+                           finite)
+
+INT_RANGE = {MAV_PARAM_TYPE_INT8: (-128, 127), MAV_PARAM_TYPE_INT16: (-32768, 32767),
+             MAV_PARAM_TYPE_INT32: (-2**31, 2**31 - 1)}
+PREARM_PERIOD_S = 30.0      # AP_Arming: failing pre-arm checks are reported every 30 s
+
+
+class ArduPilotParamCodec(ParamCodec):
+    """ArduPilot (GCS_Param.cpp, AP_Param::set_float): the value travels as a C-cast float
+    whatever the type; param_type of a PARAM_SET is not checked; an integer parameter takes the
+    value rounded toward zero after adding 0.01 (away from zero), and a value outside the type's
+    range is not applied."""
+
+    def decode(self, p: Param, value: float, ptype: int) -> float | None:
+        rng = INT_RANGE.get(p.ptype)
+        if rng is None or not math.isfinite(value):
+            return value
+        if not (rng[0] <= value <= rng[1]):
+            return None
+        return float(int(value + (0.01 if value >= 0 else -0.01)))
 
 
 class ArduPilotAutopilot(AutopilotBase):
@@ -44,11 +66,21 @@ class ArduPilotAutopilot(AutopilotBase):
                     | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
                     | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST)
     SW_VERSION = (4 << 24) | (7 << 16) | (0 << 8) | 0
+    STREAMS = AutopilotBase.STREAMS | {"SIM_STATE", "RAW_IMU", "SCALED_IMU", "EKF_STATUS_REPORT"}
+    BUMPLESS_Z = True               # AC_PosControl::init_z_controller keeps the throttle
+    BOOT_POSITION_DELAY_S = 40.0    # EKF3 uses GPS ~40 s after SITL boot (AUTOPILOTS.md)
+    # Mode::requires_GPS() in ArduCopter: these refuse to start (or arm) without a position
+    NEEDS_POSITION = ("GUIDED", "LOITER", "AUTO", "RTL", "CIRCLE", "POSHOLD", "BRAKE", "SMART_RTL",
+                      "DRIFT", "THROW")
+    # climb rate from the throttle stick: with no RC it reads low (-> descend)
+    PILOT_THROTTLE_MODES = ("LOITER", "POSHOLD", "ALT_HOLD")
 
     _guided_kind = "pos"             # pos | att | level | takeoff
     _att_rates = (0.0, 0.0, 0.0)
     _att_thrust = 0.5
     _att_q: tuple | None = None
+    _prearm_next_t = 1.0
+    _has_position = False
 
     def boot_mode(self) -> str:
         return "STABILIZE"
@@ -61,8 +93,11 @@ class ArduPilotAutopilot(AutopilotBase):
             "LAND_SPEED": (50, I16), "RTL_ALT": (1500, I32), "DISARM_DELAY": (10, I8),
             "ANGLE_MAX": (3000, I16), "FS_GCS_ENABLE": (0, I8), "ARMING_CHECK": (1, I32),
             "MAV_SYSID": (self.sysid, I16), "MAV_GCS_SYSID": (255, I16), "PILOT_TKOFF_ALT": (0.0, R),
-            "MOT_HOVER_LEARN": (2, I8),
+            "MOT_HOVER_LEARN": (2, I8), "PILOT_SPEED_DN": (0, I16),
         }
+
+    def param_codec(self) -> ParamCodec:
+        return ArduPilotParamCodec()
 
     def hover_param(self) -> float:
         return self.p("MOT_THST_HOVER")
@@ -90,13 +125,42 @@ class ArduPilotAutopilot(AutopilotBase):
         return self.mode_from_custom(custom_mode & 0xFFFF, (custom_mode >> 24) & 0xFF)
 
     def request_mode(self, mode: str, command: int, msg: Any) -> None:
+        if mode in self.NEEDS_POSITION and not self.ready.position(self.t_s):
+            self.statustext(SEV_WARNING, f"Mode change failed: {mode} requires position")
+            self.events.append((round(self.t_s, 6), f"mode {mode} refused: no position"))
+            self.ack(command, MAV_RESULT_FAILED, msg)
+            return
         self.set_mode(mode, "commanded")
         self.ack(command, MAV_RESULT_ACCEPTED, msg)
+
+    def prearm_failure(self) -> str | None:
+        """The first failing pre-arm check for arming in the current mode (None: all pass)."""
+        if not self.ready.prearm(self.t_s):
+            return "PreArm: EKF3 waiting for GPS"
+        if self.mode in self.NEEDS_POSITION and not self.ready.position(self.t_s):
+            return "PreArm: Need Position Estimate"
+        return None
+
+    def update_boot(self) -> None:
+        """Pre-arm failures every 30 s while disarmed; the EKF's GPS and origin texts when it
+        gets a position (with GPS_GLOBAL_ORIGIN, as ArduPilot sends it when the origin is set)."""
+        t = self.t_s
+        if not self._has_position and self.ready.position(t):
+            self._has_position = True
+            self.statustext(SEV_INFO, "EKF3 IMU0 is using GPS")
+            self.statustext(SEV_INFO, "EKF3 IMU0 origin set")
+            self.event("position estimate ready")
+            self.outbox.append(GroundTruth.gps_global_origin(int(round(t * 1e6))))
+        if not self.armed and t >= self._prearm_next_t:
+            self._prearm_next_t = t + PREARM_PERIOD_S
+            why = self.prearm_failure()
+            if why is not None:
+                self.statustext(SEV_CRITICAL, why)
 
     def on_mode_entered(self, mode: str) -> None:
         self._guided_kind = "pos"
         self._climb_d = self.v.body.x[2]
-        if mode == "RTL":
+        if mode in ("RTL", "SMART_RTL"):
             self.rtl.start()
         if mode in ("GUIDED", "GUIDED_NOGPS"):
             self.last_sp_t = -1e9
@@ -109,6 +173,11 @@ class ArduPilotAutopilot(AutopilotBase):
                 return
             if self.mode not in self.ARMABLE and not force:
                 self.event("Arm: Mode not armable", SEV_CRITICAL)
+                self.ack(command, MAV_RESULT_FAILED, msg)
+                return
+            why = None if force else self.prearm_failure()
+            if why is not None:
+                self.event(why, SEV_CRITICAL)
                 self.ack(command, MAV_RESULT_FAILED, msg)
                 return
             self.arm("GCS")
@@ -196,6 +265,11 @@ class ArduPilotAutopilot(AutopilotBase):
         """RTL_ALT (cm) above home, or where it is when higher."""
         return min(self.v.body.x[2], self.home_ned[2] - self.p("RTL_ALT") / 100.0)
 
+    def pilot_speed_dn_m_s(self) -> float:
+        """Full-down stick climb rate (m/s down): PILOT_SPEED_DN, or PILOT_SPEED_UP when 0 (cm/s)."""
+        dn = self.p("PILOT_SPEED_DN")
+        return (dn if dn > 0 else self.p("PILOT_SPEED_UP")) / 100.0
+
     def land_speed_m_s(self, hagl_m: float) -> float:
         return self.p("LAND_SPEED") / 100.0 if hagl_m < 10.0 else 1.5
 
@@ -232,6 +306,14 @@ class ArduPilotAutopilot(AutopilotBase):
         mode = self.mode
         if mode in ("GUIDED", "GUIDED_NOGPS"):
             self._fly_guided(dt, mode)
+        elif mode in self.PILOT_THROTTLE_MODES and not self.rc_present:
+            # no RC: the throttle stick reads low -> climb rate -PILOT_SPEED_DN: descend, land
+            if v.landed:
+                self.idle_on_ground()
+            else:
+                x = v.body.x
+                self.pos.run(dt, (self.hold_sp[0], self.hold_sp[1], x[2]), self.yaw_sp,
+                             vz_sp=self.pilot_speed_dn_m_s(), hold_xy=mode != "ALT_HOLD")
         elif mode in ("LOITER", "POSHOLD", "BRAKE", "AUTO", "CIRCLE"):
             if v.landed:
                 self.idle_on_ground()

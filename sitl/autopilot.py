@@ -19,11 +19,13 @@ from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from sitl.options import SimOptions
 from sitl.params import ParamCodec, ParamTable
 from sitl.position_control import PositionController, yaw_of
 from sitl.protocol import (LANDED_IN_AIR, LANDED_LANDING, LANDED_ON_GROUND, LANDED_TAKEOFF,
                            MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_UNSUPPORTED, SEV_INFO,
                            finite)
+from sitl.readiness import Readiness
 from sitl.return_land import ReturnAndLand
 from sitl.vehicle import Vehicle
 
@@ -47,8 +49,21 @@ class AutopilotBase:
     CAPABILITIES = 0                    # AUTOPILOT_VERSION.capabilities
     SW_VERSION = 0                      # AUTOPILOT_VERSION.flight_sw_version
     RTL_LANDING_TEXT: str | None = None
+    # messages this flavour sends when asked (SET_MESSAGE_INTERVAL / REQUEST_MESSAGE)
+    STREAMS: frozenset[str] = frozenset({
+        "HEARTBEAT", "ATTITUDE", "ATTITUDE_QUATERNION", "HIGHRES_IMU", "LOCAL_POSITION_NED",
+        "ODOMETRY", "SYS_STATUS", "EXTENDED_SYS_STATE", "GLOBAL_POSITION_INT", "HOME_POSITION",
+        "ATTITUDE_TARGET", "GPS_GLOBAL_ORIGIN", "GPS_RAW_INT", "RC_CHANNELS"})
+    BOOT_POSITION_DELAY_S = 0.0         # sim seconds from boot to a position estimate
+    DEFAULT_RC_RATES_US: dict[str, int] = {}   # streams added to the defaults when RC is present
+    BUMPLESS_Z = False                  # keep the vertical integrator across mode changes
 
-    def __init__(self, vehicle: Vehicle, rng: Any, system_id: int = 1, params: dict | None = None):
+    def __init__(self, vehicle: Vehicle, rng: Any, system_id: int = 1, params: dict | None = None,
+                 options: SimOptions | None = None):
+        self.opts = options or SimOptions()
+        d = self.opts.boot_position_delay_s
+        self.ready = Readiness(self.BOOT_POSITION_DELAY_S if d is None else d)
+        self.rc_present = self.opts.rc_present
         self.v = vehicle
         self.rng = rng
         self.sysid = system_id
@@ -73,8 +88,6 @@ class AutopilotBase:
         self.took_off = False
         self.landed_state = LANDED_ON_GROUND
         self.wander = [0.0, 0.0, 0.0]
-        self.reboot_requested = False
-        self.requested_once: list[int] = []   # message ids to send once (REQUEST_MESSAGE)
 
     # --- hooks for flavours -------------------------------------------------------------
     def boot_mode(self) -> str:
@@ -134,6 +147,9 @@ class AutopilotBase:
     def on_mode_entered(self, mode: str) -> None:
         pass
 
+    def update_boot(self) -> None:
+        """Boot progress messages (STATUSTEXT) of the flavour; the base has none."""
+
     # --- helpers --------------------------------------------------------------------------
     def p(self, name: str) -> float:
         return self.params[name].value
@@ -159,7 +175,7 @@ class AutopilotBase:
             return
         old = self.mode
         self.mode = mode
-        self.pos.reset()
+        self.pos.reset(keep_z=self.BUMPLESS_Z)
         x = self.v.body.x
         self.hold_sp = (x[0], x[1], x[2])
         self.yaw_sp = yaw_of(self.v.body.q_wxyz)
@@ -226,6 +242,7 @@ class AutopilotBase:
         key = self.ALIASES.get(key, key)
         if key not in self.MODES:
             raise ValueError(f"unknown {self.flavour} mode {name!r}; known: {sorted(self.MODES)}")
+        self.rc_present = True       # a pilot with a transmitter, sticks centred
         self.set_mode(key, "pilot")
 
     def handle_param(self, msg: Any, mtype: str) -> None:
@@ -233,7 +250,9 @@ class AutopilotBase:
 
     # --- per-tick plumbing ---------------------------------------------------------------------
     def tick(self, dt: float) -> None:
-        """The 100 Hz autopilot tick: estimate error, the mode's flying, landed state, disarm."""
+        """The 100 Hz autopilot tick: boot progress, estimate error, the mode's flying, landed
+        state, disarm."""
+        self.update_boot()
         self.update_wander(dt)
         if not self.armed:
             self.update_landed()
@@ -271,7 +290,7 @@ class AutopilotBase:
 
 
 def make_autopilot(name: str, vehicle: Vehicle, rng: Any, system_id: int = 1,
-                   params: dict | None = None) -> AutopilotBase:
+                   params: dict | None = None, options: SimOptions | None = None) -> AutopilotBase:
     """The emulated autopilot of flavour 'px4' or 'ardupilot'."""
     from sitl.ardupilot import ArduPilotAutopilot
     from sitl.px4 import Px4Autopilot
@@ -279,4 +298,4 @@ def make_autopilot(name: str, vehicle: Vehicle, rng: Any, system_id: int = 1,
     flavours: dict[str, type[AutopilotBase]] = {"px4": Px4Autopilot, "ardupilot": ArduPilotAutopilot}
     if name not in flavours:
         raise ValueError(f"unknown autopilot flavour {name!r}; choose 'px4' or 'ardupilot'")
-    return flavours[name](vehicle, rng, system_id, params)
+    return flavours[name](vehicle, rng, system_id, params, options)

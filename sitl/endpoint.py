@@ -4,52 +4,83 @@ Parses any fragmentation of MAVLink v1/v2 bytes (garbage counted in `rx_dropped`
 raised), routes each message to the autopilot (commands, parameters, setpoints, SET_MODE) or
 handles it here (SET_MESSAGE_INTERVAL, REQUEST_MESSAGE), and encodes what the autopilot and the
 streams emit as MAVLink v2 from (sysid, compid 1). The flavour rules it applies come from the
-autopilot class (DEFAULT_RATES_US, INTERVAL_P3_MUST_BE_ZERO, mode_from_set_mode).
+autopilot class (STREAMS, DEFAULT_RATES_US, INTERVAL_P3_MUST_BE_ZERO, mode_from_set_mode).
+
+Signing (MAVLink 2, pymavlink's implementation): given a key, every output is signed and every
+input must carry a valid signature with a fresh timestamp; anything else (unsigned, wrong key,
+replayed) is dropped before dispatch and counted in `rx_unsigned` (no ACK, no PARAM_VALUE),
+except RADIO_STATUS / RADIO, which ArduPilot's GCS_Signing also accepts unsigned. The signing
+timestamp starts from the wall clock (10 us units since 2015-01-01, as the MAVLink spec asks),
+so signed output is not byte-reproducible across runs; unsigned output is.
 """
 
 from __future__ import annotations
 
+import time
 from typing import Any, Callable
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from sitl.foreign import ForeignSystem
 from sitl.messages import Telemetry
+from sitl.options import SimOptions
 from sitl.protocol import MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_FAILED, finite
 from sitl.streams import StreamScheduler
 
-STREAMABLE = ("HEARTBEAT", "ATTITUDE", "ATTITUDE_QUATERNION", "HIGHRES_IMU", "LOCAL_POSITION_NED",
-              "ODOMETRY", "SYS_STATUS", "EXTENDED_SYS_STATE", "GLOBAL_POSITION_INT", "HOME_POSITION",
-              "ATTITUDE_TARGET")
-MSG_ID = {n: getattr(mavlink, f"MAVLINK_MSG_ID_{n}") for n in STREAMABLE}
-MSG_ID["AUTOPILOT_VERSION"] = mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION
+KNOWN = ("HEARTBEAT", "ATTITUDE", "ATTITUDE_QUATERNION", "HIGHRES_IMU", "LOCAL_POSITION_NED",
+         "ODOMETRY", "SYS_STATUS", "EXTENDED_SYS_STATE", "GLOBAL_POSITION_INT", "HOME_POSITION",
+         "ATTITUDE_TARGET", "AUTOPILOT_VERSION", "HIL_STATE_QUATERNION", "SIM_STATE",
+         "GPS_GLOBAL_ORIGIN", "RAW_IMU", "SCALED_IMU", "GPS_RAW_INT", "EKF_STATUS_REPORT", "RC_CHANNELS")
+MSG_ID = {n: getattr(mavlink, f"MAVLINK_MSG_ID_{n}") for n in KNOWN}
 ID_MSG = {v: k for k, v in MSG_ID.items()}
 MIN_INTERVAL_US = 2500   # ArduPilot caps at its loop rate (~400 Hz); PX4 at its link rate budget
+UNSIGNED_OK = frozenset({mavlink.MAVLINK_MSG_ID_RADIO_STATUS, mavlink.MAVLINK_MSG_ID_RADIO})
+SIGNING_EPOCH_UNIX_S = 1420070400    # 2015-01-01T00:00:00Z
 
 
-def _decoder() -> Any:
+def _decoder(key: bytes | None) -> Any:
     rx = mavlink.MAVLink(None, srcSystem=0, srcComponent=0)
     rx.robust_parsing = True
+    if key is not None:
+        rx.signing.secret_key = key
+        rx.signing.allow_unsigned_callback = lambda _mav, msg_id: msg_id in UNSIGNED_OK
     return rx
 
 
 class MavEndpoint:
     """One autopilot's MAVLink side: a decoder, the dispatch, the streams, an encoder."""
 
-    def __init__(self, ap: Any, telemetry: Telemetry, clock_us: Callable[[], int]):
+    def __init__(self, ap: Any, telemetry: Telemetry, clock_us: Callable[[], int],
+                 options: SimOptions | None = None):
+        opts = options or SimOptions()
         self.ap = ap
         self.telemetry = telemetry
         self.clock_us = clock_us
-        self.streams = StreamScheduler(ap.DEFAULT_RATES_US)
+        rates = dict(ap.DEFAULT_RATES_US)
+        if ap.rc_present and "RC_CHANNELS" in ap.DEFAULT_RC_RATES_US:
+            rates.update(ap.DEFAULT_RC_RATES_US)
+        self.foreign = ForeignSystem(opts.foreign_heartbeat, ap, telemetry) if opts.foreign_heartbeat else None
+        if self.foreign is not None:
+            rates.update(self.foreign.rates_us)
+        self.streams = StreamScheduler(rates)
+        self._key = opts.signing_key
         self._mav = mavlink.MAVLink(None, srcSystem=ap.sysid, srcComponent=1)
         self._mav.robust_parsing = True
-        self._rx = _decoder()
+        if self._key is not None:
+            self._mav.signing.secret_key = self._key
+            self._mav.signing.sign_outgoing = True
+            self._mav.signing.timestamp = int((time.time() - SIGNING_EPOCH_UNIX_S) * 1e5)
+        self._rx = _decoder(self._key)
         self.out = bytearray()
         self.rx_count = 0
         self.rx_dropped = 0
+        self.rx_unsigned = 0     # dropped for a missing or bad signature (signing on)
         self.tx_count = 0
 
     # --- output -----------------------------------------------------------------------------
     def emit(self, msg: Any) -> None:
+        if msg is None:
+            return
         self.out += msg.pack(self._mav)
         self.tx_count += 1
 
@@ -62,7 +93,10 @@ class MavEndpoint:
     def send_due(self, t_us: int) -> None:
         build = self.telemetry.build
         for name in self.streams.due(t_us):
-            self.emit(build(name, t_us))
+            if name.startswith("FOREIGN_"):
+                self.out += self.foreign.pack(name, t_us)
+            else:
+                self.emit(build(name, t_us))
 
     def take_output(self) -> bytes:
         out = bytes(self.out)
@@ -76,7 +110,7 @@ class MavEndpoint:
             msgs = self._rx.parse_buffer(bytes(data))
         except Exception:  # pymavlink raises on some malformed frames even when robust
             self.rx_dropped += 1
-            self._rx = _decoder()
+            self._rx = _decoder(self._key)
             return
         if not msgs:
             return
@@ -90,7 +124,10 @@ class MavEndpoint:
     def handle(self, m: Any) -> None:
         mtype = m.get_type()
         if mtype == "BAD_DATA" or mtype.startswith("UNKNOWN"):
-            self.rx_dropped += 1
+            if getattr(m, "reason", "") == "Invalid signature":
+                self.rx_unsigned += 1
+            else:
+                self.rx_dropped += 1
             return
         self.rx_count += 1
         ap = self.ap
@@ -122,11 +159,12 @@ class MavEndpoint:
         elif command in (mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES):
             mid = mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION if command != mavlink.MAV_CMD_REQUEST_MESSAGE \
                 else (int(p[0]) if finite(p[0]) else -1)
-            if mid not in ID_MSG:
+            if mid not in ID_MSG or ID_MSG[mid] not in ap.STREAMS | {"AUTOPILOT_VERSION"}:
                 ap.ack(command, MAV_RESULT_DENIED, m)
                 return
-            ap.ack(command, MAV_RESULT_ACCEPTED, m)
-            self.emit(self.telemetry.build(ID_MSG[mid], self.clock_us()))
+            msg = self.telemetry.build(ID_MSG[mid], self.clock_us())
+            ap.ack(command, MAV_RESULT_ACCEPTED if msg is not None else MAV_RESULT_FAILED, m)
+            self.emit(msg)
         else:
             ap.handle_command(command, p, m)
 
@@ -134,7 +172,7 @@ class MavEndpoint:
         """MAV_CMD_SET_MESSAGE_INTERVAL: p1 message id, p2 interval (us; 0 default, -1 off)."""
         ap = self.ap
         command = mavlink.MAV_CMD_SET_MESSAGE_INTERVAL
-        if not finite(p[0], p[1]) or int(p[0]) not in ID_MSG or ID_MSG[int(p[0])] == "AUTOPILOT_VERSION":
+        if not finite(p[0], p[1]) or int(p[0]) not in ID_MSG or ID_MSG[int(p[0])] not in ap.STREAMS:
             ap.ack(command, MAV_RESULT_DENIED, m)
             return
         if ap.INTERVAL_P3_MUST_BE_ZERO and p[2] != 0.0:

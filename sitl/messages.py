@@ -1,9 +1,11 @@
 """Telemetry message building (units per MAVLink): what the autopilot reports about itself.
 
-Position messages carry the autopilot's ESTIMATE (truth + its position error `ap.wander`);
-attitude and rates come from the simulated body with the flavour's gyro noise; the IMU carries
-the body's specific force with the flavour's accelerometer noise. Messages are built only when
-due (never at 1 kHz). Frames: NED world, FRD body.
+Position messages carry the autopilot's ESTIMATE (truth + its position error `ap.wander`) and
+are not sent (a builder returns None) before the autopilot has a position (sitl.readiness);
+attitude and rates come from the simulated body with the flavour's gyro noise; the IMUs carry
+the body's specific force (FRD) with the flavour's accelerometer noise (HIGHRES_IMU in m/s^2,
+RAW_IMU / SCALED_IMU in mG and mrad/s as ArduPilot's GCS_Common sends them). Ground truth:
+sitl.ground_truth. Messages are built only when due (never at 1 kHz). Frames: NED, FRD.
 """
 
 from __future__ import annotations
@@ -16,9 +18,15 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from offboard.frames import mat_t_vec, quat_to_euler, quat_to_rot
 from sitl.geodesy import amsl_m, ned_to_latlon_e7
+from sitl.ground_truth import GroundTruth, mg
 from sitl.vehicle import Vehicle
 
 NAN21 = [math.nan] * 21
+PREARM_CHECK = 0x1000_0000      # MAV_SYS_STATUS_PREARM_CHECK
+SENSOR_GPS = 0x20               # MAV_SYS_STATUS_SENSOR_GPS
+# EKF_STATUS_REPORT flags (ArduPilot's nav filter status)
+EKF_ATT, EKF_VEL_H, EKF_VEL_V, EKF_POS_H_REL, EKF_POS_H_ABS, EKF_POS_V_ABS = 1, 2, 4, 8, 16, 32
+EKF_CONST_POS, EKF_PRED_H_REL, EKF_PRED_H_ABS = 128, 256, 512
 
 
 class Telemetry:
@@ -39,10 +47,20 @@ class Telemetry:
             "SYS_STATUS": self.sys_status, "EXTENDED_SYS_STATE": self.extended_sys_state,
             "GLOBAL_POSITION_INT": self.global_position, "HOME_POSITION": self.home_position,
             "ATTITUDE_TARGET": self.attitude_target, "AUTOPILOT_VERSION": self.autopilot_version,
+            "RAW_IMU": self.raw_imu, "SCALED_IMU": self.scaled_imu, "GPS_RAW_INT": self.gps_raw_int,
+            "EKF_STATUS_REPORT": self.ekf_status_report, "RC_CHANNELS": self.rc_channels,
         }
+        truth = GroundTruth(vehicle)
+        self.builders.update({"HIL_STATE_QUATERNION": truth.hil_state_quaternion,
+                              "SIM_STATE": truth.sim_state, "GPS_GLOBAL_ORIGIN": self.gps_global_origin})
+        self._truth = truth
 
     def build(self, name: str, t_us: int) -> Any:
+        """The message `name` now, or None when the autopilot would not send it yet."""
         return self.builders[name](t_us)
+
+    def _has_position(self) -> bool:
+        return self.ap.ready.position(self.ap.t_s)
 
     # --- shared pieces ----------------------------------------------------------------------
     @staticmethod
@@ -96,11 +114,15 @@ class Telemetry:
             0x1FFF, 0)
 
     def local_position(self, t_us: int) -> Any:
+        if not self._has_position():
+            return None
         x = self.vehicle.body.x
         pn, pe, pd = self._est()
         return mavlink.MAVLink_local_position_ned_message(self._ms(t_us), pn, pe, pd, x[3], x[4], x[5])
 
     def odometry(self, t_us: int) -> Any:
+        if not self._has_position():
+            return None
         x = self.vehicle.body.x
         pn, pe, pd = self._est()
         q_wxyz = (x[6], x[7], x[8], x[9])
@@ -112,13 +134,75 @@ class Telemetry:
             q_wxyz, bx, by, bz, p, q, r, NAN21, NAN21, 0, mavlink.MAV_ESTIMATOR_TYPE_NAIVE, 100)
 
     def sys_status(self, t_us: int) -> Any:
-        s = 0x0020_FC2F
-        return mavlink.MAVLink_sys_status_message(s, s, s, 250, 16200, 1000, 90, 0, 0, 0, 0, 0, 0)
+        """Sensors present/enabled/healthy; GPS healthy once it has a fix, PREARM_CHECK once the
+        pre-arm checks pass (what ground stations show as "ready to arm")."""
+        ap, s = self.ap, 0x0020_FC2F
+        health = s if ap.ready.gps_fix(ap.t_s) else s & ~SENSOR_GPS
+        if ap.ready.prearm(ap.t_s):
+            health |= PREARM_CHECK
+        return mavlink.MAVLink_sys_status_message(s | PREARM_CHECK, s | PREARM_CHECK, health, 250, 16200,
+                                                  1000, 90, 0, 0, 0, 0, 0, 0)
+
+    def gps_raw_int(self, t_us: int) -> Any:
+        """The GPS receiver: no fix (fix_type 1, 0 satellites) until it has one, then 3D (3)."""
+        ap = self.ap
+        if not ap.ready.gps_fix(ap.t_s):
+            return mavlink.MAVLink_gps_raw_int_message(t_us, 1, 0, 0, 0, 65535, 65535, 65535, 65535, 0)
+        x = self.vehicle.body.x
+        pn, pe, pd = self._est()
+        lat, lon = ned_to_latlon_e7(pn, pe)
+        vel = math.hypot(x[3], x[4])
+        cog = math.degrees(math.atan2(x[4], x[3])) % 360.0
+        return mavlink.MAVLink_gps_raw_int_message(t_us, 3, lat, lon, int(amsl_m(pd) * 1000), 70, 110,
+                                                   int(vel * 100), int(cog * 100) % 36000, 10)
+
+    def ekf_status_report(self, t_us: int) -> Any:
+        """ArduPilot's EKF flags: attitude and vertical only (constant-position mode) before it
+        uses GPS, then horizontal velocity and relative/absolute position."""
+        ap = self.ap
+        if ap.ready.position(ap.t_s):
+            flags = EKF_ATT | EKF_VEL_H | EKF_VEL_V | EKF_POS_H_REL | EKF_POS_H_ABS | EKF_POS_V_ABS \
+                | EKF_PRED_H_REL | EKF_PRED_H_ABS
+        else:
+            flags = EKF_ATT | EKF_VEL_V | EKF_POS_V_ABS | EKF_CONST_POS
+        return mavlink.MAVLink_ekf_status_report_message(flags, 0.02, 0.01, 0.01, 0.01, 0.0, 0.0)
+
+    def rc_channels(self, t_us: int) -> Any:
+        """RC input: 16 channels at mid stick (throttle too) with RSSI 255 when RC is present;
+        chancount 0 and RSSI 0 when it is not."""
+        if not self.ap.rc_present:
+            return mavlink.MAVLink_rc_channels_message(self._ms(t_us), 0, *([0] * 18), 0)
+        return mavlink.MAVLink_rc_channels_message(self._ms(t_us), 16, *([1500] * 16), 0, 0, 255)
+
+    def gps_global_origin(self, t_us: int) -> Any:
+        """The EKF origin, once the autopilot has set it (with its first position)."""
+        return self._truth.gps_global_origin(t_us) if self._has_position() else None
+
+    def raw_imu(self, t_us: int) -> Any:
+        """ArduPilot RAW_IMU: accel in mG (FRD specific force), gyro in mrad/s, mag in mgauss."""
+        f, (p, q, r) = self._accel(), self._gyro()
+        return mavlink.MAVLink_raw_imu_message(t_us, mg(f[0]), mg(f[1]), mg(f[2]), int(p * 1000),
+                                               int(q * 1000), int(r * 1000), 200, 10, 420, 0, 2500)
+
+    def scaled_imu(self, t_us: int) -> Any:
+        """ArduPilot SCALED_IMU: the same units as RAW_IMU, stamped with time_boot_ms."""
+        f, (p, q, r) = self._accel(), self._gyro()
+        return mavlink.MAVLink_scaled_imu_message(self._ms(t_us), mg(f[0]), mg(f[1]), mg(f[2]), int(p * 1000),
+                                                  int(q * 1000), int(r * 1000), 200, 10, 420, 2500)
+
+    def _accel(self) -> tuple[float, float, float]:
+        """Specific force (m/s^2, FRD) as the accelerometer reads it."""
+        f = self.vehicle.last_specific_force_frd
+        sd = self._acc_sd
+        g = self._noise.gauss
+        return (f[0] + g(0.0, sd[0]), f[1] + g(0.0, sd[1]), f[2] + g(0.0, sd[2]))
 
     def extended_sys_state(self, t_us: int) -> Any:
         return mavlink.MAVLink_extended_sys_state_message(0, self.ap.landed_state)
 
     def global_position(self, t_us: int) -> Any:
+        if not self._has_position():
+            return None
         x = self.vehicle.body.x
         pn, pe, pd = self._est()
         lat, lon = ned_to_latlon_e7(pn, pe)
@@ -129,6 +213,8 @@ class Telemetry:
             int(x[3] * 100), int(x[4] * 100), int(x[5] * 100), int((hdg % 360.0) * 100))
 
     def home_position(self, t_us: int) -> Any:
+        if not self._has_position():
+            return None
         h = self.ap.home_ned
         lat, lon = ned_to_latlon_e7(h[0], h[1])
         return mavlink.MAVLink_home_position_message(lat, lon, int(amsl_m(h[2]) * 1000),

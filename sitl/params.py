@@ -12,6 +12,8 @@ from typing import Any, Protocol
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+SEV_ERROR = 3      # MAV_SEVERITY_ERROR: PX4_ERR's level
+
 
 class Param:
     """One parameter: its name, current value (stored as float) and MAV_PARAM_TYPE."""
@@ -23,7 +25,12 @@ class Param:
 
 
 class ParamCodec:
-    """Plain float on the wire both ways (the base rule; flavours override)."""
+    """Plain float on the wire both ways, any param_type accepted (the base rule; flavours
+    override)."""
+
+    def refusal(self, p: Param, ptype: int) -> str | None:
+        """Why a PARAM_SET with this param_type is refused (None: it is not)."""
+        return None
 
     def encode(self, p: Param) -> float:
         """The float that goes into PARAM_VALUE.param_value."""
@@ -41,6 +48,8 @@ class ParamHost(Protocol):
     rejected: int
 
     def event(self, text: str, severity: int | None = None) -> None: ...
+
+    def statustext(self, severity: int, text: str) -> None: ...
 
 
 class ParamTable:
@@ -85,6 +94,12 @@ class ParamTable:
         p = self.params.get(pid)
         if p is None:
             host.rejected += 1
+            return
+        why = self.codec.refusal(p, msg.param_type)
+        if why is not None:
+            host.rejected += 1
+            host.event(why)
+            host.statustext(SEV_ERROR, why)
             return
         val = self.codec.decode(p, msg.param_value, msg.param_type)
         if val is None or not math.isfinite(val):

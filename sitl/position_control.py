@@ -48,9 +48,12 @@ class PositionController:
         self.i_xy = [0.0, 0.0]
         self.i_z = 0.0
 
-    def reset(self) -> None:
+    def reset(self, keep_z: bool = False) -> None:
+        """Zero the integrators; keep_z keeps the vertical one (a bumpless hand-over of the
+        collective, as ArduPilot's init_z_controller does on a mode change)."""
         self.i_xy = [0.0, 0.0]
-        self.i_z = 0.0
+        if not keep_z:
+            self.i_z = 0.0
 
     def _collective(self, dt: float, vz_sp: float, vz: float, az_ff: float = 0.0) -> float:
         """Upward specific force demand (m/s^2) from a vertical-velocity setpoint (NED, m/s)."""

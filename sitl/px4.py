@@ -23,7 +23,16 @@ from sitl.protocol import (MAV_PARAM_TYPE_INT32, MAV_PARAM_TYPE_REAL32, MAV_RESU
 
 
 class Px4ParamCodec(ParamCodec):
-    """PX4 sends INT32 parameters bytewise (MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE)."""
+    """PX4's parameter protocol (src/modules/mavlink/mavlink_parameters.cpp): INT32 parameters
+    travel bytewise (MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE: the int32's bytes in the
+    float field), FLOAT ones as REAL32; a PARAM_SET whose param_type is not the parameter's own
+    (INT32 for PARAM_TYPE_INT32, REAL32 for PARAM_TYPE_FLOAT) is refused with PX4_ERR
+    "param types mismatch param: NAME" and no PARAM_VALUE."""
+
+    def refusal(self, p: Param, ptype: int) -> str | None:
+        if ptype != p.ptype:
+            return f"param types mismatch param: {p.name}"
+        return None
 
     def encode(self, p: Param) -> float:
         if p.ptype == MAV_PARAM_TYPE_INT32:
@@ -32,14 +41,11 @@ class Px4ParamCodec(ParamCodec):
 
     def decode(self, p: Param, value: float, ptype: int) -> float | None:
         if p.ptype == MAV_PARAM_TYPE_INT32:
+            # memcpy of the float's bytes, as PX4 does: a plain float 1.0 becomes 1065353216
             try:
-                iv = struct.unpack("<i", struct.pack("<f", value))[0]
+                return float(struct.unpack("<i", struct.pack("<f", value))[0])
             except (OverflowError, struct.error):
                 return None
-            # a client that sent a plain float (pymavlink users often do): accept small integers
-            if abs(iv) > 10_000_000 and math.isfinite(value) and value == int(value):
-                return float(int(value))
-            return float(iv)
         return value
 
 
@@ -77,6 +83,10 @@ class Px4Autopilot(AutopilotBase):
                     | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
                     | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE)
     SW_VERSION = (1 << 24) | (18 << 16) | (0 << 8) | 255
+    STREAMS = AutopilotBase.STREAMS | {"HIL_STATE_QUATERNION"}
+    DEFAULT_RC_RATES_US = {"RC_CHANNELS": 200_000}
+    # COM_OBL_RC_ACT: offboard-loss action when RC is present (src/modules/commander)
+    OBL_RC_ACTION = {0: "POSCTL", 1: "ALTCTL", 2: "MANUAL", 3: "AUTO.RTL", 4: "AUTO.LAND", 5: "AUTO.LOITER"}
 
     _last_thrust = 0.0
 
@@ -246,9 +256,13 @@ class Px4Autopilot(AutopilotBase):
         v = self.v
         if self.mode == "OFFBOARD" and self.t_s - self.last_sp_t > self.p("COM_OF_LOSS_T"):
             self.event("No offboard signal", SEV_CRITICAL)
-            # with no RC connected PX4 goes to RTL (COM_OBL_RC_ACT applies only with RC)
-            self.set_mode("AUTO.RTL", "failsafe: offboard signal lost")
-            self.statustext(SEV_CRITICAL, "Failsafe activated: Autopilot disengaged, switching to RTL")
+            if self.rc_present:
+                target = self.OBL_RC_ACTION.get(int(self.p("COM_OBL_RC_ACT")), "POSCTL")
+                self.set_mode(target, "failsafe: offboard signal lost")
+            else:
+                # with no RC connected PX4 goes to RTL (COM_OBL_RC_ACT applies only with RC)
+                self.set_mode("AUTO.RTL", "failsafe: offboard signal lost")
+                self.statustext(SEV_CRITICAL, "Failsafe activated: Autopilot disengaged, switching to RTL")
         mode = self.mode
         if mode == "AUTO.TAKEOFF":
             vz = -self.p("MPC_TKO_SPEED") if x[2] > self.hold_sp[2] + 0.3 else None

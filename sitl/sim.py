@@ -22,6 +22,7 @@ from sitl.autopilot import make_autopilot
 from sitl.endpoint import MavEndpoint
 from sitl.flavours import flavour
 from sitl.messages import Telemetry
+from sitl.options import SimOptions
 from sitl.vehicle import PHYSICS_DT_S, Vehicle
 
 PHYSICS_DT_US = int(round(PHYSICS_DT_S * 1e6))
@@ -43,15 +44,22 @@ class SimVehicle:
     """Vehicle + emulated autopilot + MAVLink endpoint, stepped in lockstep by `advance`.
 
     overrides: fields of `sitl.vehicle.VehicleParams` (e.g. gust_std_m_s=0.5,
-    gyro_noise_std_rad_s=(0, 0, 0)); `params={...}` sets autopilot parameters at boot;
-    `system_id` (default 1). Unknown names raise ValueError.
+    gyro_noise_std_rad_s=(0, 0, 0), pos_wander_std_m=(0, 0) for an estimate equal to truth);
+    `params={...}` sets autopilot parameters at boot; `system_id` (default 1); rc_present,
+    boot_position_delay_s, signing_key, foreign_heartbeat: see `sitl.options.SimOptions`.
+    Unknown names raise ValueError.
     """
 
     def __init__(self, autopilot: str = "px4", seed: int = 0,
                  start_pos_ned_m: Vec3 = (1.5, -1.0, 0.0), hover_error: float = 0.0,
                  params: dict[str, float] | None = None, system_id: int = 1,
+                 rc_present: bool = False, boot_position_delay_s: float | None = None,
+                 signing_key: bytes | None = None, foreign_heartbeat: tuple[int, int] | None = None,
                  **overrides: Any):
         fl = flavour(autopilot)
+        opts = SimOptions(rc_present, boot_position_delay_s,
+                          bytes(signing_key) if signing_key is not None else None,
+                          tuple(foreign_heartbeat) if foreign_heartbeat is not None else None)
         if not math.isfinite(hover_error) or hover_error <= -0.5 or hover_error >= 1.0:
             raise ValueError(f"hover_error must be in (-0.5, 1.0), got {hover_error!r}")
         self.autopilot = autopilot
@@ -62,12 +70,12 @@ class SimVehicle:
                                hover_error=hover_error)
         noise = random.Random(rng.randrange(1 << 30))
         self.ap = make_autopilot(autopilot, self.vehicle, random.Random(rng.randrange(1 << 30)),
-                                 system_id, params)
+                                 system_id, params, opts)
         self._t_us = 0
         self._target_us = 0
         self._next_tick_us = AP_TICK_US
         self.telemetry = Telemetry(self.vehicle, self.ap, noise, seed)
-        self.endpoint = MavEndpoint(self.ap, self.telemetry, lambda: self._t_us)
+        self.endpoint = MavEndpoint(self.ap, self.telemetry, lambda: self._t_us, opts)
 
     # --- public state -----------------------------------------------------------------------
     @property

@@ -64,7 +64,8 @@ def px4_airborne(seed: int = 0, **kw) -> tuple[SimVehicle, Client]:
 
 
 def ap_airborne(seed: int = 0, alt: float = 2.5, **kw) -> tuple[SimVehicle, Client]:
-    """An ArduPilot flavour hovering at alt in GUIDED."""
+    """An ArduPilot flavour hovering at alt in GUIDED (booted with its position at once)."""
+    kw.setdefault("boot_position_delay_s", 0.0)
     sim = SimVehicle("ardupilot", seed=seed, **kw)
     c = Client(sim)
     c.run(0.5)

@@ -8,7 +8,8 @@ from sitl import calibration as cal
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
 def test_flavour_reproduces_recording(autopilot):
     rec = cal.load_recording(autopilot)
-    sim = cal.simulate(autopilot, seed=0, rec=rec)
+    # the recordings were made on an autopilot that already had its position: no boot wait
+    sim = cal.simulate(autopilot, seed=0, rec=rec, boot_position_delay_s=0.0)
     rows = cal.compare(cal.figures(rec), cal.figures(sim))
     keys = {k for k, *_ in rows}
     for need in ("roll.t50_s", "roll.t90_s", "roll.overshoot", "pitch.t50_s", "yaw.t50_s",

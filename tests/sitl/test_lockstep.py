@@ -42,7 +42,7 @@ def test_ardupilot_heartbeat_only_until_asked_then_streams():
     c = Client(sim)
     c.run(3.0)
     types = {m.get_type() for m in c.msgs}
-    assert types == {"HEARTBEAT"}
+    assert types == {"HEARTBEAT", "STATUSTEXT"}      # booting: the pre-arm failure is reported
     hb = c.last("HEARTBEAT")
     assert hb.autopilot == mav.MAV_AUTOPILOT_ARDUPILOTMEGA and hb.custom_mode == 0   # STABILIZE
     # p3 must be 0 on ArduPilot
@@ -214,7 +214,7 @@ def test_px4_arming_refused_in_land_mode_and_disarm_in_air_refused():
 
 
 def test_ardupilot_arming_refused_outside_armable_modes():
-    sim = SimVehicle("ardupilot")
+    sim = SimVehicle("ardupilot", boot_position_delay_s=0.0)
     c = Client(sim)
     for num in (9, 6, 17):       # LAND, RTL, BRAKE
         assert c.cmd(mav.MAV_CMD_DO_SET_MODE, 1, num) == ACC

@@ -110,7 +110,7 @@ def test_pymavlink_px4_udp():
 
 def test_pymavlink_ardupilot_tcp():
     port = _free_tcp()
-    srv = TcpServer(SimVehicle("ardupilot", seed=1), port=port).start()
+    srv = TcpServer(SimVehicle("ardupilot", seed=1, boot_position_delay_s=0.0), port=port).start()
     m = mavutil.mavlink_connection(f"tcp:127.0.0.1:{port}", source_system=255, source_component=190)
     try:
         hb = m.wait_heartbeat(timeout=5)
@@ -221,7 +221,7 @@ def test_mavsdk_px4_udp():
 
 def test_mavsdk_ardupilot_tcp():
     port = _free_tcp()
-    srv = TcpServer(SimVehicle("ardupilot", seed=2), port=port).start()
+    srv = TcpServer(SimVehicle("ardupilot", seed=2, boot_position_delay_s=0.0), port=port).start()
     try:
         _mavsdk_fly(f"tcpout://127.0.0.1:{port}", srv, "ardupilot")
     finally:

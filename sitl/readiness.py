@@ -1,0 +1,31 @@
+"""Boot readiness of the emulated autopilot: when its GPS has a fix, when pre-arm checks pass and
+when its EKF has a position (and an origin), all on the simulated clock since boot.
+
+Real ArduCopter SITL (../shared/AUTOPILOTS.md, ArduCopter section): pre-arm checks pass ~25 s
+after boot and LOCAL_POSITION_NED starts ~40 s after boot ("EKF3 IMU0 is using GPS"). The
+fractions below keep those proportions when a test shortens `boot_position_delay_s`.
+"""
+
+from __future__ import annotations
+
+PREARM_FRACTION = 25.0 / 40.0     # pre-arm passes at this fraction of the position delay
+GPS_FIX_FRACTION = 0.25           # the GPS reports a 3D fix from here (SITL GPS: within seconds)
+
+
+class Readiness:
+    """Times (s since boot) at which each readiness step is reached."""
+
+    def __init__(self, position_delay_s: float):
+        self.position_s = position_delay_s
+        self.prearm_s = position_delay_s * PREARM_FRACTION
+        self.gps_fix_s = position_delay_s * GPS_FIX_FRACTION
+
+    def position(self, t_s: float) -> bool:
+        """The EKF has a horizontal position and an origin."""
+        return t_s >= self.position_s
+
+    def prearm(self, t_s: float) -> bool:
+        return t_s >= self.prearm_s
+
+    def gps_fix(self, t_s: float) -> bool:
+        return t_s >= self.gps_fix_s
