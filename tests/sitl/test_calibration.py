@@ -4,6 +4,8 @@ import pytest
 
 from sitl import calibration as cal
 
+pytestmark = pytest.mark.lockstep
+
 
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
 def test_flavour_reproduces_recording(autopilot):

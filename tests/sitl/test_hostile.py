@@ -3,9 +3,12 @@
 import math
 import random
 
+import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from tests.sitl.helpers import ap_airborne, height, px4_airborne
+
+pytestmark = pytest.mark.lockstep
 
 
 def _still_answers(c) -> None:

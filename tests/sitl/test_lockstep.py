@@ -11,6 +11,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 from sitl.server import SimVehicle
 from tests.sitl.helpers import Client, ap_airborne, height, px4_airborne
 
+pytestmark = pytest.mark.lockstep
+
 ACC, TEMP, DENIED, UNSUP, FAILED = 0, 1, 2, 3, 4
 
 

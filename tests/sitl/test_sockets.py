@@ -15,7 +15,7 @@ from pymavlink import mavutil
 
 from sitl.server import SimVehicle, TcpServer, UdpServer
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.realtime]
 
 
 def _free_udp() -> int:
@@ -225,4 +225,27 @@ def test_mavsdk_ardupilot_tcp():
     try:
         _mavsdk_fly(f"tcpout://127.0.0.1:{port}", srv, "ardupilot")
     finally:
+        srv.stop()
+
+
+def test_signed_udp_link_with_pymavlink_setup_signing():
+    """serve(signing_key=...): a pymavlink client with the key gets ACKs; one without gets none."""
+    from sitl.server import serve
+    key = bytes(range(1, 33))
+    port = _free_udp()
+    srv = serve("px4", port=port, signing_key=key)
+    m = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255, source_component=190)
+    try:
+        # mavutil switches itself to MAVLink 2 on the first v2 packet (and drops signing state
+        # set before), so set the key up after the first heartbeat
+        assert m.wait_heartbeat(timeout=5) is not None
+        m.setup_signing(key, sign_outgoing=True)
+        assert _cmd(m, 512, 148) == 0                       # REQUEST_MESSAGE AUTOPILOT_VERSION
+        m.mav.signing.sign_outgoing = False
+        m.mav.command_long_send(1, 1, 512, 0, 148, 0, 0, 0, 0, 0, 0)
+        assert _ack(m, 512, timeout=1.0) is None
+        assert srv.sim.endpoint.rx_unsigned >= 1
+        assert m.mav.signing.goodsig_count > 0 and m.mav.signing.badsig_count == 0   # it signs
+    finally:
+        m.close()
         srv.stop()
