@@ -19,7 +19,7 @@ from sitl.server import SimVehicle
 
 
 def one(autopilot: str, secs: float) -> tuple[float, int, float]:
-    sim = SimVehicle(autopilot, seed=0)
+    sim = SimVehicle(autopilot, seed=0, boot_position_delay_s=0.0)   # fly at once, no boot wait
     enc = mav.MAVLink(None, 255, 190)
 
     def cmd(c: int, *p: float) -> None:
