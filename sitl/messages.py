@@ -18,10 +18,16 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from offboard.frames import mat_t_vec, quat_to_euler, quat_to_rot
 from sitl.geodesy import amsl_m, ned_to_latlon_e7
-from sitl.ground_truth import GroundTruth, mg
+from sitl.ground_truth import G0_M_S2, GroundTruth
 from sitl.vehicle import Vehicle
 
 NAN21 = [math.nan] * 21
+
+
+def _mg_cast(a_m_s2: float) -> int:
+    """m/s^2 -> milli-g, truncated toward zero as ArduPilot's C cast to int16 does."""
+    return max(-32768, min(32767, int(a_m_s2 * 1000.0 / G0_M_S2)))
+
 PREARM_CHECK = 0x1000_0000      # MAV_SYS_STATUS_PREARM_CHECK
 SENSOR_GPS = 0x20               # MAV_SYS_STATUS_SENSOR_GPS
 # EKF_STATUS_REPORT flags (ArduPilot's nav filter status)
@@ -179,14 +185,17 @@ class Telemetry:
         return self._truth.gps_global_origin(t_us) if self._has_position() else None
 
     def raw_imu(self, t_us: int) -> Any:
-        """ArduPilot RAW_IMU: accel in mG (FRD specific force), gyro in mrad/s, mag in mgauss."""
+        """ArduPilot RAW_IMU (GCS_Common send_raw_imu): accel * 1000 / GRAVITY_MSS (mG, FRD
+        specific force), gyro * 1000 (mrad/s), C-cast to int16; mag in mgauss."""
         f, (p, q, r) = self._accel(), self._gyro()
+        mg = _mg_cast
         return mavlink.MAVLink_raw_imu_message(t_us, mg(f[0]), mg(f[1]), mg(f[2]), int(p * 1000),
                                                int(q * 1000), int(r * 1000), 200, 10, 420, 0, 2500)
 
     def scaled_imu(self, t_us: int) -> Any:
         """ArduPilot SCALED_IMU: the same units as RAW_IMU, stamped with time_boot_ms."""
         f, (p, q, r) = self._accel(), self._gyro()
+        mg = _mg_cast
         return mavlink.MAVLink_scaled_imu_message(self._ms(t_us), mg(f[0]), mg(f[1]), mg(f[2]), int(p * 1000),
                                                   int(q * 1000), int(r * 1000), 200, 10, 420, 2500)
 
