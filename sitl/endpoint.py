@@ -77,6 +77,12 @@ class MavEndpoint:
         self.rx_unsigned = 0     # dropped for a missing or bad signature (signing on)
         self.tx_count = 0
 
+    def rc_connected(self) -> None:
+        """RC appeared (the pilot stand-in): start the flavour's RC streams if not running."""
+        for name, us in self.ap.DEFAULT_RC_RATES_US.items():
+            if self.streams.interval_us(name) <= 0:
+                self.streams.set_interval(name, us, self.clock_us())
+
     # --- output -----------------------------------------------------------------------------
     def emit(self, msg: Any) -> None:
         if msg is None:

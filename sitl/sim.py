@@ -136,6 +136,7 @@ class SimVehicle:
         """RC stand-in: flip the mode switch, e.g. 'POSCTL', 'LOITER', 'ALT_HOLD'."""
         self.ap.t_s = self.t_s
         self.ap.pilot_set_mode(name)
+        self.endpoint.rc_connected()
         self.endpoint.flush_outbox()
 
     # --- input ------------------------------------------------------------------------------

@@ -104,3 +104,6 @@ def test_px4_streams_rc_channels_and_offboard_loss_follows_com_obl_rc_act_only_w
     sim2, c2 = px4_airborne()
     c2.run(0.5)
     assert c2.last("RC_CHANNELS") is None                      # no RC: PX4 sends none
+    sim2.pilot_set_mode("POSCTL")                              # a pilot (with an RC) takes over
+    c2.run(0.5)
+    assert c2.last("RC_CHANNELS").rssi == 255
