@@ -1,43 +1,111 @@
-"""The `offboard` command. Each subcommand lives in its own module with two functions:
-`add_arguments(parser)` and `run(args) -> int` (exit status). Modules are imported lazily so
-`offboard --help` stays fast and one broken optional dependency does not take all commands down.
+"""offboard: image-based visual servoing of a multirotor over MAVLink (PX4, ArduPilot), its gain
+checker and its flight-log tools.
 
-Exit status convention: 0 success, 1 the run's verdict was negative, 2 bad arguments/config.
+Each command is a module with `add_arguments(parser)`, `run(args) -> int` and `HELP`. The
+product's own are listed here; more are discovered from the entry-point group
+`offboard.commands` (name = "module:ATTR"), which is how the simulator harness adds `sim`,
+`tune` and `sitl` without this package naming it. A command whose module cannot be imported
+stays listed and says why.
+
+Exit status (every command):
+  0    success; a log cut inside its last record (a killed run) counts, with a warning
+  1    negative verdict: not converged or not safe, gains rejected, replay mismatches
+  2    bad arguments, config or input file: missing, empty, a folder holding no log, not a
+       log, corrupt (plot still draws what precedes the damage); a port in use
+  3    link or vehicle problem: no heartbeat, a refused command, the link lost
+  130  interrupted (Ctrl-C, SIGTERM, SIGHUP), after handing the vehicle back
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import sys
+import textwrap
+from importlib import metadata
 
-from offboard.errors import ConfigError, OffboardError
+from offboard.errors import ConfigError, GeometryError, LinkError, LogError, OffboardError
 
-# name -> (module, one-line help)
+from offboard.commands.common import EXIT_INPUT, EXIT_INTERRUPTED, EXIT_LINK, EXIT_VERDICT
+
+ENTRY_POINT_GROUP = "offboard.commands"
+
+# name -> (module, one-line help used when the module has no HELP)
 COMMANDS: dict[str, tuple[str, str]] = {
     "check-gains": ("offboard.commands.check_gains", "check gains against Theorem 1 and the inner loop"),
-    "sim": ("offboard.commands.sim", "fly the default mission on the built-in simulated vehicle"),
     "fly": ("offboard.commands.fly", "fly against a real or external SITL autopilot over MAVLink"),
-    "sitl": ("sitl.command", "run the simulated vehicle standalone over MAVLink on loopback"),
-    "tune": ("offboard.commands.tune", "search gains on the in-process SITL"),
     "replay": ("offboard.commands.replay", "feed a recorded flight log through the controller"),
     "plot": ("offboard.commands.plot", "plot a flight log to PNG"),
+    "calibrate": ("offboard.commands.calibrate", "calibrate the camera from images of a known pattern"),
+    "detect": ("offboard.commands.detect", "detect the target in images or a video"),
+    "teach": ("offboard.commands.teach", "record the desired view of the target"),
+}
+# harness commands that lived here before they moved to the harness: used only while no
+# entry point provides them and the old module still exists
+_LEGACY: dict[str, tuple[str, str]] = {
+    "sim": ("offboard.commands.sim", "fly the default mission on the built-in simulated vehicle"),
+    "tune": ("offboard.commands.tune", "search gains on the in-process SITL"),
 }
 
 
+def _discovered() -> dict[str, str]:
+    """Entry-point commands: name -> 'module:ATTR'."""
+    try:
+        eps = metadata.entry_points(group=ENTRY_POINT_GROUP)
+    except Exception:  # noqa: BLE001 - broken metadata must not take the product's commands down
+        return {}
+    return {ep.name: ep.value for ep in eps}
+
+
+def _load(target: str):
+    """'module' or 'module:ATTR' -> the object with add_arguments/run (ImportError if absent)."""
+    module, _, attr = target.partition(":")
+    mod = importlib.import_module(module)
+    if not attr:
+        return mod
+    try:
+        return getattr(mod, attr)
+    except AttributeError:
+        raise ImportError(f"{module} has no {attr}") from None
+
+
+def _description() -> str:
+    return textwrap.fill(__doc__.split("\n\n")[0].replace("\n", " "), 88)
+
+
+def _epilog() -> str:
+    return "exit status:\n" + __doc__.split("Exit status (every command):\n", 1)[1].rstrip()
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="offboard", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="offboard", description=_description(), epilog=_epilog(),
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=_version())
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    found = _discovered()
+    table: list[tuple[str, str, str, bool]] = []  # name, target, fallback help, legacy
     for name, (module, help_text) in COMMANDS.items():
-        p = sub.add_parser(name, help=help_text, description=help_text)
+        table.append((name, found.pop(name, module), help_text, False))
+    for name, target in found.items():
+        table.append((name, target, "", False))
+    for name, (module, help_text) in _LEGACY.items():
+        if not any(row[0] == name for row in table):
+            table.append((name, module, help_text, True))
+    for name, target, help_text, legacy in table:
         try:
-            mod = importlib.import_module(module)
-        except ImportError as exc:  # a command whose module is missing stays listed, says why
+            cmd = _load(target)
+        except ImportError as exc:
+            if legacy and isinstance(exc, ModuleNotFoundError) and exc.name == target:
+                continue  # moved to the harness: its entry point lists it once installed
+            p = sub.add_parser(name, help=f"{help_text or name} (not available)", description=help_text)
             p.set_defaults(_unavailable=f"{name}: not available ({exc})")
             continue
-        mod.add_arguments(p)
-        p.set_defaults(_run=mod.run)
+        text = getattr(cmd, "HELP", None) or help_text or (cmd.__doc__ or name).strip().splitlines()[0]
+        p = sub.add_parser(name, help=text, description=text, epilog=_epilog(),
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
+        cmd.add_arguments(p)
+        p.set_defaults(_run=cmd.run)
     return parser
 
 
@@ -47,26 +115,90 @@ def _version() -> str:
     return f"offboard {__version__}"
 
 
+# a value that starts like a negative number or vector: -1, -0.8,1.7,-1.1, -.5, -1e3
+_NEGATIVE_VALUE = re.compile(r"^-(\d|\.\d)[\d.,eE+\-]*$")
+
+
+def join_negative_values(parser: argparse.ArgumentParser, argv: list[str]) -> list[str]:
+    """Rewrite `--start -0.8,1.7,-1.1` as `--start=-0.8,1.7,-1.1` for every option of the
+    chosen command that takes a value: argparse would take the vector for an option."""
+    sub = next((a for a in parser._actions if isinstance(a, argparse._SubParsersAction)), None)
+    if sub is None:
+        return list(argv)
+    idx = next((i for i, tok in enumerate(argv) if tok in sub.choices), None)
+    if idx is None:
+        return list(argv)
+    cmd_parser = sub.choices[argv[idx]]
+    takes_value = {s for a in cmd_parser._actions if a.option_strings and a.nargs != 0 for s in a.option_strings}
+    out = list(argv[: idx + 1])
+    rest = argv[idx + 1:]
+    i = 0
+    while i < len(rest):
+        tok = rest[i]
+        if tok == "--":
+            out.extend(rest[i:])
+            break
+        opt = tok if tok in takes_value else _unique_prefix(tok, takes_value)
+        if opt and i + 1 < len(rest) and _NEGATIVE_VALUE.match(rest[i + 1]):
+            out.append(f"{tok}={rest[i + 1]}")
+            i += 2
+            continue
+        out.append(tok)
+        i += 1
+    return out
+
+
+def _unique_prefix(tok: str, options: set[str]) -> str | None:
+    if not tok.startswith("--") or "=" in tok:
+        return None
+    hits = [o for o in options if o.startswith(tok)]
+    return hits[0] if len(hits) == 1 else None
+
+
+def exit_status_of(exc: BaseException) -> int:
+    """The exit status an error ends a command with (see the table above)."""
+    if isinstance(exc, KeyboardInterrupt):
+        return EXIT_INTERRUPTED
+    if isinstance(exc, LinkError):
+        return EXIT_LINK
+    if isinstance(exc, (ConfigError, GeometryError, LogError)):
+        return EXIT_INPUT
+    if isinstance(exc, OSError):
+        return EXIT_INPUT if getattr(exc, "filename", None) else EXIT_LINK
+    return EXIT_VERDICT
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        args = parser.parse_args(join_negative_values(parser, argv))
+    except SystemExit as exc:  # usage errors (2) and --help/--version (0), as a return value
+        return exc.code if isinstance(exc.code, int) else EXIT_INPUT
     if args.command is None:
         parser.print_help()
-        return 2
+        return EXIT_INPUT
     if getattr(args, "_unavailable", None):
         print(args._unavailable, file=sys.stderr)
-        return 2
+        return EXIT_INPUT
+    name = f"offboard {args.command}"
     try:
+        from offboard.commands.common import check_log_args
+
+        check_log_args(args)  # --plot with --no-log, plot file names: the same rule everywhere
         return int(args._run(args) or 0)
     except ConfigError as exc:
-        print(f"offboard {args.command}: config error: {exc}", file=sys.stderr)
-        return 2
-    except OffboardError as exc:
-        print(f"offboard {args.command}: {exc}", file=sys.stderr)
-        return 1
+        print(f"{name}: {getattr(exc, 'label', 'config error')}: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    except LogError as exc:
+        print(f"{name}: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    except (OffboardError, OSError) as exc:
+        print(f"{name}: {exc}", file=sys.stderr)
+        return exit_status_of(exc)
     except KeyboardInterrupt:
-        print(f"offboard {args.command}: interrupted", file=sys.stderr)
-        return 130
+        print(f"{name}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

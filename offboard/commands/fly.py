@@ -1,122 +1,213 @@
 """`offboard fly`: the same mission against a real or external SITL autopilot over MAVLink.
 
-Refuses to start unless the config passes the gain checker; the mission itself refuses to
-servo unless the vehicle is identified and telemetry flows (aborted:no-heartbeat /
-aborted:no-telemetry). --camera virtual synthesises bearings from the autopilot's attitude and
-a position that follows its velocity, anchored to its position estimate over --anchor-tau
-seconds (offboard/runtime/anchored.py: the estimate alone wanders and the servo chased it),
-and a target at --target-ned; the JSON then reports that position in place of the truth.
+The autopilot is recognised from its HEARTBEAT (--autopilot auto, the default) and its preset
+applied under --config; the config must pass the gain checker. The mission refuses to servo
+unless the vehicle is identified and ready (up to --ready-timeout) and telemetry flows.
+--camera virtual synthesises bearings of a target at --target-ned from a camera pose chosen by
+--pose-source (see offboard/commands/fly_pose.py: the simulator's truth when the autopilot
+sends it, else the velocity anchored to the position estimate over --anchor-tau seconds).
+Exit status as in offboard/cli.py: 3 when no autopilot answers or it refuses.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import inspect
 import sys
+import time
 
+from offboard.commands import common as cs
+from offboard.commands.fly_pose import SOURCES, CameraPose
 from offboard.config import load_config
-from offboard.errors import ConfigError
-from offboard.commands.args import parse_vec3
-from offboard.runtime import cli_support as cs
-from offboard.runtime.flight import fly_realtime
-from offboard.runtime.machine import MissionParams
+from offboard.errors import ConfigError, LinkError
+
+HELP = "fly against a real or external SITL autopilot over MAVLink"
+# what PX4's rate loop costs, for the warning below: ../shared/sysid/README.md's sweeps give an
+# effective delay of ~95 ms (88-100 ms from 0.5 to 4 Hz), ArduCopter ~45 ms
+PX4_LOOP_DELAY_NOTE = "PX4's rate loop acts like a ~95 ms delay (sysid sweeps), ArduCopter's ~45 ms"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--connect", required=True, metavar="URL",
-                   help="udpin:0.0.0.0:14540 | udpout:HOST:PORT | tcp:HOST:5760 | /dev/ttyACM0,921600")
+                   help="udpin:0.0.0.0:14540 | udpout:HOST:PORT | tcp:HOST:5760 | /dev/ttyACM0,921600 "
+                        "(serial needs pyserial)")
     cs.add_common_arguments(p)
     p.add_argument("--takeoff", type=float, default=None, metavar="H",
                    help="arm and take off to H m with the autopilot's own takeoff (default: already flying)")
     p.add_argument("--camera", choices=("virtual",), default=None,
-                   help="virtual: bearings from the autopilot's estimate and --target-ned")
-    p.add_argument("--target-ned", default=None, metavar="N,E,D", help="target centre in the autopilot's local NED frame (m)")
+                   help="virtual: bearings of a target at --target-ned seen from --pose-source")
+    p.add_argument("--target-ned", type=cs.vec3_arg("--target-ned"), default=None, metavar="N,E,D",
+                   help="target centre in the autopilot's local NED frame (m); negative values as typed")
+    p.add_argument("--pose-source", choices=SOURCES, default=None,
+                   help="camera pose for --camera virtual: truth (the simulator's), estimate (the "
+                        "autopilot's), anchored (velocity pulled to the estimate); default: truth "
+                        "whenever the autopilot sends it, else anchored")
     p.add_argument("--link", choices=("pymavlink", "mavsdk"), default="pymavlink")
-    p.add_argument("--autopilot", choices=("px4", "ardupilot"), default=None,
-                   help="start from that autopilot's preset (gains tuned to its rate loop) before --config")
+    p.add_argument("--autopilot", choices=("auto", "px4", "ardupilot"), default="auto",
+                   help="whose preset to start from before --config (default auto: from the HEARTBEAT)")
+    p.add_argument("--target-system", type=int, default=None, metavar="ID",
+                   help="only obey the autopilot with this MAVLink system id (1-255); others are refused")
+    p.add_argument("--signing-key", metavar="FILE",
+                   help="MAVLink 2 signing key (32 raw bytes or 64 hex characters)")
     p.add_argument("--connect-timeout", type=float, default=5.0, metavar="S",
                    help="give up when no autopilot heartbeat came within this (s, default 5)")
+    p.add_argument("--ready-timeout", type=float, default=90.0, metavar="S",
+                   help="wait this long for the vehicle to be ready: EKF origin and position, GPS, "
+                        "pre-arm (s, default 90; ArduCopter's EKF needs ~40 s after boot)")
     p.add_argument("--anchor-tau", type=float, default=30.0, metavar="S",
-                   help="virtual camera: its position follows the velocity and is pulled to the "
-                        "position estimate with this time constant (s, default 30)")
+                   help="--pose-source anchored: its position follows the velocity and is pulled to "
+                        "the position estimate with this time constant (s, default 30)")
 
 
-def run(args) -> int:
-    cfg = load_config(args.config, autopilot=args.autopilot)
+def _check_args(args) -> None:
+    cs.check_connect_url(args.connect)
     if args.camera != "virtual":
         raise ConfigError("no camera source: this build flies with --camera virtual --target-ned N,E,D "
                           "(a real detector is not wired into `fly` yet)")
     if args.target_ned is None:
         raise ConfigError("--camera virtual needs --target-ned N,E,D")
-    target = parse_vec3(args.target_ned, "--target-ned")
     if args.takeoff is not None and not 0.5 <= args.takeoff <= 50.0:
         raise ConfigError("--takeoff must be between 0.5 and 50 m")
-    from offboard.control.gains import check_gains
+    for name in ("connect_timeout", "ready_timeout", "anchor_tau"):
+        cs.positive("--" + name.replace("_", "-"), getattr(args, name))
+    if args.target_system is not None and not 1 <= args.target_system <= 255:
+        raise ConfigError(f"--target-system must be a MAVLink system id 1-255, got {args.target_system}")
 
-    report = check_gains(cfg)
-    if not report.ok:
-        print(report.text(), file=sys.stderr)
-        print("offboard fly: the config does not pass the gain checker; refusing to fly", file=sys.stderr)
-        return 2
-    if args.autopilot is None:
-        print("offboard fly: no --autopilot: flying the generic defaults, not a preset tuned to the "
-              "autopilot's rate loop (PX4's is ~3x slower than the paper's gains assume)", file=sys.stderr)
-    if not (args.connect_timeout > 0):
-        raise ConfigError("--connect-timeout must be > 0 s")
-    if not (args.anchor_tau > 0):
-        raise ConfigError("--anchor-tau must be > 0 s")
-    from offboard.runtime.anchored import AnchoredPosition
-    from offboard.vision.virtual import virtual_bearings
 
-    points = [tuple(t + p for t, p in zip(target, pt)) for pt in cfg.target.points_m]
-    goal = tuple(t + d for t, d in zip(target, cfg.desired.position_m))
-    if args.link == "mavsdk":
-        from offboard.errors import LinkError
-        from offboard.link.mavsdk_link import MavsdkLink
-        from offboard.link.transport import open_transport
+def _link_options(cls, **wanted) -> dict:
+    """The constructor options this build's link class takes; an option the user asked for
+    that it does not take is a ConfigError (never silently ignored)."""
+    params = inspect.signature(cls).parameters
+    out = {}
+    for key, (value, flag) in wanted.items():
+        if value is None:
+            continue
+        if key not in params:
+            raise ConfigError(f"{flag} is not supported by the {cls.__name__} of this build")
+        out[key] = value
+    return out
 
-        # MAVSDK's raw connection over our transport: the recorder (attached below) gets the bytes
+
+def _open_link(args, vel_max_age_s: float):
+    key = None
+    if args.signing_key:
         try:
-            conn = open_transport(args.connect)
-        except LinkError:
+            from offboard.link.signing import load_key
+        except ImportError:
+            raise ConfigError("--signing-key: MAVLink signing is not available in this build") from None
+        key = load_key(args.signing_key)
+    forced = None if args.autopilot == "auto" else args.autopilot
+    if args.link == "mavsdk":
+        from offboard.link.mavsdk_link import MavsdkLink as Link
+
+        try:  # MAVSDK's raw connection over our transport: the recorder gets the bytes
+            conn = cs.open_link_transport(args.connect)
+        except (LinkError, ConfigError):
             if "://" not in args.connect:
                 raise
             conn = args.connect  # a MAVSDK-only URL (tcpin://, ...): MAVSDK's own socket, no raw bytes
             print(f"offboard fly: {args.connect} is opened by MAVSDK itself: mavlink.tlog stays empty",
                   file=sys.stderr)
-        link = MavsdkLink(conn, vel_max_age_s=cfg.safety.telemetry_timeout_s)
     else:
-        from offboard.link.pymavlink_link import PymavlinkLink
-        from offboard.link.transport import open_transport
+        from offboard.link.pymavlink_link import PymavlinkLink as Link
 
-        link = PymavlinkLink(open_transport(args.connect), vel_max_age_s=cfg.safety.telemetry_timeout_s)
-    rec = cs.open_recorder(args, cfg, {"command": "fly", "connect": args.connect, "target_ned": list(target)})
-    if rec is not None and hasattr(link, "on_rx"):
-        link.on_rx, link.on_tx = rec.mavlink_in, rec.mavlink_out
-    last = {"obs": None, "pos": None}
-    cam_pos = AnchoredPosition(args.anchor_tau)
+        conn = cs.open_link_transport(args.connect)
+    opts = _link_options(Link, expected_sysid=(args.target_system, "--target-system"),
+                         signing_key=(key, "--signing-key"))
+    return Link(conn, vel_max_age_s=vel_max_age_s, autopilot=forced, **opts)
 
-    def bearings(obs):
-        last["obs"], last["pos"] = obs, cam_pos.update(obs)
-        return virtual_bearings(points, last["pos"], obs.q_wxyz, cfg.camera.fov_deg, cfg.camera.mount_rpy_deg)
 
-    def truth():
-        o, p = last["obs"], last["pos"]
-        return None if o is None or p is None else (p, o.q_wxyz)
+def _identify(link, timeout_s: float, url: str) -> str:
+    """Poll until the link has identified an autopilot from its HEARTBEAT; its dialect name."""
+    t_end = time.monotonic() + timeout_s
+    while True:
+        now = time.monotonic()
+        link.poll(now)
+        if link.info is not None:
+            dialect = getattr(link, "dialect", None)
+            return dialect.name if dialect is not None else link.info.autopilot
+        if now >= t_end:
+            warn = "; ".join(getattr(link, "warnings", []) or [])
+            raise LinkError(f"no autopilot heartbeat on {url} within {timeout_s:g} s"
+                            + (f" ({warn})" if warn else "") + ": is it running, is the URL right?")
+        waiter = getattr(link, "wait_readable", None)
+        waiter(0.05) if waiter else time.sleep(0.05)
 
-    params = MissionParams(takeoff_alt_m=args.takeoff, servo_duration_s=args.duration,
-                           connect_timeout_s=args.connect_timeout)
-    progress = cs.Progress()
+
+def _mission_params(**kw):
+    """MissionParams with the fields this build's runtime has (ready_timeout_s is new)."""
+    from offboard.runtime.machine import MissionParams
+
+    names = {f.name for f in dataclasses.fields(MissionParams)}
+    return MissionParams(**{k: v for k, v in kw.items() if k in names})
+
+
+def run(args) -> int:
+    _check_args(args)
+    out = cs.human_stream(args)
+    # the link's own staleness rule needs the config's telemetry timeout: defaults first
+    base = load_config(args.config, autopilot=None if args.autopilot == "auto" else args.autopilot)
+    link = _open_link(args, base.safety.telemetry_timeout_s)
     try:
-        result = fly_realtime(link, cfg, params, autopilot=None, bearings=bearings, truth=truth, recorder=rec,
-                              goal_ned_m=goal, link_name=args.link, progress=progress,
-                              max_time_s=args.duration + (args.takeoff is not None) * 90.0 + 30.0)
+        return _fly(args, link, out)
     finally:
         link.close()
+
+
+def _fly(args, link, out) -> int:
+    from offboard.control.gains import check_gains
+    from offboard.runtime.flight import fly_realtime
+    from offboard.vision.virtual import virtual_bearings
+
+    t0 = time.monotonic()
+    try:
+        autopilot = _identify(link, args.connect_timeout, args.connect)
+    except LinkError as exc:  # the JSON a script waits for, even when nothing answered
+        s = {"outcome": "aborted:no-heartbeat", "message": str(exc), "autopilot": None, "link": args.link,
+             "setpoints_sent": 0, "wall_time_s": round(time.monotonic() - t0, 3), "log": None}
+        print(f"outcome: {s['outcome']}  ({exc})", file=out)
+        cs.write_json(args.json, s)
+        return cs.EXIT_LINK
+    if args.autopilot not in ("auto", autopilot):
+        raise ConfigError(f"--autopilot {args.autopilot}, but the vehicle's HEARTBEAT says {autopilot}: "
+                          f"drop --autopilot (auto) or connect to the right vehicle")
+    cfg = load_config(args.config, autopilot=autopilot)
+    print(f"offboard fly: {autopilot} (system {link.info.system_id}) on {args.connect}: its preset, "
+          f"then {args.config or 'no --config'}", file=sys.stderr)
+    report = check_gains(cfg)
+    if not report.ok:
+        print(report.text(), file=sys.stderr)
+        print(f"offboard fly: the config does not pass the gain checker; refusing to fly ({PX4_LOOP_DELAY_NOTE})",
+              file=sys.stderr)
+        return 2
+    target = args.target_ned
+    points = [tuple(t + p for t, p in zip(target, pt)) for pt in cfg.target.points_m]
+    goal = tuple(t + d for t, d in zip(target, cfg.desired.position_m))
+    rec = cs.open_recorder(args, cfg, {"command": "fly", "connect": args.connect, "autopilot": autopilot,
+                                       "target_ned_m": list(target), "pose_source": args.pose_source})
+    if rec is not None and hasattr(link, "on_rx"):
+        link.on_rx, link.on_tx = rec.mavlink_in, rec.mavlink_out
+    camera = CameraPose(link, args.pose_source, args.anchor_tau)
+
+    def bearings(obs):
+        pose = camera.pose(obs)
+        return None if pose is None else virtual_bearings(points, pose[0], pose[1], cfg.camera.fov_deg,
+                                                          cfg.camera.mount_rpy_deg)
+
+    params = _mission_params(takeoff_alt_m=args.takeoff, servo_duration_s=args.duration,
+                             connect_timeout_s=args.connect_timeout, ready_timeout_s=args.ready_timeout)
+    progress = cs.Progress(stream=out)
+    result = fly_realtime(link, cfg, params, autopilot=autopilot, bearings=bearings, truth=lambda: camera.last,
+                          recorder=rec, goal_ned_m=goal, link_name=args.link, progress=progress,
+                          max_time_s=args.duration + args.ready_timeout + (args.takeoff is not None) * 90.0 + 30.0)
     progress.done()
     s = result.summary
-    s["autopilot"] = link.info.autopilot if link.info else None
-    s["position_source"] = f"autopilot velocity anchored to its estimate (tau {args.anchor_tau:g} s)"
-    cs.print_summary(s)
-    cs.write_json(args.json, s)
+    s["autopilot"] = autopilot
+    s.setdefault("position_source", camera.label())
+    if rec is not None:
+        s["log"] = str(rec.path)
+    cs.print_summary(s, out)
     cs.close_recorder(rec, result.mission, s, args)
-    return result.exit_status
+    cs.write_json(args.json, s)
+    return cs.flight_exit_status(s.get("outcome"), result.exit_status)

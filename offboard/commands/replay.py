@@ -1,21 +1,24 @@
 """`offboard replay LOG`: feed a recorded flight log through the controller offline.
 
 LOG: an offboard log folder (or its flight.jsonl), a MAVLink .tlog, a PX4 .ulg or an
-ArduPilot .bin (optionally .xz-compressed). Exit status: 0 when every recorded command was
-reproduced (or, for other logs, every command was computed inside the envelope), 1 on a
-mismatch or a damaged log, 2 on bad arguments.
+ArduPilot .bin (optionally .xz-compressed). Exit status (offboard/cli.py): 0 when every
+recorded command was reproduced (or, for other logs, every command was computed inside the
+envelope), also when the log is cut inside its last record (a killed run: a warning says so);
+1 on a mismatch or a command outside the envelope; 2 for bad arguments or a missing, empty,
+unknown, corrupt or sample-less log (what precedes a corruption is still replayed and reported).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
 
-from offboard.commands.args import parse_vec3
-from offboard.errors import ConfigError, LogError
+from offboard.commands import common as cs
+from offboard.errors import ConfigError
+
+HELP = "feed a recorded flight log through the controller"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -24,7 +27,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", metavar="PATH", help="write the result as JSON here ('-' for stdout)")
     p.add_argument("--camera", choices=("log", "virtual"), default="log",
                    help="image features: from the log / --features file (default) or a virtual camera")
-    p.add_argument("--target-ned", metavar="N,E,D", help="target centre in the log's NED frame (m), for --camera virtual")
+    p.add_argument("--target-ned", type=cs.vec3_arg("--target-ned"), metavar="N,E,D",
+                   help="target centre in the log's NED frame (m), for --camera virtual")
     p.add_argument("--features", metavar="CSV", help="side file of bearings (t_s,x0,y0,z0,...) for logs without features")
     p.add_argument("--plot", metavar="PNG", help="also plot the replayed flight to this PNG")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary on stderr")
@@ -63,12 +67,8 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("--camera virtual needs --target-ned N,E,D (the target centre, m, in the log's NED frame)")
     if args.camera == "virtual" and args.features:
         raise ConfigError("--camera virtual and --features are exclusive: choose one source of image features")
-    target = parse_vec3(args.target_ned, "--target-ned") if args.target_ned else None
-    try:
-        source = open_log(args.log)
-    except LogError as exc:
-        print(f"offboard replay: {exc}", file=sys.stderr)
-        return 1 if Path(args.log).exists() else 2
+    target = args.target_ned
+    source = open_log(args.log)  # LogError: missing, empty, a folder without a log, unknown (exit 2)
     cfg = resolve_config(source, args.config)
     features = None
     if args.camera == "virtual":
@@ -78,12 +78,7 @@ def run(args: argparse.Namespace) -> int:
     progress = None if args.quiet else ProgressBar(f"replay {Path(args.log).name}")
     res = replay(source, cfg, features, collect=bool(args.plot), progress=progress)
     out = res.to_json()
-    if args.json:
-        text = json.dumps(out, indent=2)
-        if args.json == "-":
-            print(text)
-        else:
-            Path(args.json).write_text(text + "\n")
+    cs.write_json(args.json, out)
     if args.plot:
         from offboard.logs.plot import plot_series
 
@@ -95,11 +90,18 @@ def run(args: argparse.Namespace) -> int:
               + (f"; {res.commands_compared} compared, {res.mismatches} mismatches, "
                  f"max |difference| {res.max_abs_difference:.3g}" if res.commands_compared else "")
               + (f"; {rate:,.0f} samples/s" if rate else ""), file=sys.stderr)
+    if res.kind != "offboard" and features is None and res.steps and res.holds == res.steps:
+        print(f"offboard replay: all {res.steps} commands are level holds: a .{res.kind} log has no image "
+              f"features, so the law never sees the target. Give --camera virtual --target-ned N,E,D "
+              f"(the target in the log's NED frame) or --features CSV to compute the servo law.", file=sys.stderr)
     if res.log_error is not None:
-        print(f"offboard replay: {res.log_error['message']}", file=sys.stderr)
+        truncated = res.log_error.get("kind") == "truncated"
+        print(f"offboard replay: {'warning: ' if truncated else ''}{res.log_error['message']}", file=sys.stderr)
     if res.samples == 0:
         print("offboard replay: no observations in this log (attitude, rates and velocity are all needed)",
               file=sys.stderr)
-        return 1
+        return cs.EXIT_INPUT
+    if res.log_error is not None and res.log_error.get("kind") != "truncated":
+        return cs.EXIT_INPUT
     bad_env = res.steps - res.in_envelope
-    return 0 if res.ok and bad_env == 0 else 1
+    return cs.EXIT_OK if res.ok and bad_env == 0 else cs.EXIT_VERDICT

@@ -8,6 +8,7 @@ values can be drawn. plot_series(series, out_png) draws a FlightSeries.
 from __future__ import annotations
 
 import math
+import textwrap
 from pathlib import Path
 
 from offboard.logs.series import FlightSeries
@@ -30,12 +31,16 @@ def series_from_own_log(log) -> FlightSeries:
         s.target_ned_m = tuple(meta["target_ned_m"])
     s.desired_rel_m = tuple(cfg.get("desired", {}).get("position_m", (0.0, 0.0, -2.0)))
     s.mount_rpy_deg = tuple(cfg.get("camera", {}).get("mount_rpy_deg", (0.0, 0.0, 0.0)))
+    s.finish()
     return s
 
 
 def plot_log(log_path: str | Path, out_png: str | Path, config_path: str | None = None,
-             target_ned_m=None) -> Path:
-    """Plot any supported log to out_png; returns the path written."""
+             target_ned_m=None, with_error: bool = False):
+    """Plot any supported log to out_png; returns the path written (with_error: and the
+    damage found, as {'message', 'offset', 'kind': 'truncated'|'corrupt'}, or None). A
+    damaged log is drawn up to the damage. LogError when it cannot be read at all."""
+    from offboard.logs.format import LogTruncated
     from offboard.logs.sources import open_log
 
     src = open_log(log_path)
@@ -49,9 +54,15 @@ def plot_log(log_path: str | Path, out_png: str | Path, config_path: str | None 
         feats = VirtualCamera(cfg, target_ned_m) if target_ned_m is not None else None
         series = replay(src, cfg, feats, collect=True).series
     title = f"{Path(log_path).name} ({src.kind})"
-    if getattr(src, "error", None) is not None:
-        title += f" - log damaged at byte {src.error.offset}"
-    return plot_series(series, out_png, title=title)
+    err = getattr(src, "error", None)
+    if err is not None:
+        title += f" - log {'cut' if isinstance(err, LogTruncated) else 'damaged'} at byte {err.offset}"
+    path = plot_series(series, out_png, title=title)
+    if not with_error:
+        return path
+    damage = None if err is None else {"message": str(err), "offset": err.offset,
+                                       "kind": "truncated" if isinstance(err, LogTruncated) else "corrupt"}
+    return path, damage
 
 
 def _gapped(t: list, ys: list, gap_s: float = 0.25) -> tuple[list, list]:
@@ -77,6 +88,18 @@ def _events(axes, series: FlightSeries) -> None:
                 ax.axvline(t, color="0.5", lw=0.8, ls=":")
 
 
+def _time_span(s: FlightSeries, pad: float = 0.02) -> tuple[float, float] | None:
+    """The samples' time span (plus the events inside it, padded by 2 %), for the x axis."""
+    ts = [t for t in (s.obs_t[:1] + s.obs_t[-1:] + s.cmd_t[:1] + s.cmd_t[-1:] + s.st_t[:1] + s.st_t[-1:]) if t > 0.0]
+    if not ts:
+        return None
+    lo, hi = min(ts), max(ts)
+    inside = [t for t, _k, _x in s.events if lo - 5.0 <= t <= hi + 5.0]
+    lo, hi = min([lo] + inside), max([hi] + inside)
+    d = max(hi - lo, 1.0) * pad
+    return lo - d, hi + d
+
+
 def plot_series(series: FlightSeries | None, out_png: str | Path, title: str = "") -> Path:
     """Draw the standard figure: errors and L, position error, attitude, rates, thrust, the
     target's image trajectory, with failsafes (red) and transitions (grey dotted) marked."""
@@ -86,6 +109,8 @@ def plot_series(series: FlightSeries | None, out_png: str | Path, title: str = "
     import matplotlib.pyplot as plt
 
     s = series or FlightSeries()
+    if s.raw_events and not s.events:
+        s.finish()
     fig = plt.figure(figsize=(14, 11), dpi=80)
     gs = fig.add_gridspec(5, 2, width_ratios=(1.9, 1.0), hspace=0.12, wspace=0.18)
     ax_d = fig.add_subplot(gs[0, 0])
@@ -153,6 +178,9 @@ def plot_series(series: FlightSeries | None, out_png: str | Path, title: str = "
     for ax in (ax_d, ax_p, ax_a, ax_r, ax_t):
         ax.grid(True, alpha=0.3)
     _events((ax_d, ax_p, ax_a, ax_r, ax_t), s)
+    span = _time_span(s)
+    if span is not None:
+        ax_t.set_xlim(*span)  # the flight fills the axis; events far off it are listed, not drawn
 
     # 6. image trajectory: normalised image coordinates of each target point
     seen = [b for b in s.bearings if b is not None]
@@ -184,11 +212,12 @@ def plot_series(series: FlightSeries | None, out_png: str | Path, title: str = "
     lines = [f"{t:8.2f} s  {text}" for t, _k, text in s.events[:18]]
     if len(s.events) > 18:
         lines.append(f"... and {len(s.events) - 18} more")
-    ax_e.text(0.0, 0.82, "events (red lines: failsafes)\n" + ("\n".join(lines) or "none"),
+    notes = "".join(f"\n* {textwrap.fill(n, 60, subsequent_indent='  ')}" for n in s.notes)
+    ax_e.text(0.0, 0.84, "events, vehicle time (red lines: failsafes)\n" + ("\n".join(lines) or "none") + notes,
               va="top", family="monospace", fontsize=8, transform=ax_e.transAxes)
     fs = [text for _t, k, text in s.events if k == "fs"]
     for t, k, text in s.events:
-        if k == "fs":
+        if k == "fs" and (span is None or span[0] <= t <= span[1]):
             ax_d.annotate(text.replace("FAILSAFE ", ""), (t, 1.0), xycoords=("data", "axes fraction"),
                           xytext=(2, 3), textcoords="offset points", color="red", fontsize=8)
     fig.suptitle(title + (f"  [{len(fs)} failsafe(s)]" if fs else ""), fontsize=12)

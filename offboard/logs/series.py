@@ -6,12 +6,15 @@ import math
 from dataclasses import dataclass, field
 
 from offboard.frames import quat_to_euler
+from offboard.logs.events import align
+from offboard.logs.events import parse as parse_event
 from offboard.types import Command, ControllerStatus, Observation
 
 
 @dataclass
 class FlightSeries:
-    """Plain lists (one entry per record); times in seconds on the log's clock."""
+    """Plain lists (one entry per record); times in seconds on the vehicle's clock (events
+    once finish() has aligned them)."""
 
     obs_t: list = field(default_factory=list)
     euler: list = field(default_factory=list)      # (roll, pitch, yaw) rad
@@ -25,7 +28,9 @@ class FlightSeries:
     cmd_t: list = field(default_factory=list)
     cmd_rate: list = field(default_factory=list)   # rad/s FRD
     cmd_thrust: list = field(default_factory=list) # 0..1
-    events: list = field(default_factory=list)     # (t, 'tr'|'fs', text)
+    events: list = field(default_factory=list)     # (t, 'tr'|'fs', text), vehicle time, in order
+    raw_events: list = field(default_factory=list) # Event as recorded (offboard/logs/events.py)
+    notes: list = field(default_factory=list)      # clock repairs made by finish(), for the plot
     target_ned_m: tuple | None = None
     desired_rel_m: tuple | None = None
     mount_rpy_deg: tuple = (0.0, 0.0, 0.0)
@@ -53,11 +58,16 @@ class FlightSeries:
         self.cmd_thrust.append(c.thrust_norm)
 
     def add_event(self, kind: str, fields: list) -> None:
-        t = fields[0]
-        if t is None:
-            return
-        if kind == "tr":
-            text = f"{fields[1]} -> {fields[2]}"
-        else:
-            text = f"FAILSAFE {fields[1]}: {fields[2]}"
-        self.events.append((float(t), kind, text))
+        ev = parse_event(kind, fields)
+        if ev is not None:
+            self.raw_events.append(ev)
+
+    def finish(self) -> None:
+        """Events on the samples' clock, in time order (old logs' mixed clocks repaired and
+        noted in `notes`)."""
+        t0 = min(self.obs_t[0], self.cmd_t[0]) if self.obs_t and self.cmd_t else (self.obs_t or self.cmd_t or [None])[0]
+        t1 = max(self.obs_t[-1] if self.obs_t else -math.inf, self.cmd_t[-1] if self.cmd_t else -math.inf)
+        res = align(self.raw_events, t0, t1 if math.isfinite(t1) else None,
+                    next((t for t in self.cmd_t if t > 0.0), None))  # a stale hold is stamped 0.0
+        self.events = [(e.t, e.kind, e.text()) for e in res.events]
+        self.notes = res.notes

@@ -57,7 +57,7 @@ def test_corrupt_own_log_line_stops_there(flight, tmp_path, capsys):
     log = OwnLog(d)
     n = sum(1 for _ in log.events())
     assert n == 399 and log.error.offset == bad and "corrupt record at byte" in str(log.error)
-    assert main(["replay", str(d)]) == 1
+    assert main(["replay", str(d)]) == 2  # a corrupt input file (exit table in offboard/cli.py)
     err = capsys.readouterr().err
     assert f"corrupt record at byte {bad}" in err and "line 401" in err and "Traceback" not in err
 
@@ -111,7 +111,7 @@ def test_corrupt_and_truncated_bin(ardu_bin, tmp_path):
 
 def test_unknown_and_missing_files_are_clear_errors(tmp_path, capsys):
     (tmp_path / "junk.tlog").write_bytes(b"hello world, not a log at all")
-    assert main(["replay", str(tmp_path / "junk.tlog")]) == 1
+    assert main(["replay", str(tmp_path / "junk.tlog")]) == 2
     assert main(["replay", str(tmp_path / "nope.ulg")]) == 2
     assert main(["replay", str(tmp_path / "junk.tlog"), "--camera", "virtual", "--target-ned", "1,2"]) == 2
     err = capsys.readouterr().err

@@ -59,7 +59,7 @@ def test_replay_with_a_feature_side_file(flight, tmp_path):
     out = json.loads((tmp_path / "r.json").read_text())
     assert out["steps"] > 900 and 40 < out["holds"] < 100  # the 0.7 s loss in the recorded flight
     (tmp_path / "bad.csv").write_text("t_s,x0\n1,2\n")
-    assert main(["replay", str(flight[0] / "mavlink.tlog"), "--features", str(tmp_path / "bad.csv")]) == 1
+    assert main(["replay", str(flight[0] / "mavlink.tlog"), "--features", str(tmp_path / "bad.csv")]) == 2
 
 
 def test_virtual_camera_geometry():
