@@ -97,7 +97,6 @@ def _open_link(args, vel_max_age_s: float):
         except ImportError:
             raise ConfigError("--signing-key: MAVLink signing is not available in this build") from None
         key = load_key(args.signing_key)
-    forced = None if args.autopilot == "auto" else args.autopilot
     if args.link == "mavsdk":
         from offboard.link.mavsdk_link import MavsdkLink as Link
 
@@ -113,9 +112,12 @@ def _open_link(args, vel_max_age_s: float):
         from offboard.link.pymavlink_link import PymavlinkLink as Link
 
         conn = cs.open_link_transport(args.connect)
-    opts = _link_options(Link, expected_sysid=(args.target_system, "--target-system"),
-                         signing_key=(key, "--signing-key"))
-    return Link(conn, vel_max_age_s=vel_max_age_s, autopilot=forced, **opts)
+    opts = _link_options(Link, signing_key=(key, "--signing-key"))
+    if args.target_system is not None and "expected_sysid" in inspect.signature(Link).parameters:
+        opts["expected_sysid"] = args.target_system  # the link refuses every other system
+    # (a link without the option: _fly checks the identified system id itself)
+    # not forced on the link: the HEARTBEAT names the autopilot and _fly checks --autopilot against it
+    return Link(conn, vel_max_age_s=vel_max_age_s, **opts)
 
 
 def _identify(link, timeout_s: float, url: str) -> str:
@@ -169,6 +171,9 @@ def _fly(args, link, out) -> int:
         print(f"outcome: {s['outcome']}  ({exc})", file=out)
         cs.write_json(args.json, s)
         return cs.EXIT_LINK
+    if args.target_system is not None and link.info.system_id != args.target_system:
+        raise LinkError(f"the autopilot on {args.connect} is system {link.info.system_id}, not "
+                        f"--target-system {args.target_system}: refusing to fly it")
     if args.autopilot not in ("auto", autopilot):
         raise ConfigError(f"--autopilot {args.autopilot}, but the vehicle's HEARTBEAT says {autopilot}: "
                           f"drop --autopilot (auto) or connect to the right vehicle")

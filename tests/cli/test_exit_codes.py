@@ -126,3 +126,10 @@ def test_flight_outcomes_map_to_the_table():
         assert flight_exit_status(o, 1) == 3
     assert flight_exit_status("aborted:interrupted", 1) == 130
     assert flight_exit_status("aborted:sigterm", 1) == 130
+
+
+def test_replay_of_a_tlog_without_a_camera_says_why_it_only_holds(flight, capsys):
+    rc, err = _run(capsys, "replay", str(flight / "mavlink.tlog"))
+    assert "all" in err and "level holds" in err and "--camera virtual --target-ned" in err
+    rc, err = _run(capsys, "replay", str(flight / "mavlink.tlog"), "--camera", "virtual", "--target-ned", "0,0,0")
+    assert "level holds" not in err
