@@ -11,6 +11,8 @@ from offboard.logs.reader import OwnLog
 from offboard.logs.replay import replay, resolve_config
 from offboard.logs.sources import open_log
 
+pytestmark = pytest.mark.unit  # files and the controller only: no SITL, no sockets
+
 
 def _copy(flight, tmp_path):
     dst = tmp_path / "log"

@@ -13,6 +13,8 @@ from offboard.logs.replay import replay
 from offboard.logs.sources import open_log
 from offboard.safety.envelope import command_in_envelope
 
+pytestmark = pytest.mark.unit  # files and the controller only: no SITL, no sockets
+
 
 def _obs(src):
     return [p for k, p in src.events() if k == "o"]

@@ -11,6 +11,8 @@ from offboard.frames import euler_to_quat
 from offboard.logs.plot import plot_log
 from offboard.vision.virtual import image_coordinates, virtual_bearings
 
+pytestmark = pytest.mark.unit  # files and the controller only: no SITL, no sockets
+
 
 def _png_stats(path):
     import matplotlib.image as mpimg

@@ -15,6 +15,10 @@ from offboard.logs.sources import open_log
 from offboard.logs.synthetic import synthetic_flight
 from offboard.types import Command, ControllerStatus, Observation
 
+import pytest
+
+pytestmark = pytest.mark.unit  # files and the controller only: no SITL, no sockets
+
 floats = st.floats(allow_nan=True, allow_infinity=True, width=64)
 v3 = st.tuples(floats, floats, floats)
 

@@ -7,6 +7,8 @@ import sys
 
 import pytest
 
+pytestmark = pytest.mark.lockstep  # `offboard sim` in-process, lockstep
+
 
 @pytest.mark.parametrize("autopilot, extra", [("px4", ["--fault", "target-loss@8:1"]), ("ardupilot", [])])
 def test_offboard_sim_log_replays_exactly(tmp_path, autopilot, extra):
