@@ -3,7 +3,8 @@
     connect -> telemetry -> [takeoff] -> acquire -> prestream -> engage -> servo -> handback -> done
 
 It talks to the vehicle only through a VehicleLink's non-blocking calls, so the same machine is
-driven by the lockstep SIM clock (tests, `offboard sim`) or by wall time (`offboard fly`).
+driven by the lockstep SIM clock (tests, `offboard sim`) or by wall time (`offboard fly`): the
+runner (runner.py) owns that clock and passes it as `now_s`.
 
 Safety rules (each one has a test that injects its fault):
 - target unseen > target_timeout_s, or telemetry stale > telemetry_timeout_s (including bad
@@ -16,81 +17,44 @@ Safety rules (each one has a test that injects its fault):
 - every setpoint passes clamp_to_envelope (finite, rate, thrust, tilt) before the wire.
 - stop(reason) (Ctrl-C, end of run) always goes through handback: never left in offboard
   without a stream.
+
+Transitions and failsafes are handed to `on_event(kind, event)` as they happen ('tr' with a
+Transition, 'fs' with a Failsafe), each stamped with both clocks (state.py), so the runner
+writes them to the log at once.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import Callable
 
 from offboard.config import Config
 from offboard.control.controller import Controller
 from offboard.link.base import Pending, VehicleLink
+from offboard.runtime.startup import StartPhases
+from offboard.runtime.state import (STREAMING_STATES, Failsafe, MissionParams, Outcome, State, Tick,
+                                    Transition)
 from offboard.safety.envelope import clamp_to_envelope, level_hold_command
 from offboard.safety.watchdog import Watchdog
-from offboard.types import Command, ControllerStatus, Observation
+from offboard.types import Command, Observation
 
-STATES = ("connect", "telemetry", "takeoff", "acquire", "prestream", "engage", "servo", "handback", "done")
+STATES = tuple(s.value for s in State)
+EventSink = Callable[[str, object], None]
 
-
-@dataclass(frozen=True)
-class MissionParams:
-    """Timing of the mission (s, on the driving clock) and what to do.
-
-    takeoff_alt_m: None = the vehicle is already flying (fly without --takeoff).
-    servo_duration_s: how long to servo before handing back (None: until stop()).
-    handback: generic mode to hand the vehicle to at the end ('hold' or 'land').
-    """
-
-    takeoff_alt_m: float | None = 3.0
-    servo_duration_s: float | None = 30.0
-    handback: str = "hold"
-    connect_timeout_s: float = 5.0
-    telemetry_timeout_s: float = 10.0
-    takeoff_timeout_s: float = 60.0
-    acquire_timeout_s: float = 15.0
-    acquire_samples: int = 5
-    prestream_s: float = 1.2            # PX4 wants ~1 s of stream before OFFBOARD is allowed
-    engage_timeout_s: float = 5.0
-    handback_timeout_s: float = 5.0
-    link_timeout_s: float | None = None  # None: the config's safety.link_timeout_s
-    retry_s: float = 0.5                # re-send an unanswered / refused mode or arm request
-    min_telemetry_hz: float = 20.0
+__all__ = ["Mission", "MissionParams", "Failsafe", "Transition", "Tick", "State", "Outcome", "STATES"]
 
 
-@dataclass(slots=True)
-class Failsafe:
-    t_s: float
-    kind: str
-    action: str
-    message: str
-
-
-@dataclass(slots=True)
-class Transition:
-    t_s: float
-    src: str
-    dst: str
-    reason: str
-
-
-@dataclass(slots=True)
-class Tick:
-    """What one step did: the setpoint sent (None: nothing on the wire) and controller status."""
-
-    command: Command | None = None
-    status: ControllerStatus | None = None
-
-
-class Mission:
+class Mission(StartPhases):
     """Drive one flight. Read `state`, `outcome`, `failsafes`, `transitions` from outside."""
 
-    def __init__(self, cfg: Config, link: VehicleLink, params: MissionParams = MissionParams()):
+    def __init__(self, cfg: Config, link: VehicleLink, params: MissionParams = MissionParams(),
+                 on_event: EventSink | None = None):
         self.cfg = cfg
         self.link = link
         self.p = params
-        self.state = "connect"
-        self.outcome: str | None = None      # 'done' | 'hold:<kind>' | 'aborted:<reason>'
+        self.on_event = on_event             # ('tr', Transition) / ('fs', Failsafe) as they happen
+        self.state: State = State.CONNECT
+        self.outcome: Outcome | None = None  # str(): 'done' | 'hold:<kind>' | 'aborted:<reason>'
         self.message = ""
         self.failsafes: list[Failsafe] = []
         self.transitions: list[Transition] = []
@@ -133,23 +97,37 @@ class Mission:
 
     @property
     def finished(self) -> bool:
-        return self.state == "done"
+        return self.state == State.DONE
 
     @property
     def streaming(self) -> bool:
-        return self.state in ("prestream", "engage", "servo", "handback") and self._streaming
+        return self.state in STREAMING_STATES and self._streaming
 
     # ---------------------------------------------------------------- helpers
-    def _go(self, now_s: float, dst: str, reason: str = "") -> None:
-        self.transitions.append(Transition(now_s, self.state, dst, reason))
-        self.state = dst
+    @property
+    def vehicle_t_s(self) -> float | None:
+        """Vehicle time of the newest sample (s, autopilot boot clock), None before any."""
+        return self.last_obs.t_s if self.last_obs is not None else None
+
+    def _emit(self, kind: str, event) -> None:
+        if self.on_event is not None:
+            try:
+                self.on_event(kind, event)
+            except Exception:  # noqa: BLE001 - recording must never stop the mission
+                pass
+
+    def _go(self, now_s: float, dst: State, reason: str = "") -> None:
+        tr = Transition(now_s, self.state, State(dst), reason, self.vehicle_t_s)
+        self.transitions.append(tr)
+        self._emit("tr", tr)
+        self.state = State(dst)
         self._entered_s = now_s
         self._pending = None
         self._pending_s = -math.inf
         self._sub = ""
 
     def _finish(self, now_s: float, outcome: str, message: str) -> None:
-        self.outcome = outcome
+        self.outcome = Outcome.parse(outcome)
         self.message = message
         self._streaming = False
         # the vehicle is the user's again: give back the parameters we changed to fly it
@@ -157,11 +135,13 @@ class Mission:
             self.params_restored = self.link.restore_params(now_s) or []
         except Exception:  # noqa: BLE001 - never raise on the way out
             self.params_restored = []
-        self._go(now_s, "done", outcome)
+        self._go(now_s, State.DONE, outcome)
 
     def _failsafe(self, now_s: float, kind: str, action: str, message: str) -> None:
-        t = now_s - self.engaged_s if self.engaged_s is not None else now_s
-        self.failsafes.append(Failsafe(t, kind, action, message))
+        t_servo = now_s - self.engaged_s if self.engaged_s is not None else None
+        fs = Failsafe(t_servo, kind, action, message, now_s, self.vehicle_t_s)
+        self.failsafes.append(fs)
+        self._emit("fs", fs)
 
     def _request(self, now_s: float, make) -> Pending | None:
         """(Re)issue a request every retry_s until the caller sees its effect."""
@@ -176,7 +156,7 @@ class Mission:
             self.envelope_clamps += 1
         if self.link.send_setpoint(safe, now_s):
             self.setpoints_sent += 1
-            if self.state == "servo":
+            if self.state == State.SERVO:
                 self.servo_setpoints += 1
             self.last_cmd = safe
             return safe
@@ -208,10 +188,10 @@ class Mission:
             return self._step(now_s, obs)
         except Exception as exc:  # noqa: BLE001 - per-tick code must not raise
             # a bug here must not leave the vehicle in offboard without a stream
-            if self.state not in ("handback", "done"):
+            if self.state not in (State.HANDBACK, State.DONE):
                 self._failsafe(now_s, "internal-error", "handback", f"{type(exc).__name__}: {exc}")
                 self._handback_reason, self._handback_kind = f"internal error: {exc}", "internal-error"
-                self._go(now_s, "handback", "internal error")
+                self._go(now_s, State.HANDBACK, "internal error")
             return Tick()
 
     _streaming = False
@@ -235,100 +215,26 @@ class Mission:
             self.watchdog.last_drop_reason = getattr(link, "last_drop_reason", "") or "bad sample"
         self._update_hover()
         st = self.state
-        if st == "done":
+        if st == State.DONE:
             return Tick()
-        if self._stop_reason is not None and st not in ("handback",):
+        if self._stop_reason is not None and st != State.HANDBACK:
             reason = self._stop_reason
-            if st in ("prestream", "engage", "servo"):
+            if st in (State.PRESTREAM, State.ENGAGE, State.SERVO):
                 self._failsafe(now_s, "stop", "handback", f"stop requested: {reason}")
                 self._handback_reason, self._handback_kind = reason, "stopped"
-                self._go(now_s, "handback", reason)
+                self._go(now_s, State.HANDBACK, reason)
                 return self._handback(now_s)
             # nothing of ours is flying the vehicle: leave it in whatever mode it is in
             self._finish(now_s, f"aborted:{reason}", f"stopped before servo ({reason})")
             return Tick()
-        return getattr(self, "_" + st)(now_s)
-
-    def _connect(self, now_s: float) -> Tick:
-        if self.link.info is not None:
-            self._go(now_s, "telemetry", f"{self.link.info.autopilot} system {self.link.info.system_id}")
-            self._telemetry_n = 0
-            self.link.request_telemetry(self.cfg.control.rate_hz, now_s)
-            self._pending_s = now_s
-        elif now_s - self._entered_s > self.p.connect_timeout_s:
-            self._finish(now_s, "aborted:no-heartbeat", f"no autopilot heartbeat within {self.p.connect_timeout_s:g} s")
-        return Tick()
-
-    def _telemetry(self, now_s: float) -> Tick:
-        el = now_s - self._entered_s
-        if el >= 1.0 and self._telemetry_n >= self.p.min_telemetry_hz * 0.5 and self.last_obs is not None:
-            if self.link.hover_thrust_norm is None and el < 3.0:
-                if now_s - self._pending_s >= 1.0:
-                    self._ask_hover(now_s)
-                    self._pending_s = now_s
-                return Tick()
-            self.watchdog.arm(now_s)
-            nxt = "takeoff" if self.p.takeoff_alt_m is not None else "acquire"
-            if nxt == "acquire" and not self.link.armed:
-                self._finish(now_s, "aborted:not-armed", "vehicle is not armed and no takeoff was requested")
-                return Tick()
-            self._go(now_s, nxt, f"telemetry flowing, hover thrust {self.hover_norm:.3f} ({self.hover_source})")
-            return Tick()
-        if now_s - self._pending_s >= 1.0:  # ask again: a request may have been lost
-            self.link.request_telemetry(self.cfg.control.rate_hz, now_s)
-            self._ask_hover(now_s)
-            self._pending_s = now_s
-            self._telemetry_n = 0 if el < 1.0 else self._telemetry_n
-        if el > self.p.telemetry_timeout_s:
-            self._finish(now_s, "aborted:no-telemetry",
-                         f"telemetry did not arrive within {self.p.telemetry_timeout_s:g} s "
-                         f"({self._telemetry_n} usable samples; {self.link.stats.samples_dropped} dropped)")
-        return Tick()
-
-    def _ask_hover(self, now_s: float) -> None:
-        req = getattr(self.link, "request_param", None)
-        info = self.link.info
-        if req is not None and info is not None:
-            req("MPC_THR_HOVER" if info.autopilot == "px4" else "MOT_THST_HOVER", now_s)
-
-    def _takeoff(self, now_s: float) -> Tick:
-        link, p = self.link, self.p
-        if now_s - self._entered_s > p.takeoff_timeout_s:
-            self._finish(now_s, "aborted:takeoff-failed", f"takeoff not complete after {p.takeoff_timeout_s:g} s ({self._sub})")
-            return Tick()
-        if self._sub == "":
-            self._sub = "mode"
-        if self._sub == "mode":
-            if link.mode_is("takeoff"):
-                self._sub, self._pending = "arm", None
-                if self.last_obs is not None and self.last_obs.pos_ned_m is not None:
-                    self._home_down_m = self.last_obs.pos_ned_m[2]
-            else:
-                self._request(now_s, lambda: link.set_mode("takeoff", now_s))
-        if self._sub == "arm":
-            if link.armed:
-                self._sub, self._pending = "command", None
-            else:
-                self._request(now_s, lambda: link.arm(True, now_s))
-        if self._sub == "command":
-            pend = self._request(now_s, lambda: link.takeoff(p.takeoff_alt_m, now_s))
-            if pend is not None and pend.ok:
-                self._sub, self._pending = "climb", None
-            elif not link.armed and pend is not None and pend.done:
-                self._sub, self._pending = "arm", None  # disarmed again (e.g. DISARM_DELAY)
-        if self._sub == "climb":
-            alt = self._altitude_m()
-            o = self.last_obs
-            if alt is not None and o is not None and alt >= 0.92 * p.takeoff_alt_m and abs(o.vel_ned_m_s[2]) < 0.3:
-                self._go(now_s, "acquire", f"took off to {alt:.2f} m")
-        return Tick()
+        return self._PHASES[st](self, now_s)
 
     def _acquire(self, now_s: float) -> Tick:
         o = self.last_obs
         if o is not None and self.last_obs_s == now_s:
             self._seen = self._seen + 1 if o.bearings_frd is not None else 0
         if self._seen >= self.p.acquire_samples:
-            self._go(now_s, "prestream", "target in view")
+            self._go(now_s, State.PRESTREAM, "target in view")
             self._pending = self.link.prepare_offboard(now_s)
             self._streaming = True
             return self._prestream(now_s)
@@ -353,7 +259,7 @@ class Mission:
             self._finish(now_s, f"aborted:{verdict.problem}", verdict.message)
             return tick
         if (pend is None or pend.ok) and now_s - self._entered_s >= self.p.prestream_s:
-            self._go(now_s, "engage", f"streamed {self.p.prestream_s:g} s of hover setpoints")
+            self._go(now_s, State.ENGAGE, f"streamed {self.p.prestream_s:g} s of hover setpoints")
         return tick
 
     def _engage(self, now_s: float) -> Tick:
@@ -365,7 +271,7 @@ class Mission:
             self.engaged_s = now_s
             self.engaged_t_vehicle_s = self.last_obs.t_s if self.last_obs is not None else None
             self.watchdog.arm(now_s)
-            self._go(now_s, "servo", f"vehicle in {link.mode_name}")
+            self._go(now_s, State.SERVO, f"vehicle in {link.mode_name}")
             return tick
         verdict = self.watchdog.check(now_s)
         if verdict.problem == "link-lost":
@@ -377,7 +283,7 @@ class Mission:
             msg = self._pending.describe() if self._pending is not None else "no answer"
             self._failsafe(now_s, "offboard-rejected", "handback", f"offboard mode refused: {msg}")
             self._handback_reason, self._handback_kind = f"offboard refused: {msg}", "offboard-rejected"
-            self._go(now_s, "handback", "offboard refused")
+            self._go(now_s, State.HANDBACK, "offboard refused")
             return tick
         self._request(now_s, lambda: link.set_mode("offboard", now_s))
         return tick
@@ -401,12 +307,12 @@ class Mission:
         if verdict.problem is not None:
             self._failsafe(now_s, verdict.problem, f"level hold, then {self.p.handback}", verdict.message)
             self._handback_reason, self._handback_kind = verdict.message, verdict.problem
-            self._go(now_s, "handback", verdict.problem)
+            self._go(now_s, State.HANDBACK, verdict.problem)
             return self._handback(now_s)
         if self._complete or (self.p.servo_duration_s is not None and now_s - self.engaged_s >= self.p.servo_duration_s):
             self._handback_reason = "goal reached" if self._complete else "servo duration elapsed"
             self._handback_kind = "done"
-            self._go(now_s, "handback", self._handback_reason)
+            self._go(now_s, State.HANDBACK, self._handback_reason)
             return self._handback(now_s)
         o = self.last_obs
         if o is not None and self.last_obs_s == now_s and o.bearings_frd is not None and self.controller is not None:
@@ -451,3 +357,12 @@ class Mission:
         if k == "stopped":
             return f"aborted:{self._stop_reason or 'interrupted'}"
         return f"hold:{k}"
+
+
+# state -> its phase (one method per state; DONE is handled in _step)
+Mission._PHASES = {
+    State.CONNECT: StartPhases._connect, State.TELEMETRY: StartPhases._telemetry,
+    State.TAKEOFF: StartPhases._takeoff, State.ACQUIRE: Mission._acquire,
+    State.PRESTREAM: Mission._prestream, State.ENGAGE: Mission._engage,
+    State.SERVO: Mission._servo, State.HANDBACK: Mission._handback,
+}

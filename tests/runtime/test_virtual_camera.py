@@ -7,11 +7,14 @@ import math
 
 import pytest
 
+pytestmark = pytest.mark.lockstep
+
 from offboard.config import load_config
 from offboard.link.pymavlink_link import PymavlinkLink
 from offboard.link.transport import MemoryTransport
 from offboard.runtime.anchored import AnchoredPosition
-from offboard.runtime.loop import Driver, run_lockstep
+from offboard.runtime.clock import SimClock
+from offboard.runtime.runner import FlightRunner
 from offboard.runtime.machine import Mission, MissionParams
 from offboard.types import Observation
 from offboard.vision.virtual import virtual_bearings
@@ -58,12 +61,17 @@ def _fly_virtual(anchor_tau_s):
 
     late = []
 
-    def after(t):
-        if mission.state == "servo" and t - mission.engaged_s > 15.0:
+    def after(_t, m, _metrics):
+        if m.state == "servo" and m.engaged_s is not None and runner.clock.now() - m.engaged_s > 15.0:
             late.append((math.dist(cam["pos"], goal), math.dist(sim.truth.pos_ned_m, goal)))
-        return mission.finished
 
-    run_lockstep(sim, tr.feed, Driver(mission, link, bearings), cfg.control.rate_hz, 120.0, after)
+    def step(dt):
+        tr.feed(sim.advance(dt))
+        return sim.t_s
+
+    runner = FlightRunner(mission, link, SimClock(), bearings=bearings, truth=lambda: sim.truth,
+                          progress=after, crashed=lambda: sim.crashed, linger_s=0.0)
+    runner.run_lockstep(step, cfg.control.rate_hz, 120.0)
     assert mission.outcome == "done" and not sim.crashed, mission.message
     return max(c for c, _ in late), max(t for _, t in late)
 

@@ -1,0 +1,82 @@
+"""One control tick: poll the link, attach bearings to the newest observation, step the
+mission, record. The runner (runner.py) decides when a tick happens and on which clock.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Callable
+
+from offboard.link.base import VehicleLink
+from offboard.runtime.machine import Mission
+from offboard.runtime.state import Tick
+from offboard.types import Observation, Vec3
+
+BearingSource = Callable[[Observation], "tuple[Vec3, ...] | None"]
+
+
+class Driver:
+    """poll(now_s) reads the link; step(now_s) steps the mission with the newest observation.
+
+    bearings: the target's body-frame bearings for an observation (camera), None when not seen
+    (an exception counts as not seen). recorder: optional FlightRecorder-like object
+    (observation / status / command / controller_reset); its failures never stop the loop."""
+
+    def __init__(self, mission: Mission, link: VehicleLink, bearings: BearingSource | None,
+                 recorder=None, on_tick: Callable[[float, Tick, Observation | None], None] | None = None):
+        self.mission = mission
+        self.link = link
+        self.bearings = bearings
+        self.recorder = recorder
+        self.on_tick = on_tick
+        self.pending_obs: Observation | None = None
+        self.ticks = 0
+        self.bearing_errors = 0
+        self._recorded_controller = None
+
+    def poll(self, now_s: float) -> bool:
+        """Read input; True when a new observation is waiting for the next step."""
+        obs = self.link.poll(now_s)
+        if obs:
+            o = obs[-1]  # the newest wins; older ones in the same read are superseded
+            if self.bearings is not None:
+                try:
+                    b = self.bearings(o)
+                except Exception:  # noqa: BLE001 - a camera fault is "target not seen"
+                    b = None
+                    self.bearing_errors += 1
+                o = dataclasses.replace(o, bearings_frd=b)
+            self.pending_obs = o
+            if self.recorder is not None:
+                _safe(self.recorder.observation, o)
+        return self.pending_obs is not None
+
+    def step(self, now_s: float) -> Tick:
+        obs, self.pending_obs = self.pending_obs, None
+        self.link.service(now_s)
+        tick = self.mission.step(now_s, obs)
+        self.ticks += 1
+        if self.recorder is not None:
+            ctl = getattr(self.mission, "controller", None)
+            if ctl is not None and ctl is not self._recorded_controller:
+                # a new engagement: replay must reset at the same observation, same seed
+                self._recorded_controller = ctl
+                _safe(self.recorder.controller_reset, ctl.state.t_s, ctl.estimator.seed_hover, None)
+            if tick.status is not None:
+                _safe(self.recorder.status, tick.status)
+            if tick.command is not None:
+                _safe(self.recorder.command, tick.command)
+        if self.on_tick is not None:
+            self.on_tick(now_s, tick, obs)
+        return tick
+
+    def tick(self, now_s: float) -> Tick:
+        self.poll(now_s)
+        return self.step(now_s)
+
+
+def _safe(fn, *args) -> None:
+    try:
+        fn(*args)
+    except Exception:  # noqa: BLE001 - logging must never stop the loop
+        pass

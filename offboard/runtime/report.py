@@ -1,0 +1,164 @@
+"""What a flight achieved: metrics counted from servo engagement, the verdict on injected
+faults, and the JSON summary (the same keys for every link).
+
+Errors are pos - goal in local NED (m). `Metrics` is fed one position source; the runner keeps
+one on truth (when there is truth) and one on the autopilot's estimate.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from offboard.runtime.faults import FaultInjector
+from offboard.types import Quat, Vec3
+
+SETTLE_TOL_M = 0.05
+
+
+def tilt_deg(q: Quat) -> float:
+    """Angle between body down and NED down (deg)."""
+    w, x, y, z = q
+    c = 1.0 - 2.0 * (x * x + y * y)
+    return math.degrees(math.acos(max(-1.0, min(1.0, c))))
+
+
+@dataclass
+class Metrics:
+    """Figures counted from servo engagement (rel_s: s since then). Error = |pos - goal| (m)."""
+
+    goal_ned_m: Vec3
+    error_m: float = math.inf
+    peak_tilt_deg: float = 0.0
+    peak_tilt_servo_deg: float = 0.0        # only while our setpoints fly the vehicle
+    min_altitude_m: float = math.inf
+    last_violation_s: float | None = None   # last time (rel. engagement) error >= tol in servo
+    below_since_s: float | None = None
+    final_error_m: float | None = None
+    servo_s: float = 0.0
+
+    def update(self, rel_s: float, pos: Vec3, q: Quat | None, in_servo: bool) -> None:
+        e = math.dist(pos, self.goal_ned_m)
+        self.error_m = e
+        if q is not None:
+            self.peak_tilt_deg = max(self.peak_tilt_deg, tilt_deg(q))
+        self.min_altitude_m = min(self.min_altitude_m, -pos[2])
+        if in_servo:
+            if q is not None:
+                self.peak_tilt_servo_deg = max(self.peak_tilt_servo_deg, tilt_deg(q))
+            self.servo_s = rel_s
+            self.final_error_m = e
+            if e >= SETTLE_TOL_M:
+                self.last_violation_s = rel_s
+                self.below_since_s = None
+            elif self.below_since_s is None:
+                self.below_since_s = rel_s
+
+    @property
+    def settle_time_s(self) -> float | None:
+        if self.final_error_m is None or self.final_error_m >= SETTLE_TOL_M:
+            return None
+        return self.last_violation_s if self.last_violation_s is not None else 0.0
+
+
+@dataclass
+class FlightResult:
+    """outcome: 'converged' | 'timeout' | 'crashed' | 'hold:<kind>' | 'aborted:<reason>'."""
+
+    outcome: str
+    message: str
+    summary: dict = field(default_factory=dict)
+    safe: bool = False     # every injected fault ended in its designed safe state
+    mission: object = None
+
+    @property
+    def exit_status(self) -> int:
+        if self.summary.get("faults"):
+            return 0 if self.safe else 1
+        return 0 if self.outcome == "converged" else 1
+
+    def to_json(self) -> dict:
+        return self.summary
+
+
+def fin(x: float | None) -> float | None:
+    return None if x is None or not math.isfinite(x) else round(x, 4)
+
+
+def final_outcome(mission_outcome, finished: bool, crashed: bool, final_error_m: float | None) -> str:
+    """The verdict string from the mission's outcome and the judged error."""
+    if crashed:
+        return "crashed"
+    if not finished:
+        return "aborted:time-limit"
+    out = str(mission_outcome) if mission_outcome is not None else "aborted:unknown"
+    if out == "done":
+        return "converged" if final_error_m is not None and final_error_m < SETTLE_TOL_M else "timeout"
+    return out
+
+
+def judge(outcome: str, injector: FaultInjector, timeouts_s: dict[str, float], crashed: bool, airborne: bool,
+          sent_after_stop: int) -> tuple[bool, str]:
+    """Did the first fault that fired end in its designed state (which depends on how long
+    it lasted: see FaultSpec.designed)?"""
+    if not injector:
+        return outcome == "converged", ""
+    if crashed:
+        return False, "vehicle crashed"
+    first = injector.first()
+    if first is None:
+        return False, "no fault fired (servo ended before T?)"
+    kind = first.kind
+    want = first.designed(timeouts_s)
+    if outcome not in want:
+        return False, f"{kind}: outcome {outcome}, designed {' or '.join(sorted(want))}"
+    if outcome == "converged":
+        return True, f"{first}: shorter than its timeout, ridden through, converged"
+    if kind != "link-loss" and not airborne:
+        return False, f"{kind}: vehicle not airborne after hand-back"
+    if kind == "pilot-takeover" and sent_after_stop > 0:
+        return False, f"pilot-takeover: {sent_after_stop} setpoints sent after the mode switch was seen"
+    return True, f"{kind}: {outcome}" + (" (autopilot failsafe in charge)" if kind == "link-loss" else ", airborne")
+
+
+def event_lists(mission) -> dict:
+    """failsafes and transitions for the JSON (vehicle time t_s, host clock t_host_s)."""
+    r3 = lambda x: None if x is None else round(x, 3)  # noqa: E731
+    return {
+        "failsafes": [{"time_s": round(f.time_s, 3), "kind": f.kind, "action": f.action, "message": f.message,
+                       "t_s": r3(f.t_s), "t_host_s": r3(f.t_host_s), "t_servo_s": r3(f.t_servo_s)}
+                      for f in mission.failsafes],
+        "transitions": [{"t_s": round(t.t_host_s, 3), "from": t.src, "to": t.dst, "reason": t.reason}
+                        for t in mission.transitions],
+    }
+
+
+def mission_summary(mission, metrics: Metrics, sim_time_s: float, wall_s: float, link, outcome: str) -> dict:
+    """The keys every flight's JSON has, in the historic order."""
+    servo_s = metrics.servo_s
+    engaged = mission.engaged_s is not None
+    ev = event_lists(mission)
+    return {
+        "outcome": outcome,
+        "message": mission.message,
+        "final_error_m": fin(metrics.final_error_m),
+        "settle_time_s": fin(metrics.settle_time_s),
+        "peak_tilt_deg": fin(metrics.peak_tilt_deg) if engaged else None,
+        "min_altitude_m": fin(metrics.min_altitude_m) if engaged else None,
+        "peak_tilt_servo_deg": fin(metrics.peak_tilt_servo_deg) if engaged else None,
+        "setpoints_sent": mission.setpoints_sent,
+        "setpoint_rate_hz": fin(mission.servo_setpoints / servo_s) if servo_s > 0 else None,
+        "sim_time_s": round(sim_time_s, 3),
+        "wall_time_s": round(wall_s, 3),
+        "servo_time_s": round(servo_s, 3),
+        "failsafes": ev["failsafes"],
+        "transitions": ev["transitions"],
+        "hover_thrust_norm": mission.hover_norm,
+        "hover_source": mission.hover_source,
+        "samples": link.stats.samples,
+        "samples_dropped": link.stats.samples_dropped,
+        "rx_bad": link.stats.rx_bad,
+        "setpoints_refused": link.stats.setpoints_refused,
+        "envelope_clamps": mission.envelope_clamps,
+        "params_restored": list(getattr(mission, "params_restored", [])),
+    }

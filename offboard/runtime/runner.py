@@ -1,0 +1,284 @@
+"""The one flight runner, for lockstep and real time (contract 11).
+
+    runner = FlightRunner(mission, link, clock, bearings=..., recorder=..., faults=..., truth=...)
+    result = runner.run_lockstep(vehicle_step, rate_hz, max_time_s)     # SimClock
+    result = runner.run_realtime(rate_hz, max_time_s)                   # MonotonicClock
+    result.to_json()   # the same keys for every link
+
+The runner owns the only clock: it reads it once per tick and hands `now_s` to the link (poll,
+service, send) and the mission. Timeouts are on that host clock; log records carry vehicle time
+(the samples' own t_s) with the host clock beside it. Transitions and failsafes go to the log as
+they happen. After every tick the same code judges the flight (metrics on truth and on the
+estimate, fault injection, the servo's completion, the pilot-takeover count), whichever loop runs.
+
+Real time: SIGINT, SIGTERM and SIGHUP all ask the mission to stop (hand back to hold, restore
+parameters); a second one does not cut the hand-back short (bounded by STOP_BOUND_S), a third
+raises KeyboardInterrupt.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import threading
+import time
+from typing import Callable
+
+from offboard.runtime.clock import Clock, SimClock, as_clock
+from offboard.runtime.driver import BearingSource, Driver
+from offboard.runtime.faults import FaultInjector
+from offboard.runtime.machine import Mission
+from offboard.runtime.report import FlightResult, Metrics, final_outcome, fin, judge, mission_summary
+from offboard.types import Vec3
+
+STOP_BOUND_S = 10.0          # longest hand-back after a stop request (s, host clock)
+LINK_LOSS_LINGER_S = 10.0    # after link loss, watch the autopilot's own failsafe this much longer
+STOP_SIGNALS = ("SIGINT", "SIGTERM", "SIGHUP")
+
+TruthSource = Callable[[], object]   # -> TruthSample-like (pos_ned_m, q_wxyz) | (pos, q) | None
+
+
+def _pos_q(tr) -> "tuple[Vec3, object] | None":
+    if tr is None:
+        return None
+    if isinstance(tr, tuple):
+        return tr[0], tr[1]
+    return tr.pos_ned_m, getattr(tr, "q_wxyz", None)
+
+
+class FlightRunner:
+    """Fly `mission` over `link` on `clock`.
+
+    bearings(obs): the camera (None: target not seen). truth(): the vehicle's true pose (sim
+    truth, link.truth) or None; truth_label names it in the JSON ('sim-truth', 'anchored').
+    faults: a FaultInjector (or None). goal_ned_m: where the servo should bring the vehicle.
+    confirm_s: the servo is complete after the error stayed under 5 cm this long (never while
+    a fault is pending). linger_s: keep servicing the link after the mission ended (see the
+    autopilot's own behaviour). crashed(), vehicle_mode(), sim_time(): the simulator's, if any.
+    progress(t_s, mission, metrics): called every tick (t_s since the start of the run).
+    """
+
+    def __init__(self, mission: Mission, link, clock: Clock | Callable[[], float], *,
+                 bearings: BearingSource | None = None, recorder=None, faults: FaultInjector | None = None,
+                 truth: TruthSource | None = None, truth_label: str = "sim-truth",
+                 goal_ned_m: Vec3 | None = None, confirm_s: float = 3.0, linger_s: float = 1.0,
+                 progress: Callable[[float, Mission, Metrics], None] | None = None,
+                 crashed: Callable[[], bool] | None = None, vehicle_mode: Callable[[], str | None] | None = None,
+                 sim_time: Callable[[], float] | None = None, link_name: str = "inprocess",
+                 autopilot: str | None = None):
+        self.mission = mission
+        self.link = link
+        self.clock = as_clock(clock)
+        self.recorder = recorder
+        self.faults = faults if faults is not None else FaultInjector()
+        self.truth = truth
+        self.truth_label = truth_label
+        goal = goal_ned_m if goal_ned_m is not None else tuple(mission.cfg.desired.position_m)
+        self.metrics = Metrics(goal)  # type: ignore[arg-type]
+        self.confirm_s = confirm_s
+        self.linger_s = linger_s
+        self.progress = progress
+        self.crashed = crashed or (lambda: False)
+        self.vehicle_mode = vehicle_mode or (lambda: getattr(link, "mode_name", None))
+        self.sim_time = sim_time
+        self.link_name = link_name
+        self.autopilot = autopilot
+        self.signal_name: str | None = None
+        self._signals = 0
+        self._engaged_host: float | None = None
+        self._takeover_seen: tuple[float, int] | None = None
+        self._done_at: float | None = None
+        self._t0 = 0.0
+        if mission.on_event is None:
+            mission.on_event = self._on_event
+        cam = bearings
+
+        def bearings_fn(obs):
+            return None if self.faults.camera_off or cam is None else cam(obs)
+
+        self.driver = Driver(mission, link, bearings_fn if cam is not None else None, recorder)
+
+    # ------------------------------------------------------------------ shared per-tick logic
+    def _on_event(self, kind: str, ev) -> None:
+        rec = self.recorder
+        if rec is None or not hasattr(rec, "event"):
+            return
+        if kind == "tr":
+            rec.event("tr", ev.t_s, ev.t_host_s, str(ev.src), str(ev.dst), ev.reason)
+        elif kind == "fs":
+            rec.event("fs", ev.t_s, ev.t_host_s, ev.kind, ev.action, ev.message, t_servo_s=ev.t_servo_s)
+
+    def _after_tick(self, now_s: float) -> bool:
+        """Judge, inject, complete; True ends the run (crash, or the linger after the end)."""
+        m = self.mission
+        if m.engaged_s is not None and self._engaged_host is None:
+            self._engaged_host = now_s
+        eng = self._engaged_host
+        rel = now_s - eng if eng is not None else 0.0
+        if eng is not None:
+            pq = _pos_q(self.truth()) if self.truth is not None else None
+            if pq is not None:
+                self.metrics.update(rel, pq[0], pq[1], m.state == "servo")
+            if self.faults:
+                self.faults.apply(rel, now_s)
+            met = self.metrics
+            if m.state == "servo" and not self.faults and met.below_since_s is not None \
+                    and rel - met.below_since_s >= self.confirm_s:
+                m.complete()
+        if self._takeover_seen is None and any(f.kind == "pilot-takeover" for f in m.failsafes):
+            # from the tick that saw the switch on, nothing may be sent
+            self._takeover_seen = (now_s, self.link.stats.setpoints_sent)
+        if self.progress is not None:
+            self.progress(now_s - self._t0, m, self.metrics)
+        if self.crashed():
+            return True
+        if m.finished:
+            if self._done_at is None:
+                self._done_at = now_s
+            if self._stop_requested_at is not None:
+                return True  # stopped by the user: no linger
+            extra = LINK_LOSS_LINGER_S if self.faults.fired and self.faults.fired[0] == "link-loss" else 0.0
+            return now_s - self._done_at >= self.linger_s + extra
+        return False
+
+    _stop_requested_at: float | None = None
+
+    def _request_stop(self, now_s: float, reason: str = "interrupted") -> None:
+        self.mission.stop(reason)
+        if self._stop_requested_at is None:
+            self._stop_requested_at = now_s
+
+    def _stop_bound_hit(self, now_s: float) -> bool:
+        s = self._stop_requested_at
+        return s is not None and (self.mission.finished or now_s - s > STOP_BOUND_S)
+
+    # ------------------------------------------------------------------ lockstep
+    def run_lockstep(self, vehicle_step: Callable[[float], float], rate_hz: float, max_time_s: float) -> FlightResult:
+        """vehicle_step(dt_s) advances the simulated vehicle by dt_s, delivers its output to
+        the link and returns its time (s): the SimClock follows it."""
+        clock = self.clock
+        dt = 1.0 / rate_hz
+        self._t0 = clock.now()
+        wall0 = time.perf_counter()
+        while True:
+            now = clock.now()
+            if now - self._t0 >= max_time_s and self._stop_requested_at is None:
+                if self.mission.finished:
+                    break
+                self._request_stop(now, "time-limit")  # hand back, never leave it in offboard
+            try:
+                t = vehicle_step(dt)
+                if isinstance(clock, SimClock):
+                    clock.set(t)
+                now = clock.now()
+                self.driver.tick(now)
+                if self._after_tick(now):
+                    break
+            except KeyboardInterrupt:
+                self._request_stop(clock.now())
+            if self._stop_bound_hit(clock.now()):
+                break
+        return self._result(time.perf_counter() - wall0)
+
+    # ------------------------------------------------------------------ real time
+    def run_realtime(self, rate_hz: float, max_time_s: float, trigger: str = "sample") -> FlightResult:
+        """Wall-clock loop. trigger='sample': step as soon as an observation arrives (at most
+        every 0.8 / rate_hz: the lowest telemetry-to-setpoint latency), else on the schedule
+        so the stream stays continuous; trigger='timer': step exactly on the schedule."""
+        clock, driver, link = self.clock, self.driver, self.link
+        period = 1.0 / rate_hz
+        self._t0 = t0 = clock.now()
+        wall0 = time.perf_counter()
+        next_t = t0
+        last_step = -1e9
+        wait = getattr(link, "wait_readable", None)
+        old = self._install_signals()
+        try:
+            while True:
+                try:
+                    now = clock.now()
+                    if self.signal_name is not None and self._stop_requested_at is None:
+                        self._request_stop(now)
+                    if now - t0 > max_time_s and self._stop_requested_at is None:
+                        self._request_stop(now, "time-limit")
+                    timeout = next_t - now
+                    if timeout > 0:
+                        if wait is not None:
+                            wait(timeout)
+                        else:
+                            time.sleep(min(timeout, 0.001))
+                    now = clock.now()
+                    have = driver.poll(now)
+                    due = now >= next_t
+                    if (trigger == "sample" and have and now - last_step >= 0.8 * period) or due:
+                        driver.step(now)
+                        last_step = now
+                        # schedule from the plan, not from now, so the timer stream does not
+                        # drift; after a sample-triggered step the next deadline is one period on
+                        next_t = next_t + period if due and trigger == "timer" else now + period
+                        if next_t < now - period:  # fell behind (a stall): do not burst to catch up
+                            next_t = now + period
+                        if self._after_tick(now):
+                            break
+                except KeyboardInterrupt:   # SIGINT without our handler (not the main thread)
+                    self._request_stop(clock.now())
+                if self._stop_bound_hit(clock.now()):
+                    break
+        finally:
+            self._restore_signals(old)
+        return self._result(time.perf_counter() - wall0)
+
+    def _on_signal(self, signum, _frame) -> None:
+        self._signals += 1
+        if self.signal_name is None:
+            self.signal_name = signal.Signals(signum).name
+        if self._signals >= 3:
+            raise KeyboardInterrupt  # the third: the user insists
+
+    def _install_signals(self) -> dict:
+        if threading.current_thread() is not threading.main_thread():
+            return {}
+        old = {}
+        for name in STOP_SIGNALS:
+            sig = getattr(signal, name, None)
+            if sig is not None:
+                try:
+                    old[sig] = signal.signal(sig, self._on_signal)
+                except (ValueError, OSError):
+                    pass
+        return old
+
+    @staticmethod
+    def _restore_signals(old: dict) -> None:
+        for sig, h in old.items():
+            try:
+                signal.signal(sig, h)
+            except (ValueError, OSError, TypeError):
+                pass
+
+    # ------------------------------------------------------------------ the verdict
+    def _result(self, wall_s: float) -> FlightResult:
+        m, met, link = self.mission, self.metrics, self.link
+        crashed = bool(self.crashed())
+        outcome = final_outcome(m.outcome, m.finished, crashed, met.final_error_m)
+        pq = _pos_q(self.truth()) if self.truth is not None else None
+        airborne = pq is not None and -pq[0][2] > 0.3
+        seen = self._takeover_seen
+        after = 0 if seen is None else max(0, link.stats.setpoints_sent - seen[1])
+        w = m.watchdog
+        timeouts = {"target": w.target_timeout_s, "telemetry": w.telemetry_timeout_s, "link": w.link_timeout_s}
+        safe, why = judge(outcome, self.faults, timeouts, crashed, airborne, after)
+        faults = bool(self.faults)
+        sim_s = self.sim_time() if self.sim_time is not None else wall_s
+        s = mission_summary(m, met, sim_s, wall_s, link, outcome)
+        tk = self.faults.takeover_host_s
+        s.update({
+            "autopilot": self.autopilot, "link": self.link_name, "faults": self.faults.labels(),
+            "faults_fired": list(self.faults.fired), "safe_state": safe if faults else None,
+            "safe_state_message": why if faults else None, "vehicle_mode_at_end": self.vehicle_mode(),
+            "airborne_at_end": airborne, "setpoints_after_takeover": after,
+            "takeover_detect_s": round(seen[0] - tk, 3) if seen is not None and tk is not None else None,
+        })
+        if self.signal_name is not None:
+            s["signal"] = self.signal_name
+        return FlightResult(outcome, m.message, s, safe, m)
