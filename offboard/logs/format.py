@@ -6,21 +6,36 @@ record kind; floats are written with repr(), so they read back bit for bit (NaN 
 infinities as JSON's NaN / Infinity, which Python's json module reads). Line-oriented so a
 crash loses at most the line being written.
 
-Kinds (t: seconds on the vehicle's clock unless stated; vectors are lists; frames as in
-offboard/types.py):
+Clocks (one time base, version 2):
+  t       VEHICLE time: the autopilot's boot clock (s), as its telemetry stamps samples. Every
+          record's `t` is on it; for records made on the host (transitions, failsafes, hold
+          commands) it is the vehicle time of the newest sample when it happened (a hold under
+          stale telemetry: that sample's time plus the host time elapsed since it arrived);
+          null only before the first sample (e.g. the connect -> telemetry transition).
+  t_host  HOST time: the runner's one clock (s, arbitrary origin): simulated time in
+          lockstep, time.monotonic() in real time. Timeouts are measured on it.
+  t_servo seconds since servo engagement (host clock), null before it.
+  wall_time_s  Unix time (s), only in hdr/end. mavlink.tlog stamps are Unix microseconds:
+          the host clock anchored to Unix time at the first packet.
 
-  ["hdr", {"format": "offboard-log", "version": 1, "config": {...}, "meta": {...},
+Kinds (vectors are lists; frames as in offboard/types.py):
+
+  ["hdr", {"format": "offboard-log", "version": 2, "config": {...}, "meta": {...},
            "wall_time_s": unix seconds}]                              first line
   ["o", t, [qw,qx,qy,qz], [p,q,r] rad/s FRD, [vn,ve,vd] m/s NED,
-        bearings [[x,y,z], ...] FRD | null, pos [n,e,d] m | null, accel [x,y,z] FRD m/s^2 | null]
+        bearings [[x,y,z], ...] FRD | null, pos [n,e,d] m | null, accel [x,y,z] FRD m/s^2 | null,
+        t_host | null]                                              (version 1: no t_host)
   ["s", t, d1, d2, d3, d4, L, u_n, udot_n_s, [w1,w2,w3] rad/s^2, v_n_s2,
         hover_thrust_norm, thrust_gain_n_per_norm, saturation bitmask, extra {} ]
   ["c", t, [p,q,r] rad/s FRD setpoint, thrust_norm 0..1]
   ["r", t_obs | null, hover_thrust_norm | null, thrust_n | null]   Controller.reset happened
   ["hs", t, hover_thrust_norm]                                      Controller.set_hover_seed
-  ["tr", t, from_state, to_state, reason]
-  ["fs", t, kind, action, message]
+  ["tr", t | null, from_state, to_state, reason, t_host]            written when it happens
+  ["fs", t | null, kind, action, message, t_host, t_servo | null]   written when it happens
   ["end", {"summary": {...}, "wall_time_s": unix seconds}]         last line of a clean close
+
+Version 1 logs (no t_host in o/tr/fs; tr/fs stamped on the host clock, fs relative to
+engagement once engaged) still read: RECORD_LENS lists the lengths accepted per kind.
 """
 
 from __future__ import annotations
@@ -37,7 +52,7 @@ class LogTruncated(LogError):
     """The log ends inside a record (a crash or a cut copy): everything before it is good."""
 
 FORMAT_NAME = "offboard-log"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 FLIGHT_FILE = "flight.jsonl"
 TLOG_FILE = "mavlink.tlog"
 
@@ -57,8 +72,9 @@ def encode_observation(o: Observation) -> str:
     bs = "null" if b is None else "[" + ",".join([f"[{x[0]!r},{x[1]!r},{x[2]!r}]" for x in b]) + "]"
     p = "null" if o.pos_ned_m is None else _v3(o.pos_ned_m)
     a = "null" if o.accel_frd_m_s2 is None else _v3(o.accel_frd_m_s2)
+    th = "null" if o.t_host_s is None else repr(o.t_host_s)
     body = (f'{o.t_s!r},[{q[0]!r},{q[1]!r},{q[2]!r},{q[3]!r}],[{w[0]!r},{w[1]!r},{w[2]!r}],'
-            f'[{v[0]!r},{v[1]!r},{v[2]!r}],{bs},{p},{a}]\n')
+            f'[{v[0]!r},{v[1]!r},{v[2]!r}],{bs},{p},{a},{th}]\n')
     if "a" in body or "i" in body:
         body = _fix_nonfinite(body)
     return '["o",' + body
@@ -111,6 +127,7 @@ def decode_observation(r: list) -> Observation:
         None if b is None else tuple([tuple(map(float, x)) for x in b]),  # type: ignore[arg-type]
         None if r[6] is None else tuple(map(float, r[6])),  # type: ignore[arg-type]
         None if r[7] is None else tuple(map(float, r[7])),  # type: ignore[arg-type]
+        None if len(r) < 9 or r[8] is None else float(r[8]),
     )
 
 
@@ -125,8 +142,32 @@ def decode_command(r: list) -> Command:
     return Command(float(r[1]), tuple(map(float, r[2])), float(r[3]))  # type: ignore[arg-type]
 
 
-# record length (items incl. the kind) each kind must have, for validation on read
-RECORD_LEN = {"o": 8, "s": 15, "c": 4, "r": 4, "hs": 3, "tr": 5, "fs": 5, "hdr": 2, "end": 2}
+# record lengths (items incl. the kind) each kind may have: version 2 first, then version 1
+RECORD_LENS = {"o": (9, 8), "s": (15,), "c": (4,), "r": (4,), "hs": (3,), "tr": (6, 5), "fs": (7, 5),
+               "hdr": (2,), "end": (2,)}
+
+
+class _Len(int):
+    """A record length that also accepts the older versions' lengths in `len(rec) != n`
+    (readers written against one int per kind keep reading version 1 logs)."""
+
+    accepted: tuple[int, ...]
+
+    def __new__(cls, lens: tuple[int, ...]):
+        obj = int.__new__(cls, lens[0])
+        obj.accepted = lens
+        return obj
+
+    def __eq__(self, other) -> bool:
+        return other in self.accepted
+
+    def __ne__(self, other) -> bool:
+        return other not in self.accepted
+
+    __hash__ = int.__hash__
+
+
+RECORD_LEN = {k: _Len(v) for k, v in RECORD_LENS.items()}
 
 
 def same_float(a: float, b: float) -> bool:

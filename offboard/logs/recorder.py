@@ -24,15 +24,22 @@ _TS = struct.Struct(">Q")  # tlog: big-endian microseconds since the Unix epoch 
 
 
 def new_log_dir(base: str | Path = "flight-logs", label: str = "flight", now: float | None = None) -> Path:
-    """A fresh dated folder name: base/YYYY-MM-DD/HHMMSS-label (suffixed -2, -3... if taken).
-    Not created; FlightRecorder creates it."""
+    """A fresh dated folder: base/YYYY-MM-DD/HHMMSS-label (suffixed -2, -3... if taken).
+
+    The folder is created here (mkdir without exist_ok), so two runs started in the same second,
+    even in two processes, never get the same one; FlightRecorder writes into it."""
     t = _dt.datetime.fromtimestamp(time.time() if now is None else now)
     parent = Path(base) / t.strftime("%Y-%m-%d")
     stem = f"{t.strftime('%H%M%S')}-{label}"
     p, n = parent / stem, 2
-    while p.exists():
-        p, n = parent / f"{stem}-{n}", n + 1
-    return p
+    while True:
+        try:
+            p.mkdir(parents=True, exist_ok=False)
+            return p
+        except FileExistsError:
+            p, n = parent / f"{stem}-{n}", n + 1
+        except OSError as exc:
+            raise LogError(f"cannot create a log folder under {parent}: {exc.strerror}") from None
 
 
 class FlightRecorder:
@@ -139,13 +146,35 @@ class FlightRecorder:
         """Controller.set_hover_seed(hover_thrust_norm) happened (e.g. MPC_THR_HOVER read)."""
         self._write(fmt.encode_other("hs", t_s, hover_thrust_norm))
 
-    def transition(self, t_s: float, from_state: str, to_state: str, reason: str) -> None:
-        """A state-machine transition (flushed at once: these are what one looks for)."""
-        self._write(fmt.encode_other("tr", t_s, str(from_state), str(to_state), str(reason)), force=True)
+    def event(self, kind: str, t_s: float | None, t_host_s: float, *fields: Any,
+              t_servo_s: float | None = None) -> None:
+        """A transition ('tr': from, to, reason) or a failsafe ('fs': kind, action, message),
+        written and flushed as it happens. t_s: vehicle time of the newest sample (None before
+        any); t_host_s: the runner's clock; t_servo_s: s since engagement (failsafes)."""
+        self._live_events = True
+        f = [str(x) for x in fields]
+        if kind == "tr":
+            self._write(fmt.encode_other("tr", t_s, *f[:3], t_host_s), force=True)
+        elif kind == "fs":
+            self._write(fmt.encode_other("fs", t_s, *f[:3], t_host_s, t_servo_s), force=True)
+        else:
+            self._write(fmt.encode_other("bad", "event", str(kind)), force=True)
 
-    def failsafe(self, t_s: float, kind: str, action: str, message: str) -> None:
-        """A failsafe: what tripped (kind), what was done (action), a human message."""
-        self._write(fmt.encode_other("fs", t_s, str(kind), str(action), str(message)), force=True)
+    _live_events = False
+
+    def transition(self, t_s: float | None, from_state: str, to_state: str, reason: str,
+                   t_host_s: float | None = None) -> None:
+        """A state-machine transition (older API). Ignored once `event` wrote the events live
+        (a caller replaying the mission's list at close would write them twice)."""
+        if not self._live_events:
+            self._write(fmt.encode_other("tr", t_s, str(from_state), str(to_state), str(reason), t_host_s), force=True)
+
+    def failsafe(self, t_s: float | None, kind: str, action: str, message: str,
+                 t_host_s: float | None = None, t_servo_s: float | None = None) -> None:
+        """A failsafe (older API; see transition)."""
+        if not self._live_events:
+            self._write(fmt.encode_other("fs", t_s, str(kind), str(action), str(message), t_host_s, t_servo_s),
+                        force=True)
 
     def mavlink_in(self, t_wall_s: float, raw_bytes: bytes) -> None:
         """One MAVLink packet received (t_wall_s: any monotonic clock in s; the .tlog stamps

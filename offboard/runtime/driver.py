@@ -46,6 +46,8 @@ class Driver:
                     b = None
                     self.bearing_errors += 1
                 o = dataclasses.replace(o, bearings_frd=b)
+            if o.t_host_s is None:  # every sample carries its arrival on the runner's clock
+                o = dataclasses.replace(o, t_host_s=now_s)
             self.pending_obs = o
             if self.recorder is not None:
                 _safe(self.recorder.observation, o)

@@ -25,6 +25,7 @@ writes them to the log at once.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Callable
 
@@ -104,10 +105,15 @@ class Mission(StartPhases):
         return self.state in STREAMING_STATES and self._streaming
 
     # ---------------------------------------------------------------- helpers
-    @property
-    def vehicle_t_s(self) -> float | None:
-        """Vehicle time of the newest sample (s, autopilot boot clock), None before any."""
-        return self.last_obs.t_s if self.last_obs is not None else None
+    def vehicle_time(self, now_s: float) -> float | None:
+        """Vehicle time (s, autopilot boot clock) at host time now_s: the newest sample's t_s
+        plus the host time since it arrived (equal to it while telemetry is fresh); None
+        before any sample."""
+        o, at = self.last_obs, self.last_obs_s
+        if o is None or at is None:
+            return None
+        t = o.t_s + max(0.0, now_s - at)
+        return t if math.isfinite(t) else None
 
     def _emit(self, kind: str, event) -> None:
         if self.on_event is not None:
@@ -117,7 +123,7 @@ class Mission(StartPhases):
                 pass
 
     def _go(self, now_s: float, dst: State, reason: str = "") -> None:
-        tr = Transition(now_s, self.state, State(dst), reason, self.vehicle_t_s)
+        tr = Transition(now_s, self.state, State(dst), reason, self.vehicle_time(now_s))
         self.transitions.append(tr)
         self._emit("tr", tr)
         self.state = State(dst)
@@ -139,7 +145,7 @@ class Mission(StartPhases):
 
     def _failsafe(self, now_s: float, kind: str, action: str, message: str) -> None:
         t_servo = now_s - self.engaged_s if self.engaged_s is not None else None
-        fs = Failsafe(t_servo, kind, action, message, now_s, self.vehicle_t_s)
+        fs = Failsafe(t_servo, kind, action, message, now_s, self.vehicle_time(now_s))
         self.failsafes.append(fs)
         self._emit("fs", fs)
 
@@ -166,7 +172,14 @@ class Mission(StartPhases):
         fresh = self.last_obs is not None and self.last_obs_s is not None and \
             now_s - self.last_obs_s <= self.cfg.safety.telemetry_timeout_s
         # stale attitude: zero rates (integrating a P law on an old attitude could tilt us away)
-        return level_hold_command(self.last_obs if fresh else None, self.hover_norm, self.cfg.limits)
+        cmd = level_hold_command(self.last_obs if fresh else None, self.hover_norm, self.cfg.limits)
+        if not fresh:
+            # stamp it on the vehicle clock (level_hold_command without an observation has no
+            # time of its own: it said 0.0)
+            t = self.vehicle_time(now_s)
+            if t is not None:
+                cmd = dataclasses.replace(cmd, t_s=t)
+        return cmd
 
     def _update_hover(self) -> None:
         h = self.link.hover_thrust_norm

@@ -122,13 +122,16 @@ def judge(outcome: str, injector: FaultInjector, timeouts_s: dict[str, float], c
 
 
 def event_lists(mission) -> dict:
-    """failsafes and transitions for the JSON (vehicle time t_s, host clock t_host_s)."""
+    """failsafes and transitions for the JSON, in the order they happened. t_s: vehicle time
+    (autopilot boot clock; None before the first sample), t_host_s: the runner's clock,
+    t_servo_s: s since engagement (None before). A failsafe's 'time_s' is the historic field
+    (t_servo_s once engaged, else the host clock): read t_s / t_servo_s instead."""
     r3 = lambda x: None if x is None else round(x, 3)  # noqa: E731
     return {
         "failsafes": [{"time_s": round(f.time_s, 3), "kind": f.kind, "action": f.action, "message": f.message,
                        "t_s": r3(f.t_s), "t_host_s": r3(f.t_host_s), "t_servo_s": r3(f.t_servo_s)}
                       for f in mission.failsafes],
-        "transitions": [{"t_s": round(t.t_host_s, 3), "from": t.src, "to": t.dst, "reason": t.reason}
+        "transitions": [{"t_s": r3(t.t_s), "t_host_s": r3(t.t_host_s), "from": t.src, "to": t.dst, "reason": t.reason}
                         for t in mission.transitions],
     }
 

@@ -279,6 +279,7 @@ class FlightRunner:
             "airborne_at_end": airborne, "setpoints_after_takeover": after,
             "takeover_detect_s": round(seen[0] - tk, 3) if seen is not None and tk is not None else None,
         })
-        if self.signal_name is not None:
-            s["signal"] = self.signal_name
+        path = getattr(self.recorder, "path", None)
+        s["log_dir"] = str(path) if path is not None else None
+        s["signal"] = self.signal_name
         return FlightResult(outcome, m.message, s, safe, m)
