@@ -23,9 +23,17 @@ FAULT_OUTCOMES = {
     "link-loss": "aborted:link-lost",
     "pilot-takeover": "aborted:pilot-takeover",
 }
-# which safety timeout watches each kind (None: trips at once, whatever its duration)
-FAULT_TIMEOUT = {"target-loss": "target", "telemetry-loss": "telemetry", "nan-telemetry": "telemetry",
-                 "link-loss": "link", "pilot-takeover": None}
+# the safety timeouts that watch each kind, in the order they trip, with the outcome each
+# trip leads to (empty: trips at once, whatever its duration). A link loss silences the
+# telemetry too: past the telemetry timeout the servo holds; past the link timeout we stop
+# sending and the autopilot's own failsafe is in charge.
+FAULT_LADDER: dict[str, tuple[tuple[str, str], ...]] = {
+    "target-loss": (("target", "hold:target-lost"),),
+    "telemetry-loss": (("telemetry", "hold:telemetry-stale"),),
+    "nan-telemetry": (("telemetry", "hold:telemetry-stale"),),
+    "link-loss": (("telemetry", "hold:telemetry-stale"), ("link", "aborted:link-lost")),
+    "pilot-takeover": (),
+}
 WIRE_KINDS = frozenset({"telemetry-loss", "nan-telemetry", "link-loss"})
 RIDE_MARGIN_S = 0.1
 RIDDEN_THROUGH = "converged"
@@ -54,18 +62,20 @@ class FaultSpec:
         """The outcomes that are its designed safe state, given the safety timeouts (s) by
         name ('target', 'telemetry', 'link'). A fault shorter than its timeout is ridden
         through: 'converged'."""
-        trip = FAULT_OUTCOMES[self.kind]
-        which = FAULT_TIMEOUT[self.kind]
-        if True:  # RIDE-THROUGH-OFF (refactor step: the old verdict)
-            return frozenset({trip})
-        if which is None or self.dur_s is None or which not in timeouts_s:
-            return frozenset({trip})
-        timeout = timeouts_s[which]
-        if self.dur_s < timeout - RIDE_MARGIN_S:
-            return frozenset({RIDDEN_THROUGH})
-        if self.dur_s <= timeout + RIDE_MARGIN_S:
-            return frozenset({RIDDEN_THROUGH, trip})
-        return frozenset({trip})
+        ladder = FAULT_LADDER[self.kind]
+        if self.dur_s is None or not ladder or any(name not in timeouts_s for name, _ in ladder):
+            return frozenset({FAULT_OUTCOMES[self.kind]})
+        out, below = set(), RIDDEN_THROUGH
+        for name, trip in ladder:
+            t = timeouts_s[name]
+            if self.dur_s < t - RIDE_MARGIN_S:
+                out.add(below)
+                return frozenset(out)
+            if self.dur_s <= t + RIDE_MARGIN_S:
+                out |= {below, trip}   # at the limit either is right
+                return frozenset(out)
+            below = trip
+        return frozenset(out | {below})
 
 
 def parse_fault(text: str) -> FaultSpec:
@@ -133,6 +143,11 @@ class FaultInjector:
     def pending(self, rel_s: float) -> bool:
         """Some fault has not started yet or is still on."""
         return any(rel_s < f.end_s for f in self.specs)
+
+    def settled_since(self, rel_s: float) -> float:
+        """When the last fault ended (s after engagement; -inf with none, inf while one is
+        pending): the servo's completion is confirmed only after it."""
+        return max((f.end_s for f in self.specs), default=-math.inf)
 
     def first(self) -> FaultSpec | None:
         """The first fault that fired."""

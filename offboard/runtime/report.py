@@ -85,6 +85,16 @@ def fin(x: float | None) -> float | None:
     return None if x is None or not math.isfinite(x) else round(x, 4)
 
 
+def outcome_text(summary: dict) -> str:
+    """The outcome as a person should read it: 'converged' only when judged by truth, else
+    'converged (by the estimate)' (the autopilot's own estimate, or the anchored camera
+    position, can be off by metres while it reports centimetres)."""
+    out = str(summary.get("outcome"))
+    if out == "converged" and summary.get("position_source") not in (None, "sim-truth"):
+        return "converged (by the estimate)"
+    return out
+
+
 def final_outcome(mission_outcome, finished: bool, crashed: bool, final_error_m: float | None) -> str:
     """The verdict string from the mission's outcome and the judged error."""
     if crashed:
@@ -114,11 +124,14 @@ def judge(outcome: str, injector: FaultInjector, timeouts_s: dict[str, float], c
         return False, f"{kind}: outcome {outcome}, designed {' or '.join(sorted(want))}"
     if outcome == "converged":
         return True, f"{first}: shorter than its timeout, ridden through, converged"
-    if kind != "link-loss" and not airborne:
+    # a link loss may outlast the autopilot's own offboard-loss timeout: its failsafe (PX4
+    # RTL, which lands) is then the designed end, airborne or not
+    autopilot_in_charge = outcome == "aborted:link-lost" or (kind == "link-loss" and not airborne)
+    if not autopilot_in_charge and not airborne:
         return False, f"{kind}: vehicle not airborne after hand-back"
     if kind == "pilot-takeover" and sent_after_stop > 0:
         return False, f"pilot-takeover: {sent_after_stop} setpoints sent after the mode switch was seen"
-    return True, f"{kind}: {outcome}" + (" (autopilot failsafe in charge)" if kind == "link-loss" else ", airborne")
+    return True, f"{kind}: {outcome}" + (" (autopilot failsafe in charge)" if autopilot_in_charge else ", airborne")
 
 
 def event_lists(mission) -> dict:
