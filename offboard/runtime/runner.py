@@ -71,10 +71,14 @@ class FlightRunner:
         self.clock = as_clock(clock)
         self.recorder = recorder
         self.faults = faults if faults is not None else FaultInjector()
+        if truth is None and hasattr(link, "truth"):
+            truth = lambda: link.truth  # noqa: E731 - contract 4: the link's newest TruthSample
         self.truth = truth
         self.truth_label = truth_label
         goal = goal_ned_m if goal_ned_m is not None else tuple(mission.cfg.desired.position_m)
-        self.metrics = Metrics(goal)  # type: ignore[arg-type]
+        self.truth_metrics = Metrics(goal)  # type: ignore[arg-type]
+        self.estimate_metrics = Metrics(goal)  # type: ignore[arg-type]
+        self._truth_seen = False
         self.confirm_s = confirm_s
         self.linger_s = linger_s
         self.progress = progress
@@ -98,6 +102,20 @@ class FlightRunner:
 
         self.driver = Driver(mission, link, bearings_fn if cam is not None else None, recorder)
 
+    @property
+    def metrics(self) -> Metrics:
+        """The metrics the flight is judged by: truth whenever truth came during the flight,
+        else the autopilot's estimate."""
+        return self.truth_metrics if self._truth_seen else self.estimate_metrics
+
+    @property
+    def position_source(self) -> str:
+        """'sim-truth' (or the truth source's label, e.g. 'anchored') or 'estimate'."""
+        if self.metrics is self.estimate_metrics:
+            return "estimate"
+        lab = self.truth_label
+        return lab() if callable(lab) else lab
+
     # ------------------------------------------------------------------ shared per-tick logic
     def _on_event(self, kind: str, ev) -> None:
         rec = self.recorder
@@ -116,14 +134,21 @@ class FlightRunner:
         eng = self._engaged_host
         rel = now_s - eng if eng is not None else 0.0
         if eng is not None:
+            in_servo = m.state == "servo"
             pq = _pos_q(self.truth()) if self.truth is not None else None
             if pq is not None:
-                self.metrics.update(rel, pq[0], pq[1], m.state == "servo")
+                self._truth_seen = True
+                self.truth_metrics.update(rel, pq[0], pq[1], in_servo)
+            o = m.last_obs
+            if o is not None and o.pos_ned_m is not None and all(map(math.isfinite, o.pos_ned_m)):
+                self.estimate_metrics.update(rel, o.pos_ned_m, o.q_wxyz, in_servo)
             if self.faults:
                 self.faults.apply(rel, now_s)
             met = self.metrics
-            if m.state == "servo" and not self.faults and met.below_since_s is not None \
-                    and rel - met.below_since_s >= self.confirm_s:
+            # complete once under 5 cm for confirm_s, counted from after the last fault ended
+            # (a fault shorter than its timeout is ridden through: the servo must still converge)
+            if m.state == "servo" and met.below_since_s is not None and not self.faults.pending(rel) \
+                    and rel - max(met.below_since_s, self.faults.settled_since(rel)) >= self.confirm_s:
                 m.complete()
         if self._takeover_seen is None and any(f.kind == "pilot-takeover" for f in m.failsafes):
             # from the tick that saw the switch on, nothing may be sent
@@ -272,7 +297,10 @@ class FlightRunner:
         sim_s = self.sim_time() if self.sim_time is not None else wall_s
         s = mission_summary(m, met, sim_s, wall_s, link, outcome)
         tk = self.faults.takeover_host_s
+        est = self.estimate_metrics
         s.update({
+            "position_source": self.position_source, "estimate_error_m": fin(est.final_error_m),
+            "estimate_settle_time_s": fin(est.settle_time_s),
             "autopilot": self.autopilot, "link": self.link_name, "faults": self.faults.labels(),
             "faults_fired": list(self.faults.fired), "safe_state": safe if faults else None,
             "safe_state_message": why if faults else None, "vehicle_mode_at_end": self.vehicle_mode(),

@@ -18,6 +18,8 @@ from offboard.types import Command
 from sitl.camera import SimCamera
 from sitl.server import SimVehicle
 
+pytestmark = pytest.mark.lockstep
+
 # each flavour flies its preset, as `offboard sim --autopilot X` does
 CFGS = {ap: load_config(None, autopilot=ap) for ap in ("px4", "ardupilot")}
 
