@@ -1,8 +1,8 @@
 """Transitions and failsafes on the samples' time axis (vehicle time), in order.
 
-Logs of format version 1 carry, per contract, `t` on the vehicle clock and `t_host` beside it
-(and a failsafe's `t_servo`). Older logs mixed clocks, and `align()` says so and repairs what it
-can:
+Logs of format version 2 (offboard/logs/format.py) carry `t` on the vehicle clock (null before
+the first sample) with `t_host` beside it (and a failsafe's `t_servo`): they are only sorted.
+Version 1 logs mixed clocks, and `align(..., legacy=True)` says so and repairs what it can:
   - in real-time flights transitions were stamped with the host's monotonic clock (hundreds
     of seconds) while samples are on the autopilot's boot clock (0-20 s). Both clocks run at
     one second per second, so one offset maps them: taken where a transition and a record
@@ -23,7 +23,7 @@ NUMBER = (int, float)
 class Event:
     """One transition ('tr') or failsafe ('fs'). t: vehicle time (s) once aligned."""
 
-    t: float
+    t: float | None
     kind: str
     texts: tuple[str, ...]
     t_host: float | None = None
@@ -45,20 +45,32 @@ class Event:
         return f"FAILSAFE {kind}: {action}"
 
 
+def _is_num(x) -> bool:
+    return x is None or (isinstance(x, NUMBER) and not isinstance(x, bool))
+
+
 def parse(kind: str, fields: list) -> Event | None:
     """A tr/fs record's fields (after the kind) -> Event. Accepts the layouts logs have had:
-    [t, from, to, reason] / [t, kind, action, message]; numbers after t are t_host then
-    t_servo; a trailing object may hold t_host / t_servo. None when t is missing."""
-    if not fields or not isinstance(fields[0], NUMBER):
+    version 2 [t|null, from, to, reason, t_host] / [t|null, kind, action, message, t_host,
+    t_servo|null]; version 1 the same without the trailing times; numbers right after t or a
+    trailing object holding t_host / t_servo are read too. None when the record has no time."""
+    if not fields or not _is_num(fields[0]):
         return None
     rest = list(fields[1:])
     extra = rest.pop() if rest and isinstance(rest[-1], dict) else {}
-    numbers: list = []
-    while rest and (rest[0] is None or isinstance(rest[0], NUMBER)) and not isinstance(rest[0], bool):
-        numbers.append(rest.pop(0))
-    t_host = extra.get("t_host", numbers[0] if numbers else None)
-    t_servo = extra.get("t_servo", numbers[1] if len(numbers) > 1 else None)
-    return Event(float(fields[0]), kind, tuple(str(x) for x in rest),
+    lead: list = []
+    while rest and _is_num(rest[0]):
+        lead.append(rest.pop(0))
+    trail: list = []
+    while rest and _is_num(rest[-1]):
+        trail.insert(0, rest.pop())
+    times = lead or trail
+    t_host = extra.get("t_host", times[0] if times else None)
+    t_servo = extra.get("t_servo", times[1] if len(times) > 1 else None)
+    t = fields[0]
+    if t is None and t_host is None:
+        return None
+    return Event(None if t is None else float(t), kind, tuple(str(x) for x in rest),
                  None if t_host is None else float(t_host), None if t_servo is None else float(t_servo))
 
 
@@ -69,12 +81,22 @@ class Aligned:
 
 
 def align(events: list[Event], sample_t0: float | None, sample_t1: float | None,
-          first_command_t: float | None = None, margin_s: float = 5.0) -> Aligned:
-    """Put events on the samples' clock and in time order (see the module doc)."""
+          first_command_t: float | None = None, margin_s: float = 5.0, legacy: bool | None = None) -> Aligned:
+    """Put events on the samples' clock and in time order (see the module doc).
+
+    legacy: True for an own log of format version 1 (mixed clocks), False for logs whose
+    event times are on the vehicle clock (version 2, and the autopilots' own logs); None:
+    decided by the events (any t_host means version 2)."""
     out = Aligned([Event(e.t, e.kind, e.texts, e.t_host, e.t_servo) for e in events])
     evs = out.events
-    new_format = any(e.t_host is not None for e in evs)
-    if not new_format and evs:
+    if legacy is None:
+        legacy = not any(e.t_host is not None for e in evs)
+    # an event before the first sample (t null: connect -> telemetry) sits at the axis start
+    early = sample_t0 if sample_t0 is not None else 0.0
+    for e in evs:
+        if e.t is None:
+            e.t = early
+    if legacy and evs:
         _failsafes_from_servo_relative(out)
         if sample_t0 is not None and sample_t1 is not None:
             _host_to_vehicle(out, sample_t0, sample_t1, first_command_t, margin_s)

@@ -31,6 +31,7 @@ def series_from_own_log(log) -> FlightSeries:
         s.target_ned_m = tuple(meta["target_ned_m"])
     s.desired_rel_m = tuple(cfg.get("desired", {}).get("position_m", (0.0, 0.0, -2.0)))
     s.mount_rpy_deg = tuple(cfg.get("camera", {}).get("mount_rpy_deg", (0.0, 0.0, 0.0)))
+    s.legacy_clocks = int((log.header or {}).get("version", 1)) < 2  # v1 mixed clocks in tr/fs
     s.finish()
     return s
 

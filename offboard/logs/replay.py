@@ -275,5 +275,9 @@ def replay(source, cfg: Config, features=None, collect: bool = False,
         s.target_ned_m = tuple(tgt) if tgt is not None else None
         s.desired_rel_m = tuple(cfg.desired.position_m)
         s.mount_rpy_deg = tuple(cfg.camera.mount_rpy_deg)
+        # event clocks: own logs of format version 1 mixed them; the autopilots' logs do not
+        header = getattr(source, "header", None) or {}
+        s.legacy_clocks = source.kind == "offboard" and int(header.get("version", 1)) < 2
+        s.finish()
         r.res.series = s
     return r.res

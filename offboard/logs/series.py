@@ -31,6 +31,7 @@ class FlightSeries:
     events: list = field(default_factory=list)     # (t, 'tr'|'fs', text), vehicle time, in order
     raw_events: list = field(default_factory=list) # Event as recorded (offboard/logs/events.py)
     notes: list = field(default_factory=list)      # clock repairs made by finish(), for the plot
+    legacy_clocks: bool | None = None              # own log of format version 1 (see events.align)
     target_ned_m: tuple | None = None
     desired_rel_m: tuple | None = None
     mount_rpy_deg: tuple = (0.0, 0.0, 0.0)
@@ -68,6 +69,7 @@ class FlightSeries:
         t0 = min(self.obs_t[0], self.cmd_t[0]) if self.obs_t and self.cmd_t else (self.obs_t or self.cmd_t or [None])[0]
         t1 = max(self.obs_t[-1] if self.obs_t else -math.inf, self.cmd_t[-1] if self.cmd_t else -math.inf)
         res = align(self.raw_events, t0, t1 if math.isfinite(t1) else None,
-                    next((t for t in self.cmd_t if t > 0.0), None))  # a stale hold is stamped 0.0
+                    next((t for t in self.cmd_t if t > 0.0), None),  # v1 stamped a stale hold 0.0
+                    legacy=self.legacy_clocks)
         self.events = [(e.t, e.kind, e.text()) for e in res.events]
         self.notes = res.notes

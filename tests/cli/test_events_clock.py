@@ -21,12 +21,23 @@ def test_parse_accepts_every_layout():
     assert parse("tr", [None, "a", "b", ""]) is None
 
 
+def test_parse_reads_format_version_2():
+    e = parse("tr", [None, "connect", "telemetry", "px4 system 1", 706.4])
+    assert (e.t, e.t_host, e.texts) == (None, 706.4, ("connect", "telemetry", "px4 system 1"))
+    e = parse("fs", [9.0, "target-lost", "level hold", "not seen", 709.5, 3.5])
+    assert (e.t, e.t_host, e.t_servo, e.text()) == (9.0, 709.5, 3.5, "FAILSAFE target-lost: level hold")
+    e = parse("fs", [2.0, "offboard-rejected", "handback", "refused", 702.5, None])
+    assert (e.t_host, e.t_servo) == (702.5, None)
+
+
 def test_new_records_are_kept_on_their_vehicle_time_and_sorted():
-    evs = [parse("fs", [6.0, 706.0, 1.0, "target-lost", "hold", ""]),
-           parse("tr", [5.0, 705.0, "engage", "servo", ""]), parse("tr", [6.0, 706.0, "servo", "hold", ""])]
-    out = align(evs, 0.0, 20.0)
-    assert [e.t for e in out.events] == [5.0, 6.0, 6.0] and out.notes == []
-    assert out.events[1].kind == "fs"  # same tick: the recorded order is kept
+    evs = [parse("fs", [6.0, "target-lost", "hold", "", 706.0, 1.0]),
+           parse("tr", [5.0, "engage", "servo", "", 705.0]), parse("tr", [6.0, "servo", "hold", "", 706.0]),
+           parse("tr", [None, "connect", "telemetry", "", 700.0])]
+    out = align(evs, 1.0, 20.0, legacy=False)
+    assert [e.t for e in out.events] == [1.0, 5.0, 6.0, 6.0] and out.notes == []
+    assert out.events[2].kind == "fs"  # same tick: the recorded order is kept
+    assert align(evs, 1.0, 20.0).notes == []  # t_host present: recognised as version 2
 
 
 def test_old_realtime_log_host_clock_is_mapped_by_the_first_setpoint():
@@ -102,3 +113,25 @@ def test_tlog_transitions_carry_names(tmp_path):
     (tmp_path / "f.tlog").write_bytes(bytes(out))
     events = [p for k, p in open_log(tmp_path / "f.tlog").events() if k == "tr"]
     assert events and events[0][1] == "POSCTL (armed)" and events[0][2] == "OFFBOARD (armed)"
+
+
+def test_an_old_realtime_log_is_mapped_onto_the_vehicle_clock(tmp_path):
+    """A real `sim --link udp --fault target-loss@3:1` log of format version 1 (before the
+    clocks were unified; thinned to every 10th tick): transitions on the host clock (~1063 s)
+    and the failsafe relative to engagement (0.5 s) while samples run 0-10 s."""
+    from pathlib import Path
+
+    from offboard.logs.plot import plot_log, series_from_own_log
+    from offboard.logs.sources import open_log
+
+    old = Path(__file__).parent / "data" / "v1-realtime-udp-target-loss.jsonl.xz"
+    s = series_from_own_log(open_log(old))
+    raw = {e.text(): e.t for e in s.raw_events}
+    assert raw["engage -> servo"] > 1000.0 and raw["FAILSAFE target-lost: level hold, then hold"] < 5.0
+    t = {x: tt for tt, _k, x in s.events}
+    servo, fs = t["engage -> servo"], t["FAILSAFE target-lost: level hold, then hold"]
+    assert s.obs_t[0] <= servo <= s.obs_t[-1]
+    assert fs == pytest.approx(servo + 3.0 + 0.5, abs=0.05)  # fault at 3 s, 0.5 s target timeout
+    assert [x for x, _k, _t in s.events] == sorted(x for x, _k, _t in s.events)
+    assert any("host clock" in n for n in s.notes) and any("relative to the servo" in n for n in s.notes)
+    assert plot_log(old, tmp_path / "old.png").stat().st_size > 10_000
