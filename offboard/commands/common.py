@@ -222,19 +222,35 @@ class Progress:
             self.stream.write("\n")
 
 
+def _when(f: dict) -> str:
+    """A failsafe's time as the log and plot show it (vehicle clock), with the servo time."""
+    t, ts = f.get("t_s"), f.get("t_servo_s")
+    if t is None and ts is None:
+        return f"at {f.get('time_s', 0.0):.2f} s"
+    parts = [f"at t={t:.2f} s (vehicle)" if t is not None else "before the first sample"]
+    if ts is not None:
+        parts.append(f"{ts:.2f} s into the servo")
+    return ", ".join(parts)
+
+
 def print_summary(s: dict, stream=None) -> None:
     """The run summary in a few human lines."""
     out = stream or sys.stdout
     fmt = lambda x, u="": "-" if x is None else (f"{x:.3f}{u}" if isinstance(x, float) else f"{x}{u}")  # noqa: E731
     pr = lambda text: print(text, file=out)  # noqa: E731
-    pr(f"outcome: {s['outcome']}" + (f"  ({s['message']})" if s.get("message") else ""))
+    try:
+        from offboard.runtime.report import outcome_text
+    except ImportError:  # an older runtime
+        outcome_text = lambda d: str(d.get("outcome"))  # noqa: E731
+    pr(f"outcome: {outcome_text(s)}" + (f"  ({s['message']})" if s.get("message") else "")
+       + (f"  [judged by {s['position_source']}]" if s.get("position_source") else ""))
     pr(f"  final error {fmt(s['final_error_m'], ' m')}, settle time {fmt(s['settle_time_s'], ' s')}, "
        f"peak tilt {fmt(s['peak_tilt_deg'], ' deg')}, min altitude {fmt(s['min_altitude_m'], ' m')}")
     pr(f"  setpoints {s['setpoints_sent']} at {fmt(s['setpoint_rate_hz'], ' Hz')}, "
        f"sim {fmt(s['sim_time_s'], ' s')}, wall {fmt(s['wall_time_s'], ' s')}, "
        f"hover thrust {fmt(s.get('hover_thrust_norm'))} ({s.get('hover_source')})")
-    for f in s["failsafes"]:
-        pr(f"  failsafe at {f['time_s']:.2f} s: {f['kind']} -> {f['action']}: {f['message']}")
+    for f in s.get("failsafes", []):
+        pr(f"  failsafe {_when(f)}: {f['kind']} -> {f['action']}: {f['message']}")
     if s.get("faults"):
         pr(f"  faults {', '.join(s['faults'])}: {'SAFE' if s.get('safe_state') else 'NOT SAFE'} - "
            f"{s.get('safe_state_message')}")

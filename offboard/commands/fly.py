@@ -4,21 +4,22 @@ The autopilot is recognised from its HEARTBEAT (--autopilot auto, the default) a
 applied under --config; the config must pass the gain checker. The mission refuses to servo
 unless the vehicle is identified and ready (up to --ready-timeout) and telemetry flows.
 --camera virtual synthesises bearings of a target at --target-ned from a camera pose chosen by
---pose-source (see offboard/commands/fly_pose.py: the simulator's truth when the autopilot
-sends it, else the velocity anchored to the position estimate over --anchor-tau seconds).
+--pose-source (offboard/runtime/camera_pose.py: the simulator's truth when the autopilot
+sends it, else the velocity anchored to the position estimate over --anchor-tau seconds);
+the flight is judged by truth whenever it comes (JSON position_source). SIGTERM and SIGHUP
+hand back like Ctrl-C (the runner's handlers).
 Exit status as in offboard/cli.py: 3 when no autopilot answers or it refuses.
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import inspect
 import sys
 import time
 
 from offboard.commands import common as cs
-from offboard.commands.fly_pose import SOURCES, CameraPose
+from offboard.runtime.camera_pose import POSE_SOURCES as SOURCES
 from offboard.config import load_config
 from offboard.errors import ConfigError, LinkError
 
@@ -137,14 +138,6 @@ def _identify(link, timeout_s: float, url: str) -> str:
         waiter(0.05) if waiter else time.sleep(0.05)
 
 
-def _mission_params(**kw):
-    """MissionParams with the fields this build's runtime has (ready_timeout_s is new)."""
-    from offboard.runtime.machine import MissionParams
-
-    names = {f.name for f in dataclasses.fields(MissionParams)}
-    return MissionParams(**{k: v for k, v in kw.items() if k in names})
-
-
 def run(args) -> int:
     _check_args(args)
     out = cs.human_stream(args)
@@ -159,15 +152,15 @@ def run(args) -> int:
 
 def _fly(args, link, out) -> int:
     from offboard.control.gains import check_gains
+    from offboard.runtime.camera_pose import CameraPose
     from offboard.runtime.flight import fly_realtime
-    from offboard.vision.virtual import virtual_bearings
 
     t0 = time.monotonic()
     try:
         autopilot = _identify(link, args.connect_timeout, args.connect)
     except LinkError as exc:  # the JSON a script waits for, even when nothing answered
         s = {"outcome": "aborted:no-heartbeat", "message": str(exc), "autopilot": None, "link": args.link,
-             "setpoints_sent": 0, "wall_time_s": round(time.monotonic() - t0, 3), "log": None}
+             "setpoints_sent": 0, "wall_time_s": round(time.monotonic() - t0, 3), "log_dir": None}
         print(f"outcome: {s['outcome']}  ({exc})", file=out)
         cs.write_json(args.json, s)
         return cs.EXIT_LINK
@@ -193,25 +186,22 @@ def _fly(args, link, out) -> int:
                                        "target_ned_m": list(target), "pose_source": args.pose_source})
     if rec is not None and hasattr(link, "on_rx"):
         link.on_rx, link.on_tx = rec.mavlink_in, rec.mavlink_out
-    camera = CameraPose(link, args.pose_source, args.anchor_tau)
+    camera = CameraPose(link, points, cfg.camera.fov_deg, cfg.camera.mount_rpy_deg, source=args.pose_source,
+                        anchor_tau_s=args.anchor_tau)
+    from offboard.runtime.state import MissionParams
 
-    def bearings(obs):
-        pose = camera.pose(obs)
-        return None if pose is None else virtual_bearings(points, pose[0], pose[1], cfg.camera.fov_deg,
-                                                          cfg.camera.mount_rpy_deg)
-
-    params = _mission_params(takeoff_alt_m=args.takeoff, servo_duration_s=args.duration,
+    params = MissionParams(takeoff_alt_m=args.takeoff, servo_duration_s=args.duration,
                              connect_timeout_s=args.connect_timeout, ready_timeout_s=args.ready_timeout)
     progress = cs.Progress(stream=out)
-    result = fly_realtime(link, cfg, params, autopilot=autopilot, bearings=bearings, truth=lambda: camera.last,
-                          recorder=rec, goal_ned_m=goal, link_name=args.link, progress=progress,
+    result = fly_realtime(link, cfg, params, autopilot=autopilot, bearings=camera.bearings, truth=camera.judge,
+                          truth_label=camera.label, recorder=rec, goal_ned_m=goal, link_name=args.link, progress=progress,
                           max_time_s=args.duration + args.ready_timeout + (args.takeoff is not None) * 90.0 + 30.0)
     progress.done()
     s = result.summary
     s["autopilot"] = autopilot
     s.setdefault("position_source", camera.label())
-    if rec is not None:
-        s["log"] = str(rec.path)
+    s["pose_source"] = args.pose_source or "auto"
+    s.setdefault("log_dir", str(rec.path) if rec is not None else None)
     cs.print_summary(s, out)
     cs.close_recorder(rec, result.mission, s, args)
     cs.write_json(args.json, s)
