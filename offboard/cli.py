@@ -27,7 +27,7 @@ from importlib import metadata
 
 from offboard.errors import ConfigError, GeometryError, LinkError, LogError, OffboardError
 
-from offboard.commands.common import EXIT_INPUT, EXIT_INTERRUPTED, EXIT_LINK, EXIT_VERDICT
+from offboard.commands.common import EXIT_INPUT, EXIT_INTERRUPTED, EXIT_LINK, EXIT_OK, EXIT_VERDICT
 
 ENTRY_POINT_GROUP = "offboard.commands"
 
@@ -182,11 +182,17 @@ def main(argv: list[str] | None = None) -> int:
         print(args._unavailable, file=sys.stderr)
         return EXIT_INPUT
     name = f"offboard {args.command}"
-    try:
-        from offboard.commands.common import check_log_args
+    from offboard.commands.common import STOP, check_log_args
 
+    STOP.received.clear()
+    STOP.install()  # SIGTERM/SIGHUP outside a flight: noted, never a half-written log
+    try:
         check_log_args(args)  # --plot with --no-log, plot file names: the same rule everywhere
-        return int(args._run(args) or 0)
+        rc = int(args._run(args) or 0)
+        if STOP.requested and rc == EXIT_OK:
+            print(f"{name}: {STOP.requested} received: stopped", file=sys.stderr)
+            return EXIT_INTERRUPTED
+        return rc
     except ConfigError as exc:
         print(f"{name}: {getattr(exc, 'label', 'config error')}: {exc}", file=sys.stderr)
         return EXIT_INPUT
@@ -199,6 +205,8 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"{name}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    finally:
+        STOP.restore()
 
 
 if __name__ == "__main__":

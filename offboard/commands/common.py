@@ -19,7 +19,7 @@ from offboard.commands.ports import (PortInUse, add_port_argument, check_connect
 from offboard.errors import ConfigError, LogError
 
 __all__ = ["EXIT_OK", "EXIT_VERDICT", "EXIT_INPUT", "EXIT_LINK", "EXIT_INTERRUPTED", "LINK_OUTCOMES",
-           "flight_exit_status", "parse_vec3", "vec3_arg", "port_number", "add_port_argument", "check_connect_url",
+           "flight_exit_status", "StopSignals", "STOP", "check_not_stopped", "parse_vec3", "vec3_arg", "port_number", "add_port_argument", "check_connect_url",
            "describe_port_holder", "open_link_transport", "PortInUse", "positive", "add_common_arguments",
            "check_log_args", "plot_output_path", "open_recorder", "close_recorder", "Progress", "print_summary", "write_json",
            "json_to_stdout", "human_stream"]
@@ -43,6 +43,65 @@ def flight_exit_status(outcome: str | None, verdict_status: int) -> int:
     if reason in ("interrupted", "signal") or reason.startswith("sig"):
         return EXIT_INTERRUPTED
     return verdict_status
+
+
+# ---- signals outside the flight --------------------------------------------------------
+class StopSignals:
+    """SIGTERM / SIGHUP while a command runs but no flight runner has its own handlers (before
+    the flight, or writing results after it): noted, not fatal, so a late second signal does
+    not kill the process half way through the log and JSON. Commands that wait before flying
+    poll `requested` and stop; a third signal raises KeyboardInterrupt (the user insists).
+    During the flight the runner's handlers (offboard/runtime/runner.py) take over."""
+
+    NAMES = ("SIGTERM", "SIGHUP")
+
+    def __init__(self):
+        self.received: list[str] = []
+        self._old: dict = {}
+
+    @property
+    def requested(self) -> str | None:
+        return self.received[0] if self.received else None
+
+    def _on(self, signum, _frame) -> None:
+        import signal
+
+        self.received.append(signal.Signals(signum).name)
+        if len(self.received) >= 3:
+            raise KeyboardInterrupt
+
+    def install(self) -> "StopSignals":
+        import signal
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            for name in self.NAMES:
+                sig = getattr(signal, name, None)
+                if sig is not None:
+                    try:
+                        self._old[sig] = signal.signal(sig, self._on)
+                    except (ValueError, OSError):
+                        pass
+        return self
+
+    def restore(self) -> None:
+        import signal
+
+        for sig, handler in self._old.items():
+            try:
+                signal.signal(sig, handler)
+            except (ValueError, OSError, TypeError):
+                pass
+        self._old.clear()
+
+
+STOP = StopSignals()
+
+
+def check_not_stopped(what: str = "") -> None:
+    """KeyboardInterrupt when SIGTERM/SIGHUP came before the flight (nothing to hand back)."""
+    if STOP.requested:
+        raise KeyboardInterrupt(f"{STOP.requested}{' ' + what if what else ''}")
 
 
 # ---- values ------------------------------------------------------------------------------

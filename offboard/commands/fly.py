@@ -130,6 +130,7 @@ def _identify(link, timeout_s: float, url: str) -> str:
         if link.info is not None:
             dialect = getattr(link, "dialect", None)
             return dialect.name if dialect is not None else link.info.autopilot
+        cs.check_not_stopped("while waiting for the heartbeat")
         if now >= t_end:
             warn = "; ".join(getattr(link, "warnings", []) or [])
             raise LinkError(f"no autopilot heartbeat on {url} within {timeout_s:g} s"
@@ -182,6 +183,7 @@ def _fly(args, link, out) -> int:
     target = args.target_ned
     points = [tuple(t + p for t, p in zip(target, pt)) for pt in cfg.target.points_m]
     goal = tuple(t + d for t, d in zip(target, cfg.desired.position_m))
+    cs.check_not_stopped("before the flight")  # from here on the runner's handlers hand back
     rec = cs.open_recorder(args, cfg, {"command": "fly", "connect": args.connect, "autopilot": autopilot,
                                        "target_ned_m": list(target), "pose_source": args.pose_source})
     if rec is not None and hasattr(link, "on_rx"):

@@ -133,3 +133,29 @@ def test_replay_of_a_tlog_without_a_camera_says_why_it_only_holds(flight, capsys
     assert "all" in err and "level holds" in err and "--camera virtual --target-ned" in err
     rc, err = _run(capsys, "replay", str(flight / "mavlink.tlog"), "--camera", "virtual", "--target-ned", "0,0,0")
     assert "level holds" not in err
+
+
+def test_sigterm_outside_a_flight_is_noted_and_ends_in_130(monkeypatch, capsys):
+    """A signal while no flight runner has its handlers (waiting for the vehicle, writing the
+    results) does not kill the process mid-write: it is noted, and the command ends with 130."""
+    import os
+    import signal
+
+    from offboard.commands import check_gains, common
+
+    real = check_gains.run
+
+    def run_and_get_signalled(args):
+        os.kill(os.getpid(), signal.SIGTERM)  # arrives while the command works
+        os.kill(os.getpid(), signal.SIGHUP)
+        return real(args)
+    monkeypatch.setattr(check_gains, "run", run_and_get_signalled)
+    before = signal.getsignal(signal.SIGTERM)
+    assert main(["check-gains"]) == 130
+    cap = capsys.readouterr()
+    assert "all hold" in cap.out and "SIGTERM received" in cap.err  # the work was finished
+    assert signal.getsignal(signal.SIGTERM) is before  # handlers restored
+    with pytest.raises(KeyboardInterrupt):
+        common.STOP.received[:] = ["SIGTERM"]
+        common.check_not_stopped("while waiting")
+    common.STOP.received.clear()
