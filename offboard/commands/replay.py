@@ -85,13 +85,13 @@ def run(args: argparse.Namespace) -> int:
         plot_series(res.series, args.plot, title=f"replay of {Path(args.log).name}")
     if not args.quiet:
         rate = out["samples_per_s"]
-        print(f"{res.kind} log {res.log}: {res.samples} samples, {res.steps} commands computed "
+        print(f"{res.kind} log {args.log}: {res.samples} samples, {res.steps} commands computed "
               f"({res.holds} holds, {res.steps - res.in_envelope} outside the envelope)"
               + (f"; {res.commands_compared} compared, {res.mismatches} mismatches, "
                  f"max |difference| {res.max_abs_difference:.3g}" if res.commands_compared else "")
               + (f"; {rate:,.0f} samples/s" if rate else ""), file=sys.stderr)
     if res.kind != "offboard" and features is None and res.steps and res.holds == res.steps:
-        print(f"offboard replay: all {res.steps} commands are level holds: a .{res.kind} log has no image "
+        print(f"offboard replay: all {res.steps} commands are level holds: this .{res.kind} log has no image "
               f"features, so the law never sees the target. Give --camera virtual --target-ned N,E,D "
               f"(the target in the log's NED frame) or --features CSV to compute the servo law.", file=sys.stderr)
     if res.log_error is not None:

@@ -54,6 +54,9 @@ def plot_log(log_path: str | Path, out_png: str | Path, config_path: str | None 
         cfg = resolve_config(src, config_path)
         feats = VirtualCamera(cfg, target_ned_m) if target_ned_m is not None else None
         series = replay(src, cfg, feats, collect=True).series
+        if feats is None:
+            series.notes.append(f"a .{src.kind} log has no image features: the commands drawn are the law's "
+                                "level holds; give --target-ned N,E,D to replay it through a virtual camera")
     title = f"{Path(log_path).name} ({src.kind})"
     err = getattr(src, "error", None)
     if err is not None:
