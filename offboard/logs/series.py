@@ -32,6 +32,7 @@ class FlightSeries:
     raw_events: list = field(default_factory=list) # Event as recorded (offboard/logs/events.py)
     notes: list = field(default_factory=list)      # clock repairs made by finish(), for the plot
     legacy_clocks: bool | None = None              # own log of format version 1 (see events.align)
+    _clock_notes: list = field(default_factory=list, repr=False)
     target_ned_m: tuple | None = None
     desired_rel_m: tuple | None = None
     mount_rpy_deg: tuple = (0.0, 0.0, 0.0)
@@ -72,4 +73,5 @@ class FlightSeries:
                     next((t for t in self.cmd_t if t > 0.0), None),  # v1 stamped a stale hold 0.0
                     legacy=self.legacy_clocks)
         self.events = [(e.t, e.kind, e.text()) for e in res.events]
-        self.notes = res.notes
+        self.notes = [n for n in self.notes if n not in self._clock_notes] + res.notes
+        self._clock_notes = list(res.notes)
