@@ -3,15 +3,17 @@ checker and its flight-log tools.
 
 Each command is a module with `add_arguments(parser)`, `run(args) -> int` and `HELP`. The
 product's own are listed here; more are discovered from the entry-point group
-`offboard.commands` (name = "module:ATTR"), which is how the simulator harness adds `sim`,
+`offboard.commands` (name = "module" or "module:ATTR"), which is how the simulator harness adds `sim`,
 `tune` and `sitl` without this package naming it. A command whose module cannot be imported
 stays listed and says why.
 
 Exit status (every command):
   0    success; a log cut inside its last record (a killed run) counts, with a warning
-  1    negative verdict: not converged or not safe, gains rejected, replay mismatches
+  1    negative verdict: not converged or not safe, a check-gains check fails, replay
+       mismatches or commands outside the envelope
   2    bad arguments, config or input file: missing, empty, a folder holding no log, not a
-       log, corrupt (plot still draws what precedes the damage); a port in use
+       log, corrupt (plot still draws what precedes the damage); a port in use; gains the
+       checker rejects (fly and sim refuse to fly them)
   3    link or vehicle problem: no heartbeat, a refused command, the link lost
   130  interrupted (Ctrl-C, SIGTERM, SIGHUP), after handing the vehicle back
 """
@@ -50,7 +52,7 @@ _LEGACY: dict[str, tuple[str, str]] = {
 
 
 def _discovered() -> dict[str, str]:
-    """Entry-point commands: name -> 'module:ATTR'."""
+    """Entry-point commands: name -> 'module' or 'module:ATTR'."""
     try:
         eps = metadata.entry_points(group=ENTRY_POINT_GROUP)
     except Exception:  # noqa: BLE001 - broken metadata must not take the product's commands down
