@@ -54,6 +54,7 @@ class Mission(StartPhases):
         self.link = link
         self.p = params
         self.on_event = on_event             # ('tr', Transition) / ('fs', Failsafe) as they happen
+        self.on_wait: Callable[[str], None] | None = None  # 'waiting for ...' (ready phase)
         self.state: State = State.CONNECT
         self.outcome: Outcome | None = None  # str(): 'done' | 'hold:<kind>' | 'aborted:<reason>'
         self.message = ""
@@ -336,32 +337,52 @@ class Mission(StartPhases):
             return Tick(self._send(now_s, self.last_cmd, o))
         return self._stream_hold(now_s)
 
+    def handback_modes(self) -> tuple[str, ...]:
+        """The generic modes to hand back to, in order: the dialect's for 'hold' (ArduPilot
+        BRAKE then GUIDED, LOITER only with RC; PX4 AUTO.LOITER), else MissionParams.handback."""
+        d = getattr(self.link, "dialect", None)
+        if self.p.handback == "hold" and d is not None:
+            return tuple(d.handback_modes(bool(getattr(self.link, "rc_present", False))))
+        return (self.p.handback,)
+
     def _handback(self, now_s: float) -> Tick:
         link = self.link
-        target = self.p.handback
         if self._stop_reason is not None and self._handback_kind in ("", "stopped"):
             self._handback_kind = "stopped"
         if self.watchdog.check(now_s).problem == "link-lost":
             self._failsafe(now_s, "link-lost", "stop sending; autopilot failsafe", "link lost during hand-back")
             self._finish(now_s, "aborted:link-lost", "link lost during hand-back; the autopilot's own failsafe takes over")
             return Tick()
-        if link.mode_is(target):
-            self._finish(now_s, self._handback_outcome(), f"handed back in {link.mode_name}: {self._handback_reason}")
-            return Tick()
         if self._sub == "":
             self._hb_from_offboard = link.mode_is("offboard")
-        elif self._hb_from_offboard and link.mode_name is not None and not link.mode_is("offboard") \
-                and not link.mode_is("land"):
+            self._hb_seq, self._hb_i = self.handback_modes(), 0
+        seq = self._hb_seq
+        late = now_s - self._entered_s > self.p.handback_timeout_s
+        if link.mode_is(seq[-1]) or (late and link.mode_is("land")):
+            self.handed_back_mode = link.mode_name
+            self._finish(now_s, self._handback_outcome(), f"handed back in {link.mode_name}: {self._handback_reason}")
+            return Tick()
+        pend = self._pending
+        if self._hb_i < len(seq) - 1 and (link.mode_is(seq[self._hb_i]) or (pend is not None and pend.done and not pend.ok)):
+            # this step is seen (or refused: an autopilot without BRAKE): on to the next
+            self._hb_i += 1
+            self._pending, self._pending_s = None, -math.inf
+        ours = ("offboard", "land") + seq
+        if self._sub != "" and self._hb_from_offboard and link.mode_name is not None \
+                and not any(link.mode_is(m) for m in ours):
             # it left offboard for a mode we did not ask for (pilot, autopilot failsafe): it is
             # theirs now; streaming on or re-requesting hold would fight them
             self._finish(now_s, self._handback_outcome(), f"vehicle in {link.mode_name}: {self._handback_reason}")
             return Tick()
         tick = self._stream_hold(now_s)  # keep the stream alive until the autopilot holds
-        if now_s - self._entered_s > self.p.handback_timeout_s and target != "land":
-            target = "land"  # hold refused: land is the last resort
+        target = "land" if late and seq[-1] != "land" else seq[self._hb_i]  # hold refused: land is the last resort
         self._request(now_s, lambda: link.set_mode(target, now_s))
         self._sub = "sent"
         return tick
+
+    handed_back_mode: str | None = None   # the autopilot mode we handed back to (None: we did not)
+    _hb_seq: tuple[str, ...] = ("hold",)
+    _hb_i = 0
 
     def _handback_outcome(self) -> str:
         k = self._handback_kind
@@ -374,7 +395,7 @@ class Mission(StartPhases):
 
 # state -> its phase (one method per state; DONE is handled in _step)
 Mission._PHASES = {
-    State.CONNECT: StartPhases._connect, State.TELEMETRY: StartPhases._telemetry,
+    State.CONNECT: StartPhases._connect, State.TELEMETRY: StartPhases._telemetry, State.READY: StartPhases._ready,
     State.TAKEOFF: StartPhases._takeoff, State.ACQUIRE: Mission._acquire,
     State.PRESTREAM: Mission._prestream, State.ENGAGE: Mission._engage,
     State.SERVO: Mission._servo, State.HANDBACK: Mission._handback,

@@ -33,6 +33,7 @@ from offboard.types import Vec3
 
 STOP_BOUND_S = 10.0          # longest hand-back after a stop request (s, host clock)
 LINK_LOSS_LINGER_S = 10.0    # after link loss, watch the autopilot's own failsafe this much longer
+HOLD_DRIFT_TOL_M = 0.3      # after the hand-back the height must stay this close (m)
 STOP_SIGNALS = ("SIGINT", "SIGTERM", "SIGHUP")
 
 TruthSource = Callable[[], object]   # -> TruthSample-like (pos_ned_m, q_wxyz) | (pos, q) | None
@@ -160,13 +161,38 @@ class FlightRunner:
         if m.finished:
             if self._done_at is None:
                 self._done_at = now_s
+            self._watch_height()
             if self._stop_requested_at is not None:
                 return True  # stopped by the user: no linger
             extra = LINK_LOSS_LINGER_S if self.faults.fired and self.faults.fired[0] == "link-loss" else 0.0
-            return now_s - self._done_at >= self.linger_s + extra
+            watch = m.p.handback_watch_s if m.handed_back_mode is not None else 0.0
+            return now_s - self._done_at >= max(self.linger_s, watch) + extra
         return False
 
     _stop_requested_at: float | None = None
+    _hb_h0: float | None = None
+    _hb_drift = 0.0
+    _hb_watched_s = 0.0
+
+    def _height_m(self) -> float | None:
+        """Height (-down, m) from truth if any, else the estimate."""
+        pq = _pos_q(self.truth()) if self.truth is not None else None
+        if pq is None:
+            o = self.mission.last_obs
+            pq = (o.pos_ned_m, None) if o is not None and o.pos_ned_m is not None else None
+        return None if pq is None else -pq[0][2]
+
+    def _watch_height(self) -> None:
+        """After the hand-back: how far the height wanders from where it was handed back."""
+        if self.mission.handed_back_mode is None:
+            return
+        h = self._height_m()
+        if h is None:
+            return
+        if self._hb_h0 is None:
+            self._hb_h0 = h
+        self._hb_drift = max(self._hb_drift, abs(h - self._hb_h0))
+        self._hb_watched_s = self.clock.now() - (self._done_at or 0.0)
 
     def _request_stop(self, now_s: float, reason: str = "interrupted") -> None:
         self.mission.stop(reason)
@@ -298,7 +324,11 @@ class FlightRunner:
         s = mission_summary(m, met, sim_s, wall_s, link, outcome)
         tk = self.faults.takeover_host_s
         est = self.estimate_metrics
+        watched = m.handed_back_mode is not None and self._hb_h0 is not None
         s.update({
+            "handback_mode": m.handed_back_mode, "handback_watch_s": round(self._hb_watched_s, 3) if watched else None,
+            "handback_height_drift_m": fin(self._hb_drift) if watched else None,
+            "handback_hold_ok": (self._hb_drift <= HOLD_DRIFT_TOL_M and airborne) if watched else None,
             "position_source": self.position_source, "estimate_error_m": fin(est.final_error_m),
             "estimate_settle_time_s": fin(est.settle_time_s),
             "autopilot": self.autopilot, "link": self.link_name, "faults": self.faults.labels(),

@@ -1,4 +1,10 @@
-"""The mission's start phases: connect, telemetry, takeoff (a mixin of `Mission`).
+"""The mission's start phases: connect, telemetry, ready, takeoff (a mixin of `Mission`).
+
+ready: before anything of ours flies the vehicle, wait (up to MissionParams.ready_timeout_s,
+90 s by default: a real ArduPilot's EKF needs ~40 s after boot) for telemetry with a position
+estimate in it and, before a takeoff, for the autopilot's pre-arm checks (a recent
+'PreArm:' / 'Preflight Fail' STATUSTEXT, or `link.prearm_ok` False where the link has it, means
+not yet). What it waits for goes to `on_wait(text)` each time it changes (the CLI prints it).
 
 Kept apart from the servo and hand-back phases (machine.py) so each file reads as one job;
 they share Mission's helpers (_go, _finish, _request) and state. No clock, no I/O: `now_s` is
@@ -7,7 +13,32 @@ the runner's host clock.
 
 from __future__ import annotations
 
+import math
+
 from offboard.runtime.state import State, Tick
+
+PREARM_PREFIXES = ("PreArm:", "Preflight Fail", "Arm: ")
+PREARM_RECENT_S = 12.0   # ArduPilot repeats a failing PreArm text every ~30 s; PX4 on each try
+
+
+def prearm_problem(link, now_s: float) -> str | None:
+    """Why the autopilot will refuse to arm, as it told us, or None (ok, or it said nothing):
+    link.prearm_ok (where the link decodes SYS_STATUS's pre-arm bit) wins; else a pre-arm
+    STATUSTEXT newer than PREARM_RECENT_S (host clock) in link.statustext."""
+    ok = getattr(link, "prearm_ok", None)
+    texts = getattr(link, "statustext", None) or ()
+    recent = None
+    for t, _sev, text in reversed(list(texts)):
+        if now_s - t > PREARM_RECENT_S:
+            break
+        if text.startswith(PREARM_PREFIXES):
+            recent = text
+            break
+    if ok is True:
+        return None
+    if ok is False:
+        return recent or "the autopilot reports pre-arm checks failing"
+    return recent
 
 
 class StartPhases:
@@ -31,23 +62,63 @@ class StartPhases:
                     self._ask_hover(now_s)
                     self._pending_s = now_s
                 return Tick()
-            self.watchdog.arm(now_s)
-            nxt = State.TAKEOFF if self.p.takeoff_alt_m is not None else State.ACQUIRE
-            if nxt == State.ACQUIRE and not self.link.armed:
-                self._finish(now_s, "aborted:not-armed", "vehicle is not armed and no takeoff was requested")
-                return Tick()
-            self._go(now_s, nxt, f"telemetry flowing, hover thrust {self.hover_norm:.3f} ({self.hover_source})")
-            return Tick()
+            self._go(now_s, State.READY, f"telemetry flowing, hover thrust {self.hover_norm:.3f} ({self.hover_source})")
+            return self._ready(now_s)
         if now_s - self._pending_s >= 1.0:  # ask again: a request may have been lost
             self.link.request_telemetry(self.cfg.control.rate_hz, now_s)
             self._ask_hover(now_s)
             self._pending_s = now_s
             self._telemetry_n = 0 if el < 1.0 else self._telemetry_n
-        if el > self.p.telemetry_timeout_s:
+        self._wait_for(f"telemetry ({self._telemetry_n} usable samples; {self.link.stats.samples_dropped} dropped)")
+        limit = max(self.p.telemetry_timeout_s, self.p.ready_timeout_s)
+        if el > limit:
             self._finish(now_s, "aborted:no-telemetry",
-                         f"telemetry did not arrive within {self.p.telemetry_timeout_s:g} s "
+                         f"telemetry did not arrive within {limit:g} s "
                          f"({self._telemetry_n} usable samples; {self.link.stats.samples_dropped} dropped)")
         return Tick()
+
+    def _ready(self, now_s: float) -> Tick:
+        waits = self._ready_waits(now_s)
+        if not waits:
+            self.watchdog.arm(now_s)
+            nxt = State.TAKEOFF if self.p.takeoff_alt_m is not None else State.ACQUIRE
+            if nxt == State.ACQUIRE and not self.link.armed:
+                self._finish(now_s, "aborted:not-armed", "vehicle is not armed and no takeoff was requested")
+                return Tick()
+            self._go(now_s, nxt, "vehicle ready")
+            return Tick()
+        self._wait_for(waits[0])
+        if now_s - self._entered_s > self.p.ready_timeout_s:
+            self._finish(now_s, "aborted:not-ready",
+                         f"vehicle not ready within {self.p.ready_timeout_s:g} s: waiting for {'; '.join(waits)}")
+        return Tick()
+
+    def _ready_waits(self, now_s: float) -> list[str]:
+        """What the vehicle is not ready for yet (empty: ready)."""
+        waits = []
+        o = self.last_obs
+        if o is None or self.last_obs_s is None or now_s - self.last_obs_s > 1.0:
+            waits.append("telemetry")
+        elif o.pos_ned_m is None or not all(map(math.isfinite, o.pos_ned_m)):
+            waits.append("a position estimate (EKF origin / GPS)")
+        if self.p.takeoff_alt_m is not None and not self.link.armed:
+            why = prearm_problem(self.link, now_s)
+            if why is not None:
+                waits.append(f"pre-arm checks ({why})")
+        return waits
+
+    def _wait_for(self, what: str) -> None:
+        """Tell on_wait what the mission is waiting for, once per change."""
+        if what != self._waiting_for:
+            self._waiting_for = what
+            cb = getattr(self, "on_wait", None)
+            if cb is not None:
+                try:
+                    cb(f"waiting for {what}")
+                except Exception:  # noqa: BLE001 - a progress printer must not stop the mission
+                    pass
+
+    _waiting_for = ""
 
     def _ask_hover(self, now_s: float) -> None:
         req = getattr(self.link, "request_param", None)

@@ -37,7 +37,7 @@ class FakeLink:
     info: VehicleInfo | None = None
     truth: TruthSample | None = None
     last_rx_s: float | None = None
-    status_texts: list = field(default_factory=list)
+    statustext: list = field(default_factory=list)   # (host time, severity, text), like the links
 
     def __post_init__(self):
         self.dialect = by_name(self.autopilot)
@@ -46,10 +46,6 @@ class FakeLink:
         self._vel_d = 0.0
 
     # -- what the runtime reads ---------------------------------------------------------
-    @property
-    def prearm_ok(self) -> bool | None:
-        return self._now() >= self.prearm_ok_after_s
-
     def _now(self) -> float:
         return 0.0 if self._t0 is None else self._clock - self._t0
 
@@ -64,6 +60,8 @@ class FakeLink:
         if not self.heartbeat:
             return []
         self.last_rx_s = now_s
+        if self._now() < self.prearm_ok_after_s and (not self.statustext or now_s - self.statustext[-1][0] > 5.0):
+            self.statustext.append((now_s, 2, "PreArm: EKF attitude is bad"))  # repeated while failing
         if self.info is None:
             self.info = VehicleInfo(self.autopilot, 1, 1, 2)
         n, e, d = self.pos_ned_m

@@ -9,7 +9,7 @@ import pytest
 
 from offboard.cli import main
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.realtime]
 
 
 def free_port(kind=socket.SOCK_DGRAM) -> int:

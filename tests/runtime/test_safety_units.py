@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import math
 
+import pytest
 from hypothesis import given, settings, strategies as st
 
 from offboard.config import load_config
 from offboard.safety.envelope import clamp_to_envelope, command_in_envelope
 from offboard.safety.watchdog import Watchdog, observation_problem
 from offboard.types import Command, Observation
+
+pytestmark = pytest.mark.unit
 
 CFG = load_config(None)
 OK = Observation(1.0, (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))

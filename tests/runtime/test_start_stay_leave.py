@@ -1,0 +1,80 @@
+"""Start, stay and leave like a careful pilot: wait until the vehicle is ready (saying what for),
+hand back through the autopilot's dialect (ArduPilot BRAKE then GUIDED, LOITER only with RC;
+PX4 AUTO.LOITER), then check it still holds its height."""
+
+from __future__ import annotations
+
+import pytest
+
+from offboard.config import load_config
+from offboard.runtime.clock import SimClock
+from offboard.runtime.machine import Mission, MissionParams
+from offboard.runtime.runner import FlightRunner
+from tests.runtime.fake_link import FakeLink
+
+BEARINGS = ((0.1, 0.0, 0.995), (-0.1, 0.0, 0.995), (0.0, 0.1, 0.995), (0.0, -0.1, 0.995))
+
+
+def _fly(link, params=MissionParams(takeoff_alt_m=None, servo_duration_s=2.0), waits=None):
+    cfg = load_config(None, autopilot=link.autopilot)
+    mission = Mission(cfg, link, params)
+    if waits is not None:
+        mission.on_wait = waits.append
+    clock = SimClock()
+    runner = FlightRunner(mission, link, clock, bearings=lambda obs: BEARINGS[: len(cfg.target.points_m)],
+                          goal_ned_m=(0.0, 0.0, -3.0), linger_s=0.0)
+    return runner.run_lockstep(lambda dt: clock.advance(dt), cfg.control.rate_hz, 200.0), mission
+
+
+@pytest.mark.unit
+def test_ready_waits_for_the_position_estimate_and_says_so():
+    """An ArduPilot booting: no position estimate for 40 s (a real EKF), a PreArm text until
+    then; fly right after boot waits instead of aborting."""
+    waits = []
+    link = FakeLink(armed=False, estimate_after_s=40.0, prearm_ok_after_s=42.0, mode_name="STABILIZE")
+    r, m = _fly(link, MissionParams(takeoff_alt_m=3.0, servo_duration_s=2.0), waits)
+    assert any("position estimate" in w for w in waits), waits
+    assert any("pre-arm" in w and "PreArm: EKF" in w for w in waits), waits
+    ready = next(t for t in m.transitions if t.src == "ready")
+    assert ready.t_host_s >= 42.0 and ready.dst == "takeoff"
+    assert r.outcome != "aborted:not-ready" and link.armed
+
+
+@pytest.mark.unit
+def test_ready_timeout_names_what_was_missing():
+    link = FakeLink(estimate_after_s=1e9)
+    r, m = _fly(link, MissionParams(takeoff_alt_m=None, ready_timeout_s=5.0))
+    assert r.outcome == "aborted:not-ready" and "position estimate" in r.message
+    assert link.stats.setpoints_sent == 0
+
+
+@pytest.mark.unit
+@pytest.mark.parametrize("autopilot, rc, refuse, modes, final", [
+    ("ardupilot", False, frozenset(), ["brake", "hold"], "GUIDED"),
+    ("ardupilot", True, frozenset(), ["brake", "loiter"], "LOITER"),
+    ("ardupilot", False, frozenset({"brake"}), ["brake", "hold"], "GUIDED"),   # no BRAKE: straight to GUIDED
+    ("px4", False, frozenset(), ["hold"], "AUTO.LOITER"),
+])
+def test_hand_back_follows_the_dialect(autopilot, rc, refuse, modes, final):
+    link = FakeLink(autopilot=autopilot, rc_present=rc, refuse=refuse,
+                    mode_name="GUIDED" if autopilot == "ardupilot" else "AUTO.LOITER")
+    r, m = _fly(link)
+    after_servo = link.requested_modes[link.requested_modes.index("offboard") + 1:]
+    assert [x for i, x in enumerate(after_servo) if i == 0 or x != after_servo[i - 1]] == modes
+    assert m.handed_back_mode == final and r.outcome == "converged", r.message
+    assert r.summary["handback_hold_ok"] is True and r.summary["handback_height_drift_m"] < 0.05
+
+
+@pytest.mark.unit
+def test_hold_check_sees_a_vehicle_that_sinks_after_the_hand_back():
+    """ArduPilot LOITER without RC descends (its climb rate is the throttle stick): if the
+    hand-back went there, the hold check must say so."""
+    link = FakeLink(autopilot="ardupilot", rc_present=False, mode_name="GUIDED")
+    cfg = load_config(None, autopilot="ardupilot")
+    mission = Mission(cfg, link, MissionParams(takeoff_alt_m=None, servo_duration_s=2.0, handback="loiter"))
+    clock = SimClock()
+    runner = FlightRunner(mission, link, clock, bearings=lambda obs: BEARINGS[: len(cfg.target.points_m)],
+                          goal_ned_m=(0.0, 0.0, -3.0), linger_s=0.0)
+    r = runner.run_lockstep(lambda dt: clock.advance(dt), cfg.control.rate_hz, 200.0)
+    assert mission.handed_back_mode == "LOITER"
+    assert r.summary["handback_hold_ok"] is False and r.summary["handback_height_drift_m"] > 1.0
