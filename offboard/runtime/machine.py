@@ -40,6 +40,10 @@ from offboard.safety.watchdog import Watchdog
 from offboard.types import Command, Observation
 
 STATES = tuple(s.value for s in State)
+GRAVITY_M_S2 = 9.81
+HOLD_KP_1_S2 = 4.0     # height hold of the hover stream: natural frequency 2 rad/s,
+HOLD_KD_1_S = 4.0      # critically damped
+HOLD_MAX_FRAC = 0.15
 EventSink = Callable[[str, object], None]
 
 __all__ = ["Mission", "MissionParams", "Failsafe", "Transition", "Tick", "State", "Outcome", "STATES"]
@@ -174,6 +178,8 @@ class Mission(StartPhases):
             now_s - self.last_obs_s <= self.cfg.safety.telemetry_timeout_s
         # stale attitude: zero rates (integrating a P law on an old attitude could tilt us away)
         cmd = level_hold_command(self.last_obs if fresh else None, self.hover_norm, self.cfg.limits)
+        if fresh:
+            cmd = self._hold_height(cmd, self.last_obs)
         if not fresh:
             # stamp it on the vehicle clock (level_hold_command without an observation has no
             # time of its own: it said 0.0)
@@ -181,6 +187,26 @@ class Mission(StartPhases):
             if t is not None:
                 cmd = dataclasses.replace(cmd, t_s=t)
         return cmd
+
+    def _hold_height(self, cmd: Command, o: Observation) -> Command:
+        """Hold the height the stream started at: the hover thrust corrected by a PD on the
+        height error and the vertical speed (HOLD_KP_1_S2, HOLD_KD_1_S), at most
+        +-HOLD_MAX_FRAC of hover. A hover parameter a few percent off (ArduPilot's thrust
+        curve) otherwise climbs or sinks while the stream flies the vehicle before the servo
+        (GUIDED flies attitude targets, the engage and hand-back seconds)."""
+        vd = o.vel_ned_m_s[2]
+        if not math.isfinite(vd):
+            return cmd
+        corr = HOLD_KD_1_S * vd
+        ref, d = self._hold_ref_d, (o.pos_ned_m[2] if o.pos_ned_m is not None else None)
+        if ref is not None and d is not None and math.isfinite(d):
+            corr += HOLD_KP_1_S2 * (d - ref)
+        frac = max(-HOLD_MAX_FRAC, min(HOLD_MAX_FRAC, corr / GRAVITY_M_S2))
+        lim = self.cfg.limits
+        th = min(max(cmd.thrust_norm * (1.0 + frac), lim.thrust_min_norm), lim.thrust_max_norm)
+        return dataclasses.replace(cmd, thrust_norm=th)
+
+    _hold_ref_d: float | None = None
 
     def _update_hover(self) -> None:
         h = self.link.hover_thrust_norm
@@ -249,6 +275,11 @@ class Mission(StartPhases):
             self._seen = self._seen + 1 if o.bearings_frd is not None else 0
         if self._seen >= self.p.acquire_samples:
             self._go(now_s, State.PRESTREAM, "target in view")
+            p = self.last_obs.pos_ned_m if self.last_obs is not None else None
+            self._hold_ref_d = p[2] if p is not None and math.isfinite(p[2]) else None
+            if self._hold_ref_d is not None and self._home_down_m is not None and self.p.takeoff_alt_m is not None:
+                # after our takeoff: hold its height, never what its overshoot reached
+                self._hold_ref_d = max(self._hold_ref_d, self._home_down_m - self.p.takeoff_alt_m)
             self._pending = self.link.prepare_offboard(now_s)
             self._streaming = True
             return self._prestream(now_s)

@@ -17,6 +17,7 @@ import math
 
 from offboard.runtime.state import State, Tick
 
+TAKEOFF_SETTLED_M_S = 0.15   # the takeoff is over when the climb has (nearly) stopped
 PREARM_PREFIXES = ("PreArm:", "Preflight Fail", "Arm: ")
 PREARM_RECENT_S = 12.0   # ArduPilot repeats a failing PreArm text every ~30 s; PX4 on each try
 
@@ -154,6 +155,7 @@ class StartPhases:
         if self._sub == "climb":
             alt = self._altitude_m()
             o = self.last_obs
-            if alt is not None and o is not None and alt >= 0.92 * p.takeoff_alt_m and abs(o.vel_ned_m_s[2]) < 0.3:
+            if alt is not None and o is not None and alt >= 0.92 * p.takeoff_alt_m \
+                    and abs(o.vel_ned_m_s[2]) < TAKEOFF_SETTLED_M_S:
                 self._go(now_s, State.ACQUIRE, f"took off to {alt:.2f} m")
         return Tick()

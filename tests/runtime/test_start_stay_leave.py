@@ -78,3 +78,30 @@ def test_hold_check_sees_a_vehicle_that_sinks_after_the_hand_back():
     r = runner.run_lockstep(lambda dt: clock.advance(dt), cfg.control.rate_hz, 200.0)
     assert mission.handed_back_mode == "LOITER"
     assert r.summary["handback_hold_ok"] is False and r.summary["handback_height_drift_m"] > 1.0
+
+
+@pytest.mark.lockstep
+@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
+def test_no_climb_past_the_takeoff_altitude_at_the_switch(autopilot):
+    """From the end of the takeoff to the first servo setpoint (acquire, prestream, engage:
+    our hover stream flies the vehicle, and ArduPilot GUIDED flies it too) the true height
+    stays within 0.3 m of the takeoff altitude, though the flavour's hover parameter is a few
+    percent off its true hover (measured before the height hold: +0.74 m on ArduPilot)."""
+    from offboard.runtime.flight import fly_lockstep
+    from sitl.camera import SimCamera
+    from sitl.server import SimVehicle
+
+    cfg = load_config(None, autopilot=autopilot)
+    cam = SimCamera(cfg.target.points_m, cfg.camera.mount_rpy_deg, cfg.camera.fov_deg)
+    v = SimVehicle(autopilot, seed=0, start_pos_ned_m=(1.5, -1.0, 0.0))
+    peak = {"h": 0.0, "states": set()}
+
+    def progress(_t, m, _met):
+        if m.state in ("acquire", "prestream", "engage"):
+            peak["h"] = max(peak["h"], -v.truth.pos_ned_m[2])
+            peak["states"].add(str(m.state))
+
+    r = fly_lockstep(v, cfg, MissionParams(takeoff_alt_m=3.0, servo_duration_s=4.0), autopilot=autopilot,
+                     bearings=lambda tr: cam.observe(tr.pos_ned_m, tr.q_wxyz), progress=progress)
+    assert peak["states"] == {"acquire", "prestream", "engage"} and r.mission.engaged_s is not None
+    assert peak["h"] <= 3.0 + 0.3, f"climbed to {peak['h']:.2f} m"
