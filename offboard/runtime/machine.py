@@ -25,31 +25,27 @@ writes them to the log at once.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from typing import Callable
 
 from offboard.config import Config
 from offboard.control.controller import Controller
 from offboard.link.base import Pending, VehicleLink
+from offboard.runtime.leave import LeavePhases
 from offboard.runtime.startup import StartPhases
 from offboard.runtime.state import (STREAMING_STATES, Failsafe, MissionParams, Outcome, State, Tick,
                                     Transition)
-from offboard.safety.envelope import clamp_to_envelope, level_hold_command
+from offboard.safety.envelope import clamp_to_envelope
 from offboard.safety.watchdog import Watchdog
 from offboard.types import Command, Observation
 
 STATES = tuple(s.value for s in State)
-GRAVITY_M_S2 = 9.81
-HOLD_KP_1_S2 = 4.0     # height hold of the hover stream: natural frequency 2 rad/s,
-HOLD_KD_1_S = 4.0      # critically damped
-HOLD_MAX_FRAC = 0.15
 EventSink = Callable[[str, object], None]
 
 __all__ = ["Mission", "MissionParams", "Failsafe", "Transition", "Tick", "State", "Outcome", "STATES"]
 
 
-class Mission(StartPhases):
+class Mission(StartPhases, LeavePhases):
     """Drive one flight. Read `state`, `outcome`, `failsafes`, `transitions` from outside."""
 
     def __init__(self, cfg: Config, link: VehicleLink, params: MissionParams = MissionParams(),
@@ -172,41 +168,6 @@ class Mission(StartPhases):
             self.last_cmd = safe
             return safe
         return None
-
-    def _hold_cmd(self, now_s: float) -> Command:
-        fresh = self.last_obs is not None and self.last_obs_s is not None and \
-            now_s - self.last_obs_s <= self.cfg.safety.telemetry_timeout_s
-        # stale attitude: zero rates (integrating a P law on an old attitude could tilt us away)
-        cmd = level_hold_command(self.last_obs if fresh else None, self.hover_norm, self.cfg.limits)
-        if fresh:
-            cmd = self._hold_height(cmd, self.last_obs)
-        if not fresh:
-            # stamp it on the vehicle clock (level_hold_command without an observation has no
-            # time of its own: it said 0.0)
-            t = self.vehicle_time(now_s)
-            if t is not None:
-                cmd = dataclasses.replace(cmd, t_s=t)
-        return cmd
-
-    def _hold_height(self, cmd: Command, o: Observation) -> Command:
-        """Hold the height the stream started at: the hover thrust corrected by a PD on the
-        height error and the vertical speed (HOLD_KP_1_S2, HOLD_KD_1_S), at most
-        +-HOLD_MAX_FRAC of hover. A hover parameter a few percent off (ArduPilot's thrust
-        curve) otherwise climbs or sinks while the stream flies the vehicle before the servo
-        (GUIDED flies attitude targets, the engage and hand-back seconds)."""
-        vd = o.vel_ned_m_s[2]
-        if not math.isfinite(vd):
-            return cmd
-        corr = HOLD_KD_1_S * vd
-        ref, d = self._hold_ref_d, (o.pos_ned_m[2] if o.pos_ned_m is not None else None)
-        if ref is not None and d is not None and math.isfinite(d):
-            corr += HOLD_KP_1_S2 * (d - ref)
-        frac = max(-HOLD_MAX_FRAC, min(HOLD_MAX_FRAC, corr / GRAVITY_M_S2))
-        lim = self.cfg.limits
-        th = min(max(cmd.thrust_norm * (1.0 + frac), lim.thrust_min_norm), lim.thrust_max_norm)
-        return dataclasses.replace(cmd, thrust_norm=th)
-
-    _hold_ref_d: float | None = None
 
     def _update_hover(self) -> None:
         h = self.link.hover_thrust_norm
@@ -368,66 +329,10 @@ class Mission(StartPhases):
             return Tick(self._send(now_s, self.last_cmd, o))
         return self._stream_hold(now_s)
 
-    def handback_modes(self) -> tuple[str, ...]:
-        """The generic modes to hand back to, in order: the dialect's for 'hold' (ArduPilot
-        BRAKE then GUIDED, LOITER only with RC; PX4 AUTO.LOITER), else MissionParams.handback."""
-        d = getattr(self.link, "dialect", None)
-        if self.p.handback == "hold" and d is not None:
-            return tuple(d.handback_modes(bool(getattr(self.link, "rc_present", False))))
-        return (self.p.handback,)
-
-    def _handback(self, now_s: float) -> Tick:
-        link = self.link
-        if self._stop_reason is not None and self._handback_kind in ("", "stopped"):
-            self._handback_kind = "stopped"
-        if self.watchdog.check(now_s).problem == "link-lost":
-            self._failsafe(now_s, "link-lost", "stop sending; autopilot failsafe", "link lost during hand-back")
-            self._finish(now_s, "aborted:link-lost", "link lost during hand-back; the autopilot's own failsafe takes over")
-            return Tick()
-        if self._sub == "":
-            self._hb_from_offboard = link.mode_is("offboard")
-            self._hb_seq, self._hb_i = self.handback_modes(), 0
-        seq = self._hb_seq
-        late = now_s - self._entered_s > self.p.handback_timeout_s
-        if link.mode_is(seq[-1]) or (late and link.mode_is("land")):
-            self.handed_back_mode = link.mode_name
-            self._finish(now_s, self._handback_outcome(), f"handed back in {link.mode_name}: {self._handback_reason}")
-            return Tick()
-        pend = self._pending
-        if self._hb_i < len(seq) - 1 and (link.mode_is(seq[self._hb_i]) or (pend is not None and pend.done and not pend.ok)):
-            # this step is seen (or refused: an autopilot without BRAKE): on to the next
-            self._hb_i += 1
-            self._pending, self._pending_s = None, -math.inf
-        ours = ("offboard", "land") + seq
-        if self._sub != "" and self._hb_from_offboard and link.mode_name is not None \
-                and not any(link.mode_is(m) for m in ours):
-            # it left offboard for a mode we did not ask for (pilot, autopilot failsafe): it is
-            # theirs now; streaming on or re-requesting hold would fight them
-            self._finish(now_s, self._handback_outcome(), f"vehicle in {link.mode_name}: {self._handback_reason}")
-            return Tick()
-        tick = self._stream_hold(now_s)  # keep the stream alive until the autopilot holds
-        target = "land" if late and seq[-1] != "land" else seq[self._hb_i]  # hold refused: land is the last resort
-        self._request(now_s, lambda: link.set_mode(target, now_s))
-        self._sub = "sent"
-        return tick
-
-    handed_back_mode: str | None = None   # the autopilot mode we handed back to (None: we did not)
-    _hb_seq: tuple[str, ...] = ("hold",)
-    _hb_i = 0
-
-    def _handback_outcome(self) -> str:
-        k = self._handback_kind
-        if k == "done":
-            return "done"
-        if k == "stopped":
-            return f"aborted:{self._stop_reason or 'interrupted'}"
-        return f"hold:{k}"
-
-
 # state -> its phase (one method per state; DONE is handled in _step)
 Mission._PHASES = {
     State.CONNECT: StartPhases._connect, State.TELEMETRY: StartPhases._telemetry, State.READY: StartPhases._ready,
     State.TAKEOFF: StartPhases._takeoff, State.ACQUIRE: Mission._acquire,
     State.PRESTREAM: Mission._prestream, State.ENGAGE: Mission._engage,
-    State.SERVO: Mission._servo, State.HANDBACK: Mission._handback,
+    State.SERVO: Mission._servo, State.HANDBACK: LeavePhases._handback,
 }
