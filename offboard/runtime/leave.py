@@ -79,6 +79,7 @@ class LeavePhases:
         if self._sub == "":
             self._hb_from_offboard = link.mode_is("offboard")
             self._hb_seq, self._hb_i = self.handback_modes(), 0
+            self._hb_accepted = False
         seq = self._hb_seq
         late = now_s - self._entered_s > self.p.handback_timeout_s
         if link.mode_is(seq[-1]) or (late and link.mode_is("land")):
@@ -97,7 +98,13 @@ class LeavePhases:
             # theirs now; streaming on or re-requesting hold would fight them
             self._finish(now_s, self._handback_outcome(), f"vehicle in {link.mode_name}: {self._handback_reason}")
             return Tick()
-        tick = self._stream_hold(now_s)  # keep the stream alive until the autopilot holds
+        if pend is not None and pend.ok:
+            self._hb_accepted = True
+        # keep the stream alive while the vehicle still flies it (offboard), and no longer: a
+        # hold mode that takes attitude targets (ArduPilot GUIDED) would fly our last one
+        # for GUID_TIMEOUT instead of holding position
+        still_ours = link.mode_is("offboard") or link.mode_name is None
+        tick = self._stream_hold(now_s) if still_ours and not self._hb_accepted else Tick()
         target = "land" if late and seq[-1] != "land" else seq[self._hb_i]  # hold refused: land is the last resort
         self._request(now_s, lambda: link.set_mode(target, now_s))
         self._sub = "sent"
@@ -105,6 +112,7 @@ class LeavePhases:
 
     handed_back_mode: str | None = None   # the autopilot mode we handed back to (None: we did not)
     _hb_seq: tuple[str, ...] = ("hold",)
+    _hb_accepted = False   # a hand-back mode was accepted: the stream is no longer needed
     _hb_i = 0
 
     def _handback_outcome(self) -> str:
