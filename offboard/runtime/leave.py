@@ -20,6 +20,8 @@ GRAVITY_M_S2 = 9.81
 HOLD_KP_1_S2 = 4.0     # height hold of the hover stream: natural frequency 2 rad/s,
 HOLD_KD_1_S = 4.0      # critically damped
 HOLD_MAX_FRAC = 0.15
+BRAKE_STOPPED_M_S = 0.3   # BRAKE has done its job below this speed: on to the position hold
+BRAKE_MAX_S = 3.0
 
 
 class LeavePhases:
@@ -80,6 +82,7 @@ class LeavePhases:
             self._hb_from_offboard = link.mode_is("offboard")
             self._hb_seq, self._hb_i = self.handback_modes(), 0
             self._hb_accepted = False
+            self._hb_step_since = None
         seq = self._hb_seq
         late = now_s - self._entered_s > self.p.handback_timeout_s
         if link.mode_is(seq[-1]) or (late and link.mode_is("land")):
@@ -87,10 +90,15 @@ class LeavePhases:
             self._finish(now_s, self._handback_outcome(), f"handed back in {link.mode_name}: {self._handback_reason}")
             return Tick()
         pend = self._pending
-        if self._hb_i < len(seq) - 1 and (link.mode_is(seq[self._hb_i]) or (pend is not None and pend.done and not pend.ok)):
-            # this step is seen (or refused: an autopilot without BRAKE): on to the next
-            self._hb_i += 1
-            self._pending, self._pending_s = None, -math.inf
+        if self._hb_i < len(seq) - 1:
+            step = seq[self._hb_i]
+            refused = pend is not None and pend.done and not pend.ok  # e.g. an autopilot without BRAKE
+            if link.mode_is(step) and self._hb_step_since is None:
+                self._hb_step_since = now_s
+            if refused or (self._hb_step_since is not None and self._step_done(step, now_s - self._hb_step_since)):
+                self._hb_i += 1
+                self._hb_step_since = None
+                self._pending, self._pending_s = None, -math.inf
         ours = ("offboard", "land") + seq
         if self._sub != "" and self._hb_from_offboard and link.mode_name is not None \
                 and not any(link.mode_is(m) for m in ours):
@@ -113,6 +121,16 @@ class LeavePhases:
     handed_back_mode: str | None = None   # the autopilot mode we handed back to (None: we did not)
     _hb_seq: tuple[str, ...] = ("hold",)
     _hb_accepted = False   # a hand-back mode was accepted: the stream is no longer needed
+    _hb_step_since: float | None = None
+
+    def _step_done(self, step: str, in_step_s: float) -> bool:
+        """May the hand-back go on from `step`? BRAKE: once the vehicle has (nearly) stopped
+        (BRAKE_STOPPED_M_S) or after BRAKE_MAX_S; any other step once it is seen."""
+        if step != "brake":
+            return True
+        o = self.last_obs
+        speed = math.sqrt(sum(c * c for c in o.vel_ned_m_s)) if o is not None else math.inf
+        return (math.isfinite(speed) and speed < BRAKE_STOPPED_M_S) or in_step_s >= BRAKE_MAX_S
     _hb_i = 0
 
     def _handback_outcome(self) -> str:

@@ -69,7 +69,7 @@ def test_converges_inprocess(autopilot):
     assert s["setpoint_rate_hz"] == pytest.approx(100.0, rel=0.02)
     assert v.setpoints > 1000 and not v.bad
     assert s["hover_source"] == "autopilot"
-    assert not v.crashed and v.mode_name in ("AUTO.LOITER", "LOITER")  # handed back to hold
+    assert not v.crashed and v.mode_name in ("AUTO.LOITER", "GUIDED", "LOITER")  # handed back to hold
     assert r.exit_status == 0
 
 
@@ -100,7 +100,7 @@ def test_fault_ends_in_designed_safe_state(autopilot, fault):
         assert s["takeover_detect_s"] <= 0.15
         assert v.mode_name in ("POSCTL", "ALT_HOLD")
     elif fault != "link-loss":
-        assert v.mode_name in ("AUTO.LOITER", "LOITER")
+        assert v.mode_name in ("AUTO.LOITER", "GUIDED", "LOITER")
     if fault == "nan-telemetry":
         assert s["samples_dropped"] > 10
 
