@@ -32,6 +32,7 @@ class FakeLink:
     sink_m_s: float = 0.5
     refuse: frozenset = frozenset()
     send_truth: bool = True
+    samples_until_s: float = float("inf")   # telemetry stops then (the heartbeat goes on)
     stats: LinkStats = field(default_factory=LinkStats)
     requested_modes: list = field(default_factory=list)
     info: VehicleInfo | None = None
@@ -70,7 +71,7 @@ class FakeLink:
         t = self._now()
         if self.send_truth:
             self.truth = TruthSample(t, now_s, self.pos_ned_m, (0.0, 0.0, self._vel_d), (1.0, 0.0, 0.0, 0.0))
-        if now_s - self._last_sample < 1.0 / self.rate_hz:
+        if now_s - self._last_sample < 1.0 / self.rate_hz or t > self.samples_until_s:
             return []
         self._last_sample = now_s
         self.stats.samples += 1

@@ -103,3 +103,53 @@ def test_realtime_log_is_on_one_clock(tmp_path):
     # on the vehicle clock the failsafe is t_servo after the engagement (not t_servo after boot)
     assert fs[1] == pytest.approx(servo[1] + fs[6], abs=0.1)
     assert rc == 0 and s["outcome"] == "hold:target-lost", s["message"]
+
+
+class _ListRecorder:
+    def __init__(self):
+        self.commands, self.events, self.obs = [], [], []
+
+    def observation(self, o):
+        self.obs.append(o)
+
+    def status(self, s):
+        pass
+
+    def command(self, c):
+        self.commands.append(c)
+
+    def controller_reset(self, *a):
+        pass
+
+    def event(self, kind, t_s, t_host_s, *fields, t_servo_s=None):
+        self.events.append((kind, t_s, t_host_s, fields, t_servo_s))
+
+
+@pytest.mark.unit
+def test_hold_under_stale_telemetry_is_stamped_on_the_vehicle_clock():
+    """Telemetry stops during the servo (heartbeats go on): the failsafe and the hold commands
+    carry the vehicle time it is now (last sample + host time since), not 0.0."""
+    from offboard.config import load_config
+    from offboard.runtime.machine import Mission, MissionParams
+    from offboard.runtime.runner import FlightRunner
+    from tests.runtime.fake_link import FakeLink
+
+    cfg = load_config(None, autopilot="px4")
+    link = FakeLink(autopilot="px4", mode_name="AUTO.LOITER", samples_until_s=6.0)
+    rec = _ListRecorder()
+    m = Mission(cfg, link, MissionParams(takeoff_alt_m=None, servo_duration_s=30.0))
+    clock = SimClock(100.0)   # the host clock's origin is arbitrary: vehicle time starts at 0
+    bearings = ((0.1, 0.0, 0.995), (-0.1, 0.0, 0.995), (0.0, 0.1, 0.995), (0.0, -0.1, 0.995))
+    r = FlightRunner(m, link, clock, bearings=lambda o: bearings[: len(cfg.target.points_m)], recorder=rec,
+                     goal_ned_m=(5.0, 0.0, -3.0), linger_s=0.0).run_lockstep(lambda dt: clock.advance(dt),
+                                                                              cfg.control.rate_hz, 30.0)
+    assert r.outcome == "hold:telemetry-stale", r.message
+    fs = next(e for e in rec.events if e[0] == "fs")
+    last_t = rec.obs[-1].t_s
+    assert fs[1] > last_t and fs[1] == pytest.approx(last_t + cfg.safety.telemetry_timeout_s, abs=0.05)
+    assert fs[2] == pytest.approx(100.0 + fs[1], abs=0.02) and fs[4] is not None  # the fake boots at its first poll
+    stale = [c for c in rec.commands if c.t_s > last_t]
+    assert stale and all(c.t_s > 0.0 for c in rec.commands)
+    assert all(o.t_host_s is not None and o.t_host_s >= 100.0 for o in rec.obs)
+    ev_t = [e[1] for e in rec.events if e[1] is not None]
+    assert ev_t == sorted(ev_t)

@@ -94,3 +94,30 @@ def time_clock():
     from offboard.runtime.clock import MonotonicClock
 
     return MonotonicClock()
+
+
+@pytest.mark.unit
+def test_time_limit_hands_back_instead_of_leaving_the_vehicle_in_offboard():
+    cfg = load_config(None, autopilot="px4")
+    link = FakeLink(autopilot="px4", mode_name="AUTO.LOITER")
+    m = Mission(cfg, link, MissionParams(takeoff_alt_m=None, servo_duration_s=None))
+    clock = SimClock()
+    bearings = ((0.1, 0.0, 0.995), (-0.1, 0.0, 0.995), (0.0, 0.1, 0.995), (0.0, -0.1, 0.995))
+    r = FlightRunner(m, link, clock, bearings=lambda o: bearings[: len(cfg.target.points_m)],
+                     goal_ned_m=(5.0, 0.0, -3.0), linger_s=0.0).run_lockstep(lambda dt: clock.advance(dt),
+                                                                              cfg.control.rate_hz, 8.0)
+    assert r.outcome == "aborted:time-limit" and m.finished
+    assert link.requested_modes[-1] == "hold" and link.mode_name == "AUTO.LOITER"
+    assert any(f.kind == "stop" for f in m.failsafes)
+
+
+@pytest.mark.unit
+def test_outcome_type_keeps_the_historic_strings():
+    from offboard.runtime.state import Outcome, State
+
+    o = Outcome.parse("hold:target-lost")
+    assert o.kind == "hold" and o.reason == "target-lost" and str(o) == "hold:target-lost" and o == "hold:target-lost"
+    assert Outcome("done") == "done" and str(Outcome("done")) == "done"
+    with pytest.raises(ValueError):
+        Outcome("maybe")
+    assert State.SERVO == "servo" and f"{State.SERVO}" == "servo"
