@@ -25,17 +25,17 @@ writes them to the log at once.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from typing import Callable
 
 from offboard.config import Config
 from offboard.control.controller import Controller
 from offboard.link.base import Pending, VehicleLink
+from offboard.runtime.leave import LeavePhases
 from offboard.runtime.startup import StartPhases
 from offboard.runtime.state import (STREAMING_STATES, Failsafe, MissionParams, Outcome, State, Tick,
                                     Transition)
-from offboard.safety.envelope import clamp_to_envelope, level_hold_command
+from offboard.safety.envelope import clamp_to_envelope
 from offboard.safety.watchdog import Watchdog
 from offboard.types import Command, Observation
 
@@ -45,7 +45,7 @@ EventSink = Callable[[str, object], None]
 __all__ = ["Mission", "MissionParams", "Failsafe", "Transition", "Tick", "State", "Outcome", "STATES"]
 
 
-class Mission(StartPhases):
+class Mission(StartPhases, LeavePhases):
     """Drive one flight. Read `state`, `outcome`, `failsafes`, `transitions` from outside."""
 
     def __init__(self, cfg: Config, link: VehicleLink, params: MissionParams = MissionParams(),
@@ -54,6 +54,7 @@ class Mission(StartPhases):
         self.link = link
         self.p = params
         self.on_event = on_event             # ('tr', Transition) / ('fs', Failsafe) as they happen
+        self.on_wait: Callable[[str], None] | None = None  # 'waiting for ...' (ready phase)
         self.state: State = State.CONNECT
         self.outcome: Outcome | None = None  # str(): 'done' | 'hold:<kind>' | 'aborted:<reason>'
         self.message = ""
@@ -168,19 +169,6 @@ class Mission(StartPhases):
             return safe
         return None
 
-    def _hold_cmd(self, now_s: float) -> Command:
-        fresh = self.last_obs is not None and self.last_obs_s is not None and \
-            now_s - self.last_obs_s <= self.cfg.safety.telemetry_timeout_s
-        # stale attitude: zero rates (integrating a P law on an old attitude could tilt us away)
-        cmd = level_hold_command(self.last_obs if fresh else None, self.hover_norm, self.cfg.limits)
-        if not fresh:
-            # stamp it on the vehicle clock (level_hold_command without an observation has no
-            # time of its own: it said 0.0)
-            t = self.vehicle_time(now_s)
-            if t is not None:
-                cmd = dataclasses.replace(cmd, t_s=t)
-        return cmd
-
     def _update_hover(self) -> None:
         h = self.link.hover_thrust_norm
         if h is not None and self.hover_source != "autopilot":
@@ -248,6 +236,11 @@ class Mission(StartPhases):
             self._seen = self._seen + 1 if o.bearings_frd is not None else 0
         if self._seen >= self.p.acquire_samples:
             self._go(now_s, State.PRESTREAM, "target in view")
+            p = self.last_obs.pos_ned_m if self.last_obs is not None else None
+            self._hold_ref_d = p[2] if p is not None and math.isfinite(p[2]) else None
+            if self._hold_ref_d is not None and self._home_down_m is not None and self.p.takeoff_alt_m is not None:
+                # after our takeoff: hold its height, never what its overshoot reached
+                self._hold_ref_d = max(self._hold_ref_d, self._home_down_m - self.p.takeoff_alt_m)
             self._pending = self.link.prepare_offboard(now_s)
             self._streaming = True
             return self._prestream(now_s)
@@ -336,46 +329,10 @@ class Mission(StartPhases):
             return Tick(self._send(now_s, self.last_cmd, o))
         return self._stream_hold(now_s)
 
-    def _handback(self, now_s: float) -> Tick:
-        link = self.link
-        target = self.p.handback
-        if self._stop_reason is not None and self._handback_kind in ("", "stopped"):
-            self._handback_kind = "stopped"
-        if self.watchdog.check(now_s).problem == "link-lost":
-            self._failsafe(now_s, "link-lost", "stop sending; autopilot failsafe", "link lost during hand-back")
-            self._finish(now_s, "aborted:link-lost", "link lost during hand-back; the autopilot's own failsafe takes over")
-            return Tick()
-        if link.mode_is(target):
-            self._finish(now_s, self._handback_outcome(), f"handed back in {link.mode_name}: {self._handback_reason}")
-            return Tick()
-        if self._sub == "":
-            self._hb_from_offboard = link.mode_is("offboard")
-        elif self._hb_from_offboard and link.mode_name is not None and not link.mode_is("offboard") \
-                and not link.mode_is("land"):
-            # it left offboard for a mode we did not ask for (pilot, autopilot failsafe): it is
-            # theirs now; streaming on or re-requesting hold would fight them
-            self._finish(now_s, self._handback_outcome(), f"vehicle in {link.mode_name}: {self._handback_reason}")
-            return Tick()
-        tick = self._stream_hold(now_s)  # keep the stream alive until the autopilot holds
-        if now_s - self._entered_s > self.p.handback_timeout_s and target != "land":
-            target = "land"  # hold refused: land is the last resort
-        self._request(now_s, lambda: link.set_mode(target, now_s))
-        self._sub = "sent"
-        return tick
-
-    def _handback_outcome(self) -> str:
-        k = self._handback_kind
-        if k == "done":
-            return "done"
-        if k == "stopped":
-            return f"aborted:{self._stop_reason or 'interrupted'}"
-        return f"hold:{k}"
-
-
 # state -> its phase (one method per state; DONE is handled in _step)
 Mission._PHASES = {
-    State.CONNECT: StartPhases._connect, State.TELEMETRY: StartPhases._telemetry,
+    State.CONNECT: StartPhases._connect, State.TELEMETRY: StartPhases._telemetry, State.READY: StartPhases._ready,
     State.TAKEOFF: StartPhases._takeoff, State.ACQUIRE: Mission._acquire,
     State.PRESTREAM: Mission._prestream, State.ENGAGE: Mission._engage,
-    State.SERVO: Mission._servo, State.HANDBACK: Mission._handback,
+    State.SERVO: Mission._servo, State.HANDBACK: LeavePhases._handback,
 }
