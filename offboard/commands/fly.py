@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import inspect
+import re
 import sys
 import time
 
@@ -195,8 +196,22 @@ def _fly(args, link, out) -> int:
     params = MissionParams(takeoff_alt_m=args.takeoff, servo_duration_s=args.duration,
                              connect_timeout_s=args.connect_timeout, ready_timeout_s=args.ready_timeout)
     progress = cs.Progress(stream=out)
+    shown = {"key": None}
+
+    def on_wait(text: str) -> None:
+        """The ready phase says what the vehicle still lacks: a live line on a terminal, else
+        one line per new reason (counts in it do not make a new line)."""
+        key = re.sub(r"[\d.]+", "#", text)
+        if key == shown["key"] and sys.stderr.isatty():  # rewrite the line above in place
+            sys.stderr.write(f"\033[F\033[Koffboard fly: {text}\n")
+            sys.stderr.flush()
+        elif key != shown["key"]:
+            print(f"offboard fly: {text}", file=sys.stderr)
+        shown["key"] = key
+
+    extra = {"on_wait": on_wait} if "on_wait" in inspect.signature(fly_realtime).parameters else {}
     result = fly_realtime(link, cfg, params, autopilot=autopilot, bearings=camera.bearings, truth=camera.judge,
-                          truth_label=camera.label, recorder=rec, goal_ned_m=goal, link_name=args.link, progress=progress,
+                          truth_label=camera.label, recorder=rec, **extra, goal_ned_m=goal, link_name=args.link, progress=progress,
                           max_time_s=args.duration + args.ready_timeout + (args.takeoff is not None) * 90.0 + 30.0)
     progress.done()
     s = result.summary
