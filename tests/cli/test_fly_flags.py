@@ -58,3 +58,42 @@ def test_a_bad_signing_key_file_is_exit_2(tmp_path, capsys):
                "--no-log", "--signing-key", str(key)])
     err = capsys.readouterr().err
     assert rc == 2 and ("k.key" in err or "signing is not available" in err) and "Traceback" not in err
+
+
+def test_fly_hands_back_on_sigterm_then_sighup(px4_server, tmp_path):
+    """`fly` runs under the runner's signal handlers: SIGTERM (a service manager) hands the
+    vehicle back to a hold like Ctrl-C, a second signal does not cut that short, exit 130."""
+    import json
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    port, server = px4_server
+    log, out = tmp_path / "log", tmp_path / "fly.json"
+    p = subprocess.Popen([sys.executable, "-m", "offboard.cli", "fly", "--connect", f"udpin:127.0.0.1:{port}",
+                          "--takeoff", "3", "--camera", "virtual", "--target-ned", "0,0,0", "--duration", "60",
+                          "--log", str(log), "--json", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 60.0
+        while p.poll() is None and time.monotonic() < deadline:
+            if (log / "flight.jsonl").exists() and '"engage", "servo"' in (log / "flight.jsonl").read_text():
+                break
+            time.sleep(0.1)
+        assert p.poll() is None, p.communicate()[1].decode()[-2000:]
+        time.sleep(0.5)
+        p.send_signal(signal.SIGTERM)
+        time.sleep(0.05)
+        p.send_signal(signal.SIGHUP)
+        _stdout, stderr = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            os.kill(p.pid, signal.SIGKILL)
+            p.wait()
+    s = json.loads(out.read_text())
+    assert p.returncode == 130, stderr.decode()[-2000:]
+    assert s["signal"] == "SIGTERM" and s["outcome"] == "aborted:interrupted"
+    with server.lock:
+        assert server.sim.mode_name == "AUTO.LOITER" and not server.sim.landed
+    assert '"end"' in (log / "flight.jsonl").read_text().splitlines()[-1]
