@@ -11,6 +11,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+from offboard.dialect import ap_mode_name
 from offboard.errors import LogError
 from offboard.frames import euler_to_quat
 from offboard.logs.format import LogTruncated
@@ -126,7 +127,9 @@ class BinSource:
                                            vel, None, pos, None)
             elif typ == "MODE":
                 if mode is not None and m.ModeNum != mode:
-                    yield "tr", [m.TimeUS / 1e6, f"mode {mode}", f"mode {m.ModeNum}", f"reason {m.Rsn}"]
+                    # ArduCopter's numbering (the multirotors this project flies): offboard/dialect.py
+                    yield "tr", [m.TimeUS / 1e6, ap_mode_name(int(mode)), ap_mode_name(int(m.ModeNum)),
+                                 f"reason {m.Rsn}"]
                 mode = m.ModeNum
             elif typ == "ERR":
                 yield "fs", [m.TimeUS / 1e6, f"subsys {m.Subsys}", f"ecode {m.ECode}", "ArduPilot ERR record"]

@@ -10,6 +10,18 @@ from offboard.errors import LogError
 from offboard.types import Observation
 
 
+# PX4 vehicle_status.nav_state (msg/VehicleStatus.msg), named as the HEARTBEAT's modes are
+# (offboard/dialect.py px4_mode_name), so a .ulg and a .tlog of one flight read the same
+NAV_STATES = {0: "MANUAL", 1: "ALTCTL", 2: "POSCTL", 3: "AUTO.MISSION", 4: "AUTO.LOITER", 5: "AUTO.RTL",
+              6: "POSITION_SLOW", 10: "ACRO", 12: "DESCEND", 13: "TERMINATION", 14: "OFFBOARD", 15: "STABILIZED",
+              17: "AUTO.TAKEOFF", 18: "AUTO.LAND", 19: "AUTO.FOLLOW_TARGET", 20: "AUTO.PRECLAND", 21: "ORBIT",
+              22: "AUTO.VTOL_TAKEOFF"}
+
+
+def nav_state_name(nav: int) -> str:
+    return NAV_STATES.get(nav, f"nav_state {nav}")
+
+
 def _latest_index(t_src, t_clock):
     """For each clock time, index of the latest source sample at or before it (-1: none)."""
     import numpy as np
@@ -99,8 +111,8 @@ class UlogSource:
             nav = int(st["nav_state"][i])
             fs = int(st["failsafe"][i]) if "failsafe" in st else 0
             if prev_nav is not None and nav != prev_nav:
-                out.append(("tr", [t, f"nav_state {prev_nav}", f"nav_state {nav}", "vehicle_status"]))
+                out.append(("tr", [t, nav_state_name(prev_nav), nav_state_name(nav), "vehicle_status"]))
             if fs and not prev_fs:
-                out.append(("fs", [t, "autopilot", f"nav_state {nav}", "PX4 vehicle_status.failsafe set"]))
+                out.append(("fs", [t, "autopilot", nav_state_name(nav), "PX4 vehicle_status.failsafe set"]))
             prev_nav, prev_fs = nav, fs
         return out

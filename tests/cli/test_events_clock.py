@@ -135,3 +135,15 @@ def test_an_old_realtime_log_is_mapped_onto_the_vehicle_clock(tmp_path):
     assert [x for x, _k, _t in s.events] == sorted(x for x, _k, _t in s.events)
     assert any("host clock" in n for n in s.notes) and any("relative to the servo" in n for n in s.notes)
     assert plot_log(old, tmp_path / "old.png").stat().st_size > 10_000
+
+
+def test_ulg_and_bin_modes_are_named():
+    from pathlib import Path
+
+    from offboard.logs.sources import open_log
+
+    data = Path(__file__).resolve().parents[1] / "data" / "logs"
+    ulg = [p[1:3] for k, p in open_log(data / "px4-1.18-sih-sysid.ulg").events() if k == "tr"]
+    assert ["AUTO.LOITER", "OFFBOARD"] in ulg and ["OFFBOARD", "AUTO.LOITER"] in ulg
+    binl = [p[1:3] for k, p in open_log(data / "arducopter-4.7dev-sysid.bin").events() if k == "tr"]
+    assert ["GUIDED", "GUIDED_NOGPS"] in binl
