@@ -177,3 +177,8 @@ def test_the_product_cli_module_never_names_the_simulator():
 
     src = inspect.getsource(cli)
     assert "sitl" not in src.replace("`sitl`", "")
+
+
+def test_replay_plot_without_extension_writes_png(flight, tmp_path, capsys):
+    assert main(["replay", str(flight), "--plot", str(tmp_path / "r"), "--quiet"]) == 0
+    assert (tmp_path / "r.png").stat().st_size > 10_000 and not (tmp_path / "r").exists()
