@@ -172,6 +172,9 @@ def _fly(args, link, out) -> int:
     if args.autopilot not in ("auto", autopilot):
         raise ConfigError(f"--autopilot {args.autopilot}, but the vehicle's HEARTBEAT says {autopilot}: "
                           f"drop --autopilot (auto) or connect to the right vehicle")
+    if args.pose_source == "truth" and not hasattr(link, "truth"):
+        raise ConfigError(f"--pose-source truth: the {type(link).__name__} of this build does not receive the "
+                          "simulator's ground truth; use --pose-source anchored or estimate")
     cfg = load_config(args.config, autopilot=autopilot)
     print(f"offboard fly: {autopilot} (system {link.info.system_id}) on {args.connect}: its preset, "
           f"then {args.config or 'no --config'}", file=sys.stderr)
@@ -220,6 +223,10 @@ def _fly(args, link, out) -> int:
     s["pose_source"] = args.pose_source or "auto"
     s.setdefault("log_dir", str(rec.path) if rec is not None else None)
     cs.print_summary(s, out)
+    if args.pose_source == "truth" and getattr(link, "truth", None) is None:
+        print("offboard fly: no ground truth came (only simulators send HIL_STATE_QUATERNION / SIM_STATE), so "
+              "the virtual camera saw nothing: use --pose-source anchored or estimate on a real vehicle",
+              file=sys.stderr)
     cs.close_recorder(rec, result.mission, s, args)
     cs.write_json(args.json, s)
     return cs.flight_exit_status(s.get("outcome"), result.exit_status)

@@ -97,3 +97,15 @@ def test_fly_hands_back_on_sigterm_then_sighup(px4_server, tmp_path):
     with server.lock:
         assert server.sim.mode_name == "AUTO.LOITER" and not server.sim.landed
     assert '"end"' in (log / "flight.jsonl").read_text().splitlines()[-1]
+
+
+def test_pose_source_truth_without_truth_says_so(px4_server, capsys):
+    """A link that cannot receive truth is refused by name; one that can goes on (here to the
+    arm check: the vehicle is on the ground and no --takeoff was asked)."""
+    port, _server = px4_server
+    rc = _fly(port, "--pose-source", "truth")
+    cap = capsys.readouterr()
+    if "does not receive the simulator's ground truth" in cap.err:
+        assert rc == 2 and "--pose-source anchored or estimate" in cap.err
+    else:
+        assert rc == 3 and "not-armed" in cap.out + cap.err
