@@ -1,0 +1,197 @@
+"""Camera frames -> the law's body bearings, with latency compensation.
+
+`ImageBearings(camera, target, frames)` is a bearing source for the runtime (`Driver`):
+called with each new Observation it returns the target's unit bearings in the body frame
+(FRD) *at the observation's time*, or None ("target not seen").
+
+Latency: a frame carries its capture time on the driving clock (lockstep: sim time; real
+time: time.monotonic). The attitude at capture time is interpolated (slerp) from the
+telemetry seen so far, the bearings are rotated into NED with it (p_ned = R(q_capture) p_cam)
+and back into the body frame of now with the newest attitude (p_now = R(q_now)^T p_ned). So
+a rotation during the 50-200 ms a camera pipeline takes does not become a pose error; the
+translation during that time (a few mm at servo speeds) is not compensated.
+
+Clocks: telemetry samples carry the vehicle time t_s and the arrival t_host_s; the attitude
+history is kept on the driving clock as t_s + offset, offset = the lowest (t_host_s - t_s)
+seen (transport delay removed); without t_host_s it is t_s and frames must be on that clock.
+
+Per tick the work is a rotation; detection runs once per new frame. Never raises per tick.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from offboard.frames import quat_to_rot
+from offboard.vision.camera import CameraModel
+from offboard.vision.detect import MarkerTarget, TargetLocator, TargetView
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One camera frame. image: HxW (gray) or HxWx3 (BGR) uint8, or None (a dropped or
+    corrupt frame). t_capture_s: exposure time on the driving clock (s). index: frame count."""
+
+    image: np.ndarray | None
+    t_capture_s: float
+    index: int = 0
+    source: str = ""
+
+
+class FrameSource(Protocol):
+    def latest(self, now_s: float) -> Frame | None:
+        """The newest frame delivered by now_s (on the driving clock), or None."""
+
+
+def slerp(q0, q1, s: float):
+    """Spherical interpolation between unit quaternions (w, x, y, z), s in [0, 1]."""
+    d = sum(a * b for a, b in zip(q0, q1))
+    if d < 0.0:
+        q1, d = tuple(-c for c in q1), -d
+    if d > 0.9995:
+        q = tuple(a + s * (b - a) for a, b in zip(q0, q1))
+    else:
+        th = math.acos(min(1.0, d))
+        sa, sb = math.sin((1.0 - s) * th) / math.sin(th), math.sin(s * th) / math.sin(th)
+        q = tuple(sa * a + sb * b for a, b in zip(q0, q1))
+    n = math.sqrt(sum(c * c for c in q))
+    return tuple(c / n for c in q)
+
+
+class AttitudeHistory:
+    """Attitude samples (driving-clock time, q) for interpolation at capture times."""
+
+    def __init__(self, span_s: float = 1.0):
+        self.span_s = span_s
+        self._buf: deque = deque()
+        self.offset_s: float | None = None
+
+    def add(self, obs) -> float | None:
+        """Record an observation-like object (t_s, q_wxyz, optional t_host_s); returns its time
+        on the driving clock (None when unusable)."""
+        q = getattr(obs, "q_wxyz", None)
+        t = getattr(obs, "t_s", None)
+        if q is None or t is None or not all(math.isfinite(c) for c in q) or not math.isfinite(t):
+            return None
+        th = getattr(obs, "t_host_s", None)
+        if th is not None and math.isfinite(th):
+            off = th - t
+            self.offset_s = off if self.offset_s is None else min(self.offset_s, off)
+        tt = t + (self.offset_s or 0.0) if th is not None else t
+        if self._buf and tt <= self._buf[-1][0]:
+            if tt < self._buf[-1][0] - self.span_s:  # time went backwards (reboot): start again
+                self._buf.clear()
+            else:
+                return tt
+        self._buf.append((tt, tuple(q)))
+        while len(self._buf) > 2 and self._buf[0][0] < tt - self.span_s:
+            self._buf.popleft()
+        return tt
+
+    def at(self, t_s: float):
+        """q at t_s: slerp between the samples around it, clamped to the oldest/newest."""
+        if not self._buf:
+            return None
+        if t_s <= self._buf[0][0]:
+            return self._buf[0][1]
+        if t_s >= self._buf[-1][0]:
+            return self._buf[-1][1]
+        prev = self._buf[0]
+        for cur in self._buf:
+            if cur[0] >= t_s:
+                s = (t_s - prev[0]) / max(1e-12, cur[0] - prev[0])
+                return slerp(prev[1], cur[1], s)
+            prev = cur
+        return self._buf[-1][1]
+
+
+def _rot(q) -> np.ndarray:
+    return np.array(quat_to_rot(q), dtype=float).reshape(3, 3)
+
+
+class ImageBearings:
+    """Bearing source on camera frames: `__call__(obs) -> tuple of body bearings | None`.
+
+    camera: the calibrated CameraModel (with the mount). target: MarkerTarget (which marker is
+    which target point). frames: a FrameSource (`latest(now_s)`). max_age_s: a frame older than
+    this (capture to now) is not used: a camera that stops delivering -> target lost.
+    compensate: rotate by the attitude change since capture (False: use the frame as is).
+    corner_noise_px: extra Gaussian noise on detected corners (tests; 0 in use). seed: its seed.
+    """
+
+    def __init__(self, camera: CameraModel, target: MarkerTarget | None = None, frames: FrameSource | None = None,
+                 *, detector=None, max_age_s: float = 0.5, compensate: bool = True,
+                 corner_noise_px: float = 0.0, seed: int = 0, history_s: float = 1.0):
+        self.camera = camera
+        self.target = target or MarkerTarget()
+        self.frames = frames
+        self.locator = TargetLocator(camera, self.target, detector)
+        self.max_age_s = max_age_s
+        self.compensate = compensate
+        self.corner_noise_px = corner_noise_px
+        self._rng = np.random.default_rng(seed)
+        self.history = AttitudeHistory(history_s)
+        self._frame_key = None
+        self._ned: np.ndarray | None = None      # bearings of the last frame in NED
+        self._cam_body: np.ndarray | None = None  # ... and in the body frame at capture
+        self._t_capture: float | None = None
+        self.last_view: TargetView | None = None
+        self.frames_used = 0
+        self.frames_lost = 0
+        self.errors = 0
+
+    def __call__(self, obs) -> tuple | None:
+        try:
+            return self._bearings(obs)
+        except Exception:  # noqa: BLE001 - a vision fault is "target not seen", never a crash
+            self.errors += 1
+            return None
+
+    def _bearings(self, obs) -> tuple | None:
+        now = self.history.add(obs)
+        if now is None or self.frames is None:
+            return None
+        frame = self.frames.latest(now)
+        if frame is None or not math.isfinite(frame.t_capture_s) or now - frame.t_capture_s > self.max_age_s:
+            return None
+        key = (frame.index, frame.t_capture_s, id(frame.image))
+        if key != self._frame_key:
+            self._frame_key = key
+            self._new_frame(frame)
+        if self._cam_body is None:
+            return None
+        if not self.compensate:
+            b = self._cam_body
+        else:
+            b = self._ned @ _rot(obs.q_wxyz)  # R^T p for each row p
+        return tuple((float(r[0]), float(r[1]), float(r[2])) for r in b)
+
+    def _new_frame(self, frame: Frame) -> None:
+        self._cam_body = self._ned = None
+        self._t_capture = frame.t_capture_s
+        view = self.locate(frame.image)
+        self.last_view = view
+        if view.bearings_frd is None:
+            self.frames_lost += 1
+            return
+        q_c = self.history.at(frame.t_capture_s)
+        if q_c is None:
+            return
+        self.frames_used += 1
+        self._cam_body = view.bearings_frd
+        self._ned = view.bearings_frd @ _rot(q_c).T
+
+    def locate(self, image) -> TargetView:
+        """Detection and the partial-visibility rule on one image (corner noise added)."""
+        if self.corner_noise_px <= 0.0:
+            return self.locator.locate(image)
+        view = self.locator.locate(image)
+        if not view.markers or view.reason.startswith("frame size"):
+            return view
+        noisy = {m: c + self._rng.normal(0.0, self.corner_noise_px, c.shape) for m, c in view.markers.items()}
+        return self.locator.from_markers(noisy)
