@@ -118,14 +118,16 @@ class ImageBearings:
     """Bearing source on camera frames: `__call__(obs) -> tuple of body bearings | None`.
 
     camera: the calibrated CameraModel (with the mount). target: MarkerTarget (which marker is
-    which target point). frames: a FrameSource (`latest(now_s)`). max_age_s: a frame older than
-    this (capture to now) is not used: a camera that stops delivering -> target lost.
+    which target point). frames: a FrameSource (`latest(now_s)`). max_age_s: the newest frame
+    that showed the target is used (rotated to now) until it is this old (capture to now): it
+    bridges a target out of view for a moment; a camera that stops, or a target gone for
+    longer, -> None (target lost: the mission's target timeout then holds).
     compensate: rotate by the attitude change since capture (False: use the frame as is).
     corner_noise_px: extra Gaussian noise on detected corners (tests; 0 in use). seed: its seed.
     """
 
     def __init__(self, camera: CameraModel, target: MarkerTarget | None = None, frames: FrameSource | None = None,
-                 *, detector=None, max_age_s: float = 0.5, compensate: bool = True,
+                 *, detector=None, max_age_s: float = 0.4, compensate: bool = True,
                  corner_noise_px: float = 0.0, seed: int = 0, history_s: float = 1.0):
         self.camera = camera
         self.target = target or MarkerTarget()
@@ -139,7 +141,9 @@ class ImageBearings:
         self._frame_key = None
         self._ned: np.ndarray | None = None      # bearings of the last frame in NED
         self._cam_body: np.ndarray | None = None  # ... and in the body frame at capture
-        self._t_capture: float | None = None
+        self._t_capture: float | None = None   # newest frame's capture time
+        self._t_seen: float | None = None      # ... of the newest frame that showed the target
+        self.ticks_coasted = 0
         self.last_view: TargetView | None = None
         self.frames_used = 0
         self.frames_lost = 0
@@ -157,22 +161,22 @@ class ImageBearings:
         if now is None or self.frames is None:
             return None
         frame = self.frames.latest(now)
-        if frame is None or not math.isfinite(frame.t_capture_s) or now - frame.t_capture_s > self.max_age_s:
+        if frame is not None and math.isfinite(frame.t_capture_s):
+            key = (frame.index, frame.t_capture_s, id(frame.image))
+            if key != self._frame_key:
+                self._frame_key = key
+                self._new_frame(frame)
+        # the newest frame that showed the target, while it is at most max_age_s old: a frame
+        # without it (out of view for a moment, blur) or no new frame coasts on the last
+        # inertial bearings, rotated into the body frame of now
+        if self._ned is None or self._t_seen is None or now - self._t_seen > self.max_age_s:
             return None
-        key = (frame.index, frame.t_capture_s, id(frame.image))
-        if key != self._frame_key:
-            self._frame_key = key
-            self._new_frame(frame)
-        if self._cam_body is None:
-            return None
-        if not self.compensate:
-            b = self._cam_body
-        else:
-            b = self._ned @ _rot(obs.q_wxyz)  # R^T p for each row p
+        if self._t_seen != self._t_capture:
+            self.ticks_coasted += 1
+        b = self._cam_body if not self.compensate else self._ned @ _rot(obs.q_wxyz)  # rows: R^T p
         return tuple((float(r[0]), float(r[1]), float(r[2])) for r in b)
 
     def _new_frame(self, frame: Frame) -> None:
-        self._cam_body = self._ned = None
         self._t_capture = frame.t_capture_s
         view = self.locate(frame.image)
         self.last_view = view
@@ -183,6 +187,7 @@ class ImageBearings:
         if q_c is None:
             return
         self.frames_used += 1
+        self._t_seen = frame.t_capture_s
         self._cam_body = view.bearings_frd
         self._ned = view.bearings_frd @ _rot(q_c).T
 
