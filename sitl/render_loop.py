@@ -46,6 +46,7 @@ class ImageFlight:
     frames_rendered: int
     frames_used: int
     frames_lost: int
+    ticks_coasted: int
     failsafes: list = field(default_factory=list)
     trace: list = field(default_factory=list)   # (t_s, true error m, target seen) at 10 Hz in servo
 
@@ -110,5 +111,5 @@ def fly_on_images(cfg: Config, autopilot: str, start=STANDARD_START, *, camera: 
     if outcome == "done":
         outcome = "converged" if st["err"] is not None and st["err"] < TOL_M else "timeout"
     return ImageFlight(outcome, mission.message, st["err"], st["min"], v.t_s, wall, frames.rendered,
-                       bearings.frames_used, bearings.frames_lost,
+                       bearings.frames_used, bearings.frames_lost, bearings.ticks_coasted,
                        [(round(f.t_s, 2), f.kind, f.message) for f in mission.failsafes], trace)

@@ -1,0 +1,43 @@
+"""render -> detect -> bearings -> law -> MAVLink on the calibrated SITL flavours, judged by
+the TRUE position: the realistic default camera (640x480, 90 deg HFOV, looking down), 30 Hz
+frames with 100 ms latency, sensor noise and blur on the image and 1 px (1 sigma) of extra
+noise on every detected corner."""
+
+import pytest
+
+from offboard.config import load_config
+from sitl.render import RenderOptions
+from sitl.render_loop import STANDARD_START, fly_on_images
+
+pytestmark = pytest.mark.lockstep
+NOISY = RenderOptions(noise_gray=4.0, blur_px=0.6, seed=1)
+
+
+@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
+def test_converges_on_rendered_images_from_the_standard_start(autopilot):
+    f = fly_on_images(load_config(autopilot=autopilot), autopilot, STANDARD_START, options=NOISY,
+                      rate_hz=30.0, latency_s=0.1, corner_noise_px=1.0)
+    assert f.outcome == "converged", (f.message, f.failsafes)
+    assert f.final_error_m < 0.05
+    assert not f.failsafes
+    assert f.frames_used > 200           # the law flew on images, not on something else
+    assert f.sim_time_s > f.wall_time_s  # faster than real time in lockstep
+
+
+def test_target_starting_at_the_image_corner_is_kept_while_the_vehicle_tilts():
+    """The target centre starts 10 px from the image edge (2.5, 1.8 m off at 2.5 m): the first
+    tilt takes markers out of view; the missing points are predicted from the markers still
+    seen, a moment with none is bridged on the last inertial bearings, and it converges."""
+    f = fly_on_images(load_config(autopilot="px4"), "px4", (2.5, 1.8, -2.5), options=NOISY, corner_noise_px=1.0)
+    assert f.outcome == "converged", (f.message, f.failsafes)
+    assert f.final_error_m < 0.05 and not f.failsafes
+    assert f.frames_lost > 0 and f.ticks_coasted > 0   # the hard part did happen
+
+
+def test_a_camera_that_stops_delivering_ends_in_the_target_lost_hold():
+    f = fly_on_images(load_config(autopilot="ardupilot"), "ardupilot", STANDARD_START, camera_stop_at_s=2.0,
+                      duration_s=10.0)
+    assert f.outcome == "hold:target-lost", (f.outcome, f.message)
+    assert [k for _, k, _ in f.failsafes] == ["target-lost"]
+    t_fs = f.failsafes[0][0]
+    assert 2.0 < t_fs < 2.0 + 0.4 + 0.5 + 0.2  # frame age limit + the mission's target timeout
