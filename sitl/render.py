@@ -149,10 +149,23 @@ class Renderer:
 
     def render(self, pos_ned_m, q_wxyz, rate_frd_rad_s=(0.0, 0.0, 0.0)) -> np.ndarray:
         """A gray uint8 frame (height x width) seen from body pose (NED m, q FRD->NED)."""
-        H = self.texel_homography(pos_ned_m, q_wxyz).astype(np.float32)
+        H = self.texel_homography(pos_ned_m, q_wxyz)
+        cam = self.camera
+        above = self.ground_d_m > self.camera_pose(pos_ned_m, q_wxyz)[0][2]
+        if not cam.dist_coeffs.any() and above:
+            # undistorted: one projective warp, pixel -> texel, when every ray meets the
+            # ground (w is linear in x, y: its sign over the image is that of the corners)
+            M = H @ np.linalg.inv(cam.camera_matrix)
+            c = np.array([[0, 0, 1], [cam.width_px - 1, 0, 1], [0, cam.height_px - 1, 1],
+                          [cam.width_px - 1, cam.height_px - 1, 1]], dtype=float) @ M[2]
+            if np.all(c > 1e-6):
+                img = cv2.warpPerspective(self.texture.image, M, (cam.width_px, cam.height_px),
+                                          flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REFLECT_101)
+                return self._finish(img, rate_frd_rad_s)
+        H = H.astype(np.float32)
         x, y = self._x, self._y
         wz = H[2, 0] * x + H[2, 1] * y + H[2, 2]
-        up = wz <= 1e-6 if (self.ground_d_m > self.camera_pose(pos_ned_m, q_wxyz)[0][2]) else np.ones_like(wz, bool)
+        up = wz <= 1e-6 if above else np.ones_like(wz, bool)
         with np.errstate(divide="ignore", invalid="ignore"):
             inv = 1.0 / wz
             mx = (H[0, 0] * x + H[0, 1] * y + H[0, 2]) * inv
@@ -176,14 +189,28 @@ class Renderer:
                 img = cv2.filter2D(img, -1, _line_kernel(dx, dy))
         if o.blur_px > 0.0:
             img = cv2.GaussianBlur(img, (0, 0), o.blur_px)
-        if o.exposure != 1.0 or o.noise_gray > 0.0:
-            f32 = img.astype(np.float32)
-            if o.exposure != 1.0:
-                f32 *= o.exposure
-            if o.noise_gray > 0.0:
-                f32 += self._rng.standard_normal(f32.shape, dtype=np.float32) * np.float32(o.noise_gray)
-            img = np.clip(f32, 0, 255).astype(np.uint8)
+        if o.exposure != 1.0:
+            img = cv2.convertScaleAbs(img, alpha=o.exposure)  # saturating gain
+        if o.noise_gray > 0.0:
+            img = self._add_noise(img)
         return img
+
+    _BANK, _PAD = 6, 37
+
+    def _add_noise(self, img: np.ndarray) -> np.ndarray:
+        """Gaussian sensor noise (sigma noise_gray), saturating: a seeded bank of noise fields
+        drawn once, a random one at a random offset per frame (C-speed per frame)."""
+        h, w = img.shape
+        if getattr(self, "_noise_bank", None) is None:
+            bank = []
+            for _ in range(self._BANK):
+                n = np.rint(self._rng.standard_normal((h + self._PAD, w + self._PAD), dtype=np.float32)
+                            * np.float32(self.options.noise_gray))
+                bank.append((np.clip(n, 0, 255).astype(np.uint8), np.clip(-n, 0, 255).astype(np.uint8)))
+            self._noise_bank = bank
+        pos, neg = self._noise_bank[int(self._rng.integers(self._BANK))]
+        dy, dx = (int(v) for v in self._rng.integers(0, self._PAD, 2))
+        return cv2.subtract(cv2.add(img, pos[dy:dy + h, dx:dx + w]), neg[dy:dy + h, dx:dx + w])
 
     # --- truth -------------------------------------------------------------------------------
     def true_bearings(self, points_ned_m, pos_ned_m, q_wxyz) -> np.ndarray:
