@@ -7,7 +7,8 @@ Frames are rendered from poses over the servo's range (1.6-3.2 m, +-0.15 rad til
 with sensor noise and blur. "OpenCV alone" is cv2.aruco.ArucoDetector(dictionary,
 DetectorParameters()).detectMarkers on the same gray frames; "pipeline" is what a frame costs
 in ImageBearings: detection with sub-pixel corners, undistortion, the diagonal centres, the
-partial-visibility rule and the body bearings. Medians over the frames, each timed alone.
+partial-visibility rule and the body bearings. Medians over 3 x the frames, the two timed
+alternately on each frame (a load change on the shared machine then hits both alike).
 """
 
 from __future__ import annotations
@@ -56,8 +57,17 @@ def bench_detection(n_frames: int) -> dict:
     alone = cv2.aruco.ArucoDetector(dictionary_by_name(target.dictionary), cv2.aruco.DetectorParameters())
     loc = TargetLocator(cam, target)
     lost = sum(loc.locate(f).bearings_frd is None for f in frames)
-    t_alone = _median_ms(alone.detectMarkers, frames)
-    t_pipe = _median_ms(loc.locate, frames)
+    # interleaved per frame, so a load change on the machine hits both the same
+    ta, tp = [], []
+    for _ in range(3):
+        for f in frames:
+            t0 = time.perf_counter()
+            alone.detectMarkers(f)
+            t1 = time.perf_counter()
+            loc.locate(f)
+            tp.append(time.perf_counter() - t1)
+            ta.append(t1 - t0)
+    t_alone, t_pipe = 1e3 * statistics.median(ta), 1e3 * statistics.median(tp)
     return {"frames": n_frames, "lost": lost, "opencv_alone_ms": round(t_alone, 3), "pipeline_ms": round(t_pipe, 3),
             "ratio": round(t_pipe / t_alone, 3), "threads": cv2.getNumThreads()}
 

@@ -103,6 +103,14 @@ def test_a_video_file_plays_in_order_and_stops(tmp_path):
     got = list(open_frames(path))
     assert len(got) == 5 and [f.index for f in got] == list(range(5))
     assert math.isclose(got[1].t_capture_s, 1 / 30.0)
+    # live: a reader thread keeps the newest frame, stamped on the clock minus the latency
+    src = VideoSource(path, latency_s=0.1, clock=lambda: 50.0, live=True)
+    src._thread.join(10.0)
+    try:
+        f = src.latest(50.0)
+        assert src.stopped and f.index == 5 and f.t_capture_s == pytest.approx(49.9) and f.image.shape == (480, 640, 3)
+    finally:
+        src.close()
 
 
 def _log(tmp_path, pos, q, n=50):
