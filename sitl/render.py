@@ -15,6 +15,7 @@ convention of offboard.vision.detect), optional extra markers with other ids (di
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -57,15 +58,19 @@ class PlaneTexture:
                          [0.0, 0.0, 1.0]])
 
 
+@functools.lru_cache(maxsize=4)
 def ground_texture(half_size_m: float = 8.0, res_m: float = 0.005, seed: int = 0, lo: int = 70, hi: int = 150) -> np.ndarray:
-    """Smooth random gray ground (grass/gravel-like blobs, no straight edges), square."""
+    """Smooth random gray ground (grass/gravel-like blobs, no straight edges), square.
+    Cached and read-only: copy before drawing on it."""
     n = int(round(2 * half_size_m / res_m))
     rng = np.random.default_rng(seed)
     coarse = cv2.resize(rng.random((64, 64), dtype=np.float32), (n, n), interpolation=cv2.INTER_CUBIC)
     mid = cv2.resize(rng.random((512, 512), dtype=np.float32), (n, n), interpolation=cv2.INTER_LINEAR)
     t = 0.65 * coarse + 0.35 * mid
     t = (t - t.min()) / max(1e-6, float(t.max() - t.min()))
-    return (lo + (hi - lo) * t).astype(np.uint8)
+    img = (lo + (hi - lo) * t).astype(np.uint8)
+    img.flags.writeable = False
+    return img
 
 
 def pad_texture(target: MarkerTarget, pad_half_m: float | None = None, res_m: float = 0.005,
@@ -73,7 +78,7 @@ def pad_texture(target: MarkerTarget, pad_half_m: float | None = None, res_m: fl
     """The ground with the pad: a white square (default: 0.15 m of white around the markers)
     carrying the target's markers at their positions (NED offsets about the target centre;
     the texture is centred on it). extra_markers: ((id, n_m, e_m, size_m), ...) distractors."""
-    img = ground_texture(ground_half_m, res_m, seed)
+    img = ground_texture(ground_half_m, res_m, seed).copy()
     tex = PlaneTexture(img, res_m, ground_half_m, -ground_half_m)
     corners = target.marker_corners_ne()
     if pad_half_m is None:

@@ -6,9 +6,11 @@ renderer frame rate, and the lockstep flight on rendered images vs real time.
 Frames are rendered from poses over the servo's range (1.6-3.2 m, +-0.15 rad tilt, any yaw)
 with sensor noise and blur. "OpenCV alone" is cv2.aruco.ArucoDetector(dictionary,
 DetectorParameters()).detectMarkers on the same gray frames; "pipeline" is what a frame costs
-in ImageBearings: detection with sub-pixel corners, undistortion, the diagonal centres, the
+in the whole frame: detection with sub-pixel corners, undistortion, the diagonal centres, the
 partial-visibility rule and the body bearings. Medians over 3 x the frames, the two timed
 alternately on each frame (a load change on the shared machine then hits both alike).
+"In flight": ImageBearings on consecutive frames of a smooth path, searching the window
+around where the target was (the whole frame when that does not find every marker).
 """
 
 from __future__ import annotations
@@ -68,7 +70,20 @@ def bench_detection(n_frames: int) -> dict:
             tp.append(time.perf_counter() - t1)
             ta.append(t1 - t0)
     t_alone, t_pipe = 1e3 * statistics.median(ta), 1e3 * statistics.median(tp)
-    return {"frames": n_frames, "lost": lost, "opencv_alone_ms": round(t_alone, 3), "pipeline_ms": round(t_pipe, 3),
+    # a flight: consecutive frames along a smooth path, the pipeline as ImageBearings runs it
+    from offboard.vision.pipeline import ImageBearings
+
+    seq = [r.render((0.8 - 0.02 * k, -0.5 + 0.015 * k, -2.6 + 0.01 * k), euler_to_quat(0.05, -0.04, 0.3 + 0.01 * k))
+           for k in range(n_frames)]
+    ib = ImageBearings(cam, target)
+    ts = []
+    for f in seq:
+        t0 = time.perf_counter()
+        ib.locate(f)
+        ts.append(time.perf_counter() - t0)
+    t_track = 1e3 * statistics.median(ts)
+    return {"frames": n_frames, "lost": lost, "tracked_ms": round(t_track, 3), "tracked_ratio": round(t_track / t_alone, 3),
+            "full_searches": ib.full_searches, "opencv_alone_ms": round(t_alone, 3), "pipeline_ms": round(t_pipe, 3),
             "ratio": round(t_pipe / t_alone, 3), "threads": cv2.getNumThreads()}
 
 
@@ -105,6 +120,8 @@ def main(argv=None) -> int:
     d = res["detection"]
     print(f"detection+bearings {d['pipeline_ms']:.2f} ms/frame, OpenCV ArUco alone {d['opencv_alone_ms']:.2f} ms "
           f"(ratio {d['ratio']:.2f}, target <= 1.5), lost {d['lost']}/{d['frames']}")
+    print(f"  in flight (tracking window, consecutive frames) {d['tracked_ms']:.2f} ms/frame "
+          f"(ratio {d['tracked_ratio']:.2f}; {d['full_searches']} whole-frame searches in {d['frames']})")
     for k, v in res["render"].items():
         print(f"render {k:18s} {v['render_ms']:6.2f} ms  {v['fps']:6.1f} fps (need 30)")
     if not a.no_flight:

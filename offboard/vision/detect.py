@@ -132,12 +132,19 @@ def to_gray(frame) -> np.ndarray | None:
     return frame
 
 
-def detect_markers(detector: cv2.aruco.ArucoDetector, frame) -> dict[int, np.ndarray]:
+def detect_markers(detector: cv2.aruco.ArucoDetector, frame, roi=None) -> dict[int, np.ndarray]:
     """Marker id -> 4x2 corners (px, OpenCV order) in a frame; {} for a blank or bad frame.
+    roi: (x0, y0, x1, y1) px to search in only (corners still in full-frame pixels).
     A marker id seen twice is dropped (ambiguous)."""
     gray = to_gray(frame)
     if gray is None:
         return {}
+    x0 = y0 = 0
+    if roi is not None:
+        x0, y0 = max(0, int(roi[0])), max(0, int(roi[1]))
+        gray = gray[y0:max(y0, int(roi[3])), x0:max(x0, int(roi[2]))]
+        if min(gray.shape) < 8:
+            return {}
     try:
         corners, ids, _ = detector.detectMarkers(gray)
     except cv2.error:
@@ -149,19 +156,21 @@ def detect_markers(detector: cv2.aruco.ArucoDetector, frame) -> dict[int, np.nda
             i = int(i)
             if i in out:
                 dup.add(i)
-            out[i] = c.reshape(4, 2).astype(np.float64)
+            out[i] = c.reshape(4, 2).astype(np.float64) + (x0, y0)
     for i in dup:
         out.pop(i, None)
     return out
 
 
 def _diag_intersection(xy: np.ndarray) -> np.ndarray:
-    """Intersection of the diagonals 0-2 and 1-3 of a quad (homogeneous lines), 2-vector."""
-    h = np.concatenate([xy, np.ones((4, 1))], axis=1)
-    p = np.cross(np.cross(h[0], h[2]), np.cross(h[1], h[3]))
-    if abs(p[2]) < 1e-12:
+    """Intersection of the diagonals 0-2 and 1-3 of a quad, 2-vector (mean if parallel)."""
+    (x0, y0), (x1, y1), (x2, y2), (x3, y3) = xy.tolist()
+    dx1, dy1, dx2, dy2 = x2 - x0, y2 - y0, x3 - x1, y3 - y1
+    den = dx1 * dy2 - dy1 * dx2
+    if abs(den) < 1e-15:
         return xy.mean(axis=0)
-    return p[:2] / p[2]
+    s = ((x1 - x0) * dy2 - (y1 - y0) * dx2) / den
+    return np.array([x0 + s * dx1, y0 + s * dy1])
 
 
 @dataclass
@@ -188,8 +197,9 @@ class TargetLocator:
         self._points_ne = np.array([p[:2] for p in target.points_m], dtype=float)
         self._can_predict = target.partial == "homography" and target.planar
 
-    def locate(self, frame) -> TargetView:
-        markers = detect_markers(self.detector, frame)
+    def locate(self, frame, roi=None) -> TargetView:
+        """Detection (in roi only, when given) and the partial-visibility rule."""
+        markers = detect_markers(self.detector, frame, roi)
         gray_shape = frame.shape[:2] if isinstance(frame, np.ndarray) and frame.ndim >= 2 else None
         if gray_shape is not None and markers and (gray_shape[1], gray_shape[0]) != (self.camera.width_px, self.camera.height_px):
             return TargetView(markers, reason="frame size differs from the calibration")
@@ -244,6 +254,20 @@ class TargetLocator:
         """Body bearings as a tuple of 3-tuples (the law's input), or None when lost."""
         b = self.locate(frame).bearings_frd
         return None if b is None else tuple(tuple(float(c) for c in r) for r in b)
+
+
+def tracking_roi(view: TargetView, shape_hw, margin: float = 0.3, min_margin_px: int = 24):
+    """Search window for the next frame: the box of the target's markers grown by `margin` of
+    its size (and at least min_margin_px) each way; None unless every target point was
+    measured (a marker coming back into view must be searched for in the whole frame)."""
+    if view.bearings_frd is None or not view.measured or not all(view.measured):
+        return None
+    pts = np.concatenate([view.markers[m] for m in view.used_ids])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    grow = np.maximum(margin * (hi - lo), min_margin_px)
+    lo, hi = np.floor(lo - grow), np.ceil(hi + grow)
+    h, w = shape_hw
+    return (max(0, int(lo[0])), max(0, int(lo[1])), min(w, int(hi[0]) + 1), min(h, int(hi[1]) + 1))
 
 
 def angle_between(a, b) -> float:

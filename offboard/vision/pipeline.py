@@ -29,7 +29,7 @@ import numpy as np
 
 from offboard.frames import quat_to_rot
 from offboard.vision.camera import CameraModel
-from offboard.vision.detect import MarkerTarget, TargetLocator, TargetView
+from offboard.vision.detect import MarkerTarget, TargetLocator, TargetView, tracking_roi
 
 
 @dataclass(frozen=True)
@@ -124,11 +124,13 @@ class ImageBearings:
     longer, -> None (target lost: the mission's target timeout then holds).
     compensate: rotate by the attitude change since capture (False: use the frame as is).
     corner_noise_px: extra Gaussian noise on detected corners (tests; 0 in use). seed: its seed.
+    track: search the next frame only around where the whole target was (about 3x faster);
+    the whole frame is searched whenever that finds less than every target marker.
     """
 
     def __init__(self, camera: CameraModel, target: MarkerTarget | None = None, frames: FrameSource | None = None,
                  *, detector=None, max_age_s: float = 0.4, compensate: bool = True,
-                 corner_noise_px: float = 0.0, seed: int = 0, history_s: float = 1.0):
+                 corner_noise_px: float = 0.0, seed: int = 0, history_s: float = 1.0, track: bool = True):
         self.camera = camera
         self.target = target or MarkerTarget()
         self.frames = frames
@@ -148,6 +150,9 @@ class ImageBearings:
         self.frames_used = 0
         self.frames_lost = 0
         self.errors = 0
+        self.track = track
+        self._roi = None
+        self.full_searches = 0
 
     def __call__(self, obs) -> tuple | None:
         try:
@@ -192,11 +197,18 @@ class ImageBearings:
         self._ned = view.bearings_frd @ _rot(q_c).T
 
     def locate(self, image) -> TargetView:
-        """Detection and the partial-visibility rule on one image (corner noise added)."""
-        if self.corner_noise_px <= 0.0:
-            return self.locator.locate(image)
-        view = self.locator.locate(image)
-        if not view.markers or view.reason.startswith("frame size"):
+        """Detection (in the tracking window, else the whole frame) and the partial-visibility
+        rule on one image (corner noise added)."""
+        view = None
+        if self._roi is not None:
+            view = self.locator.locate(image, self._roi)
+            if view.bearings_frd is None or not all(view.measured):
+                view = None
+        if view is None:
+            self.full_searches += 1
+            view = self.locator.locate(image)
+        self._roi = tracking_roi(view, image.shape[:2]) if self.track and view.bearings_frd is not None else None
+        if self.corner_noise_px <= 0.0 or not view.markers or view.reason.startswith("frame size"):
             return view
         noisy = {m: c + self._rng.normal(0.0, self.corner_noise_px, c.shape) for m, c in view.markers.items()}
         return self.locator.from_markers(noisy)

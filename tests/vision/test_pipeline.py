@@ -103,3 +103,21 @@ def test_rendered_frames_have_rate_and_latency():
         if f is not None:
             assert 0.1 - 1e-9 <= t - f.t_capture_s < 0.1 + 1 / 30 + 0.011
     assert 28 <= src.rendered <= 31
+
+
+def test_tracking_window_gives_the_same_bearings_as_the_whole_frame():
+    r = target_renderer(CAM, TARGET)
+    path = [((0.8 - 0.02 * k, -0.5 + 0.015 * k, -2.6 + 0.01 * k), euler_to_quat(0.05, -0.04, 0.3 + 0.01 * k)) for k in range(40)]
+    frames = [r.render(p, q) for p, q in path]
+    tracked = ImageBearings(CAM, TARGET, track=True)
+    full = ImageBearings(CAM, TARGET, track=False)
+    for f in frames:
+        a, b = tracked.locate(f), full.locate(f)
+        assert a.bearings_frd is not None
+        assert np.max(np.abs(a.bearings_frd - b.bearings_frd)) * 320.0 < 0.05  # px
+    assert tracked.full_searches <= 2 and full.full_searches == len(frames)
+    # the target jumping out of the window: found again in the whole frame
+    n = tracked.full_searches
+    far = r.render((1.0, -0.7, -2.0), (1.0, 0, 0, 0))
+    v = tracked.locate(far)
+    assert v.bearings_frd is not None and all(v.measured) and tracked.full_searches == n + 1
