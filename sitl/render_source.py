@@ -17,7 +17,9 @@ from sitl.render import Renderer
 
 
 class RenderedFrames:
-    """truth() -> an object with pos_ned_m, q_wxyz and (optionally) rate_frd_rad_s."""
+    """truth() -> an object with pos_ned_m, q_wxyz and (optionally) rate_frd_rad_s, or None
+    (no frame then): `lambda: vehicle.truth` in process, `lambda: link.truth` (TruthSample)
+    against an external SITL."""
 
     def __init__(self, renderer: Renderer, truth: Callable[[], object], rate_hz: float = 30.0,
                  latency_s: float = 0.1, stop_at_s: float | None = None):
@@ -38,9 +40,10 @@ class RenderedFrames:
             self._next_capture_s = now_s
         if now_s >= self._next_capture_s and (self.stop_at_s is None or now_s < self.stop_at_s):
             tr = self.truth()
-            img = self.renderer.render(tr.pos_ned_m, tr.q_wxyz, getattr(tr, "rate_frd_rad_s", (0.0, 0.0, 0.0)))
-            self.rendered += 1
-            self._queue.append(Frame(img, now_s, self.rendered, "render"))
+            if tr is not None:  # no ground truth yet (an external SITL before its first sample)
+                img = self.renderer.render(tr.pos_ned_m, tr.q_wxyz, getattr(tr, "rate_frd_rad_s", None) or (0.0, 0.0, 0.0))
+                self.rendered += 1
+                self._queue.append(Frame(img, now_s, self.rendered, "render"))
             # the next exposure one period after this one's slot: no drift, no burst
             self._next_capture_s += self.period_s * max(1, int((now_s - self._next_capture_s) / self.period_s) + 1)
         while self._queue and self._queue[0].t_capture_s + self.latency_s <= now_s + 1e-9:

@@ -88,3 +88,28 @@ def test_bad_board_specs(text):
 def test_too_few_views_is_a_clear_error():
     with pytest.raises(ConfigError, match="at least 3 views"):
         calibrate([np.zeros((480, 640), np.uint8)] * 3, BOARD)
+
+
+def test_charuco_board_calibration():
+    board = parse_board("charuco:7x5:0.04:0.03")
+    cb = cv2.aruco.CharucoBoard((7, 5), 0.04, 0.03, cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_50))
+    res, half = 0.001, 1.5
+    n = int(round(2 * half / res))
+    img = np.full((n, n), 170, np.uint8)
+    art = cb.generateImage((280, 200), marginSize=0, borderBits=1)
+    r0, c0 = n // 2 - 100, n // 2 - 140
+    img[r0 - 20:r0 + 220, c0 - 20:c0 + 300] = 255
+    img[r0:r0 + 200, c0:c0 + 280] = art
+    r = Renderer(LENS, PlaneTexture(img, res, half, -half), options=RenderOptions(noise_gray=2.0, blur_px=0.5))
+    rng = np.random.default_rng(4)
+    views = []
+    for _ in range(16):
+        roll, pitch = rng.uniform(-0.4, 0.4, 2)
+        h, yaw = rng.uniform(0.35, 0.5), rng.uniform(-3.1, 3.1)
+        dn, de = -h * np.tan(pitch), h * np.tan(roll) / np.cos(pitch)
+        an, ae = rng.uniform(-0.1, 0.1, 2)
+        pos = (an + dn * np.cos(yaw) - de * np.sin(yaw), ae + dn * np.sin(yaw) + de * np.cos(yaw), -h)
+        views.append(r.render(pos, euler_to_quat(roll, pitch, yaw)))
+    cam, rms, used = calibrate(views, board)
+    assert used >= 8 and rms < 0.3
+    assert abs(cam.camera_matrix[0, 0] / LENS.camera_matrix[0, 0] - 1) < 0.01

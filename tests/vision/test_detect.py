@@ -177,3 +177,21 @@ def test_points_on_marker_corners():
     pos, q = (0.1, 0.2, -2.0), euler_to_quat(0.0, 0.05, 1.0)
     b = TargetLocator(cam, tg).bearings(r.render(pos, q))
     assert b is not None and max(_errors_px(cam, b, r.true_bearings(target_points_ned(tg), pos, q))) < 1.0
+
+
+def test_exposure_and_motion_blur_options_change_the_image_and_still_detect():
+    cam = default_camera()
+    pos, q = (0.1, -0.1, -2.2), euler_to_quat(0.03, 0.02, 0.5)
+    plain = target_renderer(cam, TARGET).render(pos, q)
+    bright = target_renderer(cam, TARGET, options=RenderOptions(exposure=1.6)).render(pos, q)
+    blurred = target_renderer(cam, TARGET, options=RenderOptions(exposure_s=0.01)).render(pos, q, (1.0, 0.0, 0.0))
+    assert bright.mean() > plain.mean() + 20 and (bright == 255).mean() > (plain == 255).mean()
+    # 1 rad/s roll for 30 ms: ~10 px of smear along the image's y axis, none along x
+    smear = target_renderer(cam, TARGET, options=RenderOptions(exposure_s=0.03)).render(pos, q, (1.0, 0.0, 0.0))
+    dy = np.abs(np.diff(smear.astype(float), axis=0)).mean() / np.abs(np.diff(plain.astype(float), axis=0)).mean()
+    dx = np.abs(np.diff(smear.astype(float), axis=1)).mean() / np.abs(np.diff(plain.astype(float), axis=1)).mean()
+    assert dy < 0.8 * dx  # smoothed along y more than along x
+    truth = target_renderer(cam, TARGET).true_bearings(target_points_ned(TARGET), pos, q)
+    for img in (bright, blurred):
+        b = TargetLocator(cam, TARGET).bearings(img)
+        assert b is not None and max(_errors_px(cam, b, truth)) < 1.0
