@@ -35,6 +35,21 @@ def target_for(cfg: Config, **kw) -> MarkerTarget:
     return MarkerTarget(points_m=pts, ids=tuple(range(len(pts))), **kw)
 
 
+def rendered_camera(cfg: Config, truth, *, camera: CameraModel | None = None, target: MarkerTarget | None = None,
+                    options: RenderOptions = RenderOptions(), rate_hz: float = 30.0, latency_s: float = 0.1,
+                    target_ned_m=(0.0, 0.0, 0.0), extra_markers: tuple = (), seed: int = 0,
+                    **bearing_kw) -> ImageBearings:
+    """The bearing source of `--camera images`: ImageBearings on frames rendered from truth()
+    (in process: `lambda: vehicle.truth`; an external SITL: `lambda: link.truth`), default
+    camera 640x480 90 deg HFOV with the config's mount, the target on the config's points.
+    bearing_kw: ImageBearings options (max_age_s, corner_noise_px, compensate, track)."""
+    camera = camera or default_camera(cfg.camera.mount_rpy_deg)
+    target = target or target_for(cfg)
+    renderer = target_renderer(camera, target, target_ned_m, options, extra_markers, seed=seed)
+    frames = RenderedFrames(renderer, truth, rate_hz, latency_s)
+    return ImageBearings(camera, target, frames, seed=seed, **bearing_kw)
+
+
 @dataclass
 class ImageFlight:
     outcome: str
@@ -55,20 +70,16 @@ def fly_on_images(cfg: Config, autopilot: str, start=STANDARD_START, *, camera: 
                   target: MarkerTarget | None = None, options: RenderOptions = RenderOptions(),
                   rate_hz: float = 30.0, latency_s: float = 0.1, corner_noise_px: float = 0.0,
                   compensate: bool = True, duration_s: float = 30.0, confirm_s: float = 2.0, seed: int = 0,
-                  camera_stop_at_s: float | None = None, extra_markers: tuple = (), yaw_deg: float = 0.0,
+                  camera_stop_at_s: float | None = None, extra_markers: tuple = (),
                   **vehicle_overrides) -> ImageFlight:
     """Take off at (N, E) to -D, servo on rendered images for up to duration_s, hand back.
     camera_stop_at_s: the camera stops delivering this long after servo engagement."""
-    camera = camera or default_camera(cfg.camera.mount_rpy_deg)
-    target = target or target_for(cfg)
     goal = tuple(float(c) for c in cfg.desired.position_m)
     v = SimVehicle(autopilot, seed=seed, start_pos_ned_m=(start[0], start[1], 0.0), **vehicle_overrides)
-    if yaw_deg:
-        b = v.vehicle.body
-        b.q_wxyz = (math.cos(math.radians(yaw_deg) / 2), 0.0, 0.0, math.sin(math.radians(yaw_deg) / 2))
-    renderer = target_renderer(camera, target, (0.0, 0.0, 0.0), options, extra_markers, seed=seed)
-    frames = RenderedFrames(renderer, lambda: v.truth, rate_hz, latency_s)
-    bearings = ImageBearings(camera, target, frames, corner_noise_px=corner_noise_px, compensate=compensate, seed=seed)
+    bearings = rendered_camera(cfg, lambda: v.truth, camera=camera, target=target, options=options, rate_hz=rate_hz,
+                               latency_s=latency_s, extra_markers=extra_markers, seed=seed,
+                               corner_noise_px=corner_noise_px, compensate=compensate)
+    frames = bearings.frames
     transport = MemoryTransport(v.receive)
     link = PymavlinkLink(transport, vel_max_age_s=cfg.safety.telemetry_timeout_s)
     mission = Mission(cfg, link, MissionParams(takeoff_alt_m=-start[2], servo_duration_s=duration_s))

@@ -195,3 +195,27 @@ def test_exposure_and_motion_blur_options_change_the_image_and_still_detect():
     for img in (bright, blurred):
         b = TargetLocator(cam, TARGET).bearings(img)
         assert b is not None and max(_errors_px(cam, b, truth)) < 1.0
+
+
+@pytest.mark.parametrize("direction_deg", [0, 45, 90, 135, 180, 225, 270, 315])
+def test_at_the_goal_the_target_is_kept_up_to_the_tilt_limit(direction_deg):
+    """2 m above the pad with the default camera: markers leave the image from 19 deg of roll
+    (27 of pitch); one is still in view at the 35 deg tilt limit, so the missing points are
+    predicted and the target is never lost at the goal, in any direction of tilt."""
+    from offboard.config import load_config
+
+    cam = default_camera()
+    r = target_renderer(cam, TARGET)
+    loc = TargetLocator(cam, TARGET)
+    limit = load_config().limits.max_tilt_deg
+    a = np.radians(direction_deg)
+    partial = 0
+    for tilt in np.radians(np.arange(0.0, limit + 0.1, 5.0)):
+        q = euler_to_quat(float(tilt * np.cos(a)), float(tilt * np.sin(a)), 0.0)
+        view = loc.locate(r.render((0.0, 0.0, -2.0), q))
+        assert view.bearings_frd is not None, (np.degrees(tilt), view.reason)
+        partial += not all(view.measured)
+        truth = r.true_bearings(target_points_ned(TARGET), (0.0, 0.0, -2.0), q)
+        for err, measured in zip(_errors_px(cam, view.bearings_frd, truth), view.measured):
+            assert err < (1.0 if measured else 5.0)  # predicted points lie off the image, up to 1 m away
+    assert partial > 0  # the limit is beyond where the first marker leaves
