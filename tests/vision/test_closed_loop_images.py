@@ -40,3 +40,14 @@ def test_a_camera_that_stops_delivering_ends_in_the_target_lost_hold():
     assert [k for _, k, _ in f.failsafes] == ["target-lost"]
     t_fs = f.failsafes[0][0]
     assert 2.0 < t_fs < 2.0 + 0.4 + 0.5 + 0.2  # frame age limit + the mission's target timeout
+
+
+def test_latency_compensation_is_what_makes_200_ms_flyable():
+    """200 ms from exposure to bearings: rotating the bearings by the attitude change since
+    capture converges; using the frame as it is does not (the delayed rotation feeds back)."""
+    cfg = load_config(autopilot="px4")
+    kw = dict(options=NOISY, corner_noise_px=1.0, latency_s=0.2, duration_s=15.0)
+    good = fly_on_images(cfg, "px4", STANDARD_START, compensate=True, **kw)
+    raw = fly_on_images(cfg, "px4", STANDARD_START, compensate=False, **kw)
+    assert good.outcome == "converged" and good.final_error_m < 0.05, good.message
+    assert raw.outcome != "converged" and raw.final_error_m > 0.1
