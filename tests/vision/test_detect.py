@@ -219,3 +219,21 @@ def test_at_the_goal_the_target_is_kept_up_to_the_tilt_limit(direction_deg):
         for err, measured in zip(_errors_px(cam, view.bearings_frd, truth), view.measured):
             assert err < (1.0 if measured else 5.0)  # predicted points lie off the image, up to 1 m away
     assert partial > 0  # the limit is beyond where the first marker leaves
+
+
+def test_mount_and_offset_are_the_same_in_the_renderer_and_the_bearings():
+    """A camera turned 90 deg (image top = forward), tilted 10 deg forward, 12 cm ahead of and
+    5 cm below the body origin: bearings from its images are those from its optical centre."""
+    cam = CameraModel.from_fov(640, 480, 90.0, mount_rpy_deg=(0.0, -10.0, 90.0), offset_frd_m=(0.12, 0.0, 0.05))
+    r = target_renderer(cam, TARGET, options=RenderOptions(noise_gray=3.0, blur_px=0.5))
+    loc = TargetLocator(cam, TARGET)
+    for pos, q in POSES[:4]:
+        b = loc.bearings(r.render(pos, q))
+        assert b is not None
+        truth = r.true_bearings(target_points_ned(TARGET), pos, q)
+        assert max(_errors_px(cam, b, truth)) < 1.0
+        # and not the bearings from the body origin: the offset matters at 2-3 m
+        R = np.array(quat_to_rot(q)).reshape(3, 3)
+        d = (target_points_ned(TARGET) - np.asarray(pos)) @ R
+        from_origin = d / np.linalg.norm(d, axis=1, keepdims=True)
+        assert max(_errors_px(cam, b, from_origin)) > 5.0
