@@ -42,7 +42,9 @@ def rendered_camera(cfg: Config, truth, *, camera: CameraModel | None = None, ta
     """The bearing source of `--camera images`: ImageBearings on frames rendered from truth()
     (in process: `lambda: vehicle.truth`; an external SITL: `lambda: link.truth`), default
     camera 640x480 90 deg HFOV with the config's mount, the target on the config's points.
-    bearing_kw: ImageBearings options (max_age_s, corner_noise_px, compensate, track)."""
+    bearing_kw: ImageBearings options (max_age_s, default latency + 0.3 s; corner_noise_px,
+    compensate, track)."""
+    bearing_kw.setdefault("max_age_s", latency_s + 0.3)
     camera = camera or default_camera(cfg.camera.mount_rpy_deg)
     target = target or target_for(cfg)
     renderer = target_renderer(camera, target, target_ned_m, options, extra_markers, seed=seed)

@@ -121,7 +121,8 @@ class ImageBearings:
     which target point). frames: a FrameSource (`latest(now_s)`). max_age_s: the newest frame
     that showed the target is used (rotated to now) until it is this old (capture to now): it
     bridges a target out of view for a moment; a camera that stops, or a target gone for
-    longer, -> None (target lost: the mission's target timeout then holds).
+    longer, -> None (target lost: the mission's target timeout then holds). It must exceed the
+    camera's latency (default 0.4 s: 0.1 s latency + 0.3 s of coasting).
     compensate: rotate by the attitude change since capture (False: use the frame as is).
     corner_noise_px: extra Gaussian noise on detected corners (tests; 0 in use). seed: its seed.
     track: search the next frame only around where the whole target was (about 3x faster);
