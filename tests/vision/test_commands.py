@@ -163,3 +163,10 @@ def test_teach_on_a_simulated_frame_at_a_tilted_pose(tmp_path, capsys):
 def test_teach_with_no_sighting_is_a_clear_error():
     with pytest.raises(ConfigError, match="no sample saw the target"):
         teach([Observation(0.0, (1.0, 0, 0, 0), (0, 0, 0), (0, 0, 0), None)], TARGET.points_m)
+
+
+def test_a_folder_played_on_a_clock_then_its_last_frame_ages(frames_dir):
+    src = FolderSource(frames_dir, fps=10.0)
+    got = [src.latest(t) for t in (5.0, 5.05, 5.15, 5.31, 9.0)]
+    assert [f.index for f in got] == [0, 0, 1, 3, 3]
+    assert got[3].image is None and got[3].t_capture_s == pytest.approx(5.3)  # the corrupt one: no image, no raise
