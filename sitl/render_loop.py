@@ -71,7 +71,7 @@ class ImageFlight:
 def fly_on_images(cfg: Config, autopilot: str, start=STANDARD_START, *, camera: CameraModel | None = None,
                   target: MarkerTarget | None = None, options: RenderOptions = RenderOptions(),
                   rate_hz: float = 30.0, latency_s: float = 0.1, corner_noise_px: float = 0.0,
-                  compensate: bool = True, duration_s: float = 30.0, confirm_s: float = 2.0, seed: int = 0,
+                  compensate: bool = True, translate: bool = True, duration_s: float = 30.0, confirm_s: float = 2.0, seed: int = 0,
                   camera_stop_at_s: float | None = None, extra_markers: tuple = (),
                   **vehicle_overrides) -> ImageFlight:
     """Take off at (N, E) to -D, servo on rendered images for up to duration_s, hand back.
@@ -80,7 +80,7 @@ def fly_on_images(cfg: Config, autopilot: str, start=STANDARD_START, *, camera: 
     v = SimVehicle(autopilot, seed=seed, start_pos_ned_m=(start[0], start[1], 0.0), **vehicle_overrides)
     bearings = rendered_camera(cfg, lambda: v.truth, camera=camera, target=target, options=options, rate_hz=rate_hz,
                                latency_s=latency_s, extra_markers=extra_markers, seed=seed,
-                               corner_noise_px=corner_noise_px, compensate=compensate)
+                               corner_noise_px=corner_noise_px, compensate=compensate, translate=translate)
     frames = bearings.frames
     transport = MemoryTransport(v.receive)
     link = PymavlinkLink(transport, vel_max_age_s=cfg.safety.telemetry_timeout_s)

@@ -9,7 +9,9 @@ time: time.monotonic). The attitude at capture time is interpolated (slerp) from
 telemetry seen so far, the bearings are rotated into NED with it (p_ned = R(q_capture) p_cam)
 and back into the body frame of now with the newest attitude (p_now = R(q_now)^T p_ned). So
 a rotation during the 50-200 ms a camera pipeline takes does not become a pose error; the
-translation during that time (a few mm at servo speeds) is not compensated.
+translation during that time is removed too: the velocity from telemetry integrated since
+capture shifts each point by its range (from the camera position that the target's known
+geometry gives), p_now ~ r_i p_i - displacement.
 
 Clocks: telemetry samples carry the vehicle time t_s and the arrival t_host_s; the attitude
 history is kept on the driving clock as t_s + offset, offset = the lowest (t_host_s - t_s)
@@ -30,6 +32,7 @@ import numpy as np
 from offboard.frames import quat_to_rot
 from offboard.vision.camera import CameraModel
 from offboard.vision.detect import MarkerTarget, TargetLocator, TargetView, tracking_roi
+from offboard.vision.teach import solve_position
 
 
 @dataclass(frozen=True)
@@ -64,7 +67,8 @@ def slerp(q0, q1, s: float):
 
 
 class AttitudeHistory:
-    """Attitude samples (driving-clock time, q) for interpolation at capture times."""
+    """Attitude (and velocity) samples on the driving clock, for interpolation at capture
+    times and the displacement since."""
 
     def __init__(self, span_s: float = 1.0):
         self.span_s = span_s
@@ -88,7 +92,9 @@ class AttitudeHistory:
                 self._buf.clear()
             else:
                 return tt
-        self._buf.append((tt, tuple(q)))
+        v = getattr(obs, "vel_ned_m_s", None)
+        v = tuple(v) if v is not None and len(v) == 3 and all(math.isfinite(c) for c in v) else None
+        self._buf.append((tt, tuple(q), v))
         while len(self._buf) > 2 and self._buf[0][0] < tt - self.span_s:
             self._buf.popleft()
         return tt
@@ -109,6 +115,24 @@ class AttitudeHistory:
             prev = cur
         return self._buf[-1][1]
 
+    def displacement(self, t0_s: float, t1_s: float) -> np.ndarray | None:
+        """NED displacement (m) from t0_s to t1_s: the velocity samples held until the next
+        one, integrated; None when a sample in the span has no velocity."""
+        d = np.zeros(3)
+        buf = self._buf
+        if not buf or t1_s <= t0_s:
+            return d
+        for k, (t, _, v) in enumerate(buf):
+            t_next = buf[k + 1][0] if k + 1 < len(buf) else t1_s
+            a, b = max(t, t0_s), min(t_next, t1_s)
+            if k == 0 and t0_s < t:
+                a = t0_s  # before the oldest sample: hold it backwards
+            if b > a:
+                if v is None:
+                    return None
+                d += (b - a) * np.asarray(v)
+        return d
+
 
 def _rot(q) -> np.ndarray:
     return np.array(quat_to_rot(q), dtype=float).reshape(3, 3)
@@ -125,13 +149,16 @@ class ImageBearings:
     camera's latency (default 0.4 s: 0.1 s latency + 0.3 s of coasting).
     compensate: rotate by the attitude change since capture (False: use the frame as is).
     corner_noise_px: extra Gaussian noise on detected corners (tests; 0 in use). seed: its seed.
+    translate: also remove the translation since capture (velocity from telemetry integrated,
+    ranges from the target's known geometry: p_now ~ r_i p_i - displacement).
     track: search the next frame only around where the whole target was (about 3x faster);
     the whole frame is searched whenever that finds less than every target marker.
     """
 
     def __init__(self, camera: CameraModel, target: MarkerTarget | None = None, frames: FrameSource | None = None,
                  *, detector=None, max_age_s: float = 0.4, compensate: bool = True,
-                 corner_noise_px: float = 0.0, seed: int = 0, history_s: float = 1.0, track: bool = True):
+                 corner_noise_px: float = 0.0, seed: int = 0, history_s: float = 1.0, track: bool = True,
+                 translate: bool = True):
         self.camera = camera
         self.target = target or MarkerTarget()
         self.frames = frames
@@ -152,6 +179,8 @@ class ImageBearings:
         self.frames_lost = 0
         self.errors = 0
         self.track = track
+        self.translate = translate
+        self._ranges: np.ndarray | None = None
         self._roi = None
         self.full_searches = 0
 
@@ -179,7 +208,16 @@ class ImageBearings:
             return None
         if self._t_seen != self._t_capture:
             self.ticks_coasted += 1
-        b = self._cam_body if not self.compensate else self._ned @ _rot(obs.q_wxyz)  # rows: R^T p
+        if not self.compensate:
+            b = self._cam_body
+        else:
+            ned = self._ned
+            if self.translate and self._ranges is not None:
+                d = self.history.displacement(self._t_seen, now)
+                if d is not None and d.any():
+                    P = self._ranges[:, None] * ned - d
+                    ned = P / np.linalg.norm(P, axis=1, keepdims=True)
+            b = ned @ _rot(obs.q_wxyz)  # rows: R^T p
         return tuple((float(r[0]), float(r[1]), float(r[2])) for r in b)
 
     def _new_frame(self, frame: Frame) -> None:
@@ -196,6 +234,13 @@ class ImageBearings:
         self._t_seen = frame.t_capture_s
         self._cam_body = view.bearings_frd
         self._ned = view.bearings_frd @ _rot(q_c).T
+        self._ranges = None
+        if self.translate and len(self.target.points_m) >= 2:
+            try:  # ranges at capture from the target's geometry (least-squares camera position)
+                c, _ = solve_position(self.target.points_m, self._ned)
+                self._ranges = np.linalg.norm(np.asarray(self.target.points_m, dtype=float) - c, axis=1)
+            except (ValueError, np.linalg.LinAlgError):
+                self._ranges = None
 
     def locate(self, image) -> TargetView:
         """Detection (in the tracking window, else the whole frame) and the partial-visibility

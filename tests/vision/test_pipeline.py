@@ -121,3 +121,38 @@ def test_tracking_window_gives_the_same_bearings_as_the_whole_frame():
     far = r.render((1.0, -0.7, -2.0), (1.0, 0, 0, 0))
     v = tracked.locate(far)
     assert v.bearings_frd is not None and all(v.measured) and tracked.full_searches == n + 1
+
+
+def _translating(translate, v_ned=(0.6, -0.4, 0.2), latency_s=0.15):
+    r = target_renderer(CAM, TARGET)
+    q = euler_to_quat(0.03, -0.02, 0.4)
+    pos = lambda t: tuple(p0 + v * t for p0, v in zip((0.1, -0.1, -2.4), v_ned))  # noqa: E731
+    now = {"t": 0.0}
+    frames = RenderedFrames(r, lambda: SimpleNamespace(pos_ned_m=pos(now["t"]), q_wxyz=q), 30.0, latency_s)
+    ib = ImageBearings(CAM, TARGET, frames, translate=translate)
+    worst = 0.0
+    for k in range(100):
+        t = now["t"] = k * 0.01
+        b = ib(SimpleNamespace(t_s=t, t_host_s=t, q_wxyz=q, vel_ned_m_s=v_ned))
+        if t > 0.3:
+            truth = r.true_bearings(target_points_ned(TARGET), pos(t), q)
+            worst = max(worst, max(angle_between(a, c) for a, c in zip(b, truth)) / CAM.pixel_angle_rad)
+    return worst
+
+
+def test_translation_during_the_latency_is_removed_with_the_telemetry_velocity():
+    moved = _translating(True)
+    raw = _translating(False)
+    assert moved < 0.6, moved   # detection noise level
+    assert raw > 10.0        # 0.75 m/s for 150-183 ms at 2.4 m
+
+
+def test_displacement_integrates_the_velocity_samples():
+    h = AttitudeHistory()
+    for k in range(11):
+        h.add(SimpleNamespace(t_s=0.1 * k, q_wxyz=(1.0, 0, 0, 0), t_host_s=None, vel_ned_m_s=(1.0, -2.0, 0.5 * k)))
+    d = h.displacement(0.25, 0.75)
+    assert np.allclose(d[:2], [0.5, -1.0])
+    assert h.displacement(0.3, 0.3).tolist() == [0, 0, 0]
+    h.add(SimpleNamespace(t_s=1.1, q_wxyz=(1.0, 0, 0, 0), t_host_s=None, vel_ned_m_s=None))
+    assert h.displacement(0.9, 1.2) is None
