@@ -51,3 +51,27 @@ def test_latency_compensation_is_what_makes_200_ms_flyable():
     raw = fly_on_images(cfg, "px4", STANDARD_START, compensate=False, **kw)
     assert good.outcome == "converged" and good.final_error_m < 0.05, good.message
     assert raw.outcome != "converged" and raw.final_error_m > 0.1
+
+
+def test_teach_by_showing_then_the_controller_returns_there():
+    """A frame seen at a tilted hover 20 cm off the default goal is taught; flying on images
+    from the standard start with the taught [desired] goes back to where it was taught."""
+    import math
+
+    from offboard.frames import euler_to_quat
+    from offboard.vision.camera import default_camera
+    from offboard.vision.detect import TargetLocator
+    from offboard.vision.teach import teach
+    from sitl.render import target_renderer
+    from sitl.render_loop import target_for
+
+    cfg = load_config(autopilot="ardupilot")
+    shown, q = (0.2, -0.1, -2.1), euler_to_quat(math.radians(4), math.radians(-3), math.radians(25))
+    cam, target = default_camera(), target_for(cfg)
+    b = TargetLocator(cam, target).bearings(target_renderer(cam, target).render(shown, q))
+    taught = teach([type("S", (), {"q_wxyz": q, "bearings_frd": b, "t_s": 0.0})()], cfg.target.points_m)
+    assert math.dist(taught.position_m, shown) < 0.01
+    f = fly_on_images(cfg.replace(desired={"position_m": list(taught.position_m)}), "ardupilot", STANDARD_START,
+                      options=NOISY, corner_noise_px=1.0)
+    assert f.outcome == "converged", f.message
+    assert f.final_error_m < 0.05  # judged against the taught goal, which is within 1 cm of the shown pose
