@@ -17,9 +17,11 @@ PX4_VEHICLE = VehicleParams(
     hover_throttle=0.4759,           # recorded hover_trim; MPC_THR_HOVER says 0.50
     thrust_exponent=0.945,           # 19.5 m/s^2 per unit near hover vs g/h = 20.6
     tau_thrust_s=0.03,
-    setpoint_delay_s=0.02,
-    roll=AxisLoop(kp_1_s=27.15, ki_1_s2=3.615, tau_motor_s=0.0494, acc_max_rad_s2=25.15, k_att_1_s=6.5),
-    pitch=AxisLoop(kp_1_s=18.48, ki_1_s2=6.953, tau_motor_s=0.0355, acc_max_rad_s2=16.47, k_att_1_s=6.5),
+    setpoint_delay_s=0.0100,
+    roll=AxisLoop(kp_1_s=14.58, ki_1_s2=20.72, kd=0.02288, tau_motor_s=0.0308, input_tc_s=0.005142,
+                  acc_max_rad_s2=25.15, k_att_1_s=6.5),
+    pitch=AxisLoop(kp_1_s=13.57, ki_1_s2=14.84, kd=0.01294, tau_motor_s=0.03076, input_tc_s=0.004111,
+                   acc_max_rad_s2=16.47, k_att_1_s=6.5),
     yaw=AxisLoop(kp_1_s=2.253, ki_1_s2=0.9353, tau_motor_s=0.0847, acc_max_rad_s2=3.576, k_att_1_s=2.8),
     gyro_noise_std_rad_s=(0.0989, 0.0369, 0.0147),   # ATTITUDE rates at hover
     accel_noise_std_m_s2=(0.328, 1.155, 0.978),      # HIGHRES_IMU at hover
@@ -32,9 +34,11 @@ ARDUPILOT_VEHICLE = VehicleParams(
     hover_throttle=0.3651,           # recorded hover_trim; MOT_THST_HOVER says 0.39
     thrust_exponent=0.976,           # 26.2 m/s^2 per unit near hover vs g/h = 26.9
     tau_thrust_s=0.02,
-    setpoint_delay_s=0.015,
-    roll=AxisLoop(kp_1_s=53.86, tau_motor_s=0.0035, acc_max_rad_s2=104.8, k_att_1_s=2.489, slew_rad_s2=35.94),
-    pitch=AxisLoop(kp_1_s=50.63, tau_motor_s=0.0042, acc_max_rad_s2=103.8, k_att_1_s=2.258, slew_rad_s2=31.14),
+    setpoint_delay_s=0.0020,
+    roll=AxisLoop(kp_1_s=76.67, ki_1_s2=3.565, tau_motor_s=0.009765, input_tc_s=0.02492, slew_rad_s2=16.41,
+                  acc_max_rad_s2=104.8, k_att_1_s=2.489),
+    pitch=AxisLoop(kp_1_s=114.2, ki_1_s2=0.01917, tau_motor_s=0.01564, input_tc_s=0.03225, slew_rad_s2=402.0,
+                   acc_max_rad_s2=103.8, k_att_1_s=2.258),
     yaw=AxisLoop(kp_1_s=5.523, tau_motor_s=0.0314, acc_max_rad_s2=17.46, k_att_1_s=2.330, slew_rad_s2=2.947),
     gyro_noise_std_rad_s=(0.0009, 0.0019, 0.0004),
     accel_noise_std_m_s2=(0.0008, 0.0006, 0.0027),

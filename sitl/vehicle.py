@@ -6,7 +6,7 @@ random state, no numpy) because `step` runs at 1 kHz and must cost only a few mi
 top of the RK4 body.
 
 Inner loop (what both autopilots run under every mode):
-  setpoint --(input shaping: rate slew limit)--> rate_ff
+  setpoint --(input shaping: first-order time constant, then rate slew limit)--> rate_ff
   [attitude mode] rate_cmd = rate_ff + K_att * attitude error (target integrated from rate_ff,
                   as ArduPilot integrates body-rate requests; or set by a position controller)
   [rate mode]     rate_cmd = rate_ff (PX4 offboard body rates)
@@ -38,6 +38,8 @@ class AxisLoop:
     k_att_1_s: attitude-error gain (rad/s per rad) used in attitude mode.
     acc_max_rad_s2: authority (torque limit / inertia). tau_motor_s: torque lag.
     slew_rad_s2: input shaping of the rate request (inf = none; ArduPilot's ATC_ACCEL_x_MAX).
+    input_tc_s: first-order time constant of the rate request before the slew limit (0 = none;
+    ArduPilot's input_shaping_ang_vel time constant; PX4 offboard rates have none).
     """
 
     kp_1_s: float = 20.0
@@ -47,6 +49,7 @@ class AxisLoop:
     acc_max_rad_s2: float = 40.0
     tau_motor_s: float = 0.02
     slew_rad_s2: float = math.inf
+    input_tc_s: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -122,6 +125,8 @@ class Vehicle:
         self._amax = [a.acc_max_rad_s2 for a in ax]
         self._alpha_m = [PHYSICS_DT_S / (a.tau_motor_s + PHYSICS_DT_S) for a in ax]
         self._slew = [a.slew_rad_s2 * PHYSICS_DT_S for a in ax]
+        # exact discretisation of 1 / (tc s + 1) at 1 kHz (Euler would lose ~0.5 ms of lag)
+        self._alpha_in = [1.0 - math.exp(-PHYSICS_DT_S / a.input_tc_s) if a.input_tc_s > 0 else 1.0 for a in ax]
         self._inertia = params.body.inertia_kg_m2
         self._alpha_t = PHYSICS_DT_S / (params.tau_thrust_s + PHYSICS_DT_S)
         # state of the inner loop
@@ -229,13 +234,14 @@ class Vehicle:
             ff = self.rate_ff
             sp = self.rate_sp
             s0, s1, s2 = self._slew
+            g0, g1, g2 = self._alpha_in
             f0, f1, f2 = ff
-            d = sp[0] - f0
-            f0 = sp[0] if -s0 <= d <= s0 else (f0 + s0 if d > 0 else f0 - s0)
-            d = sp[1] - f1
-            f1 = sp[1] if -s1 <= d <= s1 else (f1 + s1 if d > 0 else f1 - s1)
-            d = sp[2] - f2
-            f2 = sp[2] if -s2 <= d <= s2 else (f2 + s2 if d > 0 else f2 - s2)
+            d = (sp[0] - f0) * g0
+            f0 += d if -s0 <= d <= s0 else (s0 if d > 0 else -s0)
+            d = (sp[1] - f1) * g1
+            f1 += d if -s1 <= d <= s1 else (s1 if d > 0 else -s1)
+            d = (sp[2] - f2) * g2
+            f2 += d if -s2 <= d <= s2 else (s2 if d > 0 else -s2)
             ff[0], ff[1], ff[2] = f0, f1, f2
             if self.attitude_mode:
                 w, qx, qy, qz = x[6], x[7], x[8], x[9]

@@ -17,7 +17,10 @@ from sitl import calibration as cal
 from sitl.vehicle import AxisLoop, PHYSICS_DT_S, Vehicle, VehicleParams
 
 
-def step_metrics(vp: VehicleParams, axis: int, amp: float, secs: float, attitude: bool) -> dict:
+def step_series(vp: VehicleParams, axis: int, amp: float, secs: float,
+                attitude: bool) -> tuple[list[float], list[float]]:
+    """True body rate (rad/s) every 4 ms (the ATTITUDE rate of the recordings) from 0.3 s of
+    hover through a step of `amp` on `axis` lasting `secs` and 0.3 s after; t = 0 at the step."""
     v = Vehicle(vp, pos_ned_m=(0.0, 0.0, -10.0))
     v.on_ground = False
     v.ground_d_m = 0.0
@@ -39,6 +42,11 @@ def step_metrics(vp: VehicleParams, axis: int, amp: float, secs: float, attitude
             ys.append(v.body.x[10 + axis])
         if i == int(secs / PHYSICS_DT_S):
             setter((0.0, 0.0, 0.0), v.hover_true)
+    return ts, ys
+
+
+def series_metrics(ts: list[float], ys: list[float], axis: int, amp: float, secs: float) -> dict:
+    """t50/t90/overshoot/reached of a step series as sitl.calibration.rate_step defines them."""
     ys = cal._smooth(ts, ys)
     tail = 0.25 if axis == 2 else 0.0
     w = [(t, y / amp) for t, y in zip(ts, ys) if t <= secs + tail]
@@ -46,6 +54,11 @@ def step_metrics(vp: VehicleParams, axis: int, amp: float, secs: float, attitude
     inside = [y for t, y in w if t <= secs]
     return {"t50_s": cal._crossing(wt, wy, 0.5), "t90_s": cal._crossing(wt, wy, 0.9),
             "overshoot": max(wy) - 1.0, "reached": max(inside)}
+
+
+def step_metrics(vp: VehicleParams, axis: int, amp: float, secs: float, attitude: bool) -> dict:
+    ts, ys = step_series(vp, axis, amp, secs, attitude)
+    return series_metrics(ts, ys, axis, amp, secs)
 
 
 def nelder_mead(f, x0, step=0.3, iters=150):
