@@ -216,6 +216,7 @@ def simulate(autopilot: str, seed: int = 0, rec: dict | None = None, **overrides
             typ = m.get_type()
             if typ == "LOCAL_POSITION_NED":
                 state["vz"] = m.vz
+                state["lpn"] = True
             if record and typ in keep:
                 d = m.to_dict()
                 d["t_s"] = round(sim.t_s - t_off[0], 4)
@@ -234,6 +235,8 @@ def simulate(autopilot: str, seed: int = 0, rec: dict | None = None, **overrides
                     (mav.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, 10000),
                     (mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 20000)):
         cmd(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mid, us)
+    while not state.get("lpn") and sim.t_s < 120.0:   # an autopilot whose EKF has no origin yet
+        run(0.1)
     if autopilot == "px4":
         cmd(mav.MAV_CMD_DO_SET_MODE, 1, 4, 3)
         cmd(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)

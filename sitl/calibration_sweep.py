@@ -149,6 +149,7 @@ def fly_sweep(autopilot: str, seed: int = 0, events: list[dict] | None = None,
                         att.append([round(sim.t_s - st["t0"], 6), *st["att"]])
                 elif typ == "LOCAL_POSITION_NED":
                     st["vz"] = m.vz
+                    st["lpn"] = True
 
     def cmd(c: int, *p: float) -> None:
         sim.receive(mav.MAVLink_command_long_message(1, 1, c, 0, *(list(p) + [0.0] * (7 - len(p)))).pack(gcs))
@@ -163,6 +164,8 @@ def fly_sweep(autopilot: str, seed: int = 0, events: list[dict] | None = None,
 
     cmd(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_ATTITUDE, 4000)
     cmd(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 20000)
+    while "lpn" not in st and sim.t_s < 120.0:     # an autopilot whose EKF has no origin yet
+        run(0.1, False)
     if autopilot == "px4":
         cmd(mav.MAV_CMD_DO_SET_MODE, 1, 4, 3)
         cmd(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)
@@ -176,7 +179,7 @@ def fly_sweep(autopilot: str, seed: int = 0, events: list[dict] | None = None,
     hover = sim.params["MPC_THR_HOVER" if autopilot == "px4" else "MOT_THST_HOVER"]
     for _ in range(150):
         sp((0.0, 0.0, 0.0), hover, False)
-    cmd(mav.MAV_CMD_DO_SET_MODE, 1, 6) if autopilot == "px4" else cmd(mav.MAV_CMD_DO_SET_MODE, 1, 20)
+    cmd(mav.MAV_CMD_DO_SET_MODE, 1, 6 if autopilot == "px4" else 20)   # OFFBOARD / GUIDED_NOGPS
     integ = [0.0]
 
     def level(extra_axis: int = -1, extra: float = 0.0, record: bool = False) -> None:
@@ -213,3 +216,22 @@ def table(rows_by_flavour: dict[str, list[dict]]) -> str:
                          f"{r['rec_gain']:.2f} / {r['rec_phase']:.1f} | {r['gain']:.2f} / {r['phase']:.1f} | "
                          f"{r['d_gain']:+.2f} | {r['d_phase']:+.1f} | {'yes' if r['ok'] else 'NO'} |")
     return "\n".join(lines)
+
+
+def oscillation(t_s: list[float], y: list[float], f_lo_hz: float = 0.3,
+                f_hi_hz: float = 5.0) -> tuple[float, float]:
+    """Dominant oscillation of a signal (e.g. a body rate, rad/s) sampled at times t_s (s):
+    (frequency of the largest Hann-windowed spectral peak in [f_lo, f_hi] Hz, amplitude of the
+    signal band-passed to 0.7..1.3 x that frequency, as sqrt(2) x its RMS: the sine amplitude).
+    Resampled to 100 Hz first, mean removed. Used alike on a flight log and on a SITL flight."""
+    t = np.asarray(t_s, dtype=float)
+    tt = np.arange(t[0], t[-1], 0.01)
+    yy = np.interp(tt, t, np.asarray(y, dtype=float))
+    yy -= yy.mean()
+    f = np.fft.rfftfreq(len(yy), 0.01)
+    spec = np.abs(np.fft.rfft(yy * np.hanning(len(yy))))
+    band = (f >= f_lo_hz) & (f <= f_hi_hz)
+    fp = float(f[band][np.argmax(spec[band])])
+    full = np.fft.rfft(yy)
+    full[(f < 0.7 * fp) | (f > 1.3 * fp)] = 0.0
+    return fp, float(math.sqrt(2.0) * np.fft.irfft(full, len(yy)).std())

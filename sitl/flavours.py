@@ -1,8 +1,12 @@
 """Calibrated defaults of the two autopilot flavours.
 
-The inner-loop constants were fitted to sitl/data/sysid/*.json.gz with tools/calibrate_fit.py
-and are checked by tools/calibrate.py and tests/sitl/test_calibration.py. The thrust exponent
-comes from the recorded +-0.08 thrust steps: secant gain ~= p g / h_true.
+Roll and pitch (setpoint delay, PID, motor lag, input time constant, slew) were fitted to the
+recorded sine sweeps AND rate steps together (sitl/data/sysid/*-sweep.json.gz and *.json.gz,
+tools/calibrate_fit_sweep.py; method and tables in sitl/CALIBRATION.md) and are checked by
+tools/calibrate_sweep.py + tests/sitl/test_frequency_response.py (gain within 0.1, phase within
+5 deg, 0.5-6 Hz) and tools/calibrate.py + tests/sitl/test_calibration.py (step figures). Yaw,
+thrust and noise are the step fit's (tools/calibrate_fit.py). The thrust exponent comes from the
+recorded +-0.08 thrust steps: secant gain ~= p g / h_true.
 """
 
 from __future__ import annotations
@@ -17,6 +21,9 @@ PX4_VEHICLE = VehicleParams(
     hover_throttle=0.4759,           # recorded hover_trim; MPC_THR_HOVER says 0.50
     thrust_exponent=0.945,           # 19.5 m/s^2 per unit near hover vs g/h = 20.6
     tau_thrust_s=0.03,
+    # ~95 ms of phase delay at 0.5-2 Hz, roll = pitch, no resonance: 10 ms of link + a PI loop
+    # on a 31 ms motor lag with a 4-5 ms input filter; the integrator gives the 1.03-1.09 gain
+    # below 1 Hz that the steps' 15-34 % overshoot needs (the real gyro noise adds ~0.1 to it)
     setpoint_delay_s=0.0100,
     roll=AxisLoop(kp_1_s=14.58, ki_1_s2=20.72, kd=0.02288, tau_motor_s=0.0308, input_tc_s=0.005142,
                   acc_max_rad_s2=25.15, k_att_1_s=6.5),
@@ -34,6 +41,9 @@ ARDUPILOT_VEHICLE = VehicleParams(
     hover_throttle=0.3651,           # recorded hover_trim; MOT_THST_HOVER says 0.39
     thrust_exponent=0.976,           # 26.2 m/s^2 per unit near hover vs g/h = 26.9
     tau_thrust_s=0.02,
+    # ~45 ms: ArduPilot's input shaping (a 25-32 ms time constant, roll also its 16 rad/s^2
+    # acceleration limit; ATC_ACCEL_R_MAX defaults to 19) in front of a fast rate loop; k_att
+    # kept from the step fit (it also serves the flavour's own angle modes)
     setpoint_delay_s=0.0020,
     roll=AxisLoop(kp_1_s=76.67, ki_1_s2=3.565, tau_motor_s=0.009765, input_tc_s=0.02492, slew_rad_s2=16.41,
                   acc_max_rad_s2=104.8, k_att_1_s=2.489),

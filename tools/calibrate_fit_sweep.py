@@ -76,7 +76,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--step-margin", type=float, default=0.75,
                     help="aim the step figures at this fraction of their tolerance (the recorded "
                          "PX4 roll figures are single noisy draws; seeds spread ~+-0.25 tol)")
-    ap.add_argument("--freq-margin", type=float, default=0.8, help="the same for gain and phase")
+    ap.add_argument("--freq-margin", type=float, default=0.8, help="the same for the phase")
+    ap.add_argument("--gain-margin", type=float, default=0.8,
+                    help="the same for the gain: tight, because a client that feeds the measured rate "
+                         "back (the lead mapping) sees 1 - H, which a gain of 1.09 instead of 1.04 at "
+                         "1 Hz changes a lot")
     ap.add_argument("--no-steps", action="store_true", help="fit the sweep only")
     args = ap.parse_args(argv)
     name = args.autopilot
@@ -100,8 +104,8 @@ def main(argv: list[str] | None = None) -> int:
             kw[axname] = replace(getattr(base, axname), **dict(zip(names, v[1 + i * len(names):])))
         return replace(base, **kw)
 
-    def terms(vp: VehicleParams, fm: float = args.freq_margin,
-              sm: float = args.step_margin) -> list[tuple[str, float]]:
+    def terms(vp: VehicleParams, fm: float = args.freq_margin, sm: float = args.step_margin,
+              gm: float = args.gain_margin) -> list[tuple[str, float]]:
         """(name, error / (tolerance x margin)) of every figure."""
         out = []
         for axname, axis, ev, t, f, g, ph in targets:
@@ -109,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
             h = response(a, vp.setpoint_delay_s + STRUCTURAL_DELAY_S[name], f, attitude)
             mph = np.degrees(np.unwrap(np.angle(h)))
             for fi, gi, pi, hi, mi in zip(f, g, ph, np.abs(h), mph):
-                out.append((f"{axname} {fi:g} Hz gain", (hi - gi) / cs.GAIN_TOL / fm))
+                out.append((f"{axname} {fi:g} Hz gain", (hi - gi) / cs.GAIN_TOL / gm))
                 out.append((f"{axname} {fi:g} Hz phase", ((mi - pi + 180) % 360 - 180) / cs.PHASE_TOL_DEG / fm))
             if args.no_steps:
                 continue
@@ -150,7 +154,7 @@ def main(argv: list[str] | None = None) -> int:
     for axname, *_ in targets:
         a = getattr(vp, axname)
         print(f"{axname}=AxisLoop(" + ", ".join(f"{k}={getattr(a, k):.4g}" for k in names) + ", ...)")
-    for k, e in terms(vp, 1.0, 1.0):
+    for k, e in terms(vp, 1.0, 1.0, 1.0):
         print(f"  {k:28s} {e:+6.2f} x tol {'' if abs(e) <= 1 else ' OUT'}")
     return 0
 
