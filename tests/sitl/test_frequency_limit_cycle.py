@@ -8,6 +8,13 @@ Figures of the real flight, by sitl.calibration_sweep.oscillation on the log's m
 over 5 s windows after engagement (python tools/calibrate_limit_cycle.py --log
 ../shared/logs/closed-loop/px4-1.18-sih-truthcam.flight.jsonl.xz): peak 1.2 Hz in every window
 from 5 to 45 s; roll band amplitude 0.14-0.39 rad/s, pitch 0.06-0.13; estimate error 0.13-0.21 m.
+
+What the recalibrated flavour does (seed 0; seeds 1 and 2 alike): the same 1.2 Hz in every
+window, never below 5 cm (0.06-0.10 m of truth error after 15 s), but a LARGER cycle, mostly in
+pitch: roll 0.6-0.9 rad/s, pitch 1.7-2.0 (bounded by the preset's 2 rad/s rate limit), where the
+real one stayed at 0.15-0.4 in roll. So this test asserts what reproduces (frequency, that it is
+sustained, no settling) and that the cycle is at least as strong as the real one, not its size;
+sitl/CALIBRATION.md says why the size is this sensitive.
 """
 
 import pytest
