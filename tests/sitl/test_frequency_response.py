@@ -22,7 +22,14 @@ README = {
 @pytest.mark.unit
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
 def test_analysis_reproduces_the_recorded_table(autopilot):
-    rows = cs.analyse(cs.load_sweep(autopilot))
+    rec = cs.load_sweep(autopilot)
+    # our client flies the recorded schedule: same excitations, lengths and 0.8 s gaps
+    assert [(e["axis"], e["f_hz"], e["n"]) for e in rec["events"]] == \
+        [(e["axis"], e["f_hz"], e["n"]) for e in cs.schedule()]
+    starts = [e["t_start_s"] for e in rec["events"]]
+    gaps = [b - a - e["n"] / cs.SETPOINT_HZ for a, b, e in zip(starts, starts[1:], rec["events"])]
+    assert all(abs(g - cs.GAP_S) < 0.08 for g in gaps), gaps
+    rows = cs.analyse(rec)
     assert [(r["axis"], r["f_hz"]) for r in rows] == [(a, f) for a in (0, 1) for f in cs.FREQS_HZ]
     for r in rows:
         g, ph = README[(autopilot, r["axis"])][cs.FREQS_HZ.index(r["f_hz"])]
