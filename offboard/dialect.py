@@ -127,6 +127,12 @@ class Dialect:
         """DO_SET_MODE params p1..: (MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main[, sub])."""
         return (float(MAV_MODE_FLAG_CUSTOM_MODE_ENABLED),) + tuple(float(x) for x in self.modes[generic])
 
+    def custom_mode(self, generic: str) -> int:
+        """HEARTBEAT.custom_mode of the generic mode: PX4 (sub << 24) | (main << 16) from its
+        (main, sub) pair, ArduPilot its mode number."""
+        m = self.modes[generic]
+        return (int(m[1]) << 24) | (int(m[0]) << 16) if len(m) == 2 else int(m[0])
+
     def param_type(self, name: str) -> int:
         """The MAV_PARAM_TYPE this autopilot stores `name` as (when it has not told us yet)."""
         return PARAM_TYPE_INT32 if name in self.int_params else PARAM_TYPE_REAL32

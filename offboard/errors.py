@@ -18,11 +18,22 @@ class LinkError(OffboardError, RuntimeError):
 
 
 class OffboardRejected(LinkError):
-    """The autopilot refused a command; carries the MAV_RESULT code."""
+    """The autopilot refused a command (or never answered) where the caller must stop;
+    carries the request's `offboard.link.results.Result` (an int: the MAV_RESULT code, or the
+    link's own negative TIMEOUT / NO_VEHICLE / SUPERSEDED)."""
 
     def __init__(self, message: str, result: int | None = None):
         super().__init__(message)
         self.result = result
+
+
+class ParamNotApplied(LinkError):
+    """A safety parameter (the offboard-loss timeout, ArduPilot GUID_OPTIONS) was not applied:
+    refused, a type mismatch, or the read-back differs. `name` is the parameter."""
+
+    def __init__(self, message: str, name: str = ""):
+        super().__init__(message)
+        self.name = name
 
 
 class LogError(OffboardError, ValueError):

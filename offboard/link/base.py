@@ -13,29 +13,36 @@ Mode names are generic (`GENERIC_MODES`); each link maps them to its autopilot's
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
-from offboard.types import Command, Observation
+from offboard.errors import OffboardRejected
+from offboard.link.results import Result
+from offboard.types import Command, Observation, TruthSample
 
-# generic mode -> what it means
+if TYPE_CHECKING:
+    from offboard.dialect import Dialect
+
+# generic mode -> what it means (offboard/dialect.py maps each to every autopilot's own mode)
 GENERIC_MODES = {
     "offboard": "external rate setpoints are flown (PX4 OFFBOARD, ArduPilot GUIDED_NOGPS)",
-    "hold": "the autopilot holds position on its own (PX4 AUTO.LOITER, ArduPilot LOITER)",
+    "hold": "the autopilot holds position with no pilot (PX4 AUTO.LOITER, ArduPilot GUIDED)",
+    "brake": "stop now and hold (ArduPilot BRAKE; PX4 AUTO.LOITER)",
+    "loiter": "the pilot-stick position hold (PX4 AUTO.LOITER, ArduPilot LOITER: descends without RC)",
     "takeoff": "the mode the autopilot's own takeoff is commanded from (PX4 AUTO.LOITER, ArduPilot GUIDED)",
     "land": "the autopilot lands (PX4 AUTO.LAND, ArduPilot LAND)",
     "rtl": "return to launch (PX4 AUTO.RTL, ArduPilot RTL)",
+    "pilot": "the manual mode a pilot takes over in (PX4 POSCTL, ArduPilot ALT_HOLD)",
 }
 
-# MAV_RESULT
-RESULT_ACCEPTED = 0
-RESULT_TEMPORARILY_REJECTED = 1
-RESULT_DENIED = 2
-RESULT_UNSUPPORTED = 3
-RESULT_FAILED = 4
-RESULT_IN_PROGRESS = 5
-RESULT_NAMES = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "UNSUPPORTED",
-                4: "FAILED", 5: "IN_PROGRESS", 6: "CANCELLED", -1: "TIMEOUT"}
-RESULT_TIMEOUT = -1  # no answer within the handle's timeout (ours, not MAV_RESULT)
+# the old int constants, kept as the enum's members (old imports keep working)
+RESULT_ACCEPTED = Result.ACCEPTED
+RESULT_TEMPORARILY_REJECTED = Result.TEMPORARILY_REJECTED
+RESULT_DENIED = Result.DENIED
+RESULT_UNSUPPORTED = Result.UNSUPPORTED
+RESULT_FAILED = Result.FAILED
+RESULT_IN_PROGRESS = Result.IN_PROGRESS
+RESULT_TIMEOUT = Result.TIMEOUT
+RESULT_NAMES = {r.value: r.name for r in Result}
 
 
 @dataclass(frozen=True, slots=True)
@@ -50,12 +57,14 @@ class VehicleInfo:
 
 @dataclass(slots=True)
 class Pending:
-    """An outstanding request. `result` is a MAV_RESULT (or RESULT_TIMEOUT) once answered."""
+    """An outstanding request. `result` is a `Result` once answered (the autopilot's
+    MAV_RESULT, or the link's own TIMEOUT / NO_VEHICLE / SUPERSEDED). sent_s and timeout_s are
+    on the driving clock (host time)."""
 
     what: str
     sent_s: float
     timeout_s: float = 1.5
-    result: int | None = None
+    result: Result | None = None
     message: str = ""
 
     @property
@@ -64,11 +73,37 @@ class Pending:
 
     @property
     def ok(self) -> bool:
-        return self.result == RESULT_ACCEPTED
+        return self.result == Result.ACCEPTED
+
+    def resolve(self, result: int, message: str = "") -> None:
+        """Set the answer once (later answers to a done request are ignored)."""
+        if self.result is None:
+            self.result = result if isinstance(result, Result) else Result.from_mav(result)
+            if message:
+                self.message = message
+
+    def expire(self, now_s: float, message: str) -> bool:
+        """TIMEOUT if unanswered past timeout_s (host time); True when it just expired."""
+        if self.result is None and now_s - self.sent_s > self.timeout_s:
+            self.result, self.message = Result.TIMEOUT, message
+            return True
+        return False
+
+    def raise_unless_ok(self) -> "Pending":
+        """For a caller that must stop when the request failed: OffboardRejected(result)."""
+        if self.result is not None and self.result != Result.ACCEPTED:
+            raise OffboardRejected(self.describe(), self.result)
+        return self
 
     def describe(self) -> str:
-        r = "pending" if self.result is None else RESULT_NAMES.get(self.result, str(self.result))
+        r = "pending" if self.result is None else (self.result.name if isinstance(self.result, Result)
+                                                   else RESULT_NAMES.get(self.result, str(self.result)))
         return f"{self.what}: {r}" + (f" ({self.message})" if self.message else "")
+
+
+def refused(what: str, now_s: float, result: Result, message: str) -> Pending:
+    """A request answered at once by the link itself (nothing was sent)."""
+    return Pending(what, now_s, 0.0, result, message)
 
 
 @dataclass(slots=True)
@@ -81,6 +116,10 @@ class LinkStats:
     samples_dropped: int = 0      # telemetry with non-finite / out-of-range fields, dropped
     setpoints_sent: int = 0
     setpoints_refused: int = 0    # non-finite or out-of-envelope commands that were NOT sent
+    foreign: int = 0              # messages from another system than the identified autopilot
+    unsigned: int = 0             # packets refused because signing is required and they were not
+    truth_samples: int = 0        # ground-truth samples decoded (SITL only)
+    imu_samples: int = 0          # specific-force samples decoded
     by_type: dict[str, int] = field(default_factory=dict)
 
 
@@ -91,6 +130,10 @@ class VehicleLink(Protocol):
     `last_rx_s` going stale."""
 
     info: VehicleInfo | None      # set once the autopilot's HEARTBEAT was seen
+    dialect: "Dialect | None"     # set with info: the identified autopilot's wire conventions
+    rc_present: bool              # RC_CHANNELS seen with rssi / chancount > 0 (False by default)
+    truth: TruthSample | None     # newest simulator ground truth, local NED (SITL only)
+    warnings: list[str]           # things said once (another system on the wire, ...)
     stats: LinkStats
 
     def poll(self, now_s: float) -> list[Observation]:

@@ -65,10 +65,16 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from offboard.errors import LinkError
 from offboard.link.base import (RESULT_ACCEPTED, RESULT_DENIED, RESULT_FAILED, RESULT_TEMPORARILY_REJECTED,
                                 RESULT_TIMEOUT, RESULT_UNSUPPORTED, LinkStats, Pending, VehicleInfo)
-from offboard.link.pymavlink_link import (AP_COPTER_MODES, HOVER_PARAM, MAV_AUTOPILOT_ARDUPILOTMEGA,
-                                          MAV_AUTOPILOT_INVALID, MAV_AUTOPILOT_PX4, MAV_MODE_FLAG_SAFETY_ARMED,
-                                          MAV_TYPE_ONBOARD_CONTROLLER, PX4_GENERIC_NAMES, offboard_param_checks,
-                                          px4_mode_name)
+from offboard.dialect import (AP_COPTER_MODES, MAV_AUTOPILOT_ARDUPILOTMEGA, MAV_AUTOPILOT_INVALID,
+                              MAV_AUTOPILOT_PX4, MAV_MODE_FLAG_SAFETY_ARMED, PX4, by_name, px4_mode_name)
+from offboard.link.identity import MAV_TYPE_ONBOARD_CONTROLLER
+
+HOVER_PARAM = {"px4": "MPC_THR_HOVER", "ardupilot": "MOT_THST_HOVER"}
+PX4_GENERIC_NAMES = PX4.mode_names
+
+
+def offboard_param_checks(autopilot: str, loss_timeout_s: float) -> dict:
+    return {c.name: (c.is_ok, c.fixed) for c in by_name(autopilot).offboard_param_checks(loss_timeout_s)}
 from offboard.link.transport import Transport
 from offboard.safety.watchdog import observation_problem
 from offboard.types import Command, Observation

@@ -1,14 +1,15 @@
 """PX4 and ArduPilot over raw MAVLink (pymavlink's generated codec), on any Transport.
 
 We are an onboard component (MAV_TYPE_ONBOARD_CONTROLLER, component 191) and speak MAVLink 2.
-The link is non-blocking and clock-agnostic (see base.py). What each autopilot needs
-(AUTOPILOTS.md):
-  PX4: SET_ATTITUDE_TARGET type_mask 128 (rates only), thrust normalised 0..1; modes through
-       DO_SET_MODE with custom main/sub mode; hover thrust MPC_THR_HOVER; takeoff height
+The link is non-blocking and clock-agnostic (base.py: every call takes the driving clock's
+now_s; nothing here reads a clock). What each autopilot needs is its Dialect
+(offboard/dialect.py); the pieces every link shares are identity.py (HEARTBEAT, identify,
+modes, other systems), assembly.py (samples), requests.py (pending requests) and params.py.
+  PX4: SET_ATTITUDE_TARGET type_mask 128 (rates only), thrust normalised 0..1; takeoff height
        MIS_TAKEOFF_ALT then NAV_TAKEOFF with NaN position/altitude.
   ArduCopter: setpoints only act in GUIDED / GUIDED_NOGPS; all three rate bits set together
        (mask 128); thrust means throttle only with GUID_OPTIONS bit 3 (checked, set if clear);
-       SET_MESSAGE_INTERVAL needs p3 = 0; hover thrust MOT_THST_HOVER; NAV_TAKEOFF p7 = height.
+       SET_MESSAGE_INTERVAL needs p3 = 0; NAV_TAKEOFF p7 = height.
 Per-tick methods never raise: bad bytes and bad samples are counted and dropped.
 """
 
@@ -21,85 +22,31 @@ from typing import Callable
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from offboard.link.base import (RESULT_ACCEPTED, RESULT_IN_PROGRESS, RESULT_TIMEOUT, LinkStats,
-                                Pending, VehicleInfo)
+from offboard.dialect import (CMD_COMPONENT_ARM_DISARM, CMD_DO_SET_MODE, CMD_NAV_TAKEOFF,
+                              CMD_SET_MESSAGE_INTERVAL, MAV_AUTOPILOT_INVALID, Dialect)
+from offboard.link import identity
+from offboard.link.assembly import SampleAssembler, euler_to_quat
+from offboard.link.base import LinkStats, Pending, VehicleInfo, refused
+from offboard.link.params import ParamSet, ParamStore, PrepareOffboard, encode_value
+from offboard.link.requests import Requests
+from offboard.link.results import Result
 from offboard.link.transport import Transport
-from offboard.safety.watchdog import observation_problem
 from offboard.types import Command, Observation
 
+__all__ = ["PymavlinkLink", "euler_to_quat", "OUR_COMPONENT_ID"]
+
 OUR_COMPONENT_ID = 191  # MAV_COMP_ID_ONBOARD_COMPUTER
-MAV_TYPE_ONBOARD_CONTROLLER = 18
-MAV_AUTOPILOT_INVALID = 8
-MAV_AUTOPILOT_ARDUPILOTMEGA = 3
-MAV_AUTOPILOT_PX4 = 12
+MAV_TYPE_ONBOARD_CONTROLLER = identity.MAV_TYPE_ONBOARD_CONTROLLER
 MAV_STATE_ACTIVE = 4
-MAV_MODE_FLAG_SAFETY_ARMED = 128
-MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
-
-CMD_DO_SET_MODE = 176
-CMD_COMPONENT_ARM_DISARM = 400
-CMD_NAV_TAKEOFF = 22
-CMD_SET_MESSAGE_INTERVAL = 511
-
 TYPE_MASK_RATES_ONLY = 128  # ATTITUDE_IGNORE: body rates + thrust
 
-# PX4 custom mode: main mode in bits 16..23, sub mode in 24..31
-PX4_MAIN = {1: "MANUAL", 2: "ALTCTL", 3: "POSCTL", 4: "AUTO", 5: "ACRO", 6: "OFFBOARD",
-            7: "STABILIZED", 8: "RATTITUDE"}
-PX4_AUTO_SUB = {1: "READY", 2: "TAKEOFF", 3: "LOITER", 4: "MISSION", 5: "RTL", 6: "LAND",
-                8: "FOLLOW_TARGET", 9: "PRECLAND"}
-PX4_GENERIC = {"offboard": (6, 0), "hold": (4, 3), "takeoff": (4, 3), "land": (4, 6), "rtl": (4, 5)}
-PX4_GENERIC_NAMES = {"offboard": {"OFFBOARD"}, "hold": {"AUTO.LOITER"}, "takeoff": {"AUTO.LOITER", "AUTO.TAKEOFF"},
-                     "land": {"AUTO.LAND"}, "rtl": {"AUTO.RTL"}}
-
-AP_COPTER_MODES = {0: "STABILIZE", 1: "ACRO", 2: "ALT_HOLD", 3: "AUTO", 4: "GUIDED", 5: "LOITER",
-                   6: "RTL", 7: "CIRCLE", 9: "LAND", 11: "DRIFT", 13: "SPORT", 14: "FLIP",
-                   15: "AUTOTUNE", 16: "POSHOLD", 17: "BRAKE", 18: "THROW", 19: "AVOID_ADSB",
-                   20: "GUIDED_NOGPS", 21: "SMART_RTL", 22: "FLOWHOLD", 23: "FOLLOW", 24: "ZIGZAG",
-                   25: "SYSTEMID", 26: "AUTOROTATE", 27: "AUTO_RTL"}
-AP_GENERIC = {"offboard": 20, "hold": 5, "takeoff": 4, "land": 9, "rtl": 6}
-AP_GENERIC_NAMES = {"offboard": {"GUIDED_NOGPS"}, "hold": {"LOITER"}, "takeoff": {"GUIDED"},
-                    "land": {"LAND"}, "rtl": {"RTL"}}
-
-HOVER_PARAM = {"px4": "MPC_THR_HOVER", "ardupilot": "MOT_THST_HOVER"}
-GUID_OPTIONS_THRUST_BIT = 8  # bit 3: SET_ATTITUDE_TARGET thrust is throttle, not climb rate
-
-
-def offboard_param_checks(autopilot: str, loss_timeout_s: float) -> dict:
-    """What prepare_offboard needs of each parameter: name -> (is_ok(value), fixed(value)).
-
-    Both: the offboard-loss timeout (PX4 COM_OF_LOSS_T, ArduPilot GUID_TIMEOUT) at most
-    loss_timeout_s; ArduPilot: GUID_OPTIONS bit 3 (thrust is throttle). Shared by both links."""
-    lim = loss_timeout_s
-    if autopilot == "px4":
-        return {"COM_OF_LOSS_T": (lambda v: 0.0 < v <= lim + 1e-6, lambda v: lim)}
-    return {"GUID_OPTIONS": (lambda v: bool(int(v) & GUID_OPTIONS_THRUST_BIT),
-                             lambda v: float(int(v) | GUID_OPTIONS_THRUST_BIT)),
-            "GUID_TIMEOUT": (lambda v: 0.0 < v <= lim + 1e-6, lambda v: lim)}
-
-# telemetry we ask for, and at what fraction of the setpoint rate
 ATT_QUAT_ID = mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION
 LOCAL_POS_ID = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED
 ATTITUDE_ID = mavlink.MAVLINK_MSG_ID_ATTITUDE
 EXT_SYS_STATE_ID = mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE
-
-
-def px4_mode_name(custom_mode: int) -> str:
-    main = (custom_mode >> 16) & 0xFF
-    sub = (custom_mode >> 24) & 0xFF
-    name = PX4_MAIN.get(main, f"MAIN{main}")
-    if main == 4:
-        name += "." + PX4_AUTO_SUB.get(sub, f"SUB{sub}")
-    return name
-
-
-def euler_to_quat(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
-    """ZYX Euler angles (rad) -> (w, x, y, z), body FRD -> NED."""
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
+HEARTBEAT_ID = mavlink.MAVLINK_MSG_ID_HEARTBEAT
+# until the runtime hands back with dialect.handback_modes: 'hold' keeps meaning ArduPilot LOITER
+_LEGACY_ALIAS = {"ardupilot": {"hold": "loiter"}}
 
 
 class PymavlinkLink:
@@ -108,58 +55,68 @@ class PymavlinkLink:
     vel_max_age_s: an attitude sample is paired with the newest LOCAL_POSITION_NED only if
     their autopilot time stamps differ by less than this; otherwise no observation is made
     (the telemetry watchdog then fires, as it should when velocity stops).
+    autopilot: 'px4' | 'ardupilot' forces that dialect (None: identified from the HEARTBEAT).
+    expected_sysid: accept no other system as the vehicle (None: the first autopilot heard).
     offboard_loss_timeout_s: what prepare_offboard sets COM_OF_LOSS_T / GUID_TIMEOUT to (s).
     heartbeat_hz: HEARTBEAT rate requested with the telemetry (mode changes seen sooner).
     on_rx / on_tx: optional callbacks (now_s, raw bytes) for the flight recorder.
     """
 
     def __init__(self, transport: Transport, *, system_id: int = 1, component_id: int = OUR_COMPONENT_ID,
-                 vel_max_age_s: float = 0.3, autopilot: str | None = None,
+                 vel_max_age_s: float = 0.3, autopilot: str | None = None, expected_sysid: int | None = None,
                  offboard_loss_timeout_s: float = 0.5, heartbeat_hz: float = 10.0,
                  on_rx: Callable[[float, bytes], None] | None = None,
                  on_tx: Callable[[float, bytes], None] | None = None):
         self.transport = transport
         self.mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
         self.mav.robust_parsing = True
-        self.info: VehicleInfo | None = None
         self.stats = LinkStats()
-        self.vel_max_age_s = vel_max_age_s
+        self.ident = identity.Identity(self.stats, autopilot, expected_sysid)
+        self.asm = SampleAssembler(self.stats, vel_max_age_s)
         self.heartbeat_hz = heartbeat_hz
-        self._force_autopilot = autopilot
-        self.on_rx, self.on_tx = on_rx, on_tx
-        self.params: dict[str, float] = {}
-        self.statustext: list[tuple[float, int, str]] = []
-        self._pending_cmd: dict[int, Pending] = {}
-        self._pending_param: dict[str, tuple[Pending, float]] = {}
-        self._prep: tuple[Pending, dict, dict] | None = None
-        self._prep_retry_s = -1e9
         self.offboard_loss_timeout_s = offboard_loss_timeout_s
-        self._custom_mode: int | None = None
-        self._base_mode = 0
-        self._mode_name: str | None = None
+        self.on_rx, self.on_tx = on_rx, on_tx
+        self.store = ParamStore()
+        self.params = self.store.values          # name -> value, as the autopilot reported it
+        self.statustext: list[tuple[float, int, str]] = []
+        self.rc_present = False
+        self.truth = None
+        self.changed_params: dict[str, float] = {}  # name -> value before prepare_offboard
+        self._cmds = Requests()
+        self._param_sets: dict[str, ParamSet] = {}
+        self._prep: PrepareOffboard | None = None
+        self._prep_retry_s = -1e9
         self._last_rx_s: float | None = None
         self._last_hb_s: float | None = None
         self._last_hb_sent_s: float | None = None
         self._t0_s: float | None = None
-        self._vel: tuple[float, tuple[float, float, float], tuple[float, float, float]] | None = None
         self._last_quat_t: float | None = None
-        self._last_sample_t: float | None = None
         self._landed_state: int | None = None
-        self._rate_window: dict[int, list[float]] = {}
+        self._rate_window: dict[int, int] = {}
         self._rates_hz: dict[int, float] = {}
         self._rate_check_s: float | None = None
         self._now_s = 0.0
-        self.last_drop_reason = ""
-        self.changed_params: dict[str, float] = {}  # name -> value before prepare_offboard
 
     # ---------------------------------------------------------------- state views
     @property
+    def info(self) -> VehicleInfo | None:
+        return self.ident.info
+
+    @property
+    def dialect(self) -> Dialect | None:
+        return self.ident.dialect
+
+    @property
+    def warnings(self) -> list[str]:
+        return self.ident.warnings
+
+    @property
     def mode_name(self) -> str | None:
-        return self._mode_name
+        return self.ident.mode_name
 
     @property
     def armed(self) -> bool:
-        return bool(self._base_mode & MAV_MODE_FLAG_SAFETY_ARMED)
+        return self.ident.armed
 
     @property
     def last_rx_s(self) -> float | None:
@@ -170,30 +127,31 @@ class PymavlinkLink:
         return self._last_hb_s
 
     @property
+    def last_drop_reason(self) -> str:
+        return self.asm.last_drop_reason
+
+    @property
     def landed(self) -> bool | None:
         """From EXTENDED_SYS_STATE (1 = on ground), None when not streamed."""
         return None if self._landed_state is None else self._landed_state == 1
 
     @property
     def pos_ned_m(self) -> tuple[float, float, float] | None:
-        return self._vel[2] if self._vel is not None else None
+        v = self.asm.posvel
+        return v[2] if v is not None else None
 
     @property
     def hover_thrust_norm(self) -> float | None:
-        if self.info is None:
-            return None
-        v = self.params.get(HOVER_PARAM[self.info.autopilot])
-        return v if v is not None and math.isfinite(v) and 0.05 <= v <= 0.95 else None
+        d = self.dialect
+        return d.hover_ok(self.params.get(d.hover_param)) if d is not None else None
 
     def rate_hz(self, msg_id: int) -> float:
         """Measured arrival rate of a message id over the last ~1 s window (Hz)."""
         return self._rates_hz.get(msg_id, 0.0)
 
     def mode_is(self, generic: str) -> bool:
-        if self.info is None or self._mode_name is None:
-            return False
-        names = (PX4_GENERIC_NAMES if self.info.autopilot == "px4" else AP_GENERIC_NAMES).get(generic, set())
-        return self._mode_name in names
+        d = self.dialect
+        return self.ident.mode_is(_LEGACY_ALIAS.get(d.name, {}).get(generic, generic) if d else generic)
 
     # ---------------------------------------------------------------- output
     def _send(self, msg) -> None:
@@ -215,6 +173,10 @@ class PymavlinkLink:
             self._t0_s = now_s
         return int((now_s - self._t0_s) * 1000.0) & 0xFFFFFFFF
 
+    def _target(self) -> tuple[int, int]:
+        info = self.info
+        return (info.system_id, info.component_id) if info else (1, 1)
+
     def send_heartbeat(self, now_s: float) -> None:
         self._last_hb_sent_s = now_s
         self._send(self.mav.heartbeat_encode(MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID, 0, 0,
@@ -224,9 +186,13 @@ class PymavlinkLink:
         """SET_ATTITUDE_TARGET, body rates (rad/s FRD) + normalised thrust, type_mask 128.
         The quaternion is ignored (mask) but sent unit because ArduPilot validates it."""
         self._now_s = now_s
-        wx, wy, wz = cmd.rate_frd_rad_s
-        th = cmd.thrust_norm
-        if not all(isinstance(x, (int, float)) and math.isfinite(x) for x in (wx, wy, wz, th)) or not 0.0 <= th <= 1.0:
+        try:
+            wx, wy, wz = cmd.rate_frd_rad_s
+            th = cmd.thrust_norm
+            ok = all(isinstance(x, (int, float)) and math.isfinite(x) for x in (wx, wy, wz, th)) and 0.0 <= th <= 1.0
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
             self.stats.setpoints_refused += 1
             return False
         ts, tc = self._target()
@@ -235,33 +201,25 @@ class PymavlinkLink:
         self.stats.setpoints_sent += 1
         return True
 
-    def _target(self) -> tuple[int, int]:
-        return (self.info.system_id, self.info.component_id) if self.info else (1, 1)
-
     def command_long(self, command: int, params: tuple[float, ...], now_s: float, what: str,
                      timeout_s: float = 1.5) -> Pending:
-        """COMMAND_LONG; the returned Pending is resolved by the matching COMMAND_ACK."""
+        """COMMAND_LONG; the returned Pending is resolved by the matching COMMAND_ACK (a newer
+        command with the same id SUPERSEDES it)."""
         self._now_s = now_s
         p = list(params) + [0.0] * (7 - len(params))
         ts, tc = self._target()
         self._send(self.mav.command_long_encode(ts, tc, command, 0, *[float(x) for x in p]))
-        pend = Pending(what, now_s, timeout_s)
-        old = self._pending_cmd.get(command)
-        if old is not None and not old.done:
-            old.result, old.message = RESULT_TIMEOUT, "superseded"
-        self._pending_cmd[command] = pend
-        return pend
+        return self._cmds.add(Pending(what, now_s, timeout_s), ("cmd", command), "no COMMAND_ACK")
 
     def set_mode(self, generic: str, now_s: float) -> Pending:
-        if self.info is None:
-            return Pending(f"mode {generic}", now_s, 0.0, RESULT_TIMEOUT, "no vehicle identified")
-        if self.info.autopilot == "px4":
-            main, sub = PX4_GENERIC[generic]
-            return self.command_long(CMD_DO_SET_MODE, (MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub), now_s,
-                                     f"mode {generic} (PX4 {px4_mode_name((main << 16) | (sub << 24))})")
-        num = AP_GENERIC[generic]
-        return self.command_long(CMD_DO_SET_MODE, (MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, num), now_s,
-                                 f"mode {generic} (ArduPilot {AP_COPTER_MODES[num]})")
+        d = self.dialect
+        if d is None:
+            return refused(f"mode {generic}", now_s, Result.NO_VEHICLE, "no vehicle identified")
+        mode = _LEGACY_ALIAS.get(d.name, {}).get(generic, generic)
+        if mode not in d.modes:
+            return refused(f"mode {generic}", now_s, Result.UNSUPPORTED, f"no {d.label} mode for {generic!r}")
+        return self.command_long(CMD_DO_SET_MODE, d.set_mode_params(mode), now_s,
+                                 f"mode {generic} ({d.label} {d.mode_name(d.custom_mode(mode))})")
 
     def arm(self, arm: bool, now_s: float) -> Pending:
         return self.command_long(CMD_COMPONENT_ARM_DISARM, (1.0 if arm else 0.0,), now_s,
@@ -270,9 +228,10 @@ class PymavlinkLink:
     def takeoff(self, alt_m: float, now_s: float) -> Pending:
         """The autopilot's own takeoff to alt_m above home (call in the 'takeoff' mode, armed)."""
         nan = float("nan")
-        if self.info is not None and self.info.autopilot == "px4":
+        d = self.dialect
+        if d is not None and d.takeoff_alt_param is not None:
             # PX4 climbs to MIS_TAKEOFF_ALT when the altitude is NaN
-            self.set_param("MIS_TAKEOFF_ALT", alt_m, now_s)
+            self.set_param(d.takeoff_alt_param, alt_m, now_s)
             return self.command_long(CMD_NAV_TAKEOFF, (nan, 0.0, 0.0, nan, nan, nan, nan), now_s,
                                      f"takeoff to {alt_m:g} m")
         return self.command_long(CMD_NAV_TAKEOFF, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, alt_m), now_s,
@@ -284,60 +243,53 @@ class PymavlinkLink:
         self._send(self.mav.param_request_read_encode(ts, tc, name.encode(), -1))
 
     def set_param(self, name: str, value: float, now_s: float, timeout_s: float = 1.5) -> Pending:
-        """PARAM_SET; resolved ACCEPTED when PARAM_VALUE echoes the new value."""
+        """PARAM_SET with the type the autopilot reported (PX4 integers bytewise); ACCEPTED when
+        PARAM_VALUE echoes the value with that type, FAILED when the echo differs."""
+        return self._write_param(name, value, now_s, timeout_s).pend
+
+    def _write_param(self, name: str, value: float, now_s: float, timeout_s: float = 1.5) -> ParamSet:
         ts, tc = self._target()
         self._now_s = now_s
-        is_int = self.info is not None and self.info.autopilot == "px4" and float(value).is_integer() and name != "MIS_TAKEOFF_ALT"
-        ptype = mavlink.MAV_PARAM_TYPE_INT32 if is_int else mavlink.MAV_PARAM_TYPE_REAL32
-        self._send(self.mav.param_set_encode(ts, tc, name.encode(), float(value), ptype))
-        pend = Pending(f"set {name}={value:g}", now_s, timeout_s)
-        self._pending_param[name] = (pend, float(value))
-        return pend
+        d = self.dialect
+        ptype = self.store.type_of(name, d)
+        raw = encode_value(value, ptype, bool(d and d.param_bytewise))
+        self._send(self.mav.param_set_encode(ts, tc, name.encode(), raw, ptype))
+        pend = self._cmds.add(Pending(f"set {name}={value:g}", now_s, timeout_s), ("param", name),
+                              "no PARAM_VALUE echo")
+        s = ParamSet(pend, name, float(value), ptype)
+        self._param_sets[name] = s
+        return s
 
     def request_telemetry(self, rate_hz: float, now_s: float) -> None:
         """SET_MESSAGE_INTERVAL for what an observation needs (p3 = 0: ArduPilot denies others)."""
         # HEARTBEAT faster than its 1 Hz default: a pilot's mode switch is seen within 0.1 s
         for msg_id, hz in ((ATT_QUAT_ID, rate_hz), (LOCAL_POS_ID, min(rate_hz, 50.0)), (EXT_SYS_STATE_ID, 5.0),
-                           (mavlink.MAVLINK_MSG_ID_HEARTBEAT, self.heartbeat_hz)):
+                           (HEARTBEAT_ID, self.heartbeat_hz)):
             self.command_long(CMD_SET_MESSAGE_INTERVAL, (msg_id, 1e6 / hz, 0.0), now_s,
                               f"interval {msg_id} {hz:g} Hz")
 
     def prepare_offboard(self, now_s: float) -> Pending:
-        """Make the autopilot ready for rate setpoints; ACCEPTED once every parameter is right.
+        """Make the autopilot ready for rate setpoints; ACCEPTED once every parameter is right,
+        FAILED naming the parameter that could not be applied.
 
         ArduPilot: GUID_OPTIONS bit 3 (thrust is throttle, not a climb rate). Both: the
         offboard-loss timeout (PX4 COM_OF_LOSS_T, ArduPilot GUID_TIMEOUT) is cut to
         offboard_loss_timeout_s, because until it expires the autopilot keeps flying our last
         body RATES: at 1 rad/s the default 1 s (PX4) / 3 s (ArduPilot) is a flip."""
-        if self.info is None:
-            return Pending("prepare offboard", now_s, 0.0, RESULT_TIMEOUT, "no vehicle identified")
-        checks = offboard_param_checks(self.info.autopilot, self.offboard_loss_timeout_s)
-        pend = Pending("prepare offboard (" + ", ".join(checks) + ")", now_s, 4.0)
-        self._prep = (pend, checks, {})
-        for name in checks:
-            self._prep_check(name, now_s)
+        d = self.dialect
+        if d is None:
+            return refused("prepare offboard", now_s, Result.NO_VEHICLE, "no vehicle identified")
+        checks = d.offboard_param_checks(self.offboard_loss_timeout_s)
+        pend = Pending("prepare offboard (" + ", ".join(c.name for c in checks) + ")", now_s, 4.0)
+        self._prep = PrepareOffboard(pend, checks)
+        for c in checks:
+            self._prep_step(c.name, now_s)
         return pend
 
-    def _prep_check(self, name: str, now_s: float) -> None:
-        """Advance the prepare_offboard state for one parameter: read, fix, or mark good."""
-        if self._prep is None:
-            return
-        pend, checks, good = self._prep
-        if pend.done or name not in checks:
-            return
-        v = self.params.get(name)
-        if v is None:
-            self.request_param(name, now_s)
-        elif checks[name][0](v):
-            good[name] = v
-        else:
-            entry = self._pending_param.get(name)
-            if entry is None or entry[0].done:
-                self.changed_params.setdefault(name, v)  # the user's value, restored at the end
-                self.set_param(name, checks[name][1](v), now_s)
-        if len(good) == len(checks):
-            pend.result = RESULT_ACCEPTED
-            pend.message = ", ".join(f"{k}={v:g}" for k, v in good.items())
+    def _prep_step(self, name: str, now_s: float) -> None:
+        if self._prep is not None:
+            self._prep.step(name, self.store, now_s, lambda n: self.request_param(n, now_s),
+                            lambda n, v: self._write_param(n, v, now_s), self.changed_params)
 
     def restore_params(self, now_s: float) -> list[str]:
         """Set back what prepare_offboard changed (see VehicleLink.restore_params)."""
@@ -358,28 +310,21 @@ class PymavlinkLink:
         try:
             if self._last_hb_sent_s is None or now_s - self._last_hb_sent_s >= 1.0:
                 self.send_heartbeat(now_s)
-            for pend in list(self._pending_cmd.values()):
-                if not pend.done and now_s - pend.sent_s > pend.timeout_s:
-                    pend.result, pend.message = RESULT_TIMEOUT, "no COMMAND_ACK"
-            for name, (pend, _) in list(self._pending_param.items()):
-                if not pend.done and now_s - pend.sent_s > pend.timeout_s:
-                    pend.result, pend.message = RESULT_TIMEOUT, "no PARAM_VALUE echo"
-            if self._prep is not None and not self._prep[0].done:
-                pend, checks, good = self._prep
-                if now_s - pend.sent_s > pend.timeout_s:
-                    missing = [k for k in checks if k not in good]
-                    pend.result, pend.message = RESULT_TIMEOUT, "not confirmed: " + ", ".join(missing)
-                elif now_s - self._prep_retry_s >= 0.5:
+            self._cmds.expire(now_s)
+            prep = self._prep
+            if prep is not None and not prep.pend.done:
+                prep.expire(now_s)
+                if not prep.pend.done and now_s - self._prep_retry_s >= 0.5:
                     self._prep_retry_s = now_s
-                    for k in checks:
-                        if k not in good:
-                            self._prep_check(k, now_s)
+                    for name in prep.names():
+                        if name not in prep.good:
+                            self._prep_step(name, now_s)
             if self._rate_check_s is None:
                 self._rate_check_s = now_s
             elif now_s - self._rate_check_s >= 1.0:
                 span = now_s - self._rate_check_s
-                self._rates_hz = {k: len(v) / span for k, v in self._rate_window.items()}
-                self._rate_window = {k: [] for k in self._rate_window}
+                self._rates_hz = {k: n / span for k, n in self._rate_window.items()}
+                self._rate_window = {k: 0 for k in self._rate_window}
                 self._rate_check_s = now_s
         except Exception:  # noqa: BLE001 - per-tick
             pass
@@ -422,40 +367,36 @@ class PymavlinkLink:
         if mid < 0:  # MAVLink_bad_data
             self.stats.rx_bad += 1
             return None
-        src_sys = m.get_srcSystem()
-        if mid == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
-            return self._on_heartbeat(m, now_s)
-        if self.info is None or src_sys != self.info.system_id:
-            return None  # someone else on the link (a GCS, another vehicle)
+        src = (m.get_srcSystem(), m.get_srcComponent())
+        if mid == HEARTBEAT_ID:
+            return self._on_heartbeat(m, src, now_s)
+        if not self.ident.is_own(*src):
+            if self.info is not None and src[0] != self.info.system_id:
+                self.ident.foreign(src[0], src[1], m.get_type())
+            return None  # someone else on the link (a GCS, another vehicle), or not identified yet
         self._last_rx_s = now_s
         self.stats.rx_messages += 1
         t = m.get_type()
         self.stats.by_type[t] = self.stats.by_type.get(t, 0) + 1
-        self._rate_window.setdefault(mid, []).append(now_s)
+        self._rate_window[mid] = self._rate_window.get(mid, 0) + 1
         if mid == ATT_QUAT_ID:
             self._last_quat_t = m.time_boot_ms * 1e-3
-            return self._sample(m.time_boot_ms * 1e-3, (m.q1, m.q2, m.q3, m.q4),
-                                (m.rollspeed, m.pitchspeed, m.yawspeed))
+            return self.asm.attitude(m.time_boot_ms * 1e-3, (m.q1, m.q2, m.q3, m.q4),
+                                     (m.rollspeed, m.pitchspeed, m.yawspeed), now_s)
         if mid == ATTITUDE_ID:
             t_s = m.time_boot_ms * 1e-3
             if self._last_quat_t is not None and abs(t_s - self._last_quat_t) < 0.5:
                 return None  # ATTITUDE_QUATERNION is streaming: use it, not Euler angles
-            return self._sample(t_s, euler_to_quat(m.roll, m.pitch, m.yaw), (m.rollspeed, m.pitchspeed, m.yawspeed))
+            return self.asm.attitude(t_s, euler_to_quat(m.roll, m.pitch, m.yaw),
+                                     (m.rollspeed, m.pitchspeed, m.yawspeed), now_s)
         if mid == LOCAL_POS_ID:
-            vals = (m.vx, m.vy, m.vz, m.x, m.y, m.z)
-            if all(math.isfinite(v) for v in vals):
-                self._vel = (m.time_boot_ms * 1e-3, (m.vx, m.vy, m.vz), (m.x, m.y, m.z))
-            else:
-                self.stats.samples_dropped += 1
+            self.asm.on_posvel(m.time_boot_ms * 1e-3, (m.vx, m.vy, m.vz), (m.x, m.y, m.z))
             return None
         if mid == mavlink.MAVLINK_MSG_ID_COMMAND_ACK:
-            pend = self._pending_cmd.get(m.command)
-            if pend is not None and not pend.done and m.result != RESULT_IN_PROGRESS:
-                pend.result = m.result
+            self._cmds.answer(("cmd", m.command), m.result)
             return None
         if mid == mavlink.MAVLINK_MSG_ID_PARAM_VALUE:
-            self._on_param(m.param_id if isinstance(m.param_id, str) else m.param_id.decode(errors="replace"),
-                           float(m.param_value), now_s)
+            self._on_param(m, now_s)
             return None
         if mid == EXT_SYS_STATE_ID:
             self._landed_state = m.landed_state
@@ -466,63 +407,32 @@ class PymavlinkLink:
             del self.statustext[:-50]
         return None
 
-    def _on_heartbeat(self, m, now_s: float) -> None:
-        if m.autopilot in (MAV_AUTOPILOT_INVALID,) or m.type in (6, MAV_TYPE_ONBOARD_CONTROLLER, 26, 27):
-            return None  # a GCS, a companion, a camera...: not the vehicle
-        src_sys, src_comp = m.get_srcSystem(), m.get_srcComponent()
-        if self.info is None:
-            if self._force_autopilot is not None:
-                ap = self._force_autopilot
-            elif m.autopilot == MAV_AUTOPILOT_PX4:
-                ap = "px4"
-            elif m.autopilot == MAV_AUTOPILOT_ARDUPILOTMEGA:
-                ap = "ardupilot"
-            else:
-                return None  # an autopilot we do not know how to fly
-            self.info = VehicleInfo(ap, src_sys, src_comp, m.type)
-            # ask once for what we need to know; repeated later by the runtime if missing
-            self.request_param(HOVER_PARAM[ap], now_s)
-            if ap == "ardupilot":
-                self.request_param("GUID_OPTIONS", now_s)
-        elif src_sys != self.info.system_id or src_comp != self.info.component_id:
+    def _on_heartbeat(self, m, src: tuple[int, int], now_s: float) -> None:
+        found = self.ident.on_heartbeat(src[0], src[1], m.autopilot, m.type, m.base_mode, m.custom_mode)
+        if found == identity.IGNORED:
             return None
+        if found == identity.NEW:
+            # ask once for what we need to know; repeated later by the runtime if missing
+            d = self.dialect
+            self.request_param(d.hover_param, now_s)
+            for c in d.offboard_param_checks(self.offboard_loss_timeout_s):
+                if c.name != d.offboard_loss_param:
+                    self.request_param(c.name, now_s)  # ArduPilot GUID_OPTIONS
         self._last_rx_s = now_s
         self._last_hb_s = now_s
         self.stats.rx_messages += 1
         self.stats.by_type["HEARTBEAT"] = self.stats.by_type.get("HEARTBEAT", 0) + 1
-        self._base_mode = m.base_mode
-        self._custom_mode = m.custom_mode
-        if self.info.autopilot == "px4":
-            self._mode_name = px4_mode_name(m.custom_mode)
-        else:
-            self._mode_name = AP_COPTER_MODES.get(m.custom_mode, f"MODE{m.custom_mode}")
         return None
 
-    def _on_param(self, name: str, value: float, now_s: float) -> None:
+    def _on_param(self, m, now_s: float) -> None:
+        name = m.param_id if isinstance(m.param_id, str) else m.param_id.decode(errors="replace")
         name = name.rstrip("\x00")
-        self.params[name] = value
-        entry = self._pending_param.get(name)
-        if entry is not None and not entry[0].done and abs(entry[1] - value) <= 1e-4 * max(1.0, abs(value)):
-            entry[0].result = RESULT_ACCEPTED
-        if self._prep is not None and name in self._prep[1]:
-            self._prep_check(name, now_s)
-
-    def _sample(self, t_s: float, q, rates) -> Observation | None:
-        v = self._vel
-        if v is None or abs(t_s - v[0]) > self.vel_max_age_s:
-            return None
-        if self._last_sample_t is not None and t_s <= self._last_sample_t and t_s > self._last_sample_t - 5.0:
-            return None  # duplicate or reordered; a jump back by > 5 s is a reboot: accept
-        obs = Observation(t_s, (float(q[0]), float(q[1]), float(q[2]), float(q[3])),
-                          (float(rates[0]), float(rates[1]), float(rates[2])), v[1], pos_ned_m=v[2])
-        problem = observation_problem(obs)
-        if problem is not None:
-            self.stats.samples_dropped += 1
-            self.last_drop_reason = problem
-            return None
-        self._last_sample_t = t_s
-        self.stats.samples += 1
-        return obs
+        value = self.store.on_value(name, float(m.param_value), int(m.param_type), self.dialect)
+        s = self._param_sets.get(name)
+        if s is not None:
+            s.on_echo(value, int(m.param_type))
+        if self._prep is not None and name in self._prep.names():
+            self._prep_step(name, now_s)
 
     def wait_readable(self, timeout_s: float) -> None:
         """Block up to timeout_s for input (select on the socket); the real-time driver's sleep."""

@@ -7,7 +7,8 @@ import math
 import pytest
 
 from offboard.link.base import RESULT_ACCEPTED, RESULT_DENIED, RESULT_TEMPORARILY_REJECTED, RESULT_TIMEOUT
-from offboard.link.pymavlink_link import PymavlinkLink, px4_mode_name
+from offboard.dialect import px4_mode_name
+from offboard.link.pymavlink_link import PymavlinkLink
 from offboard.link.transport import MemoryTransport
 from offboard.types import Command
 from tests.link.fake_autopilot import FakeAutopilot
