@@ -22,14 +22,14 @@ from typing import Callable
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from offboard.dialect import (CMD_COMPONENT_ARM_DISARM, CMD_DO_SET_MODE, CMD_NAV_TAKEOFF,
-                              CMD_SET_MESSAGE_INTERVAL, MAV_AUTOPILOT_INVALID, Dialect)
+from offboard.dialect import MAV_AUTOPILOT_INVALID, Dialect
 from offboard.link import identity
 from offboard.link.assembly import SampleAssembler, euler_to_quat
-from offboard.link.base import LinkStats, Pending, VehicleInfo, refused
-from offboard.link.params import ParamSet, ParamStore, PrepareOffboard, encode_value
+from offboard.link.base import LinkStats, VehicleInfo
+from offboard.link.params import ParamSet, ParamStore, PrepareOffboard
+from offboard.link.pymavlink_rx import MavlinkReceiver
+from offboard.link.pymavlink_tx import _LEGACY_ALIAS, MavlinkCommands
 from offboard.link.requests import Requests
-from offboard.link.results import Result
 from offboard.link.transport import Transport
 from offboard.types import Command, Observation
 
@@ -40,16 +40,9 @@ MAV_TYPE_ONBOARD_CONTROLLER = identity.MAV_TYPE_ONBOARD_CONTROLLER
 MAV_STATE_ACTIVE = 4
 TYPE_MASK_RATES_ONLY = 128  # ATTITUDE_IGNORE: body rates + thrust
 
-ATT_QUAT_ID = mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION
-LOCAL_POS_ID = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED
-ATTITUDE_ID = mavlink.MAVLINK_MSG_ID_ATTITUDE
-EXT_SYS_STATE_ID = mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE
-HEARTBEAT_ID = mavlink.MAVLINK_MSG_ID_HEARTBEAT
-# until the runtime hands back with dialect.handback_modes: 'hold' keeps meaning ArduPilot LOITER
-_LEGACY_ALIAS = {"ardupilot": {"hold": "loiter"}}
 
 
-class PymavlinkLink:
+class PymavlinkLink(MavlinkCommands, MavlinkReceiver):
     """VehicleLink over a byte Transport.
 
     vel_max_age_s: an attitude sample is paired with the newest LOCAL_POSITION_NED only if
@@ -201,108 +194,6 @@ class PymavlinkLink:
         self.stats.setpoints_sent += 1
         return True
 
-    def command_long(self, command: int, params: tuple[float, ...], now_s: float, what: str,
-                     timeout_s: float = 1.5) -> Pending:
-        """COMMAND_LONG; the returned Pending is resolved by the matching COMMAND_ACK (a newer
-        command with the same id SUPERSEDES it)."""
-        self._now_s = now_s
-        p = list(params) + [0.0] * (7 - len(params))
-        ts, tc = self._target()
-        self._send(self.mav.command_long_encode(ts, tc, command, 0, *[float(x) for x in p]))
-        return self._cmds.add(Pending(what, now_s, timeout_s), ("cmd", command), "no COMMAND_ACK")
-
-    def set_mode(self, generic: str, now_s: float) -> Pending:
-        d = self.dialect
-        if d is None:
-            return refused(f"mode {generic}", now_s, Result.NO_VEHICLE, "no vehicle identified")
-        mode = _LEGACY_ALIAS.get(d.name, {}).get(generic, generic)
-        if mode not in d.modes:
-            return refused(f"mode {generic}", now_s, Result.UNSUPPORTED, f"no {d.label} mode for {generic!r}")
-        return self.command_long(CMD_DO_SET_MODE, d.set_mode_params(mode), now_s,
-                                 f"mode {generic} ({d.label} {d.mode_name(d.custom_mode(mode))})")
-
-    def arm(self, arm: bool, now_s: float) -> Pending:
-        return self.command_long(CMD_COMPONENT_ARM_DISARM, (1.0 if arm else 0.0,), now_s,
-                                 "arm" if arm else "disarm")
-
-    def takeoff(self, alt_m: float, now_s: float) -> Pending:
-        """The autopilot's own takeoff to alt_m above home (call in the 'takeoff' mode, armed)."""
-        nan = float("nan")
-        d = self.dialect
-        if d is not None and d.takeoff_alt_param is not None:
-            # PX4 climbs to MIS_TAKEOFF_ALT when the altitude is NaN
-            self.set_param(d.takeoff_alt_param, alt_m, now_s)
-            return self.command_long(CMD_NAV_TAKEOFF, (nan, 0.0, 0.0, nan, nan, nan, nan), now_s,
-                                     f"takeoff to {alt_m:g} m")
-        return self.command_long(CMD_NAV_TAKEOFF, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, alt_m), now_s,
-                                 f"takeoff to {alt_m:g} m")
-
-    def request_param(self, name: str, now_s: float) -> None:
-        ts, tc = self._target()
-        self._now_s = now_s
-        self._send(self.mav.param_request_read_encode(ts, tc, name.encode(), -1))
-
-    def set_param(self, name: str, value: float, now_s: float, timeout_s: float = 1.5) -> Pending:
-        """PARAM_SET with the type the autopilot reported (PX4 integers bytewise); ACCEPTED when
-        PARAM_VALUE echoes the value with that type, FAILED when the echo differs."""
-        return self._write_param(name, value, now_s, timeout_s).pend
-
-    def _write_param(self, name: str, value: float, now_s: float, timeout_s: float = 1.5) -> ParamSet:
-        ts, tc = self._target()
-        self._now_s = now_s
-        d = self.dialect
-        ptype = self.store.type_of(name, d)
-        raw = encode_value(value, ptype, bool(d and d.param_bytewise))
-        self._send(self.mav.param_set_encode(ts, tc, name.encode(), raw, ptype))
-        pend = self._cmds.add(Pending(f"set {name}={value:g}", now_s, timeout_s), ("param", name),
-                              "no PARAM_VALUE echo")
-        s = ParamSet(pend, name, float(value), ptype)
-        self._param_sets[name] = s
-        return s
-
-    def request_telemetry(self, rate_hz: float, now_s: float) -> None:
-        """SET_MESSAGE_INTERVAL for what an observation needs (p3 = 0: ArduPilot denies others)."""
-        # HEARTBEAT faster than its 1 Hz default: a pilot's mode switch is seen within 0.1 s
-        for msg_id, hz in ((ATT_QUAT_ID, rate_hz), (LOCAL_POS_ID, min(rate_hz, 50.0)), (EXT_SYS_STATE_ID, 5.0),
-                           (HEARTBEAT_ID, self.heartbeat_hz)):
-            self.command_long(CMD_SET_MESSAGE_INTERVAL, (msg_id, 1e6 / hz, 0.0), now_s,
-                              f"interval {msg_id} {hz:g} Hz")
-
-    def prepare_offboard(self, now_s: float) -> Pending:
-        """Make the autopilot ready for rate setpoints; ACCEPTED once every parameter is right,
-        FAILED naming the parameter that could not be applied.
-
-        ArduPilot: GUID_OPTIONS bit 3 (thrust is throttle, not a climb rate). Both: the
-        offboard-loss timeout (PX4 COM_OF_LOSS_T, ArduPilot GUID_TIMEOUT) is cut to
-        offboard_loss_timeout_s, because until it expires the autopilot keeps flying our last
-        body RATES: at 1 rad/s the default 1 s (PX4) / 3 s (ArduPilot) is a flip."""
-        d = self.dialect
-        if d is None:
-            return refused("prepare offboard", now_s, Result.NO_VEHICLE, "no vehicle identified")
-        checks = d.offboard_param_checks(self.offboard_loss_timeout_s)
-        pend = Pending("prepare offboard (" + ", ".join(c.name for c in checks) + ")", now_s, 4.0)
-        self._prep = PrepareOffboard(pend, checks)
-        for c in checks:
-            self._prep_step(c.name, now_s)
-        return pend
-
-    def _prep_step(self, name: str, now_s: float) -> None:
-        if self._prep is not None:
-            self._prep.step(name, self.store, now_s, lambda n: self.request_param(n, now_s),
-                            lambda n, v: self._write_param(n, v, now_s), self.changed_params)
-
-    def restore_params(self, now_s: float) -> list[str]:
-        """Set back what prepare_offboard changed (see VehicleLink.restore_params)."""
-        names = []
-        try:
-            for name, value in list(self.changed_params.items()):
-                self.set_param(name, value, now_s)
-                names.append(name)
-            self.changed_params.clear()
-        except Exception:  # noqa: BLE001 - called on the way out, must not raise
-            pass
-        return names
-
     # ---------------------------------------------------------------- periodic
     def service(self, now_s: float) -> None:
         """Heartbeat at 1 Hz, request timeouts, rate measurement. Never raises."""
@@ -361,78 +252,6 @@ class PymavlinkLink:
             if obs is not None:
                 out.append(obs)
         return out
-
-    def _handle(self, m, now_s: float) -> Observation | None:
-        mid = m.get_msgId()
-        if mid < 0:  # MAVLink_bad_data
-            self.stats.rx_bad += 1
-            return None
-        src = (m.get_srcSystem(), m.get_srcComponent())
-        if mid == HEARTBEAT_ID:
-            return self._on_heartbeat(m, src, now_s)
-        if not self.ident.is_own(*src):
-            if self.info is not None and src[0] != self.info.system_id:
-                self.ident.foreign(src[0], src[1], m.get_type())
-            return None  # someone else on the link (a GCS, another vehicle), or not identified yet
-        self._last_rx_s = now_s
-        self.stats.rx_messages += 1
-        t = m.get_type()
-        self.stats.by_type[t] = self.stats.by_type.get(t, 0) + 1
-        self._rate_window[mid] = self._rate_window.get(mid, 0) + 1
-        if mid == ATT_QUAT_ID:
-            self._last_quat_t = m.time_boot_ms * 1e-3
-            return self.asm.attitude(m.time_boot_ms * 1e-3, (m.q1, m.q2, m.q3, m.q4),
-                                     (m.rollspeed, m.pitchspeed, m.yawspeed), now_s)
-        if mid == ATTITUDE_ID:
-            t_s = m.time_boot_ms * 1e-3
-            if self._last_quat_t is not None and abs(t_s - self._last_quat_t) < 0.5:
-                return None  # ATTITUDE_QUATERNION is streaming: use it, not Euler angles
-            return self.asm.attitude(t_s, euler_to_quat(m.roll, m.pitch, m.yaw),
-                                     (m.rollspeed, m.pitchspeed, m.yawspeed), now_s)
-        if mid == LOCAL_POS_ID:
-            self.asm.on_posvel(m.time_boot_ms * 1e-3, (m.vx, m.vy, m.vz), (m.x, m.y, m.z))
-            return None
-        if mid == mavlink.MAVLINK_MSG_ID_COMMAND_ACK:
-            self._cmds.answer(("cmd", m.command), m.result)
-            return None
-        if mid == mavlink.MAVLINK_MSG_ID_PARAM_VALUE:
-            self._on_param(m, now_s)
-            return None
-        if mid == EXT_SYS_STATE_ID:
-            self._landed_state = m.landed_state
-            return None
-        if mid == mavlink.MAVLINK_MSG_ID_STATUSTEXT:
-            text = m.text if isinstance(m.text, str) else m.text.decode(errors="replace")
-            self.statustext.append((now_s, m.severity, text.rstrip("\x00")))
-            del self.statustext[:-50]
-        return None
-
-    def _on_heartbeat(self, m, src: tuple[int, int], now_s: float) -> None:
-        found = self.ident.on_heartbeat(src[0], src[1], m.autopilot, m.type, m.base_mode, m.custom_mode)
-        if found == identity.IGNORED:
-            return None
-        if found == identity.NEW:
-            # ask once for what we need to know; repeated later by the runtime if missing
-            d = self.dialect
-            self.request_param(d.hover_param, now_s)
-            for c in d.offboard_param_checks(self.offboard_loss_timeout_s):
-                if c.name != d.offboard_loss_param:
-                    self.request_param(c.name, now_s)  # ArduPilot GUID_OPTIONS
-        self._last_rx_s = now_s
-        self._last_hb_s = now_s
-        self.stats.rx_messages += 1
-        self.stats.by_type["HEARTBEAT"] = self.stats.by_type.get("HEARTBEAT", 0) + 1
-        return None
-
-    def _on_param(self, m, now_s: float) -> None:
-        name = m.param_id if isinstance(m.param_id, str) else m.param_id.decode(errors="replace")
-        name = name.rstrip("\x00")
-        value = self.store.on_value(name, float(m.param_value), int(m.param_type), self.dialect)
-        s = self._param_sets.get(name)
-        if s is not None:
-            s.on_echo(value, int(m.param_type))
-        if self._prep is not None and name in self._prep.names():
-            self._prep_step(name, now_s)
 
     def wait_readable(self, timeout_s: float) -> None:
         """Block up to timeout_s for input (select on the socket); the real-time driver's sleep."""

@@ -180,7 +180,8 @@ def test_stale_velocity_gives_no_observation_and_bad_samples_are_dropped():
     link = make_link(vel_max_age_s=0.3)
     heartbeat(link)
     telemetry(link)
-    link._pv = (link._pv[0], link._pv[1], link._pv[2] - 1.0)   # velocity received 1 s earlier
+    c = link._cache
+    c.pv = (c.pv[0], c.pv[1], c.pv[2] - 1.0)   # velocity received 1 s earlier
     assert link.poll(0.1) == []
     telemetry(link, t_us=1_100_000, q=(math.nan, 0.0, 0.0, 0.0))
     assert link.poll(0.2) == [] and link.stats.samples_dropped == 1
@@ -270,9 +271,10 @@ def make_raw_link(transport, **kw):
 def test_raw_mode_bytes_in_go_to_mavsdk_and_recorder_one_whole_packet_per_call():
     sent = []
     tr = MemoryTransport(sent.append)
-    link, rx, _ = make_raw_link(tr)
+    now = [10.0]
+    link, rx, _ = make_raw_link(tr, clock=lambda: now[0])
     assert link.url == "raw://" and link._drone.url == "raw://"
-    assert not link._rx_threaded                  # no fd: read on the caller's thread
+    assert not link.raw.threaded                  # no fd: read on the caller's thread
     pk = _packets(5)
     blob = b"".join(pk)
     tr.feed(blob[:7])                             # fragmented, then several in one read, plus garbage
@@ -280,19 +282,21 @@ def test_raw_mode_bytes_in_go_to_mavsdk_and_recorder_one_whole_packet_per_call()
     assert link._drone.received == [blob[:7]] and rx == []
     cut = len(pk[0]) + len(pk[1])
     tr.feed(blob[7:cut] + b"\x00garbage")        # garbage between packets
+    now[0] = 10.1
     link.service(10.1)
     tr.feed(blob[cut:])
+    now[0] = 10.2
     link.poll(10.2)
     assert b"".join(link._drone.received) == blob[:cut] + b"\x00garbage" + blob[cut:]  # MAVSDK gets every byte
     assert [b for _, b in rx] == pk               # the recorder: whole packets, one per call, no garbage
-    assert all(10.1 <= t < 10.3 for t, _ in rx)   # on the caller's clock
+    assert [t for t, _ in rx] == [10.1, 10.1, 10.2, 10.2, 10.2]  # on the injected (driving) clock
     link.close()
 
 
 def test_raw_mode_mavsdk_sends_from_its_thread_to_transport_and_recorder():
     sent = []
     tr = MemoryTransport(sent.append)
-    link, _, tx = make_raw_link(tr)
+    link, _, tx = make_raw_link(tr, clock=lambda: 100.5)
     link.poll(100.0)
     pk = _packets(4, compid=191)
     threads = [threading.Thread(target=link._drone.send, args=(p,)) for p in pk]
@@ -300,7 +304,7 @@ def test_raw_mode_mavsdk_sends_from_its_thread_to_transport_and_recorder():
         th.start()
         th.join()
     assert sent == pk and sorted(b for _, b in tx) == sorted(pk)
-    assert all(100.0 <= t < 101.0 for t, _ in tx) and link.raw_tx_bytes == sum(map(len, pk))
+    assert all(t == 100.5 for t, _ in tx) and link.raw.tx_bytes == sum(map(len, pk))
     link.close()
     assert link._drone.destroyed
     link._drone.send(pk[0])                       # a late send after close: nowhere, no raise
@@ -339,7 +343,7 @@ def test_raw_mode_socket_transport_is_read_on_a_thread():
 
     tr = UdpTransport("127.0.0.1", _free(socket.SOCK_DGRAM), listen=True)
     link, rx, _ = make_raw_link(tr)
-    assert link._rx_threaded and link._rx_thread is None   # started by the first poll / service
+    assert link.raw.threaded and link.raw.thread is None   # started by the first poll / service
     link.poll(0.0)
     pk = _packets(3)
     a.sendto(b"".join(pk), tr.sock.getsockname())
@@ -348,7 +352,7 @@ def test_raw_mode_socket_transport_is_read_on_a_thread():
         time.sleep(0.005)
     assert [b for _, b in rx] == pk and b"".join(link._drone.received) == b"".join(pk)
     link.close()
-    assert not link._rx_thread.is_alive()
+    assert not link.raw.thread.is_alive()
     a.close()
 
 

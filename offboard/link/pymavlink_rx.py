@@ -1,0 +1,93 @@
+"""PymavlinkLink's receive side: one decoded message -> state (identity, samples, answers,
+parameters) and at most one Observation (a mixin: state lives in PymavlinkLink.__init__).
+Only the identified vehicle's (system, component) is listened to; other systems are counted."""
+
+from __future__ import annotations
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from offboard.link import identity
+from offboard.link.assembly import euler_to_quat
+from offboard.types import Observation
+
+ATT_QUAT_ID = mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION
+LOCAL_POS_ID = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED
+ATTITUDE_ID = mavlink.MAVLINK_MSG_ID_ATTITUDE
+EXT_SYS_STATE_ID = mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE
+HEARTBEAT_ID = mavlink.MAVLINK_MSG_ID_HEARTBEAT
+
+
+class MavlinkReceiver:
+    """Message handlers; _handle is called for every parsed message, inside poll's try."""
+
+    def _handle(self, m, now_s: float) -> Observation | None:
+        mid = m.get_msgId()
+        if mid < 0:  # MAVLink_bad_data
+            self.stats.rx_bad += 1
+            return None
+        src = (m.get_srcSystem(), m.get_srcComponent())
+        if mid == HEARTBEAT_ID:
+            return self._on_heartbeat(m, src, now_s)
+        if not self.ident.is_own(*src):
+            if self.info is not None and src[0] != self.info.system_id:
+                self.ident.foreign(src[0], src[1], m.get_type())
+            return None  # someone else on the link (a GCS, another vehicle), or not identified yet
+        self._last_rx_s = now_s
+        self.stats.rx_messages += 1
+        t = m.get_type()
+        self.stats.by_type[t] = self.stats.by_type.get(t, 0) + 1
+        self._rate_window[mid] = self._rate_window.get(mid, 0) + 1
+        if mid == ATT_QUAT_ID:
+            self._last_quat_t = m.time_boot_ms * 1e-3
+            return self.asm.attitude(m.time_boot_ms * 1e-3, (m.q1, m.q2, m.q3, m.q4),
+                                     (m.rollspeed, m.pitchspeed, m.yawspeed), now_s)
+        if mid == ATTITUDE_ID:
+            t_s = m.time_boot_ms * 1e-3
+            if self._last_quat_t is not None and abs(t_s - self._last_quat_t) < 0.5:
+                return None  # ATTITUDE_QUATERNION is streaming: use it, not Euler angles
+            return self.asm.attitude(t_s, euler_to_quat(m.roll, m.pitch, m.yaw),
+                                     (m.rollspeed, m.pitchspeed, m.yawspeed), now_s)
+        if mid == LOCAL_POS_ID:
+            self.asm.on_posvel(m.time_boot_ms * 1e-3, (m.vx, m.vy, m.vz), (m.x, m.y, m.z))
+            return None
+        if mid == mavlink.MAVLINK_MSG_ID_COMMAND_ACK:
+            self._cmds.answer(("cmd", m.command), m.result)
+            return None
+        if mid == mavlink.MAVLINK_MSG_ID_PARAM_VALUE:
+            self._on_param(m, now_s)
+            return None
+        if mid == EXT_SYS_STATE_ID:
+            self._landed_state = m.landed_state
+            return None
+        if mid == mavlink.MAVLINK_MSG_ID_STATUSTEXT:
+            text = m.text if isinstance(m.text, str) else m.text.decode(errors="replace")
+            self.statustext.append((now_s, m.severity, text.rstrip("\x00")))
+            del self.statustext[:-50]
+        return None
+
+    def _on_heartbeat(self, m, src: tuple[int, int], now_s: float) -> None:
+        found = self.ident.on_heartbeat(src[0], src[1], m.autopilot, m.type, m.base_mode, m.custom_mode)
+        if found == identity.IGNORED:
+            return None
+        if found == identity.NEW:
+            # ask once for what we need to know; repeated later by the runtime if missing
+            d = self.dialect
+            self.request_param(d.hover_param, now_s)
+            for c in d.offboard_param_checks(self.offboard_loss_timeout_s):
+                if c.name != d.offboard_loss_param:
+                    self.request_param(c.name, now_s)  # ArduPilot GUID_OPTIONS
+        self._last_rx_s = now_s
+        self._last_hb_s = now_s
+        self.stats.rx_messages += 1
+        self.stats.by_type["HEARTBEAT"] = self.stats.by_type.get("HEARTBEAT", 0) + 1
+        return None
+
+    def _on_param(self, m, now_s: float) -> None:
+        name = m.param_id if isinstance(m.param_id, str) else m.param_id.decode(errors="replace")
+        name = name.rstrip("\x00")
+        value = self.store.on_value(name, float(m.param_value), int(m.param_type), self.dialect)
+        s = self._param_sets.get(name)
+        if s is not None:
+            s.on_echo(value, int(m.param_type))
+        if self._prep is not None and name in self._prep.names():
+            self._prep_step(name, now_s)
