@@ -28,7 +28,7 @@ from offboard.link.assembly import SampleAssembler, euler_to_quat
 from offboard.link.base import LinkStats, VehicleInfo
 from offboard.link.params import ParamSet, ParamStore, PrepareOffboard
 from offboard.link.pymavlink_rx import MavlinkReceiver
-from offboard.link.pymavlink_tx import _LEGACY_ALIAS, MavlinkCommands
+from offboard.link.pymavlink_tx import MavlinkCommands
 from offboard.link.requests import Requests
 from offboard.link.transport import Transport
 from offboard.types import Command, Observation
@@ -143,8 +143,7 @@ class PymavlinkLink(MavlinkCommands, MavlinkReceiver):
         return self._rates_hz.get(msg_id, 0.0)
 
     def mode_is(self, generic: str) -> bool:
-        d = self.dialect
-        return self.ident.mode_is(_LEGACY_ALIAS.get(d.name, {}).get(generic, generic) if d else generic)
+        return self.ident.mode_is(generic)
 
     # ---------------------------------------------------------------- output
     def _send(self, msg) -> None:

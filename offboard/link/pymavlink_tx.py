@@ -15,8 +15,6 @@ ATT_QUAT_ID = mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION
 LOCAL_POS_ID = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED
 EXT_SYS_STATE_ID = mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE
 HEARTBEAT_ID = mavlink.MAVLINK_MSG_ID_HEARTBEAT
-# until the runtime hands back with dialect.handback_modes: 'hold' keeps meaning ArduPilot LOITER
-_LEGACY_ALIAS = {"ardupilot": {"hold": "loiter"}}
 
 
 class MavlinkCommands:
@@ -36,7 +34,7 @@ class MavlinkCommands:
         d = self.dialect
         if d is None:
             return refused(f"mode {generic}", now_s, Result.NO_VEHICLE, "no vehicle identified")
-        mode = _LEGACY_ALIAS.get(d.name, {}).get(generic, generic)
+        mode = generic
         if mode not in d.modes:
             return refused(f"mode {generic}", now_s, Result.UNSUPPORTED, f"no {d.label} mode for {generic!r}")
         return self.command_long(CMD_DO_SET_MODE, d.set_mode_params(mode), now_s,

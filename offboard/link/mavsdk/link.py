@@ -32,8 +32,6 @@ from offboard.types import Command, Observation
 
 # vehicle mode names that also count as a generic mode through MAVSDK
 MAVSDK_EXTRA_NAMES = {"ardupilot": {"offboard": frozenset({"GUIDED"})}}
-# until the runtime hands back with dialect.handback_modes: 'hold' keeps meaning ArduPilot LOITER
-_LEGACY_ALIAS = {"ardupilot": {"hold": "loiter"}}
 
 
 class MavsdkLink:
@@ -156,13 +154,9 @@ class MavsdkLink:
             v = self.params.get(d.hover_param)
         return d.hover_ok(v)
 
-    def _generic(self, generic: str) -> str:
-        d = self.dialect
-        return _LEGACY_ALIAS.get(d.name, {}).get(generic, generic) if d is not None else generic
-
     def mode_is(self, generic: str) -> bool:
         d = self.dialect
-        return d is not None and self.ident.mode_is(self._generic(generic), MAVSDK_EXTRA_NAMES.get(d.name))
+        return d is not None and self.ident.mode_is(generic, MAVSDK_EXTRA_NAMES.get(d.name))
 
     # ---------------------------------------------------------------- output
     def send_setpoint(self, cmd: Command, now_s: float) -> bool:
@@ -199,7 +193,7 @@ class MavsdkLink:
         d = self.dialect
         if d is None or self._system is None:
             return refused(what, now_s, Result.NO_VEHICLE, "no vehicle identified")
-        mode = self._generic(generic)
+        mode = generic
         if mode not in d.modes:
             return refused(what, now_s, Result.UNSUPPORTED, f"no {d.label} mode for {generic!r}")
         try:
