@@ -473,7 +473,8 @@ def test_sim_through_mavsdk_converges(autopilot, transport, tmp_path, capfd):
     assert s["final_error_m"] < 0.05 and s["peak_tilt_deg"] < 35.0
     assert s["setpoint_rate_hz"] > 90.0 and s["setpoints_refused"] == 0
     assert s["hover_source"] == "autopilot"                    # MPC_THR_HOVER / MOT_THST_HOVER via Param
-    assert s["transitions"][-1]["reason"] == "done" and "LOITER" in s["message"]  # handed back to hold
+    hold = {"px4": "AUTO.LOITER", "ardupilot": "GUIDED"}[autopilot]   # the dialect's "hold"
+    assert s["transitions"][-1]["reason"] == "done" and hold in s["message"]  # handed back to hold
     assert "MAVSDK version" not in stdout and "[Info" not in stdout  # MAVSDK's log goes to logging
     # every setpoint MAVSDK sent is in the log (plus its own re-sends), and what the vehicle sent
     assert types_["SET_ATTITUDE_TARGET"] >= s["setpoints_sent"]
