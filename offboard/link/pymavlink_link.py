@@ -30,8 +30,10 @@ from offboard.link.params import ParamSet, ParamStore, PrepareOffboard
 from offboard.link.pymavlink_rx import MavlinkReceiver
 from offboard.link.pymavlink_tx import MavlinkCommands
 from offboard.link.requests import Requests
+from offboard.link.signing import setup_signing
 from offboard.link.transport import Transport
-from offboard.types import Command, Observation
+from offboard.link.truth import TruthTracker
+from offboard.types import Command, Observation, TruthSample
 
 __all__ = ["PymavlinkLink", "euler_to_quat", "OUR_COMPONENT_ID"]
 
@@ -58,14 +60,21 @@ class PymavlinkLink(MavlinkCommands, MavlinkReceiver):
     def __init__(self, transport: Transport, *, system_id: int = 1, component_id: int = OUR_COMPONENT_ID,
                  vel_max_age_s: float = 0.3, autopilot: str | None = None, expected_sysid: int | None = None,
                  offboard_loss_timeout_s: float = 0.5, heartbeat_hz: float = 10.0,
+                 imu_max_age_s: float = 0.05, signing_key: bytes | None = None,
                  on_rx: Callable[[float, bytes], None] | None = None,
                  on_tx: Callable[[float, bytes], None] | None = None):
         self.transport = transport
         self.mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
         self.mav.robust_parsing = True
+        self.signed = signing_key is not None
+        if signing_key is not None:
+            setup_signing(self.mav, signing_key)
         self.stats = LinkStats()
         self.ident = identity.Identity(self.stats, autopilot, expected_sysid)
-        self.asm = SampleAssembler(self.stats, vel_max_age_s)
+        self.asm = SampleAssembler(self.stats, vel_max_age_s, imu_max_age_s)
+        self._truth = TruthTracker()
+        self._origin_asked_s: float | None = None
+        self._origin_tries = 0
         self.heartbeat_hz = heartbeat_hz
         self.offboard_loss_timeout_s = offboard_loss_timeout_s
         self.on_rx, self.on_tx = on_rx, on_tx
@@ -73,7 +82,6 @@ class PymavlinkLink(MavlinkCommands, MavlinkReceiver):
         self.params = self.store.values          # name -> value, as the autopilot reported it
         self.statustext: list[tuple[float, int, str]] = []
         self.rc_present = False
-        self.truth = None
         self.changed_params: dict[str, float] = {}  # name -> value before prepare_offboard
         self._cmds = Requests()
         self._param_sets: dict[str, ParamSet] = {}
@@ -102,6 +110,16 @@ class PymavlinkLink(MavlinkCommands, MavlinkReceiver):
     @property
     def warnings(self) -> list[str]:
         return self.ident.warnings
+
+    @property
+    def truth(self) -> TruthSample | None:
+        """The newest simulator ground truth in local NED (None on a real vehicle)."""
+        return self._truth.sample
+
+    @property
+    def truth_origin(self) -> str:
+        """How truth is placed: 'gps-global-origin', 'anchored' (to the estimate), '' (none yet)."""
+        return self._truth.origin_source
 
     @property
     def mode_name(self) -> str | None:
@@ -201,6 +219,10 @@ class PymavlinkLink(MavlinkCommands, MavlinkReceiver):
             if self._last_hb_sent_s is None or now_s - self._last_hb_sent_s >= 1.0:
                 self.send_heartbeat(now_s)
             self._cmds.expire(now_s)
+            if (self._truth.origin_source != "gps-global-origin" and self._origin_asked_s is not None
+                    and now_s - self._origin_asked_s >= 1.0 and self._origin_tries < 5):
+                self._origin_tries += 1
+                self.request_origin(now_s)  # the EKF origin may be set only after boot
             prep = self._prep
             if prep is not None and not prep.pend.done:
                 prep.expire(now_s)
@@ -233,6 +255,8 @@ class PymavlinkLink(MavlinkCommands, MavlinkReceiver):
             self.mav.buf = bytearray()
             self.mav.buf_index = 0
             return []
+        if self.signed:
+            self.stats.unsigned = self.mav.signing.reject_count
         out: list[Observation] = []
         rec = self.on_rx
         for m in msgs:

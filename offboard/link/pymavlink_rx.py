@@ -8,7 +8,15 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from offboard.link import identity
 from offboard.link.assembly import euler_to_quat
+from offboard.link.truth import MSG_GPS_GLOBAL_ORIGIN, MSG_HIL_STATE_QUATERNION, MSG_SIM_STATE
 from offboard.types import Observation
+
+G_M_S2 = 9.80665
+MG_TO_M_S2 = G_M_S2 / 1000.0  # ArduPilot's RAW_IMU / SCALED_IMU accelerations are in mG
+HIGHRES_IMU_ID = mavlink.MAVLINK_MSG_ID_HIGHRES_IMU
+RAW_IMU_ID = mavlink.MAVLINK_MSG_ID_RAW_IMU
+SCALED_IMU_ID = mavlink.MAVLINK_MSG_ID_SCALED_IMU
+RC_CHANNELS_ID = mavlink.MAVLINK_MSG_ID_RC_CHANNELS
 
 ATT_QUAT_ID = mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION
 LOCAL_POS_ID = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED
@@ -22,8 +30,9 @@ class MavlinkReceiver:
 
     def _handle(self, m, now_s: float) -> Observation | None:
         mid = m.get_msgId()
-        if mid < 0:  # MAVLink_bad_data
-            self.stats.rx_bad += 1
+        if mid < 0:  # MAVLink_bad_data (a refused signature is counted in stats.unsigned)
+            if "signature" not in str(getattr(m, "reason", "")):
+                self.stats.rx_bad += 1
             return None
         src = (m.get_srcSystem(), m.get_srcComponent())
         if mid == HEARTBEAT_ID:
@@ -49,6 +58,29 @@ class MavlinkReceiver:
                                      (m.rollspeed, m.pitchspeed, m.yawspeed), now_s)
         if mid == LOCAL_POS_ID:
             self.asm.on_posvel(m.time_boot_ms * 1e-3, (m.vx, m.vy, m.vz), (m.x, m.y, m.z))
+            return None
+        if mid == HIGHRES_IMU_ID:     # PX4: m/s^2, FRD, time_usec since boot
+            self.asm.on_imu(m.time_usec * 1e-6, (m.xacc, m.yacc, m.zacc))
+            return None
+        if mid == RAW_IMU_ID or mid == SCALED_IMU_ID:  # ArduPilot: mG, FRD
+            t_s = m.time_usec * 1e-6 if mid == RAW_IMU_ID else m.time_boot_ms * 1e-3
+            self.asm.on_imu(t_s, (m.xacc * MG_TO_M_S2, m.yacc * MG_TO_M_S2, m.zacc * MG_TO_M_S2))
+            return None
+        if mid == MSG_HIL_STATE_QUATERNION:
+            if self._truth.on_hil_state_quaternion(m, now_s, self.pos_ned_m) is not None:
+                self.stats.truth_samples += 1
+            return None
+        if mid == MSG_SIM_STATE:
+            t_s = self.asm.newest_t_s
+            if t_s is not None and self._truth.on_sim_state(m, t_s, now_s, self.pos_ned_m) is not None:
+                self.stats.truth_samples += 1
+            return None
+        if mid == MSG_GPS_GLOBAL_ORIGIN:
+            self._truth.on_origin(m.latitude, m.longitude, m.altitude)
+            return None
+        if mid == RC_CHANNELS_ID:
+            # RSSI 0 = no signal, 255 = unknown (an RC link that does not report it)
+            self.rc_present = m.chancount > 0 and m.rssi > 0
             return None
         if mid == mavlink.MAVLINK_MSG_ID_COMMAND_ACK:
             self._cmds.answer(("cmd", m.command), m.result)

@@ -10,6 +10,10 @@ from offboard.dialect import CMD_COMPONENT_ARM_DISARM, CMD_DO_SET_MODE, CMD_NAV_
 from offboard.link.base import Pending, refused
 from offboard.link.params import ParamSet, PrepareOffboard, encode_value
 from offboard.link.results import Result
+from offboard.link.truth import MSG_GPS_GLOBAL_ORIGIN
+
+CMD_REQUEST_MESSAGE = 512
+RC_CHANNELS_ID = mavlink.MAVLINK_MSG_ID_RC_CHANNELS
 
 ATT_QUAT_ID = mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION
 LOCAL_POS_ID = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED
@@ -80,12 +84,25 @@ class MavlinkCommands:
         return s
 
     def request_telemetry(self, rate_hz: float, now_s: float) -> None:
-        """SET_MESSAGE_INTERVAL for what an observation needs (p3 = 0: ArduPilot denies others)."""
-        # HEARTBEAT faster than its 1 Hz default: a pilot's mode switch is seen within 0.1 s
-        for msg_id, hz in ((ATT_QUAT_ID, rate_hz), (LOCAL_POS_ID, min(rate_hz, 50.0)), (EXT_SYS_STATE_ID, 5.0),
-                           (HEARTBEAT_ID, self.heartbeat_hz)):
+        """SET_MESSAGE_INTERVAL for what an observation needs (p3 = 0: ArduPilot denies others):
+        attitude, position/velocity, the IMU's specific force, landed state, HEARTBEAT (faster
+        than 1 Hz: a pilot's mode switch is seen within 0.1 s), RC_CHANNELS (is there a pilot?),
+        the simulator's truth (answered only by a SITL); and GPS_GLOBAL_ORIGIN once."""
+        d = self.dialect
+        streams = [(ATT_QUAT_ID, rate_hz), (LOCAL_POS_ID, min(rate_hz, 50.0)), (EXT_SYS_STATE_ID, 5.0),
+                   (HEARTBEAT_ID, self.heartbeat_hz)]
+        if d is not None:
+            streams += [(d.imu_msg, rate_hz), (RC_CHANNELS_ID, 2.0), (d.truth_msg, min(rate_hz, 50.0))]
+        for msg_id, hz in streams:
+            # one COMMAND_ACK per MAV_CMD: each request supersedes the one before (none is waited on)
             self.command_long(CMD_SET_MESSAGE_INTERVAL, (msg_id, 1e6 / hz, 0.0), now_s,
                               f"interval {msg_id} {hz:g} Hz")
+        self.request_origin(now_s)
+
+    def request_origin(self, now_s: float) -> None:
+        """MAV_CMD_REQUEST_MESSAGE(GPS_GLOBAL_ORIGIN): the local frame's geodetic origin."""
+        self._origin_asked_s = now_s
+        self.command_long(CMD_REQUEST_MESSAGE, (float(MSG_GPS_GLOBAL_ORIGIN),), now_s, "request GPS_GLOBAL_ORIGIN")
 
     def prepare_offboard(self, now_s: float) -> Pending:
         """Make the autopilot ready for rate setpoints; ACCEPTED once every parameter is right,
