@@ -17,7 +17,8 @@ from collections import Counter
 
 import pytest
 
-from offboard.link.base import RESULT_ACCEPTED, RESULT_DENIED, RESULT_TEMPORARILY_REJECTED, RESULT_TIMEOUT
+from offboard.link.base import (RESULT_ACCEPTED, RESULT_DENIED, RESULT_FAILED, RESULT_TEMPORARILY_REJECTED,
+                                RESULT_TIMEOUT)
 from offboard.link import mavsdk_link
 from offboard.link.mavsdk_link import MavsdkLink, PacketSplitter, mav_result, rate_command_deg_s, to_mavsdk_url
 from offboard.link.transport import MemoryTransport, PacedTransport
@@ -123,6 +124,7 @@ def telemetry(link, t_us=1_000_000, q=(0.9, 0.1, -0.2, 0.3), w=(0.1, -0.2, 0.3),
 
 
 # ---------------------------------------------------------------- units
+@pytest.mark.unit
 def test_rate_conversion_rad_to_deg_only_here():
     v = rate_command_deg_s(Command(0.0, (math.pi, -math.pi / 2, 0.1), 0.55))
     assert v == pytest.approx((180.0, -90.0, math.degrees(0.1), 0.55))
@@ -132,6 +134,7 @@ def test_rate_conversion_rad_to_deg_only_here():
         assert rate_command_deg_s(bad) is None
 
 
+@pytest.mark.unit
 def test_send_setpoint_hands_mavsdk_deg_s_and_refuses_bad_commands():
     link = make_link()
     _, _, off = plugins(link)
@@ -145,6 +148,7 @@ def test_send_setpoint_hands_mavsdk_deg_s_and_refuses_bad_commands():
     assert len(off.calls) == 1 and link.stats.setpoints_sent == 1 and link.stats.setpoints_refused == 2
 
 
+@pytest.mark.unit
 def test_send_setpoint_never_raises_when_mavsdk_does():
     link = make_link()
 
@@ -155,6 +159,7 @@ def test_send_setpoint_never_raises_when_mavsdk_does():
     assert link.stats.setpoints_refused == 1
 
 
+@pytest.mark.unit
 def test_observation_mapping_and_autopilot_time():
     link = make_link()
     assert link.poll(0.1) == [] and link.info is None
@@ -176,6 +181,7 @@ def test_observation_mapping_and_autopilot_time():
     assert link.stats.samples == 2
 
 
+@pytest.mark.unit
 def test_stale_velocity_gives_no_observation_and_bad_samples_are_dropped():
     link = make_link(vel_max_age_s=0.3)
     heartbeat(link)
@@ -187,6 +193,7 @@ def test_stale_velocity_gives_no_observation_and_bad_samples_are_dropped():
     assert link.poll(0.2) == [] and link.stats.samples_dropped == 1
 
 
+@pytest.mark.unit
 def test_ardupilot_modes_through_mavsdk():
     link = make_link()
     heartbeat(link, autopilot=3, custom_mode=4, base_mode=1 | 128)
@@ -198,6 +205,7 @@ def test_ardupilot_modes_through_mavsdk():
     assert link.mode_name == "ALT_HOLD" and not link.mode_is("offboard") and not link.armed
 
 
+@pytest.mark.unit
 def test_gcs_heartbeat_is_not_the_vehicle():
     link = make_link()
     heartbeat(link, autopilot=8, mav_type=6)
@@ -205,6 +213,7 @@ def test_gcs_heartbeat_is_not_the_vehicle():
     assert link.info is None
 
 
+@pytest.mark.unit
 def test_offboard_start_needs_a_setpoint_first_and_results_are_mapped():
     link = make_link()
     heartbeat(link)
@@ -225,6 +234,7 @@ def test_offboard_start_needs_a_setpoint_first_and_results_are_mapped():
     assert mav_result(NS(name="SUCCESS")) == RESULT_ACCEPTED and mav_result("TIMEOUT") == RESULT_TIMEOUT
 
 
+@pytest.mark.unit
 def test_mavsdk_resend_stops_when_our_stream_stops():
     """MAVSDK re-sends the last setpoint at 20 Hz: silence from us must end it."""
     link = make_link(resend_stop_s=0.2)
@@ -241,6 +251,7 @@ def test_mavsdk_resend_stops_when_our_stream_stops():
     assert link.set_mode("offboard", 0.4).result == RESULT_TEMPORARILY_REJECTED  # needs a new setpoint
 
 
+@pytest.mark.unit
 def test_url_translation():
     assert to_mavsdk_url("udpin:0.0.0.0:14540") == "udpin://0.0.0.0:14540"
     assert to_mavsdk_url("tcp:127.0.0.1:5760") == "tcpout://127.0.0.1:5760"
@@ -268,6 +279,7 @@ def make_raw_link(transport, **kw):
     return link, rx, tx
 
 
+@pytest.mark.unit
 def test_raw_mode_bytes_in_go_to_mavsdk_and_recorder_one_whole_packet_per_call():
     sent = []
     tr = MemoryTransport(sent.append)
@@ -293,6 +305,7 @@ def test_raw_mode_bytes_in_go_to_mavsdk_and_recorder_one_whole_packet_per_call()
     link.close()
 
 
+@pytest.mark.unit
 def test_raw_mode_mavsdk_sends_from_its_thread_to_transport_and_recorder():
     sent = []
     tr = MemoryTransport(sent.append)
@@ -312,6 +325,7 @@ def test_raw_mode_mavsdk_sends_from_its_thread_to_transport_and_recorder():
     assert link.poll(101.0) == [] and link._drone.received == []  # nothing passed after destroy
 
 
+@pytest.mark.unit
 def test_raw_mode_callbacks_never_raise():
     class Broken:
         def read(self):
@@ -336,6 +350,7 @@ def test_raw_mode_callbacks_never_raise():
     link.close()                                  # transport.close raising is swallowed too
 
 
+@pytest.mark.realtime
 def test_raw_mode_socket_transport_is_read_on_a_thread():
     a = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     a.bind(("127.0.0.1", 0))
@@ -356,12 +371,14 @@ def test_raw_mode_socket_transport_is_read_on_a_thread():
     a.close()
 
 
+@pytest.mark.unit
 def test_packet_splitter_counts_bad_bytes():
     sp = PacketSplitter()
     pk = _packets(2)
     assert sp.split(pk[0][:5]) == [] and sp.split(pk[0][5:] + pk[1]) == pk
 
 
+@pytest.mark.unit
 def test_mavsdk_log_lines_go_to_python_logging(caplog):
     caplog.set_level("DEBUG", logger="offboard.mavsdk")
     assert mavsdk_link._mavsdk_log(1, "MAVSDK version: v4.1.0", "mavsdk_impl.cpp", 58) is True  # suppressed
@@ -372,6 +389,7 @@ def test_mavsdk_log_lines_go_to_python_logging(caplog):
     assert mavsdk_link.route_mavsdk_log(NS()) in (False, True)  # no log_subscribe: nothing to do
 
 
+@pytest.mark.realtime
 def test_paced_transport_runs_the_vehicle_on_the_readers_clock():
     class Veh:
         def __init__(self):
@@ -399,11 +417,13 @@ def test_paced_transport_runs_the_vehicle_on_the_readers_clock():
 
 
 # ---------------------------------------------------------------- raw connection, real mavsdk, in memory
-def test_real_mavsdk_raw_connection_identifies_the_fake_autopilot_and_records_both_ways():
+@pytest.mark.realtime
+def test_real_mavsdk_raw_connection_identifies_the_sitl_vehicle_and_records_both_ways():
     pytest.importorskip("mavsdk")
-    from tests.link.fake_autopilot import FakeAutopilot
+    from sitl.server import SimVehicle
+    from tests.link.helpers import Tap
 
-    ap = FakeAutopilot("px4")
+    ap = Tap(SimVehicle("px4"))
     rx, tx = [], []
     link = MavsdkLink(PacedTransport(ap), on_rx=lambda t, b: rx.append(b), on_tx=lambda t, b: tx.append(b))
     try:
@@ -448,6 +468,7 @@ def _tlog_types(path) -> Counter:
     return c
 
 
+@pytest.mark.realtime
 @pytest.mark.slow
 @pytest.mark.parametrize("autopilot,transport", [("px4", "loopback"), ("ardupilot", "loopback"),
                                                  ("ardupilot", "memory")])
@@ -480,3 +501,73 @@ def test_sim_through_mavsdk_converges(autopilot, transport, tmp_path, capfd):
     assert types_["SET_ATTITUDE_TARGET"] >= s["setpoints_sent"]
     assert types_["ATTITUDE" if autopilot == "px4" else "ATTITUDE_QUATERNION"] > 500
     assert types_["HEARTBEAT"] > 20 and types_["COMMAND_ACK"] >= 1 and types_["PARAM_VALUE"] >= 1
+
+
+# ---------------------------------------------------------------- param worker
+class FakeParam:
+    """MAVSDK's Param: typed parameters (WRONG_TYPE for the other type), optionally refusing."""
+
+    def __init__(self, values, refuse=()):
+        self.values, self.refuse, self.sets = dict(values), set(refuse), []
+
+    def _get(self, name, want_int):
+        v = self.values[name]
+        if isinstance(v, int) != want_int:
+            raise RuntimeError("ParamResult.WRONG_TYPE")
+        return v
+
+    def get_param_float(self, name):
+        return self._get(name, False)
+
+    def get_param_int(self, name):
+        return self._get(name, True)
+
+    def set_param_float(self, name, v):
+        if isinstance(self.values[name], int):
+            raise RuntimeError("ParamResult.WRONG_TYPE")
+        self.sets.append((name, v))
+        if name not in self.refuse:
+            self.values[name] = float(v)
+
+    def set_param_int(self, name, v):
+        self.sets.append((name, v))
+        if name not in self.refuse:
+            self.values[name] = int(v)
+
+
+def _drain(link, pend, t=1.0):
+    deadline = time.monotonic() + 5.0
+    while not pend.done and time.monotonic() < deadline:
+        link.service(t)
+        time.sleep(0.005)
+    return pend
+
+
+@pytest.mark.unit
+def test_prepare_through_mavsdk_uses_each_parameters_type_and_restores_after_it():
+    link = make_link()
+    heartbeat(link, autopilot=3, custom_mode=0)
+    link.poll(0.1)
+    prm = FakeParam({"GUID_OPTIONS": 0, "GUID_TIMEOUT": 3.0, "MOT_THST_HOVER": 0.39})
+    link._worker.plugin = prm
+    p = link.prepare_offboard(0.2)
+    names = link.restore_params(0.2)     # queued right behind prepare, before it ran: still restored
+    assert _drain(link, p).ok, p.describe()
+    deadline = time.monotonic() + 5.0
+    while prm.values["GUID_TIMEOUT"] != 3.0 and time.monotonic() < deadline:
+        time.sleep(0.005)
+    assert prm.values == {"GUID_OPTIONS": 0, "GUID_TIMEOUT": 3.0, "MOT_THST_HOVER": 0.39}
+    assert ("GUID_OPTIONS", 8) in prm.sets and ("GUID_TIMEOUT", 0.5) in prm.sets
+    assert names == [] and link.changed_params == {}
+    link.close()
+
+
+@pytest.mark.unit
+def test_a_safety_parameter_mavsdk_could_not_apply_fails_prepare_naming_it():
+    link = make_link()
+    heartbeat(link)
+    link.poll(0.1)
+    link._worker.plugin = FakeParam({"COM_OF_LOSS_T": 1.0}, refuse={"COM_OF_LOSS_T"})
+    p = _drain(link, link.prepare_offboard(0.2))
+    assert p.result == RESULT_FAILED and "COM_OF_LOSS_T not applied" in p.message
+    link.close()
