@@ -65,3 +65,53 @@ class WireFaults:
 
     def filter_out(self, data: bytes) -> bytes:
         return b"" if self.drop_out else data
+
+
+class LossyTransport:
+    """A Transport wrapper for real-time soak runs: each whole MAVLink packet is lost with
+    probability `loss` (both ways) and incoming packets are delayed by a uniform jitter in
+    [0, jitter_s] (order kept: a packet never overtakes the one before). `clock` is the
+    driving clock (s) the delays are measured on; `seed` makes the loss pattern repeatable."""
+
+    def __init__(self, inner, clock, loss: float = 0.01, jitter_s: float = 0.0, seed: int = 0):
+        import random  # noqa: PLC0415 - only the soak tool uses this wrapper
+
+        self.inner, self.clock = inner, clock
+        self.loss, self.jitter_s = loss, jitter_s
+        self._rng = random.Random(seed)
+        self._rx = mavlink.MAVLink(None)
+        self._rx.robust_parsing = True
+        self._queue: list[tuple[float, bytes]] = []
+        self.lost_in = self.lost_out = 0
+
+    def read(self) -> bytes:
+        now = self.clock()
+        data = self.inner.read()
+        if data:
+            last = self._queue[-1][0] if self._queue else now
+            for m in self._rx.parse_buffer(data) or []:
+                if m.get_msgId() < 0:
+                    continue
+                if self._rng.random() < self.loss:
+                    self.lost_in += 1
+                    continue
+                last = max(last, now + self._rng.uniform(0.0, self.jitter_s))
+                self._queue.append((last, bytes(m.get_msgbuf())))
+        n = 0
+        while n < len(self._queue) and self._queue[n][0] <= now:
+            n += 1
+        out = b"".join(b for _, b in self._queue[:n])
+        del self._queue[:n]
+        return out
+
+    def write(self, data: bytes) -> None:
+        if self._rng.random() < self.loss:  # the link writes one packet per call
+            self.lost_out += 1
+            return
+        self.inner.write(data)
+
+    def fileno(self):
+        return self.inner.fileno()
+
+    def close(self) -> None:
+        self.inner.close()

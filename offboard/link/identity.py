@@ -101,3 +101,34 @@ class Identity:
         if d is None or self.mode_name is None:
             return False
         return d.mode_is(generic, self.mode_name) or (extra is not None and self.mode_name in extra.get(generic, ()))
+
+
+class IdentityViews:
+    """The VehicleLink state views every link reads the same way from its `ident` (Identity)
+    and `asm` (assembly.SampleAssembler); a mixin."""
+
+    ident: Identity
+
+    @property
+    def info(self) -> VehicleInfo | None:
+        return self.ident.info
+
+    @property
+    def dialect(self) -> Dialect | None:
+        return self.ident.dialect
+
+    @property
+    def warnings(self) -> list[str]:
+        return self.ident.warnings
+
+    @property
+    def mode_name(self) -> str | None:
+        return self.ident.mode_name
+
+    @property
+    def armed(self) -> bool:
+        return self.ident.armed
+
+    @property
+    def last_drop_reason(self) -> str:
+        return self.asm.last_drop_reason  # type: ignore[attr-defined]

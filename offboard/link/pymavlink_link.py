@@ -22,10 +22,10 @@ from typing import Callable
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from offboard.dialect import MAV_AUTOPILOT_INVALID, Dialect
+from offboard.dialect import MAV_AUTOPILOT_INVALID
 from offboard.link import identity
 from offboard.link.assembly import SampleAssembler, euler_to_quat
-from offboard.link.base import LinkStats, VehicleInfo
+from offboard.link.base import LinkStats
 from offboard.link.params import ParamSet, ParamStore, PrepareOffboard
 from offboard.link.pymavlink_rx import MavlinkReceiver
 from offboard.link.pymavlink_tx import MavlinkCommands
@@ -44,7 +44,7 @@ TYPE_MASK_RATES_ONLY = 128  # ATTITUDE_IGNORE: body rates + thrust
 
 
 
-class PymavlinkLink(MavlinkCommands, MavlinkReceiver):
+class PymavlinkLink(identity.IdentityViews, MavlinkCommands, MavlinkReceiver):
     """VehicleLink over a byte Transport.
 
     vel_max_age_s: an attitude sample is paired with the newest LOCAL_POSITION_NED only if
@@ -100,18 +100,6 @@ class PymavlinkLink(MavlinkCommands, MavlinkReceiver):
 
     # ---------------------------------------------------------------- state views
     @property
-    def info(self) -> VehicleInfo | None:
-        return self.ident.info
-
-    @property
-    def dialect(self) -> Dialect | None:
-        return self.ident.dialect
-
-    @property
-    def warnings(self) -> list[str]:
-        return self.ident.warnings
-
-    @property
     def truth(self) -> TruthSample | None:
         """The newest simulator ground truth in local NED (None on a real vehicle)."""
         return self._truth.sample
@@ -122,24 +110,12 @@ class PymavlinkLink(MavlinkCommands, MavlinkReceiver):
         return self._truth.origin_source
 
     @property
-    def mode_name(self) -> str | None:
-        return self.ident.mode_name
-
-    @property
-    def armed(self) -> bool:
-        return self.ident.armed
-
-    @property
     def last_rx_s(self) -> float | None:
         return self._last_rx_s
 
     @property
     def last_heartbeat_s(self) -> float | None:
         return self._last_hb_s
-
-    @property
-    def last_drop_reason(self) -> str:
-        return self.asm.last_drop_reason
 
     @property
     def landed(self) -> bool | None:

@@ -571,3 +571,28 @@ def test_a_safety_parameter_mavsdk_could_not_apply_fails_prepare_naming_it():
     p = _drain(link, link.prepare_offboard(0.2))
     assert p.result == RESULT_FAILED and "COM_OF_LOSS_T not applied" in p.message
     link.close()
+
+
+@pytest.mark.unit
+def test_truth_origin_and_rc_through_mavlink_direct_only_from_the_vehicle():
+    link = make_link(clock=lambda: 5.0)
+    heartbeat(link)
+    telemetry(link)
+    link.poll(0.1)
+    _, direct, _ = plugins(link)
+
+    def msg(name, sysid=1, **fields):
+        return NS(message_name=name, system_id=sysid, component_id=1, fields_json=json.dumps(fields))
+    direct.subs["GPS_GLOBAL_ORIGIN"](msg("GPS_GLOBAL_ORIGIN", latitude=473977420, longitude=85455940, altitude=488000))
+    hil = dict(time_usec=1_000_000, attitude_quaternion=[1.0, 0.0, 0.0, 0.0], lat=473977420 + 90, lon=85455940,
+               alt=487000, vx=10, vy=-20, vz=0)
+    direct.subs["HIL_STATE_QUATERNION"](msg("HIL_STATE_QUATERNION", sysid=9, **hil))   # not the vehicle
+    link.poll(0.2)
+    assert link.truth is None
+    direct.subs["HIL_STATE_QUATERNION"](msg("HIL_STATE_QUATERNION", **hil))
+    direct.subs["RC_CHANNELS"](msg("RC_CHANNELS", chancount=8, rssi=255))
+    link.poll(0.3)
+    s = link.truth
+    assert s is not None and s.pos_ned_m == pytest.approx((1.0, 0.0, 1.0), abs=0.01)
+    assert s.vel_ned_m_s == pytest.approx((0.1, -0.2, 0.0)) and s.t_host_s == 5.0 and link.rc_present
+    link.close()

@@ -13,14 +13,15 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from offboard.dialect import CMD_DO_SET_MODE, CMD_SET_MESSAGE_INTERVAL, Dialect
+from offboard.dialect import CMD_DO_SET_MODE, CMD_SET_MESSAGE_INTERVAL
 from offboard.errors import LinkError
 from offboard.link import identity
 from offboard.link.assembly import SampleAssembler
-from offboard.link.base import LinkStats, Pending, VehicleInfo, refused
+from offboard.link.base import LinkStats, Pending, refused
 from offboard.link.mavsdk import logroute
 from offboard.link.mavsdk.commands import Commands
 from offboard.link.mavsdk.convert import rate_command_deg_s, to_mavsdk_url
+from offboard.link.mavsdk.extras import Extras
 from offboard.link.mavsdk.plugins import attach, load_mavsdk, real_plugin_classes
 from offboard.link.mavsdk.raw import RawBridge
 from offboard.link.mavsdk.telemetry import TelemetryCache
@@ -34,7 +35,7 @@ from offboard.types import Command, Observation
 MAVSDK_EXTRA_NAMES = {"ardupilot": {"offboard": frozenset({"GUIDED"})}}
 
 
-class MavsdkLink:
+class MavsdkLink(identity.IdentityViews):
     """VehicleLink over the mavsdk package.
 
     url: a Transport (raw mode: our I/O, bytes to on_rx / on_tx), or a MAVSDK / pymavlink-style
@@ -61,12 +62,11 @@ class MavsdkLink:
         self.offboard_loss_timeout_s = offboard_loss_timeout_s
         self.use_imu = use_imu
         self.resend_stop_s = resend_stop_s
-        self.rc_present = False
-        self.truth = None
         self.on_rx, self.on_tx = on_rx, on_tx   # raw mode only (direct mode has no bytes)
         self.params: dict[str, float] = {}
         self._classes = plugin_classes
         self._cache = TelemetryCache(clock)
+        self._extras = Extras(clock)
         self._requests = Requests()
         self._cmd = Commands(self._requests, lambda: self._plugins, self._plugin_classes)
         self._worker = ParamWorker(self._requests, self._cache.lock, self.params)
@@ -104,32 +104,17 @@ class MavsdkLink:
 
     # ---------------------------------------------------------------- state views
     @property
-    def info(self) -> VehicleInfo | None:
-        return self.ident.info
+    def rc_present(self) -> bool:
+        return self._extras.rc_present
 
     @property
-    def dialect(self) -> Dialect | None:
-        return self.ident.dialect
-
-    @property
-    def warnings(self) -> list[str]:
-        return self.ident.warnings
+    def truth(self):
+        """The newest simulator ground truth (TruthSample, local NED), None on a real vehicle."""
+        return self._extras.truth.sample
 
     @property
     def changed_params(self) -> dict[str, float]:
         return self._worker.changed.snapshot()
-
-    @property
-    def last_drop_reason(self) -> str:
-        return self.asm.last_drop_reason
-
-    @property
-    def mode_name(self) -> str | None:
-        return self.ident.mode_name
-
-    @property
-    def armed(self) -> bool:
-        return self.ident.armed
 
     @property
     def last_rx_s(self) -> float | None:
@@ -253,6 +238,11 @@ class MavsdkLink:
             if self.use_imu:
                 tel.set_rate_imu_async(float(min(rate_hz, 100.0)), ignore)
             self._set_interval(0, self.heartbeat_hz)
+            d = self.dialect
+            if d is not None:  # truth (a SITL answers) and whether a pilot's RC is there
+                self._set_interval(d.truth_msg, min(rate_hz, 50.0))
+                self._set_interval(65, 2.0)
+                self._command(512, (49.0,), None)  # REQUEST_MESSAGE GPS_GLOBAL_ORIGIN
         except Exception:  # noqa: BLE001
             pass
 
@@ -308,6 +298,8 @@ class MavsdkLink:
                 self.request_param(self.dialect.hover_param, now_s)
                 self._set_interval(0, self.heartbeat_hz)  # HEARTBEAT faster: a pilot's switch seen sooner
         self._requests.apply()
+        pv = self._cache.pv
+        self._extras.apply(self.ident.is_own, self.asm.newest_t_s, pv[0] if pv is not None else None)
         return snap
 
     # ---------------------------------------------------------------- input
@@ -378,6 +370,7 @@ class MavsdkLink:
             return
         self._system = system
         self._plugins = attach(self._plugin_classes(), system, self._cache, self.use_imu)
+        self._extras.subscribe(self._plugins["direct"])
         self._worker.plugin = self._plugins["param"]
         self._offboard = self._make_offboard()
 
