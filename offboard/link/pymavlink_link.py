@@ -83,6 +83,7 @@ class PymavlinkLink(identity.IdentityViews, MavlinkCommands, MavlinkReceiver):
         self.statustext: list[tuple[float, int, str]] = []
         self.rc_present = False
         self.changed_params: dict[str, float] = {}  # name -> value before prepare_offboard
+        self._restores: list = []                   # restore_params' PARAM_SETs, until answered
         self._cmds = Requests()
         self._param_sets: dict[str, ParamSet] = {}
         self._prep: PrepareOffboard | None = None
@@ -195,6 +196,10 @@ class PymavlinkLink(identity.IdentityViews, MavlinkCommands, MavlinkReceiver):
             if self._last_hb_sent_s is None or now_s - self._last_hb_sent_s >= 1.0:
                 self.send_heartbeat(now_s)
             self._cmds.expire(now_s)
+            for p in [p for p in self._restores if p.done]:
+                self._restores.remove(p)
+                if not p.ok:  # the user's value was not given back: say so, loudly, once
+                    self.ident.warnings.append(f"parameter not restored: {p.describe()}")
             if (self._truth.origin_source != "gps-global-origin" and self._origin_asked_s is not None
                     and now_s - self._origin_asked_s >= 1.0 and self._origin_tries < 5):
                 self._origin_tries += 1

@@ -132,7 +132,7 @@ class MavlinkCommands:
         names = []
         try:
             for name, value in list(self.changed_params.items()):
-                self.set_param(name, value, now_s)
+                self._restores.append(self.set_param(name, value, now_s))  # failures said in service
                 names.append(name)
             self.changed_params.clear()
         except Exception:  # noqa: BLE001 - called on the way out, must not raise

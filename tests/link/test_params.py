@@ -110,3 +110,15 @@ def test_an_echo_that_differs_fails_and_the_blocking_helper_raises_param_not_app
         blocking.prepare_offboard(link, step)
     assert exc.value.name == "GUID_TIMEOUT" and "GUID_TIMEOUT" in str(exc.value)
     assert tap.sim.params["GUID_TIMEOUT"] == pytest.approx(3.0)
+
+
+@pytest.mark.lockstep
+def test_a_parameter_that_is_not_given_back_is_said():
+    tap, tr, link = make("px4")
+    run(tap, tr, link, 1.1)
+    p = link.prepare_offboard(tap.t_s)
+    assert until(tap, tr, link, lambda: p.done, 3.0) and p.ok
+    tap.uplink = lambda b: b""                  # the vehicle went away
+    assert link.restore_params(tap.t_s) == ["COM_OF_LOSS_T"]
+    run(tap, tr, link, 2.0)
+    assert any("not restored" in w and "COM_OF_LOSS_T" in w for w in link.warnings)
