@@ -201,9 +201,10 @@ class PymavlinkLink(identity.IdentityViews, MavlinkCommands, MavlinkReceiver):
                 if not p.ok:  # the user's value was not given back: say so, loudly, once
                     self.ident.warnings.append(f"parameter not restored: {p.describe()}")
             if (self._truth.origin_source != "gps-global-origin" and self._origin_asked_s is not None
-                    and now_s - self._origin_asked_s >= 1.0 and self._origin_tries < 5):
+                    and now_s - self._origin_asked_s >= 2.0 and self._origin_tries < 60):
+                # the EKF origin is set only once it has a position (ArduPilot: ~40 s after boot)
                 self._origin_tries += 1
-                self.request_origin(now_s)  # the EKF origin may be set only after boot
+                self.request_origin(now_s)
             prep = self._prep
             if prep is not None and not prep.pend.done:
                 prep.expire(now_s)
