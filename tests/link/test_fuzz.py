@@ -169,3 +169,58 @@ def test_hostile_streams_never_raise_and_never_reach_the_wire_unsafe(data, autop
         if m.get_type() in ("COMMAND_LONG", "PARAM_SET"):
             vals = [getattr(m, k) for k in ("param1", "param2", "param3") if hasattr(m, k)]
             assert all(not math.isinf(v) for v in vals)
+
+
+class _HostileVehicle:
+    """The SITL's vehicle with hostile bytes mixed into its stream at chosen steps (and some of
+    its own packets corrupted); records every setpoint the product sent it."""
+
+    def __init__(self, autopilot: str, injections: dict[int, bytes], corrupt_every: int):
+        from sitl.server import SimVehicle
+        self.sim = SimVehicle(autopilot)
+        self.injections, self.corrupt_every = injections, corrupt_every
+        self.steps = 0
+        self.setpoints: list = []
+        self._rx = mavlink.MAVLink(None)
+        self._rx.robust_parsing = True
+
+    def __getattr__(self, name):  # truth, t_s, crashed, pilot_set_mode, ... from the SITL
+        return getattr(self.sim, name)
+
+    def receive(self, data: bytes) -> None:
+        for m in self._rx.parse_buffer(data) or []:
+            if m.get_type() == "SET_ATTITUDE_TARGET":
+                self.setpoints.append(m)
+        self.sim.receive(data)
+
+    def advance(self, dt_s: float) -> bytes:
+        self.steps += 1
+        out = self.sim.advance(dt_s)
+        if self.corrupt_every and self.steps % self.corrupt_every == 0 and len(out) > 12:
+            out = out[:11] + bytes([out[11] ^ 0xFF]) + out[12:]   # a flipped payload byte: bad CRC
+        return out + self.injections.get(self.steps, b"")
+
+
+@pytest.mark.lockstep
+@settings(max_examples=3, deadline=20000, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+          derandomize=True)
+@given(data=st.data(), autopilot=st.sampled_from(["px4", "ardupilot"]))
+def test_hostile_bytes_during_a_real_flight_never_reach_the_vehicle_as_unsafe_setpoints(data, autopilot):
+    """The runtime's own mission (takeoff, engage, servo) with hostile frames injected into the
+    vehicle's stream: every SET_ATTITUDE_TARGET the vehicle got is finite and in the envelope."""
+    from offboard.config import load_config
+    from offboard.runtime.flight import fly_lockstep
+    from offboard.runtime.machine import MissionParams
+    from sitl.camera import SimCamera
+
+    stream, _ = data.draw(chunks())
+    steps = data.draw(st.lists(st.integers(100, 1200), min_size=len(stream), max_size=len(stream)))
+    veh = _HostileVehicle(autopilot, dict(zip(steps, stream)), data.draw(st.sampled_from([0, 37, 101])))
+    cfg = load_config(None, autopilot=autopilot)
+    cam = SimCamera(cfg.target.points_m, cfg.camera.mount_rpy_deg, cfg.camera.fov_deg, 0.0, seed=0)
+    fly_lockstep(veh, cfg, MissionParams(takeoff_alt_m=3.0, servo_duration_s=4.0), autopilot=autopilot,
+                 bearings=lambda tr: cam.observe(tr.pos_ned_m, tr.q_wxyz), max_time_s=14.0, linger_s=0.5)
+    assert veh.setpoints, "the flight never streamed: nothing was tested"
+    for m in veh.setpoints:
+        cmd = Command(0.0, (m.body_roll_rate, m.body_pitch_rate, m.body_yaw_rate), m.thrust)
+        assert command_in_envelope(cmd, cfg.limits), cmd
