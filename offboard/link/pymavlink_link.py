@@ -237,7 +237,10 @@ class PymavlinkLink(identity.IdentityViews, MavlinkCommands, MavlinkReceiver):
             self.mav.buf = bytearray()
             self.mav.buf_index = 0
             return []
-        if self.signed:
+        if self.signed and self.mav.signing.reject_count != self.stats.unsigned:
+            if self.stats.unsigned == 0:
+                self.ident.warnings.append("unsigned or wrongly signed MAVLink refused (a signing key is set): "
+                                           "is the autopilot signing with the same key?")
             self.stats.unsigned = self.mav.signing.reject_count
         out: list[Observation] = []
         rec = self.on_rx

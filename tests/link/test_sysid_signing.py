@@ -109,4 +109,4 @@ def test_unsigned_or_wrongly_signed_traffic_is_refused_and_counted(downlink):
         tap.downlink = _resign(bytes(32))
     run(tap, tr, link, 1.1)
     assert link.info is None and link.stats.unsigned > 5
-    assert link.stats.samples == 0
+    assert link.stats.samples == 0 and len(link.warnings) == 1 and "signing key" in link.warnings[0]
