@@ -43,7 +43,6 @@ MAV_STATE_ACTIVE = 4
 TYPE_MASK_RATES_ONLY = 128  # ATTITUDE_IGNORE: body rates + thrust
 
 
-
 class PymavlinkLink(identity.IdentityViews, MavlinkCommands, MavlinkReceiver):
     """VehicleLink over a byte Transport.
 
@@ -54,6 +53,8 @@ class PymavlinkLink(identity.IdentityViews, MavlinkCommands, MavlinkReceiver):
     expected_sysid: accept no other system as the vehicle (None: the first autopilot heard).
     offboard_loss_timeout_s: what prepare_offboard sets COM_OF_LOSS_T / GUID_TIMEOUT to (s).
     heartbeat_hz: HEARTBEAT rate requested with the telemetry (mode changes seen sooner).
+    imu_max_age_s: the newest IMU sample is attached if within this of the attitude's time.
+    signing_key: 32 bytes (signing.load_key): sign everything sent, refuse what is not signed.
     on_rx / on_tx: optional callbacks (now_s, raw bytes) for the flight recorder.
     """
 
