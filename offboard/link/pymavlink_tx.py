@@ -6,13 +6,13 @@ from __future__ import annotations
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from offboard.dialect import CMD_COMPONENT_ARM_DISARM, CMD_DO_SET_MODE, CMD_NAV_TAKEOFF, CMD_SET_MESSAGE_INTERVAL
+from offboard.dialect import (CMD_COMPONENT_ARM_DISARM, CMD_DO_SET_MODE, CMD_NAV_TAKEOFF, CMD_REQUEST_MESSAGE,
+                              CMD_SET_MESSAGE_INTERVAL)
 from offboard.link.base import Pending, refused
 from offboard.link.params import ParamSet, PrepareOffboard, encode_value
 from offboard.link.results import Result
 from offboard.link.truth import MSG_GPS_GLOBAL_ORIGIN
 
-CMD_REQUEST_MESSAGE = 512
 RC_CHANNELS_ID = mavlink.MAVLINK_MSG_ID_RC_CHANNELS
 
 ATT_QUAT_ID = mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION

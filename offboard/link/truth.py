@@ -25,7 +25,7 @@ from offboard.types import TruthSample, Vec3
 EARTH_RADIUS_M = 6378137.0
 MSG_HIL_STATE_QUATERNION = 115
 MSG_SIM_STATE = 108
-MSG_GPS_GLOBAL_ORIGIN = 49
+MSG_GPS_GLOBAL_ORIGIN = 49  # = dialect.MSG_GPS_GLOBAL_ORIGIN
 
 
 def geodetic_to_ned(lat_deg: float, lon_deg: float, alt_m: float,

@@ -13,7 +13,8 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from offboard.dialect import CMD_DO_SET_MODE, CMD_SET_MESSAGE_INTERVAL
+from offboard.dialect import (CMD_DO_SET_MODE, CMD_REQUEST_MESSAGE, CMD_SET_MESSAGE_INTERVAL, MSG_GPS_GLOBAL_ORIGIN,
+                              MSG_HEARTBEAT, MSG_RC_CHANNELS)
 from offboard.errors import LinkError
 from offboard.link import identity
 from offboard.link.assembly import SampleAssembler
@@ -237,12 +238,12 @@ class MavsdkLink(identity.IdentityViews):
             tel.set_rate_position_velocity_ned_async(float(min(rate_hz, 50.0)), ignore)
             if self.use_imu:
                 tel.set_rate_imu_async(float(min(rate_hz, 100.0)), ignore)
-            self._set_interval(0, self.heartbeat_hz)
+            self._set_interval(MSG_HEARTBEAT, self.heartbeat_hz)
             d = self.dialect
             if d is not None:  # truth (a SITL answers) and whether a pilot's RC is there
                 self._set_interval(d.truth_msg, min(rate_hz, 50.0))
-                self._set_interval(65, 2.0)
-                self._command(512, (49.0,), None)  # REQUEST_MESSAGE GPS_GLOBAL_ORIGIN
+                self._set_interval(MSG_RC_CHANNELS, 2.0)
+                self._command(CMD_REQUEST_MESSAGE, (float(MSG_GPS_GLOBAL_ORIGIN),), None)
         except Exception:  # noqa: BLE001
             pass
 
@@ -296,7 +297,7 @@ class MavsdkLink(identity.IdentityViews):
             self._last_hb_s = now_s
             if found == identity.NEW:
                 self.request_param(self.dialect.hover_param, now_s)
-                self._set_interval(0, self.heartbeat_hz)  # HEARTBEAT faster: a pilot's switch seen sooner
+                self._set_interval(MSG_HEARTBEAT, self.heartbeat_hz)  # HEARTBEAT faster: a pilot's switch seen sooner
         self._requests.apply()
         pv = self._cache.pv
         self._extras.apply(self.ident.is_own, self.asm.newest_t_s, pv[0] if pv is not None else None)
