@@ -15,10 +15,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from offboard.config import Config
 from offboard.control.backstepping import LawGains, centroid_error, law
-from offboard.control.estimator import EstimatorParams, ThrustEstimator
+from offboard.control.estimator import ThrustEstimator
 from offboard.control.features import desired_bearings_ned
+from offboard.control.params import ControllerParams
 from offboard.frames import mat_t_vec, quat_to_rot
 from offboard.types import (SAT_RATE, SAT_THRUST_HIGH, SAT_THRUST_LOW, SAT_THRUST_RATE, SAT_TILT,
                             Command, ControllerStatus, Observation, Vec3)
@@ -38,24 +38,26 @@ class ControllerState:
 
 
 class Controller:
-    """Visual-servo controller for one config. Call reset() when servoing begins."""
+    """Visual-servo controller for one parameter set. Call reset() when servoing begins.
 
-    def __init__(self, cfg: Config, hover_thrust_norm: float | None = None):
-        self.cfg = cfg
-        g = cfg.gains
-        self.gains = LawGains(cfg.vehicle.mass_kg, g.k1, g.k2, g.k3, g.k4)
-        self.weights = cfg.weights
-        pbar = desired_bearings_ned(cfg.target.points_m, cfg.desired.position_m)
+    params: a ControllerParams, or any object with a `controller_params()` method returning
+    one (the configuration layer's Config has it), so callers may pass their config as before.
+    hover_thrust_norm: the autopilot's hover parameter (0..1); None: params' fallback.
+    """
+
+    def __init__(self, params, hover_thrust_norm: float | None = None):
+        if not isinstance(params, ControllerParams):
+            params = params.controller_params()
+        self.params: ControllerParams = params
+        lp, tp = params.law, params.target
+        self.gains = LawGains(lp.mass_kg, lp.k1, lp.k2, lp.k3, lp.k4)
+        self.weights = tp.weights
+        pbar = desired_bearings_ned(tp.points_ned_m, tp.desired_pos_ned_m)
         self.sstar_ned: Vec3 = tuple(sum(a * p[i] for a, p in zip(self.weights, pbar)) for i in range(3))  # type: ignore[assignment]
-        self.cond_ned: Vec3 | None = (1.0, 1.0, g.depth_gain) if g.feature == "conditioned" else None
-        e = cfg.estimator
-        hover = hover_thrust_norm or cfg.vehicle.hover_thrust_norm
-        self.estimator = ThrustEstimator(
-            hover, cfg.vehicle.mass_kg,
-            EstimatorParams(imu=e.imu, adaptive=e.adaptive, gamma=e.gamma, motor_tau_s=e.motor_tau_s,
-                            accel_noise_m_s2=e.accel_noise_m_s2),
-            slope_seed=e.slope_m_s2 or None)
-        self._tilt_max = math.radians(cfg.limits.max_tilt_deg)
+        self.cond_ned: Vec3 | None = (1.0, 1.0, lp.depth_gain) if lp.feature == "conditioned" else None
+        hover = hover_thrust_norm or params.hover_thrust_norm
+        self.estimator = ThrustEstimator(hover, lp.mass_kg, params.estimator, slope_seed=params.slope_seed_m_s2)
+        self._tilt_max = math.radians(params.limits.max_tilt_deg)
         self.state = ControllerState(thrust_norm_sent=hover)
 
     # ------------------------------------------------------------------------------------
@@ -91,19 +93,20 @@ class Controller:
 
     def _step(self, obs: Observation) -> tuple[Command, ControllerStatus]:
         s = self.state
-        cfg = self.cfg
+        p = self.params
+        mp = p.mapping
         if not s.engaged:
             self.reset(obs)
-        dt = cfg.control.max_dt_s if s.t_s is None else obs.t_s - s.t_s
-        if dt > cfg.control.max_dt_s:
-            dt = cfg.control.max_dt_s
+        dt = mp.max_dt_s if s.t_s is None else obs.t_s - s.t_s
+        if dt > mp.max_dt_s:
+            dt = mp.max_dt_s
         elif not dt > 0.0:
             dt = 0.0
         s.t_s = obs.t_s
         R = quat_to_rot(obs.q_wxyz)
         vel_frd = mat_t_vec(R, obs.vel_ned_m_s)
         rate = obs.rate_frd_rad_s
-        fc = cfg.control.rate_filter_hz
+        fc = mp.rate_filter_hz
         if fc > 0.0:
             # gyro noise (+-0.1 rad/s on PX4) would pass straight into w through delta4's
             # c4 u (Omega x e3) term and, with the lead mapping, into the setpoint
@@ -124,12 +127,12 @@ class Controller:
         d1 = centroid_error(R, obs.bearings_frd, self.weights, self.sstar_ned, self.cond_ned)
         out = law(self.gains, R, rate, vel_frd, d1, s.u_n, s.udot_n_s)
         est.update_adaptive(dt, out.delta2[2] + out.delta3[2] + out.delta4[2], self.gains.k1)
-        w3 = -cfg.gains.k_yaw * rate[2]
+        w3 = -p.law.k_yaw_1_s * rate[2]
         sat = 0
         # the thrust model now: x = h + (u/m - g) / s
         m, g = self.gains.mass_kg, self.gains.gravity_m_s2
         hover, slope = est.hover_norm, est.slope_m_s2
-        lim = cfg.limits
+        lim = p.limits
         u_min = m * (g + (lim.thrust_min_norm - hover) * slope)
         u_max = m * (g + (lim.thrust_max_norm - hover) * slope)
         if u_min < 1e-3 * m * g:
@@ -151,8 +154,8 @@ class Controller:
         s.u_n, s.udot_n_s = u, udot
 
         # rates
-        if cfg.control.rate_mapping == "lead":
-            tau = cfg.control.lead_s
+        if mp.rate_mapping == "lead":
+            tau = mp.lead_s
             wx, wy, wz = rate[0] + tau * out.w1, rate[1] + tau * out.w2, rate[2] + tau * w3
         else:
             sp = s.rate_sp_frd_rad_s
@@ -207,10 +210,10 @@ class Controller:
         from offboard.safety.envelope import level_hold_command
 
         est = self.estimator
-        cmd = level_hold_command(obs, est.hover_norm, self.cfg.limits)
+        cmd = level_hold_command(obs, est.hover_norm, self.params.limits)
         self.state.thrust_norm_sent = cmd.thrust_norm
         z = (0.0, 0.0, 0.0)
         status = ControllerStatus(cmd.t_s, z, z, z, z, float("nan"), self.state.u_n, self.state.udot_n_s,
-                                  z, 0.0, est.hover_norm, self.cfg.vehicle.mass_kg * est.slope_m_s2, 0,
+                                  z, 0.0, est.hover_norm, self.params.law.mass_kg * est.slope_m_s2, 0,
                                   {"fault": fault})
         return cmd, status

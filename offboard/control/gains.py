@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from offboard.config import Config
+from offboard.control.params import GainCheckParams
 
 # Time-scale rules: the fastest closed-loop mode must be slower than the inner loop and the
 # control rate can resolve. Calibrated on DERIVATION.md's findings: (1, 2.5, 12, 16) flies
@@ -160,12 +160,18 @@ def theorem1(lam_min: float, lam_max: float, k1: float, k2: float, k3: float, k4
     return out
 
 
-def sample_q(cfg: Config, n_theta: int = 6, n_phi: int = 12, n_dist: int = 15) -> list[np.ndarray]:
-    """Q (NED, plain centroid) at camera positions allowed by the depth bounds and view cone."""
-    pts = np.asarray(cfg.target.points_m, dtype=float)
-    w = np.asarray(cfg.weights)
+def _gain_check_params(params) -> GainCheckParams:
+    """A GainCheckParams as given, or built by the object's `gain_check_params()` (a Config)."""
+    return params if isinstance(params, GainCheckParams) else params.gain_check_params()
+
+
+def sample_q(params, n_theta: int = 6, n_phi: int = 12, n_dist: int = 15) -> list[np.ndarray]:
+    """Q (NED, plain centroid) at camera positions allowed by the depth bounds and view cone.
+    params: GainCheckParams (or an object with gain_check_params())."""
+    g = _gain_check_params(params)
+    pts = np.asarray(g.target.points_ned_m, dtype=float)
+    w = np.asarray(g.target.weights)
     centre = (w[:, None] * pts).sum(0) / w.sum()
-    g = cfg.gains
     rho = float(np.linalg.norm(pts - centre, axis=1).max())
     cone = math.radians(g.view_cone_deg)
     out = []
@@ -184,41 +190,44 @@ def sample_q(cfg: Config, n_theta: int = 6, n_phi: int = 12, n_dist: int = 15) -
     return out
 
 
-def check_gains(cfg: Config) -> GainReport:
-    """Every check on one config; never raises for a valid Config."""
-    g = cfg.gains
-    k1, k2, k3, k4, m = g.k1, g.k2, g.k3, g.k4, cfg.vehicle.mass_kg
+def check_gains(params) -> GainReport:
+    """Every check on one parameter set; never raises for a valid one.
+
+    params: GainCheckParams, or any object with a `gain_check_params()` method (a Config)."""
+    g = _gain_check_params(params)
+    lp = g.law
+    k1, k2, k3, k4, m = lp.k1, lp.k2, lp.k3, lp.k4, lp.mass_kg
     notes = []
-    Qs = sample_q(cfg)
+    Qs = sample_q(g)
     if not Qs:
         notes.append("no camera position satisfies the depth bounds: used the analytic bounds only")
-        w = np.asarray(cfg.weights)
+        w = np.asarray(g.target.weights)
         lam_max = float(w.sum() / g.depth_min_m)
         lam_min = 1e-9
         Qs = [np.diag([lam_min, lam_max, lam_max])]
-    A_ned = np.diag([1.0, 1.0, g.depth_gain]) if g.feature == "conditioned" else np.eye(3)
+    A_ned = np.diag([1.0, 1.0, lp.depth_gain]) if lp.feature == "conditioned" else np.eye(3)
     Qc = [A_ned @ Q for Q in Qs]
-    if g.feature == "centroid":
+    if lp.feature == "centroid":
         eigs = np.array([np.linalg.eigvalsh(Q) for Q in Qs])
     else:  # bounds on the symmetric part, for the report
         eigs = np.array([np.linalg.eigvalsh((Q + Q.T) / 2) for Q in Qc])
     lam_min, lam_max = float(eigs.min()), float(eigs.max())
     ineq = theorem1(lam_min, lam_max, k1, k2, k3, k4)
-    if g.feature == "centroid":
+    if lp.feature == "centroid":
         qmin = min(qform_min_eig(np.array([[q]]), k1, k2, k3, k4) for q in (lam_min, lam_max))
     else:
         qmin = min(qform_min_eig(Q, k1, k2, k3, k4) for Q in Qc)
     # time scales of the error dynamics (k1/m) A over the sampled range
     rates = []
-    for Q in (Qc if g.feature != "centroid" else [np.array([[lam_min]]), np.array([[lam_max]])]):
+    for Q in (Qc if lp.feature != "centroid" else [np.array([[lam_min]]), np.array([[lam_max]])]):
         ev = np.linalg.eigvals((k1 / m) * error_dynamics_matrix(np.atleast_2d(Q), k1, k2, k3, k4))
         rates.append(ev)
     ev = np.concatenate(rates)
     slow = float(np.abs(ev.real).min())
     fast = float(np.abs(ev).max())
-    tau, delay = fopdt_from_step(cfg.control.inner_t50_s, cfg.control.inner_t90_s)
+    tau, delay = fopdt_from_step(g.inner.t50_s, g.inner.t90_s)
     lag = tau + delay
-    notes.append(f"inner loop from its step response (t50 {cfg.control.inner_t50_s:.3g} s, t90 "
-                 f"{cfg.control.inner_t90_s:.3g} s): first order {tau:.3g} s plus dead time {delay:.3g} s")
+    notes.append(f"inner loop from its step response (t50 {g.inner.t50_s:.3g} s, t90 "
+                 f"{g.inner.t90_s:.3g} s): first order {tau:.3g} s plus dead time {delay:.3g} s")
     return GainReport(lam_min, lam_max, ineq, qmin, len(Qc), slow, fast, lag,
-                      1.0 / cfg.control.rate_hz, g.feature, notes)
+                      1.0 / g.rate_hz, lp.feature, notes)

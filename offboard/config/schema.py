@@ -1,0 +1,185 @@
+"""The parameter schema: every parameter declared once with its default, unit, range and doc.
+
+Sections: vehicle, target, desired, gains, limits, control, estimator, camera, safety. The
+defaults here are the values in offboard/default.toml, which documents each parameter; a test
+keeps the two identical. Validation of user input against these declarations is in
+validation.py, the TOML layering (defaults, autopilot preset, --config) in layering.py.
+`Config.controller_params()` / `gain_check_params()` build the core's typed parameters
+(offboard/control/params.py): the core never sees a Config.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+from offboard.control.estimator import EstimatorParams
+from offboard.control.params import (ControllerParams, GainCheckParams, InnerLoopResponse, LawParams,
+                                     LimitParams, MappingParams, TargetParams)
+from offboard.errors import ConfigError
+
+
+def P(default, unit: str, doc: str, lo=None, hi=None, choices=None, length=None):
+    """Declare a parameter: default, unit, one-line doc, inclusive range or choices."""
+    meta = {"unit": unit, "doc": doc, "lo": lo, "hi": hi, "choices": choices, "length": length}
+    if isinstance(default, (list, tuple)):
+        return field(default_factory=lambda d=default: tuple(tuple(x) if isinstance(x, (list, tuple)) else x for x in d), metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    mass_kg: float = P(1.0, "kg", "vehicle mass (the law's m)", 0.01, 500.0)
+    hover_thrust_norm: float = P(0.5, "0..1", "fallback hover throttle when the autopilot reports none", 0.05, 0.95)
+
+
+@dataclass(frozen=True)
+class Target:
+    points_m: tuple = P(((0.5, 0.5, 0.0), (0.5, -0.5, 0.0), (-0.5, -0.5, 0.0), (-0.5, 0.5, 0.0)),
+                        "m, NED", "target points relative to the target centre")
+    weights: tuple = P((), "-", "centroid weights alpha_i >= 0 (empty: all 1)")
+
+
+@dataclass(frozen=True)
+class Desired:
+    position_m: tuple = P((0.0, 0.0, -2.0), "m, NED", "desired camera position relative to the target centre", length=3)
+
+
+@dataclass(frozen=True)
+class Gains:
+    k1: float = P(1.0, "N s/m", "backstepping gain k1 (position error)", 1e-3, 1e3)
+    k2: float = P(2.5, "1/m", "backstepping gain k2 (velocity), Theorem 1: k2 > lam_max", 1e-3, 1e4)
+    k3: float = P(16.0, "-", "backstepping gain k3 (force)", 1e-3, 1e5)
+    k4: float = P(20.0, "-", "backstepping gain k4 (force rate)", 1e-3, 1e5)
+    k_yaw: float = P(1.0, "1/s", "yaw-rate damping: w3 = -k_yaw * yawspeed", 0.0, 100.0)
+    feature: str = P("centroid", "-", "centroid (the paper) or conditioned (depth-weighted, see README)",
+                     choices=("centroid", "conditioned"))
+    depth_gain: float = P(1.0, "-", "conditioned feature: gain on the NED down component of delta1", 1.0, 100.0)
+    depth_min_m: float = P(1.9, "m", "smallest range to the target points (bounds lam_max)", 0.05, 1e3)
+    depth_max_m: float = P(2.5, "m", "largest range to the target points (bounds lam_min)", 0.05, 1e3)
+    view_cone_deg: float = P(15.0, "deg", "largest angle of the camera off the target's vertical (Q bounds)", 0.0, 80.0)
+
+
+@dataclass(frozen=True)
+class Limits:
+    max_rate_rad_s: float = P(2.0, "rad/s", "roll/pitch rate setpoint limit", 0.05, 20.0)
+    max_yaw_rate_rad_s: float = P(1.0, "rad/s", "yaw rate setpoint limit", 0.0, 20.0)
+    thrust_min_norm: float = P(0.08, "0..1", "lowest normalised thrust sent", 0.0, 1.0)
+    thrust_max_norm: float = P(0.9, "0..1", "highest normalised thrust sent", 0.0, 1.0)
+    max_tilt_deg: float = P(35.0, "deg", "tilt beyond which rates that tilt further are cut", 1.0, 89.0)
+    tilt_time_s: float = P(0.1, "s", "approach to the tilt limit: tilting speed <= (max - tilt) / this (0: hard cut)", 0.0, 5.0)
+    max_thrust_rate_n_s: float = P(50.0, "N/s", "limit on the dynamic-extension udot", 0.01, 1e4)
+
+
+@dataclass(frozen=True)
+class Control:
+    rate_hz: float = P(100.0, "Hz", "setpoint rate", 1.0, 1000.0)
+    rate_mapping: str = P("lead", "-", "lead: Omega_sp = Omega + lead_s w; integrate: Omega_sp += w dt",
+                          choices=("lead", "integrate"))
+    lead_s: float = P(0.05, "s", "lead time of the lead mapping (about the inner loop's time constant)", 0.0, 2.0)
+    inner_t50_s: float = P(0.0347, "s", "measured rate-step response of the autopilot: time to 50% (time-scale check)", 1e-4, 5.0)
+    inner_t90_s: float = P(0.1151, "s", "... and time to 90% (defaults: a 50 ms first-order loop)", 1e-4, 5.0)
+    rate_filter_hz: float = P(0.0, "Hz", "first-order low-pass on measured body rates before the law (0: off)", 0.0, 500.0)
+    max_dt_s: float = P(0.1, "s", "longest step the controller integrates over (longer gaps are clipped)", 1e-4, 1.0)
+
+
+@dataclass(frozen=True)
+class Estimator:
+    imu: bool = P(True, "-", "estimate hover throttle and thrust slope from the accelerometer")
+    adaptive: bool = P(True, "-", "adaptive-backstepping hover correction from the servo errors")
+    gamma: float = P(2.0, "N^2/s", "adaptive gain (offboard/control/ESTIMATOR.md)", 0.0, 100.0)
+    motor_tau_s: float = P(0.03, "s", "lag from throttle sent to thrust, for the IMU estimator", 0.0, 1.0)
+    accel_noise_m_s2: float = P(5.0, "m/s^2", "accelerometer noise the IMU estimator assumes (1 sigma)", 1e-4, 50.0)
+    slope_m_s2: float = P(0.0, "m/s^2", "seed of the thrust slope per unit throttle (0: g / hover)", 0.0, 200.0)
+
+
+@dataclass(frozen=True)
+class Camera:
+    mount_rpy_deg: tuple = P((0.0, 0.0, 0.0), "deg", "camera->body rotation (roll, pitch, yaw); zero = optical axis along body +z (down)", length=3)
+    fov_deg: float = P(150.0, "deg", "full field of view (cone) of the camera (wide-angle lens)", 1.0, 360.0)
+    noise_rad: float = P(0.0, "rad", "simulated bearing noise (1 sigma)", 0.0, 0.5)
+
+
+@dataclass(frozen=True)
+class Safety:
+    target_timeout_s: float = P(0.5, "s", "target not seen for this long -> hold", 0.01, 60.0)
+    telemetry_timeout_s: float = P(0.3, "s", "telemetry older than this -> hold", 0.01, 60.0)
+    link_timeout_s: float = P(1.5, "s", "no MAVLink traffic for this long -> stop sending; the autopilot's failsafe takes over", 0.05, 60.0)
+
+
+SECTIONS: dict[str, type] = {
+    "vehicle": Vehicle, "target": Target, "desired": Desired, "gains": Gains,
+    "limits": Limits, "control": Control, "estimator": Estimator, "camera": Camera, "safety": Safety,
+}
+
+
+@dataclass(frozen=True)
+class Config:
+    vehicle: Vehicle = field(default_factory=Vehicle)
+    target: Target = field(default_factory=Target)
+    desired: Desired = field(default_factory=Desired)
+    gains: Gains = field(default_factory=Gains)
+    limits: Limits = field(default_factory=Limits)
+    control: Control = field(default_factory=Control)
+    estimator: Estimator = field(default_factory=Estimator)
+    camera: Camera = field(default_factory=Camera)
+    safety: Safety = field(default_factory=Safety)
+
+    @property
+    def weights(self) -> tuple[float, ...]:
+        w = self.target.weights
+        return tuple(float(x) for x in w) if w else (1.0,) * len(self.target.points_m)
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        """Plain dict (lists for tuples), the inverse of config_from_dict."""
+        def plain(v):
+            return [plain(x) for x in v] if isinstance(v, tuple) else v
+        return {name: {f.name: plain(getattr(getattr(self, name), f.name)) for f in fields(cls)}
+                for name, cls in SECTIONS.items()}
+
+    def replace(self, **sections: dict[str, Any]) -> "Config":
+        """A copy with some keys changed, validated: cfg.replace(gains={"k1": 2.0})."""
+        from offboard.config.validation import config_from_dict
+
+        d = self.to_dict()
+        for sec, vals in sections.items():
+            if sec not in d:
+                raise ConfigError(f"unknown section [{sec}]")
+            d[sec].update(vals)
+        return config_from_dict(d)
+
+    # --- the core's typed parameters ----------------------------------------------------
+    def law_params(self) -> LawParams:
+        g = self.gains
+        return LawParams(self.vehicle.mass_kg, g.k1, g.k2, g.k3, g.k4, g.k_yaw, g.feature, g.depth_gain)
+
+    def target_params(self) -> TargetParams:
+        return TargetParams(tuple(tuple(p) for p in self.target.points_m), self.weights,
+                            tuple(self.desired.position_m))  # type: ignore[arg-type]
+
+    def mapping_params(self) -> MappingParams:
+        c = self.control
+        return MappingParams(c.rate_mapping, c.lead_s, c.rate_filter_hz, c.max_dt_s)
+
+    def limit_params(self) -> LimitParams:
+        lim = self.limits
+        return LimitParams(lim.max_rate_rad_s, lim.max_yaw_rate_rad_s, lim.thrust_min_norm, lim.thrust_max_norm,
+                           lim.max_tilt_deg, lim.tilt_time_s, lim.max_thrust_rate_n_s)
+
+    def controller_params(self) -> ControllerParams:
+        """What offboard.control.controller.Controller takes."""
+        e = self.estimator
+        est = EstimatorParams(imu=e.imu, adaptive=e.adaptive, gamma=e.gamma, motor_tau_s=e.motor_tau_s,
+                              accel_noise_m_s2=e.accel_noise_m_s2)
+        return ControllerParams(self.law_params(), self.target_params(), self.limit_params(),
+                                self.mapping_params(), est, self.vehicle.hover_thrust_norm,
+                                e.slope_m_s2 or None)
+
+    def gain_check_params(self) -> GainCheckParams:
+        """What offboard.control.gains.check_gains takes."""
+        g, c = self.gains, self.control
+        return GainCheckParams(self.law_params(), self.target_params(), g.depth_min_m, g.depth_max_m,
+                               g.view_cone_deg, InnerLoopResponse(c.inner_t50_s, c.inner_t90_s),
+                               c.rate_hz, self.mapping_params())
+
+
