@@ -79,6 +79,11 @@ class Control:
     lead_s: float = P(0.05, "s", "lead time of the lead mapping (about the inner loop's time constant)", 0.0, 2.0)
     inner_t50_s: float = P(0.0347, "s", "measured rate-step response of the autopilot: time to 50% (time-scale check)", 1e-4, 5.0)
     inner_t90_s: float = P(0.1151, "s", "... and time to 90% (defaults: a 50 ms first-order loop)", 1e-4, 5.0)
+    inner_freq_hz: tuple = P((), "Hz", "measured rate-loop frequency response: frequencies, ascending (empty: model the loop from t50/t90)")
+    inner_gain: tuple = P((), "-", "... gain |rate measured / rate setpoint sent| at each frequency")
+    inner_phase_deg: tuple = P((), "deg", "... phase at each frequency (negative = lag; what a client sees over the link)")
+    min_phase_margin_deg: float = P(45.0, "deg", "gain check: phase margin the lateral loops must keep through the inner loop", 0.0, 90.0)
+    min_modulus_margin: float = P(0.5, "-", "gain check: smallest |1 + L| allowed (distance of the Nyquist curve from -1)", 0.0, 1.0)
     rate_filter_hz: float = P(0.0, "Hz", "first-order low-pass on measured body rates before the law (0: off)", 0.0, 500.0)
     max_dt_s: float = P(0.1, "s", "longest step the controller integrates over (longer gaps are clipped)", 1e-4, 1.0)
 
@@ -179,7 +184,9 @@ class Config:
         """What offboard.control.gains.check_gains takes."""
         g, c = self.gains, self.control
         return GainCheckParams(self.law_params(), self.target_params(), g.depth_min_m, g.depth_max_m,
-                               g.view_cone_deg, InnerLoopResponse(c.inner_t50_s, c.inner_t90_s),
-                               c.rate_hz, self.mapping_params())
+                               g.view_cone_deg,
+                               InnerLoopResponse(c.inner_t50_s, c.inner_t90_s, c.inner_freq_hz, c.inner_gain,
+                                                 c.inner_phase_deg),
+                               c.rate_hz, self.mapping_params(), c.min_phase_margin_deg, c.min_modulus_margin)
 
 

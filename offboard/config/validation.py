@@ -84,8 +84,18 @@ def _cross_checks(cfg: Config) -> None:
     g, lim = cfg.gains, cfg.limits
     if g.depth_min_m > g.depth_max_m:
         raise ConfigError(f"gains.depth_min_m = {g.depth_min_m:g} exceeds gains.depth_max_m = {g.depth_max_m:g}")
-    if cfg.control.inner_t90_s <= cfg.control.inner_t50_s:
+    c = cfg.control
+    if c.inner_t90_s <= c.inner_t50_s:
         raise ConfigError("control.inner_t90_s must exceed control.inner_t50_s")
+    n = len(c.inner_freq_hz)
+    for key, vals in (("control.inner_gain", c.inner_gain), ("control.inner_phase_deg", c.inner_phase_deg)):
+        if len(vals) != n or any(isinstance(v, tuple) for v in vals):
+            raise ConfigError(f"{key} must have one number per control.inner_freq_hz entry ({n}), got {len(vals)}")
+    if any(isinstance(f, tuple) for f in c.inner_freq_hz) or any(f <= 0.0 for f in c.inner_freq_hz) \
+            or any(b <= a for a, b in zip(c.inner_freq_hz, c.inner_freq_hz[1:])):
+        raise ConfigError("control.inner_freq_hz must be positive frequencies in ascending order")
+    if any(v <= 0.0 for v in c.inner_gain):
+        raise ConfigError("control.inner_gain must be positive")
     if lim.thrust_min_norm >= lim.thrust_max_norm:
         raise ConfigError("limits.thrust_min_norm must be below limits.thrust_max_norm")
     try:

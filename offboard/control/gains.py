@@ -1,4 +1,4 @@
-"""The gain checker: Theorem 1, the 12x12 quadratic form, and time scales vs the inner loop.
+"""The gain checker: Theorem 1, the 12x12 quadratic form, and the loop through the inner loop.
 
 Q bounds come from the target geometry and the depth bounds: Q = sum alpha_i pi_i / r_i is
 sampled over camera positions inside a cone (gains.view_cone_deg) above the target centre
@@ -12,6 +12,12 @@ dynamics matrix of DERIVATION.md (skew terms drop out of L'). L' < 0 for all x i
 symmetric part S = -(A + A^T)/2 is positive definite. For symmetric Q, A decouples along Q's
 eigenvectors into 4x4 blocks affine in the eigenvalue q, so checking q = lam_min and
 q = lam_max covers the whole range (positive definite matrices form a convex set).
+
+Through the autopilot (offboard/control/DERIVATION.md section 8): Theorem 1 is for the law
+applied as angular accelerations. Flown through a rate loop the lateral loops see its delay
+and roll-off; the rule is a phase margin and a modulus margin of the linearised lateral loop
+through the autopilot's measured frequency response (control.inner_* in the presets), over
+the Q eigenvalues sampled, plus the control rate resolving the fastest mode.
 """
 
 from __future__ import annotations
@@ -21,13 +27,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from offboard.control.margins import LoopMargins, fopdt_from_step, worst_margins
 from offboard.control.params import GainCheckParams
 
-# Time-scale rules: the fastest closed-loop mode must be slower than the inner loop and the
-# control rate can resolve. Calibrated on DERIVATION.md's findings: (1, 2.5, 12, 16) flies
-# through a 50 ms rate loop at 30-100 Hz, (2, 4, 30, 30) diverges through it at 50 Hz.
-MAX_FAST_MODE_X_LAG = 1.5     # |lambda_fast| * (inner tau + delay)
+# The control rate must resolve the fastest closed-loop mode (a discrete-time rule the
+# continuous margins do not see).
 MAX_FAST_MODE_X_DT = 0.8      # |lambda_fast| * control period
+__all__ = ["GainReport", "Inequality", "check_gains", "error_dynamics_matrix", "fopdt_from_step",
+           "qform_min_eig", "sample_q", "theorem1"]
 
 
 @dataclass
@@ -57,6 +64,10 @@ class GainReport:
     inner_lag_s: float
     control_dt_s: float
     feature: str
+    phase: LoopMargins | None = None        # the lateral loop with the smallest phase margin
+    modulus: LoopMargins | None = None      # ... with the smallest modulus margin
+    min_phase_margin_deg: float = 45.0
+    min_modulus_margin: float = 0.5
     notes: list[str] = field(default_factory=list)
 
     @property
@@ -68,9 +79,19 @@ class GainReport:
         return self.qform_min_eig > 0.0
 
     @property
+    def margins_ok(self) -> bool:
+        """The lateral loops through the inner loop keep their phase and modulus margins, and
+        the loop gain is below 1 at the highest frequency the response is known at."""
+        if self.phase is None or self.modulus is None:
+            return True
+        return (self.phase.phase_margin_deg >= self.min_phase_margin_deg
+                and self.modulus.modulus_margin >= self.min_modulus_margin
+                and self.phase.top_gain < 1.0 and self.modulus.top_gain < 1.0)
+
+    @property
     def timescale_ok(self) -> bool:
-        return (self.fastest_mode_1_s * self.inner_lag_s <= MAX_FAST_MODE_X_LAG
-                and self.fastest_mode_1_s * self.control_dt_s <= MAX_FAST_MODE_X_DT)
+        """The time-scale rule: margins through the inner loop, and the control rate."""
+        return self.margins_ok and self.fastest_mode_1_s * self.control_dt_s <= MAX_FAST_MODE_X_DT
 
     @property
     def ok(self) -> bool:
@@ -86,10 +107,16 @@ class GainReport:
                     out.append(f"{i.name} fails: {i.lhs:.4g} <= {i.rhs:.4g} (short by {-i.margin:.4g})")
         if not self.qform_ok:
             out.append(f"12x12 quadratic form not negative definite (min eigenvalue of -sym(A) {self.qform_min_eig:.3g})")
-        lag = self.fastest_mode_1_s * self.inner_lag_s
-        if lag > MAX_FAST_MODE_X_LAG:
-            out.append(f"fastest mode {self.fastest_mode_1_s:.3g} 1/s too fast for the inner loop "
-                       f"(x lag {self.inner_lag_s:.3g} s = {lag:.2f} > {MAX_FAST_MODE_X_LAG})")
+        ph, mo = self.phase, self.modulus
+        if ph is not None and ph.phase_margin_deg < self.min_phase_margin_deg:
+            out.append(f"too fast for the inner loop: phase margin {ph.phase_margin_deg:.1f} deg at "
+                       f"{ph.crossover_hz:.2f} Hz (q {ph.q:.3g}) < {self.min_phase_margin_deg:g} deg")
+        if mo is not None and mo.modulus_margin < self.min_modulus_margin:
+            out.append(f"too fast for the inner loop: modulus margin {mo.modulus_margin:.2f} at "
+                       f"{mo.modulus_hz:.2f} Hz (q {mo.q:.3g}) < {self.min_modulus_margin:g}")
+        if ph is not None and max(ph.top_gain, mo.top_gain) >= 1.0:
+            out.append(f"too fast for the inner loop: loop gain {max(ph.top_gain, mo.top_gain):.2f} >= 1 at "
+                       f"{ph.top_hz:.2f} Hz, the highest frequency the inner loop is known at")
         dtr = self.fastest_mode_1_s * self.control_dt_s
         if dtr > MAX_FAST_MODE_X_DT:
             out.append(f"fastest mode {self.fastest_mode_1_s:.3g} 1/s too fast for the control rate "
@@ -108,24 +135,20 @@ class GainReport:
             lines.append("  (Theorem 1 assumes a symmetric Q; the conditioned feature's is not, so the quadratic form decides)")
         lines.append(f"  [{yes(self.qform_ok)}] 12x12 quadratic form negative definite over {self.qform_samples} "
                      f"Q samples: min eigenvalue of -sym(A) = {self.qform_min_eig:.4g}")
-        lines.append(f"  [{yes(self.timescale_ok)}] time scales: slowest mode {self.slowest_mode_1_s:.3g} 1/s "
+        if self.phase is not None:
+            ph, mo = self.phase, self.modulus
+            where = f" at {ph.crossover_hz:.2f} Hz" if ph.crossover_hz is not None else ""
+            lines.append(f"  [{yes(self.margins_ok)}] lateral loop through the inner loop: phase margin "
+                         f"{ph.phase_margin_deg:.1f} deg{where} (>= {self.min_phase_margin_deg:g}), modulus margin "
+                         f"{mo.modulus_margin:.2f} at {mo.modulus_hz:.2f} Hz (>= {self.min_modulus_margin:g}), "
+                         f"loop gain {max(ph.top_gain, mo.top_gain):.2f} at {ph.top_hz:.2f} Hz (< 1)")
+        dtr = self.fastest_mode_1_s * self.control_dt_s
+        lines.append(f"  [{yes(dtr <= MAX_FAST_MODE_X_DT)}] time scales: slowest mode {self.slowest_mode_1_s:.3g} 1/s "
                      f"(tau {1 / self.slowest_mode_1_s:.3g} s), fastest {self.fastest_mode_1_s:.3g} 1/s; "
-                     f"x inner lag {self.inner_lag_s:.3g} s = {self.fastest_mode_1_s * self.inner_lag_s:.2f} "
-                     f"(<= {MAX_FAST_MODE_X_LAG}), x dt {self.control_dt_s:.3g} s = "
-                     f"{self.fastest_mode_1_s * self.control_dt_s:.2f} (<= {MAX_FAST_MODE_X_DT})")
+                     f"x dt {self.control_dt_s:.3g} s = {dtr:.2f} (<= {MAX_FAST_MODE_X_DT})")
         lines.extend(f"  note: {n}" for n in self.notes)
         lines.append("all hold" if self.ok else "NOT OK: " + "; ".join(self.failures()))
         return "\n".join(lines)
-
-
-def fopdt_from_step(t50_s: float, t90_s: float) -> tuple[float, float]:
-    """First order plus dead time (tau, delay) with the given times to 50% and 90%:
-    t = delay + tau ln(1 / (1 - fraction)). A delay that would come out negative is zero."""
-    tau = (t90_s - t50_s) / (math.log(10.0) - math.log(2.0))
-    delay = t50_s - tau * math.log(2.0)
-    if delay < 0.0:
-        tau, delay = t50_s / math.log(2.0), 0.0
-    return tau, delay
 
 
 def error_dynamics_matrix(Q: np.ndarray, k1: float, k2: float, k3: float, k4: float) -> np.ndarray:
@@ -227,7 +250,16 @@ def check_gains(params) -> GainReport:
     fast = float(np.abs(ev).max())
     tau, delay = fopdt_from_step(g.inner.t50_s, g.inner.t90_s)
     lag = tau + delay
-    notes.append(f"inner loop from its step response (t50 {g.inner.t50_s:.3g} s, t90 "
-                 f"{g.inner.t90_s:.3g} s): first order {tau:.3g} s plus dead time {delay:.3g} s")
+    if g.inner.freq_hz:
+        notes.append(f"inner loop from its measured frequency response ({len(g.inner.freq_hz)} points, "
+                     f"{min(g.inner.freq_hz):g}-{max(g.inner.freq_hz):g} Hz)")
+    else:
+        notes.append(f"inner loop from its step response (t50 {g.inner.t50_s:.3g} s, t90 "
+                     f"{g.inner.t90_s:.3g} s): first order {tau:.3g} s plus dead time {delay:.3g} s")
+    # the lateral axes see Q's eigenvalues (the conditioning scales only the vertical one)
+    plain = np.array([np.linalg.eigvalsh(Q) for Q in Qs])
+    qs = np.linspace(float(plain.min()), float(plain.max()), 5)
+    phase, modulus = worst_margins(lp, qs, g.inner, g.mapping.rate_mapping, g.mapping.lead_s, g.rate_hz)
     return GainReport(lam_min, lam_max, ineq, qmin, len(Qc), slow, fast, lag,
-                      1.0 / g.rate_hz, lp.feature, notes)
+                      1.0 / g.rate_hz, lp.feature, phase, modulus, g.min_phase_margin_deg,
+                      g.min_modulus_margin, notes)

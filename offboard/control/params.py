@@ -94,10 +94,16 @@ class InnerLoopResponse:
     """The autopilot's measured rate loop, as the controller sees it over the link.
 
     t50_s, t90_s: rate-step response, time to 50 % and 90 % (s).
+    freq_hz, gain, phase_deg: measured frequency response, rate setpoint sent -> rate measured
+    (sine fits over the link; phase in degrees, negative = lag), ascending frequencies. Empty:
+    the gain checker models the loop as the first order plus dead time of the step figures.
     """
 
     t50_s: float
     t90_s: float
+    freq_hz: tuple[float, ...] = ()
+    gain: tuple[float, ...] = ()
+    phase_deg: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True, slots=True)
@@ -106,7 +112,8 @@ class GainCheckParams:
 
     depth_min_m / depth_max_m: range bounds of the target points (bound Q's eigenvalues);
     view_cone_deg: largest angle of the camera off the target's vertical; rate_hz: the
-    setpoint rate.
+    setpoint rate; min_phase_margin_deg / min_modulus_margin: what the lateral loops must keep
+    through the inner loop (DERIVATION.md section 8).
     """
 
     law: LawParams
@@ -117,3 +124,5 @@ class GainCheckParams:
     inner: InnerLoopResponse
     rate_hz: float
     mapping: MappingParams = field(default_factory=MappingParams)
+    min_phase_margin_deg: float = 45.0
+    min_modulus_margin: float = 0.5
