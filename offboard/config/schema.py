@@ -10,6 +10,7 @@ validation.py, the TOML layering (defaults, autopilot preset, --config) in layer
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, fields
 from typing import Any
 
@@ -17,6 +18,7 @@ from offboard.control.estimator import EstimatorParams
 from offboard.control.params import (ControllerParams, GainCheckParams, InnerLoopResponse, LawParams,
                                      LimitParams, MappingParams, TargetParams)
 from offboard.errors import ConfigError
+from offboard.frames import euler_to_quat, quat_to_rot
 
 
 def P(default, unit: str, doc: str, lo=None, hi=None, choices=None, length=None):
@@ -159,8 +161,11 @@ class Config:
         return LawParams(self.vehicle.mass_kg, g.k1, g.k2, g.k3, g.k4, g.k_yaw, g.feature, g.depth_gain)
 
     def target_params(self) -> TargetParams:
+        r, p, y = (math.radians(a) for a in self.camera.mount_rpy_deg)
+        R_bc = quat_to_rot(euler_to_quat(r, p, y))
+        axis = (R_bc[2], R_bc[5], R_bc[8])  # camera +z in the body frame = NED when level, yaw 0
         return TargetParams(tuple(tuple(p) for p in self.target.points_m), self.weights,
-                            tuple(self.desired.position_m))  # type: ignore[arg-type]
+                            tuple(self.desired.position_m), axis, self.camera.fov_deg)  # type: ignore[arg-type]
 
     def mapping_params(self) -> MappingParams:
         c = self.control

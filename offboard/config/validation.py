@@ -12,7 +12,11 @@ from dataclasses import fields
 from typing import Any
 
 from offboard.config.schema import SECTIONS, Config
+from offboard.control.features import ROLE_DESIRED, ROLE_POINTS, ROLE_WEIGHTS, validate_view
 from offboard.errors import ConfigError, GeometryError
+
+# the config key each geometry problem comes from
+GEOMETRY_KEYS = {ROLE_POINTS: "target.points_m", ROLE_WEIGHTS: "target.weights", ROLE_DESIRED: "desired.position_m"}
 
 
 def _coerce(key: str, f: dataclasses.Field, value: Any) -> Any:
@@ -79,8 +83,6 @@ def config_from_dict(data: dict[str, Any]) -> Config:
 
 
 def _cross_checks(cfg: Config) -> None:
-    from offboard.control.features import desired_bearings_ned, validate_target
-
     g, lim = cfg.gains, cfg.limits
     if g.depth_min_m > g.depth_max_m:
         raise ConfigError(f"gains.depth_min_m = {g.depth_min_m:g} exceeds gains.depth_max_m = {g.depth_max_m:g}")
@@ -98,11 +100,9 @@ def _cross_checks(cfg: Config) -> None:
         raise ConfigError("control.inner_gain must be positive")
     if lim.thrust_min_norm >= lim.thrust_max_norm:
         raise ConfigError("limits.thrust_min_norm must be below limits.thrust_max_norm")
+    tp = cfg.target_params()
     try:
-        validate_target(cfg.target.points_m, cfg.weights)
-        desired_bearings_ned(cfg.target.points_m, cfg.desired.position_m)
+        validate_view(tp.points_ned_m, tp.weights, tp.desired_pos_ned_m, tp.optical_axis_ned, tp.fov_deg)
     except GeometryError as exc:
-        key = "target.weights" if "weight" in str(exc) else "target.points_m"
+        key = GEOMETRY_KEYS.get(getattr(exc, "role", ""), "target.points_m")
         raise ConfigError(f"{key}: {exc}") from None
-
-

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from offboard.control.features import validate_view
 from offboard.control.margins import LoopMargins, fopdt_from_step, worst_margins
 from offboard.control.params import GainCheckParams
 
@@ -216,8 +217,12 @@ def sample_q(params, n_theta: int = 6, n_phi: int = 12, n_dist: int = 15) -> lis
 def check_gains(params) -> GainReport:
     """Every check on one parameter set; never raises for a valid one.
 
-    params: GainCheckParams, or any object with a `gain_check_params()` method (a Config)."""
+    params: GainCheckParams, or any object with a `gain_check_params()` method (a Config).
+    Raises GeometryError (offboard.control.features.validate_view) for a desired pose the
+    servo cannot reach: the gains of an impossible view are not worth checking."""
     g = _gain_check_params(params)
+    t = g.target
+    validate_view(t.points_ned_m, t.weights, t.desired_pos_ned_m, t.optical_axis_ned, t.fov_deg)
     lp = g.law
     k1, k2, k3, k4, m = lp.k1, lp.k2, lp.k3, lp.k4, lp.mass_kg
     notes = []

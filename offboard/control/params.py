@@ -37,11 +37,14 @@ class LawParams:
 class TargetParams:
     """The target points (m, NED, about the target centre), their centroid weights alpha_i
     (one per point, resolved: never empty) and the desired camera position (m, NED, about the
-    target centre)."""
+    target centre); for the geometry checks, the camera's optical axis (unit, NED) with the
+    vehicle level at yaw 0, and its full field of view (deg)."""
 
     points_ned_m: tuple[Vec3, ...]
     weights: tuple[float, ...]
     desired_pos_ned_m: Vec3
+    optical_axis_ned: Vec3 = (0.0, 0.0, 1.0)
+    fov_deg: float = 360.0
 
 
 @dataclass(frozen=True, slots=True)

@@ -10,6 +10,7 @@ from offboard.config import load_config
 from offboard.control.gains import check_gains, qform_min_eig, theorem1
 
 CFG = load_config()
+pytestmark = pytest.mark.unit
 
 
 def _report(**gains):
@@ -89,3 +90,29 @@ def test_cli_exit_status(tmp_path):
     r = subprocess.run([sys.executable, "-m", "offboard.cli", "check-gains", "--config", str(bad)],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "unknown key gains.k5" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_check_gains_rejects_an_impossible_view_given_as_params():
+    # a desired pose below the target passed check-gains and crashed in sim; typed params
+    # built by hand (not through the config layer) are checked by the core itself
+    import dataclasses
+
+    from offboard.errors import GeometryError
+
+    p = CFG.gain_check_params()
+    below = dataclasses.replace(p, target=dataclasses.replace(p.target, desired_pos_ned_m=(0.0, 0.0, 2.0)))
+    with pytest.raises(GeometryError, match="invisible side") as exc:
+        check_gains(below)
+    assert exc.value.role == "desired"
+    one_point = dataclasses.replace(p, target=dataclasses.replace(p.target, points_ned_m=((0.0, 0.0, 0.0),), weights=(1.0,)))
+    with pytest.raises(GeometryError, match="one line of sight"):
+        check_gains(one_point)
+
+
+def test_cli_names_the_key_of_a_pose_below_the_target(tmp_path):
+    bad = tmp_path / "below.toml"
+    bad.write_text("[desired]\nposition_m = [0.0, 0.0, 2.0]\n")
+    r = subprocess.run([sys.executable, "-m", "offboard.cli", "check-gains", "--config", str(bad)],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "desired.position_m" in r.stderr and "invisible side" in r.stderr
+    assert "Traceback" not in r.stderr
