@@ -20,6 +20,7 @@ from offboard.control.estimator import ThrustEstimator
 from offboard.control.features import desired_bearings_ned
 from offboard.control.params import ControllerParams
 from offboard.frames import mat_t_vec, quat_to_rot
+from offboard.safety.envelope import WIRE_MARGIN
 from offboard.types import (SAT_RATE, SAT_THRUST_HIGH, SAT_THRUST_LOW, SAT_THRUST_RATE, SAT_TILT,
                             Command, ControllerStatus, Observation, Vec3)
 
@@ -58,6 +59,14 @@ class Controller:
         hover = hover_thrust_norm or params.hover_thrust_norm
         self.estimator = ThrustEstimator(hover, lp.mass_kg, params.estimator, slope_seed=params.slope_seed_m_s2)
         self._tilt_max = math.radians(params.limits.max_tilt_deg)
+        # the envelope pulled in by the wire gate's float32 margin, so that what this sends
+        # passes offboard.safety.envelope.clamp_to_envelope unchanged (the gate is a net)
+        lim = params.limits
+        # (twice the margin for the rate norm: rescaling to it can land one ulp above)
+        self._rate_max = lim.max_rate_rad_s * (1.0 - 2.0 * WIRE_MARGIN)
+        self._yaw_rate_max = lim.max_yaw_rate_rad_s * (1.0 - WIRE_MARGIN)
+        self._thrust_lo = lim.thrust_min_norm + WIRE_MARGIN
+        self._thrust_hi = lim.thrust_max_norm - WIRE_MARGIN
         self.state = ControllerState(thrust_norm_sent=hover)
 
     # ------------------------------------------------------------------------------------
@@ -177,7 +186,7 @@ class Controller:
                 k = (-allowed - p_) / sin_t
                 wx, wy = wx - k * gb2, wy + k * gb1
                 sat |= SAT_TILT
-        mr, my = lim.max_rate_rad_s, lim.max_yaw_rate_rad_s
+        mr, my = self._rate_max, self._yaw_rate_max
         n2 = math.hypot(wx, wy)
         if n2 > mr:
             wx, wy = wx * mr / n2, wy * mr / n2
@@ -190,10 +199,10 @@ class Controller:
 
         thrust_norm = hover + (u / m - g) / slope
         # the envelope once more in normalised units (rounding, model swaps)
-        if thrust_norm > lim.thrust_max_norm:
-            thrust_norm = lim.thrust_max_norm
-        elif thrust_norm < lim.thrust_min_norm:
-            thrust_norm = lim.thrust_min_norm
+        if thrust_norm > self._thrust_hi:
+            thrust_norm = self._thrust_hi
+        elif thrust_norm < self._thrust_lo:
+            thrust_norm = self._thrust_lo
         if not (math.isfinite(wx) and math.isfinite(wy) and math.isfinite(wz) and math.isfinite(thrust_norm)):
             return self.hold_command(obs, fault="non-finite command")
         s.thrust_norm_sent = thrust_norm

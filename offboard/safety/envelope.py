@@ -8,6 +8,7 @@ from offboard.types import Command, Observation
 
 LEVEL_GAIN_1_S = 2.0  # attitude error (rad) -> rate (rad/s) for the level hold
 WIRE_MARGIN = 1e-6    # relative; > float32 rounding (6e-8) so limits hold after encoding
+TILT_RATE_TOL = 1e-9  # rad/s: d(cos tilt)/dt below this past the tilt limit is rounding, not tilting
 
 
 def _finite(*xs: float) -> bool:
@@ -18,7 +19,9 @@ def level_hold_command(obs: Observation | None, hover_norm: float, limits) -> Co
     """Rates that bring roll and pitch to zero (small-angle P law on the body z tilt), no yaw
     rate, hover thrust. With a missing or non-finite attitude: zero rates."""
     t = obs.t_s if obs is not None and _finite(obs.t_s) else 0.0
-    thrust = min(max(hover_norm if _finite(hover_norm) else 0.5, limits.thrust_min_norm), limits.thrust_max_norm)
+    # inside the envelope by the wire margin, like the controller, so the gate passes it as is
+    thrust = min(max(hover_norm if _finite(hover_norm) else 0.5, limits.thrust_min_norm + WIRE_MARGIN),
+                 limits.thrust_max_norm - WIRE_MARGIN)
     rates = (0.0, 0.0, 0.0)
     if obs is not None and len(obs.q_wxyz) == 4 and _finite(*obs.q_wxyz):
         w, x, y, z = obs.q_wxyz
@@ -29,7 +32,7 @@ def level_hold_command(obs: Observation | None, hover_norm: float, limits) -> Co
             gb1, gb2 = 2.0 * (x * z - w * y), 2.0 * (y * z + w * x)
             # rolled right -> gb2 = sin(roll) > 0 -> roll back; nose up -> gb1 = -sin(pitch) < 0
             wx, wy = -LEVEL_GAIN_1_S * gb2, LEVEL_GAIN_1_S * gb1
-            mr = limits.max_rate_rad_s
+            mr = limits.max_rate_rad_s * (1.0 - 2.0 * WIRE_MARGIN)  # rescaling may land one ulp above
             nn = math.hypot(wx, wy)
             if nn > mr:
                 wx, wy = wx * mr / nn, wy * mr / nn
@@ -71,7 +74,9 @@ def clamp_to_envelope(cmd: Command, obs: Observation | None, limits, hover_norm:
             if gb3 < math.cos(math.radians(limits.max_tilt_deg)):
                 dcos = gb1 * wy - gb2 * wx  # d(cos tilt)/dt
                 nn = gb1 * gb1 + gb2 * gb2
-                if dcos < 0.0 and nn > 1e-12:
+                # a tilting speed below TILT_RATE_TOL is rounding (the controller's own cut
+                # leaves exactly zero, computed from R rather than from q)
+                if dcos < -TILT_RATE_TOL and nn > 1e-12:
                     k = dcos / nn
                     wx, wy = wx + k * gb2, wy - k * gb1
                     changed = True

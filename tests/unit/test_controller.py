@@ -2,6 +2,7 @@
 
 import math
 
+import pytest
 from hypothesis import given, settings, strategies as st
 
 from offboard.config import load_config
@@ -10,6 +11,7 @@ from offboard.safety.envelope import command_in_envelope
 from offboard.types import SAT_THRUST_HIGH, Observation
 
 CFG = load_config()
+pytestmark = pytest.mark.unit
 
 
 def _bearings(pos, points=CFG.target.points_m):
@@ -123,3 +125,43 @@ def test_rate_filter_smooths_gyro_noise_in_the_command():
     raw = spread(CFG)
     filtered = spread(CFG.replace(control={"rate_filter_hz": 5.0}))
     assert filtered < 0.5 * raw
+
+
+small = st.floats(-3.0, 3.0, allow_nan=False, width=64)
+
+
+@settings(max_examples=300, deadline=None)
+@given(axis=st.tuples(small, small, small), angle=st.floats(0.0, 1.2), rate=st.tuples(small, small, small),
+       vel=st.tuples(small, small, small), pos=st.tuples(small, small, st.floats(-5.0, -0.5)),
+       hover=st.floats(0.2, 0.8), autopilot=st.sampled_from([None, "px4", "ardupilot"]))
+def test_the_wire_gate_passes_every_controller_command_unchanged(axis, angle, rate, vel, pos, hover, autopilot):
+    """The controller keeps the gate's float32 margin itself: clamp_to_envelope is a net that
+    never has to change what the controller sends (a change is counted as a clamp)."""
+    from offboard.safety.envelope import clamp_to_envelope
+
+    cfg = CFG if autopilot is None else load_config(autopilot=autopilot)
+    n = math.sqrt(sum(a * a for a in axis))
+    if n < 1e-3:
+        axis, n = (1.0, 0.0, 0.0), 1.0
+    s = math.sin(angle / 2)
+    q = (math.cos(angle / 2), s * axis[0] / n, s * axis[1] / n, s * axis[2] / n)
+    c = Controller(cfg, hover_thrust_norm=hover)
+    c.reset(_obs(0.0, pos=pos, q=q, rate=rate, vel=vel))
+    for k in range(1, 4):
+        o = _obs(0.01 * k, pos=pos, q=q, rate=rate, vel=vel, bearings=_bearings_body(pos, q, cfg))
+        cmd, _ = c.step(o)
+        out, changed = clamp_to_envelope(cmd, o, cfg.limits, hover)
+        assert not changed, (cmd, out)
+
+
+def _bearings_body(pos, q, cfg):
+    from offboard.frames import quat_to_rot
+
+    R = quat_to_rot(q)
+    out = []
+    for p in cfg.target.points_m:
+        d = [p[i] - pos[i] for i in range(3)]
+        b = [R[j] * d[0] + R[3 + j] * d[1] + R[6 + j] * d[2] for j in range(3)]
+        r = math.sqrt(sum(x * x for x in b))
+        out.append(tuple(x / r for x in b))
+    return tuple(out)
