@@ -54,7 +54,7 @@ class Gains:
     k3: float = P(16.0, "-", "backstepping gain k3 (force)", 1e-3, 1e5)
     k4: float = P(20.0, "-", "backstepping gain k4 (force rate)", 1e-3, 1e5)
     k_yaw: float = P(1.0, "1/s", "yaw-rate damping: w3 = -k_yaw * yawspeed", 0.0, 100.0)
-    feature: str = P("centroid", "-", "centroid (the paper) or conditioned (depth-weighted, see README)",
+    feature: str = P("centroid", "-", "centroid (the paper) or conditioned (depth-weighted, offboard/control/DERIVATION.md section 7)",
                      choices=("centroid", "conditioned"))
     depth_gain: float = P(1.0, "-", "conditioned feature: gain on the NED down component of delta1", 1.0, 100.0)
     depth_min_m: float = P(1.9, "m", "smallest range to the target points (bounds lam_max)", 0.05, 1e3)

@@ -1,4 +1,5 @@
-"""The backstepping law of DERIVATION.md (Hamel & Mahony, corrected), pure and in plain floats.
+"""The backstepping law of offboard/control/DERIVATION.md sections 3-4 (Hamel & Mahony, eqs.
+15-40 corrected), pure and in plain floats.
 
 Everything here is in the body frame (FRD) unless named _ned. Inputs are the attitude R (body
 -> NED), body rates Omega, body velocity V = R^T v_ned, the measured bearings p_i, and the
@@ -46,7 +47,7 @@ def centroid_error(R: Mat3, bearings_frd: Sequence[Vec3], weights: Sequence[floa
     """delta1 = sum alpha_i (p_i - R^T pbar*_i), with sstar_ned = sum alpha_i pbar*_i.
 
     cond_ned = (a_n, a_e, a_d) applies a constant inertial-frame gain A = diag(cond_ned):
-    delta1 = R^T A R delta1_plain (depth conditioning; see offboard/control/README.md).
+    delta1 = R^T A R delta1_plain (depth conditioning; offboard/control/DERIVATION.md section 7).
     """
     sx = sy = sz = 0.0
     for (px, py, pz), a in zip(bearings_frd, weights):
@@ -105,7 +106,7 @@ def law(gains: LawGains, R: Mat3, rate_frd: Vec3, vel_frd: Vec3, delta1: Vec3,
 
 
 def lyapunov_rate(gains: LawGains, Q, d1: Vec3, d2: Vec3, d3: Vec3, d4: Vec3) -> float:
-    """dL/dt in closed form (DERIVATION.md), for a known Q (numpy 3x3). For tests and checks."""
+    """dL/dt in closed form (offboard/control/DERIVATION.md section 5), for a known Q (numpy 3x3). For tests and checks."""
     import numpy as np
 
     k1, k2, k3, k4, m = gains.k1, gains.k2, gains.k3, gains.k4, gains.mass_kg

@@ -1,4 +1,5 @@
-"""The controller object: law + dynamic extension + mapping to autopilot setpoints + limits.
+"""The controller object: law + dynamic extension + mapping to autopilot setpoints + limits
+(offboard/control/DERIVATION.md section 6; the law itself, sections 3-4).
 
 Pure: no I/O, clock, randomness or asyncio. dt comes from the observations' own timestamps,
 so the same object gives the same commands live, in the SITL and in replay.

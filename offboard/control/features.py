@@ -1,4 +1,5 @@
-"""Spherical image features: bearings, desired bearings, centroid error and bounds on Q.
+"""Spherical image features: bearings, desired bearings, centroid error and bounds on Q
+(offboard/control/DERIVATION.md section 2: the paper's eqs. 5-10).
 
 Frames: bearings of the target points are unit vectors in the body frame (FRD); desired
 bearings are held in NED (the paper's choice: fixed in the inertial frame) and rotated into

@@ -8,7 +8,7 @@ diag(1, 1, depth_gain) in NED), which is not symmetric: Theorem 1 is stated for 
 so the quadratic-form check (on every sampled Qc) is then the one that decides.
 
 Quadratic form: with x = (d1, d2, d3, d4), (m/k1) L' = x^T A(Q) x, where A(Q) is the error
-dynamics matrix of DERIVATION.md (skew terms drop out of L'). L' < 0 for all x iff the
+dynamics matrix of offboard/control/DERIVATION.md section 5 (skew terms drop out of L'). L' < 0 for all x iff the
 symmetric part S = -(A + A^T)/2 is positive definite. For symmetric Q, A decouples along Q's
 eigenvectors into 4x4 blocks affine in the eigenvalue q, so checking q = lam_min and
 q = lam_max covers the whole range (positive definite matrices form a convex set).
