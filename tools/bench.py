@@ -2,7 +2,9 @@
 points, against a numpy version of the same law run in the same process, and the ideal
 closed loop's simulated seconds per wall second (1 kHz physics, 100 Hz control).
 
-Run: python tools/bench.py [--repeat N]. Prints medians of N timing blocks.
+Run: python tools/bench.py [--repeat N]. Prints medians of N timing blocks (wall clock) and,
+for the controller step, the fastest block on the process's CPU clock, which other load on a
+shared machine disturbs far less.
 """
 
 from __future__ import annotations
@@ -55,11 +57,11 @@ def numpy_step(cfg, R, rate, vel, bearings, w, sstar, u, ud):
     return h[1] / u, -h[0] / u, -h[2]
 
 
-def time_block(fn, n: int) -> float:
-    t = time.perf_counter()
+def time_block(fn, n: int, clock=time.perf_counter) -> float:
+    t = clock()
     for _ in range(n):
         fn()
-    return (time.perf_counter() - t) / n
+    return (clock() - t) / n
 
 
 def main() -> None:
@@ -67,7 +69,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=7)
     args = ap.parse_args()
     base = load_config()
-    print(f"{'case':38s} {'median':>10s} {'vs numpy':>9s}")
+    print(f"{'case':38s} {'median':>10s} {'vs numpy':>9s} {'min CPU':>10s}")
     for n in (4, 16):
         cfg = base if n == 4 else base.replace(target={"points_m": [list(p) for p in ring(n)]})
         ctl = Controller(cfg)
@@ -80,13 +82,14 @@ def main() -> None:
             ctl.step(obs[next(it) % 2000])
 
         ours = statistics.median(time_block(step, 2000) for _ in range(args.repeat))
+        cpu = min(time_block(step, 2000, time.process_time) for _ in range(2 * args.repeat))
         R = np.array([1.0, 0, 0, 0, 1, 0, 0, 0, 1]).reshape(3, 3)
         B = np.asarray(o.bearings_frd)
         w = np.asarray(cfg.weights)
         sstar = np.asarray(ctl.sstar_ned)
         base_t = statistics.median(time_block(lambda: numpy_step(cfg, R, o.rate_frd_rad_s, o.vel_ned_m_s, B, w, sstar, 9.8, 0.0), 2000)
                                    for _ in range(args.repeat))
-        print(f"controller step, {n:2d} points (plain floats) {ours * 1e6:8.2f} us {ours / base_t:8.2f}x")
+        print(f"controller step, {n:2d} points (plain floats) {ours * 1e6:8.2f} us {ours / base_t:8.2f}x {cpu * 1e6:7.2f} us")
         print(f"numpy law only, {n:2d} points (baseline)      {base_t * 1e6:8.2f} us")
     rts = []
     for _ in range(max(3, args.repeat // 2)):
