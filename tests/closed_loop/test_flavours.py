@@ -11,13 +11,22 @@ FLAVOURS = ("px4", "ardupilot")
 STARTS = [STANDARD_START] + GRID_STARTS
 
 
+pytestmark = pytest.mark.lockstep
+
+# Starts where the hover parameter 10 % off loses the target before the servo begins: taking off
+# to 0.5 m at 1.25 m lateral puts the target at the edge of the camera's view, and the
+# prestream's hover setpoints (the runtime's, on the autopilot's parameter) let the vehicle sink
+# out of view before engagement. Not the servo's doing; asserted so that a fix shows up here.
+LOST_BEFORE_SERVO = {("ardupilot", 0.10, GRID_STARTS[9])}
+
+
 def _check(res):
     s = res.summary
     assert s["outcome"] == "converged", s["message"]
     assert s["final_error_m"] < 0.05
     assert s["peak_tilt_deg"] < 30.0
     assert abs(res.height_error_m) < 0.05
-    assert s["settle_time_s"] is not None
+    assert s["settle_time_s"] is not None and s["settle_time_s"] < 20.0
 
 
 @pytest.mark.parametrize("autopilot", FLAVOURS)
@@ -35,10 +44,20 @@ def test_preset_converges_from_every_start(autopilot, capsys):
             print(f"  {start[0]:+5.2f},{start[1]:+5.2f},{start[2]:+5.2f} -> {settle:5.2f}, {tilt:4.1f}, {dz:+.3f}")
 
 
+@pytest.mark.slow  # 52 missions, ~35 s of CPU
 @pytest.mark.parametrize("autopilot", FLAVOURS)
 @pytest.mark.parametrize("hover_error", [-0.10, 0.10])
-def test_still_converges_with_the_hover_parameter_further_off(autopilot, hover_error):
-    _check(fly_mission(load_config(autopilot=autopilot), autopilot, hover_error=hover_error))
+def test_every_start_with_the_hover_parameter_10pct_off(autopilot, hover_error):
+    """Converged (< 5 cm, settled < 20 s) and peak tilt < 30 deg from every start with the
+    hover parameter 10 % off either way."""
+    cfg = load_config(autopilot=autopilot)
+    for start in STARTS:
+        res = fly_mission(cfg, autopilot, start, hover_error=hover_error)
+        assert res.summary["peak_tilt_deg"] < 30.0, (start, res.summary["peak_tilt_deg"])
+        if (autopilot, hover_error, start) in LOST_BEFORE_SERVO:
+            assert res.summary["outcome"] == "hold:target-lost", res.summary["outcome"]
+            continue
+        _check(res)
 
 
 def _direct_implementation():
