@@ -2,7 +2,9 @@
 calibrated SITL flavours: settle time, peak tilt and final height error per start, and the
 gain checker's verdict and lam_max/lam_min for each choice. Two more rows show the preset
 with a hard tilt cut (limits.tilt_time_s = 0) instead of the soft approach to the limit, and
-with a 5 Hz low-pass on the measured rates (control.rate_filter_hz).
+with a 5 Hz low-pass on the measured rates (control.rate_filter_hz); one the previous preset
+(before the margin rule: lead_s 0.05 s, and PX4's k 1, 3, 4, 4). "PM" is the checker's phase
+margin of the lateral loop through the autopilot's measured rate loop (DERIVATION.md sec. 8).
 
 Run: python tools/bench_features.py [--starts N]. Lockstep, deterministic (seed 0).
 """
@@ -25,6 +27,9 @@ def variants(ap: str):
     pre = load_config(autopilot=ap)
     g = pre.gains
     yield "conditioned (preset)", pre
+    old = {"px4": {"gains": {"k1": 1.0, "k2": 3.0, "k3": 4.0, "k4": 4.0}, "control": {"lead_s": 0.05}},
+           "ardupilot": {"control": {"lead_s": 0.05}}}[ap]
+    yield "previous preset (lead 0.05 s)", pre.replace(**old)
     yield "conditioned, hard tilt cut", pre.replace(limits={"tilt_time_s": 0.0})
     yield "conditioned, 5 Hz rate filter", pre.replace(control={"rate_filter_hz": 5.0})
     yield "centroid, preset gains", pre.replace(gains={"feature": "centroid"})
@@ -38,7 +43,7 @@ def main() -> None:
     args = ap_.parse_args()
     starts = [STANDARD_START] + GRID_STARTS[: max(0, args.starts - 1)]
     print(f"{'autopilot':9s} {'feature / gains':36s} {'check':5s} {'lmax/lmin':>9s} {'converged':>9s} "
-          f"{'settle med':>10s} {'settle max':>10s} {'tilt max':>8s} {'|dz| max':>8s}")
+          f"{'settle med':>10s} {'settle max':>10s} {'tilt max':>8s} {'|dz| max':>8s} {'PM deg':>6s}")
     for ap in ("px4", "ardupilot"):
         for name, cfg in variants(ap):
             rep = check_gains(cfg)
@@ -50,7 +55,8 @@ def main() -> None:
             med = f"{statistics.median(settles):10.2f}" if settles else f"{'-':>10s}"
             mx = f"{max(settles):10.2f}" if len(settles) == len(res) else f"{'-':>10s}"
             print(f"{ap:9s} {name:36s} {'ok' if rep.ok else 'FAIL':5s} {rep.lam_max / rep.lam_min:9.1f} "
-                  f"{len(conv):>4d}/{len(res):<4d} {med} {mx} {tilt:8.1f} {dz:8.3f}", flush=True)
+                  f"{len(conv):>4d}/{len(res):<4d} {med} {mx} {tilt:8.1f} {dz:8.3f} {rep.phase.phase_margin_deg:6.1f}",
+                  flush=True)
 
 
 if __name__ == "__main__":

@@ -9,6 +9,8 @@ from offboard.config import load_config
 from offboard.control.estimator import EstimatorParams, ThrustEstimator
 from sitl.ideal import IdealLoop
 
+pytestmark = pytest.mark.lockstep
+
 CFG = load_config()
 
 

@@ -9,6 +9,8 @@ from offboard.config import load_config
 from offboard.control.gains import check_gains
 from sitl.ideal import IdealLoop, start_attitude
 
+pytestmark = pytest.mark.lockstep
+
 CFG = load_config()
 GOAL = CFG.desired.position_m
 

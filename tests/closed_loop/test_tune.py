@@ -4,8 +4,12 @@ import subprocess
 import sys
 import tomllib
 
+import pytest
+
 from offboard.config import load_config
 from offboard.control.gains import check_gains
+
+pytestmark = pytest.mark.lockstep
 
 
 def test_tune_prints_a_fragment_that_passes_the_checker(tmp_path):

@@ -5,6 +5,8 @@ import pytest
 from offboard.config import DEFAULT_TOML, config_from_dict, describe, load_config
 from offboard.errors import ConfigError
 
+pytestmark = pytest.mark.unit
+
 
 def test_default_toml_documents_exactly_the_defaults():
     text = DEFAULT_TOML.read_text()

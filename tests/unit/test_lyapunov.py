@@ -8,11 +8,14 @@ differences and compared with the closed form -(k1/m) x^T P(Q) x using the true 
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings, strategies as st
 
 from offboard.control.backstepping import LawGains, centroid_error, law, lyapunov_rate
 from offboard.control.features import q_matrix
 from offboard.frames import euler_to_quat, quat_to_rot
+
+pytestmark = pytest.mark.unit
 
 G = 9.80665
 TARGET = np.array([[0.5, 0.5, 0.0], [0.5, -0.5, 0.0], [-0.5, -0.5, 0.0], [-0.5, 0.5, 0.0]])
