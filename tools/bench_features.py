@@ -47,6 +47,7 @@ def main() -> None:
     for ap in ("px4", "ardupilot"):
         for name, cfg in variants(ap):
             rep = check_gains(cfg)
+            pm = "-" if rep.phase.crossover_hz is None else f"{rep.phase.phase_margin_deg:.1f}"
             res = [fly_mission(cfg, ap, s) for s in starts]
             conv = [r for r in res if r.summary["outcome"] == "converged"]
             settles = [r.summary["settle_time_s"] for r in conv]
@@ -55,7 +56,7 @@ def main() -> None:
             med = f"{statistics.median(settles):10.2f}" if settles else f"{'-':>10s}"
             mx = f"{max(settles):10.2f}" if len(settles) == len(res) else f"{'-':>10s}"
             print(f"{ap:9s} {name:36s} {'ok' if rep.ok else 'FAIL':5s} {rep.lam_max / rep.lam_min:9.1f} "
-                  f"{len(conv):>4d}/{len(res):<4d} {med} {mx} {tilt:8.1f} {dz:8.3f} {rep.phase.phase_margin_deg:6.1f}",
+                  f"{len(conv):>4d}/{len(res):<4d} {med} {mx} {tilt:8.1f} {dz:8.3f} {pm:>6s}",
                   flush=True)
 
 

@@ -138,9 +138,10 @@ class GainReport:
                      f"Q samples: min eigenvalue of -sym(A) = {self.qform_min_eig:.4g}")
         if self.phase is not None:
             ph, mo = self.phase, self.modulus
-            where = f" at {ph.crossover_hz:.2f} Hz" if ph.crossover_hz is not None else ""
+            pm = (f"{ph.phase_margin_deg:.1f} deg at {ph.crossover_hz:.2f} Hz" if ph.crossover_hz is not None
+                  else f"- (no gain crossover up to {ph.top_hz:.2f} Hz)")
             lines.append(f"  [{yes(self.margins_ok)}] lateral loop through the inner loop: phase margin "
-                         f"{ph.phase_margin_deg:.1f} deg{where} (>= {self.min_phase_margin_deg:g}), modulus margin "
+                         f"{pm} (>= {self.min_phase_margin_deg:g}), modulus margin "
                          f"{mo.modulus_margin:.2f} at {mo.modulus_hz:.2f} Hz (>= {self.min_modulus_margin:g}), "
                          f"loop gain {max(ph.top_gain, mo.top_gain):.2f} at {ph.top_hz:.2f} Hz (< 1)")
         dtr = self.fastest_mode_1_s * self.control_dt_s
