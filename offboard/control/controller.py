@@ -1,4 +1,5 @@
-"""The controller object: law + dynamic extension + mapping to autopilot setpoints + limits.
+"""The controller object: law + dynamic extension + mapping to autopilot setpoints + limits
+(offboard/control/DERIVATION.md section 6; the law itself, sections 3-4).
 
 Pure: no I/O, clock, randomness or asyncio. dt comes from the observations' own timestamps,
 so the same object gives the same commands live, in the SITL and in replay.
@@ -15,11 +16,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from offboard.config import Config
 from offboard.control.backstepping import LawGains, centroid_error, law
-from offboard.control.estimator import EstimatorParams, ThrustEstimator
+from offboard.control.estimator import ThrustEstimator
 from offboard.control.features import desired_bearings_ned
+from offboard.control.params import ControllerParams
 from offboard.frames import mat_t_vec, quat_to_rot
+from offboard.safety.envelope import WIRE_MARGIN
 from offboard.types import (SAT_RATE, SAT_THRUST_HIGH, SAT_THRUST_LOW, SAT_THRUST_RATE, SAT_TILT,
                             Command, ControllerStatus, Observation, Vec3)
 
@@ -38,24 +40,34 @@ class ControllerState:
 
 
 class Controller:
-    """Visual-servo controller for one config. Call reset() when servoing begins."""
+    """Visual-servo controller for one parameter set. Call reset() when servoing begins.
 
-    def __init__(self, cfg: Config, hover_thrust_norm: float | None = None):
-        self.cfg = cfg
-        g = cfg.gains
-        self.gains = LawGains(cfg.vehicle.mass_kg, g.k1, g.k2, g.k3, g.k4)
-        self.weights = cfg.weights
-        pbar = desired_bearings_ned(cfg.target.points_m, cfg.desired.position_m)
+    params: a ControllerParams, or any object with a `controller_params()` method returning
+    one (the configuration layer's Config has it), so callers may pass their config as before.
+    hover_thrust_norm: the autopilot's hover parameter (0..1); None: params' fallback.
+    """
+
+    def __init__(self, params, hover_thrust_norm: float | None = None):
+        if not isinstance(params, ControllerParams):
+            params = params.controller_params()
+        self.params: ControllerParams = params
+        lp, tp = params.law, params.target
+        self.gains = LawGains(lp.mass_kg, lp.k1, lp.k2, lp.k3, lp.k4)
+        self.weights = tp.weights
+        pbar = desired_bearings_ned(tp.points_ned_m, tp.desired_pos_ned_m)
         self.sstar_ned: Vec3 = tuple(sum(a * p[i] for a, p in zip(self.weights, pbar)) for i in range(3))  # type: ignore[assignment]
-        self.cond_ned: Vec3 | None = (1.0, 1.0, g.depth_gain) if g.feature == "conditioned" else None
-        e = cfg.estimator
-        hover = hover_thrust_norm or cfg.vehicle.hover_thrust_norm
-        self.estimator = ThrustEstimator(
-            hover, cfg.vehicle.mass_kg,
-            EstimatorParams(imu=e.imu, adaptive=e.adaptive, gamma=e.gamma, motor_tau_s=e.motor_tau_s,
-                            accel_noise_m_s2=e.accel_noise_m_s2),
-            slope_seed=e.slope_m_s2 or None)
-        self._tilt_max = math.radians(cfg.limits.max_tilt_deg)
+        self.cond_ned: Vec3 | None = (1.0, 1.0, lp.depth_gain) if lp.feature == "conditioned" else None
+        hover = hover_thrust_norm or params.hover_thrust_norm
+        self.estimator = ThrustEstimator(hover, lp.mass_kg, params.estimator, slope_seed=params.slope_seed_m_s2)
+        self._tilt_max = math.radians(params.limits.max_tilt_deg)
+        # the envelope pulled in by the wire gate's float32 margin, so that what this sends
+        # passes offboard.safety.envelope.clamp_to_envelope unchanged (the gate is a net)
+        lim = params.limits
+        # (twice the margin for the rate norm: rescaling to it can land one ulp above)
+        self._rate_max = lim.max_rate_rad_s * (1.0 - 2.0 * WIRE_MARGIN)
+        self._yaw_rate_max = lim.max_yaw_rate_rad_s * (1.0 - WIRE_MARGIN)
+        self._thrust_lo = lim.thrust_min_norm + WIRE_MARGIN
+        self._thrust_hi = lim.thrust_max_norm - WIRE_MARGIN
         self.state = ControllerState(thrust_norm_sent=hover)
 
     # ------------------------------------------------------------------------------------
@@ -91,19 +103,20 @@ class Controller:
 
     def _step(self, obs: Observation) -> tuple[Command, ControllerStatus]:
         s = self.state
-        cfg = self.cfg
+        p = self.params
+        mp = p.mapping
         if not s.engaged:
             self.reset(obs)
-        dt = cfg.control.max_dt_s if s.t_s is None else obs.t_s - s.t_s
-        if dt > cfg.control.max_dt_s:
-            dt = cfg.control.max_dt_s
+        dt = mp.max_dt_s if s.t_s is None else obs.t_s - s.t_s
+        if dt > mp.max_dt_s:
+            dt = mp.max_dt_s
         elif not dt > 0.0:
             dt = 0.0
         s.t_s = obs.t_s
         R = quat_to_rot(obs.q_wxyz)
         vel_frd = mat_t_vec(R, obs.vel_ned_m_s)
         rate = obs.rate_frd_rad_s
-        fc = cfg.control.rate_filter_hz
+        fc = mp.rate_filter_hz
         if fc > 0.0:
             # gyro noise (+-0.1 rad/s on PX4) would pass straight into w through delta4's
             # c4 u (Omega x e3) term and, with the lead mapping, into the setpoint
@@ -124,12 +137,12 @@ class Controller:
         d1 = centroid_error(R, obs.bearings_frd, self.weights, self.sstar_ned, self.cond_ned)
         out = law(self.gains, R, rate, vel_frd, d1, s.u_n, s.udot_n_s)
         est.update_adaptive(dt, out.delta2[2] + out.delta3[2] + out.delta4[2], self.gains.k1)
-        w3 = -cfg.gains.k_yaw * rate[2]
+        w3 = -p.law.k_yaw_1_s * rate[2]
         sat = 0
         # the thrust model now: x = h + (u/m - g) / s
         m, g = self.gains.mass_kg, self.gains.gravity_m_s2
         hover, slope = est.hover_norm, est.slope_m_s2
-        lim = cfg.limits
+        lim = p.limits
         u_min = m * (g + (lim.thrust_min_norm - hover) * slope)
         u_max = m * (g + (lim.thrust_max_norm - hover) * slope)
         if u_min < 1e-3 * m * g:
@@ -151,8 +164,8 @@ class Controller:
         s.u_n, s.udot_n_s = u, udot
 
         # rates
-        if cfg.control.rate_mapping == "lead":
-            tau = cfg.control.lead_s
+        if mp.rate_mapping == "lead":
+            tau = mp.lead_s
             wx, wy, wz = rate[0] + tau * out.w1, rate[1] + tau * out.w2, rate[2] + tau * w3
         else:
             sp = s.rate_sp_frd_rad_s
@@ -174,7 +187,7 @@ class Controller:
                 k = (-allowed - p_) / sin_t
                 wx, wy = wx - k * gb2, wy + k * gb1
                 sat |= SAT_TILT
-        mr, my = lim.max_rate_rad_s, lim.max_yaw_rate_rad_s
+        mr, my = self._rate_max, self._yaw_rate_max
         n2 = math.hypot(wx, wy)
         if n2 > mr:
             wx, wy = wx * mr / n2, wy * mr / n2
@@ -187,10 +200,10 @@ class Controller:
 
         thrust_norm = hover + (u / m - g) / slope
         # the envelope once more in normalised units (rounding, model swaps)
-        if thrust_norm > lim.thrust_max_norm:
-            thrust_norm = lim.thrust_max_norm
-        elif thrust_norm < lim.thrust_min_norm:
-            thrust_norm = lim.thrust_min_norm
+        if thrust_norm > self._thrust_hi:
+            thrust_norm = self._thrust_hi
+        elif thrust_norm < self._thrust_lo:
+            thrust_norm = self._thrust_lo
         if not (math.isfinite(wx) and math.isfinite(wy) and math.isfinite(wz) and math.isfinite(thrust_norm)):
             return self.hold_command(obs, fault="non-finite command")
         s.thrust_norm_sent = thrust_norm
@@ -207,10 +220,10 @@ class Controller:
         from offboard.safety.envelope import level_hold_command
 
         est = self.estimator
-        cmd = level_hold_command(obs, est.hover_norm, self.cfg.limits)
+        cmd = level_hold_command(obs, est.hover_norm, self.params.limits)
         self.state.thrust_norm_sent = cmd.thrust_norm
         z = (0.0, 0.0, 0.0)
         status = ControllerStatus(cmd.t_s, z, z, z, z, float("nan"), self.state.u_n, self.state.udot_n_s,
-                                  z, 0.0, est.hover_norm, self.cfg.vehicle.mass_kg * est.slope_m_s2, 0,
+                                  z, 0.0, est.hover_norm, self.params.law.mass_kg * est.slope_m_s2, 0,
                                   {"fault": fault})
         return cmd, status
