@@ -21,7 +21,7 @@ import numpy as np  # noqa: E402
 from offboard.config import load_config  # noqa: E402
 from offboard.control.controller import Controller  # noqa: E402
 from offboard.types import Observation  # noqa: E402
-from sitl.ideal import IdealLoop  # noqa: E402
+from sitl.harness.ideal import IdealLoop  # noqa: E402
 
 
 def ring(n: int, radius: float = 0.7) -> tuple:

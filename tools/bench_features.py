@@ -18,7 +18,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from offboard.config import load_config  # noqa: E402
 from offboard.control.gains import check_gains  # noqa: E402
-from sitl.missions import GRID_STARTS, STANDARD_START, fly_mission  # noqa: E402
+from sitl.harness.missions import GRID_STARTS, STANDARD_START, fly_mission  # noqa: E402
 
 
 def variants(ap: str):

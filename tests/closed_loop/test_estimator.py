@@ -7,7 +7,7 @@ import pytest
 
 from offboard.config import load_config
 from offboard.control.estimator import EstimatorParams, ThrustEstimator
-from sitl.ideal import IdealLoop
+from sitl.harness.ideal import IdealLoop
 
 CFG = load_config()
 

@@ -5,7 +5,7 @@ and the direct implementation of the law fails the way the sysid README recorded
 import pytest
 
 from offboard.config import load_config
-from sitl.missions import GRID_STARTS, STANDARD_START, fly_mission
+from sitl.harness.missions import GRID_STARTS, STANDARD_START, fly_mission
 
 FLAVOURS = ("px4", "ardupilot")
 STARTS = [STANDARD_START] + GRID_STARTS

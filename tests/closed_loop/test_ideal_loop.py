@@ -7,7 +7,7 @@ import pytest
 
 from offboard.config import load_config
 from offboard.control.gains import check_gains
-from sitl.ideal import IdealLoop, start_attitude
+from sitl.harness.ideal import IdealLoop, start_attitude
 
 CFG = load_config()
 GOAL = CFG.desired.position_m

@@ -362,7 +362,7 @@ def test_sitl_command_runs_and_stops_by_itself(capsys):
     import argparse
     import socket
 
-    from sitl import command
+    from sitl.harness.commands import sitl as command
 
     s = socket.socket()
     s.bind(("127.0.0.1", 0))

@@ -1,0 +1,161 @@
+"""`offboard sim`: fly the default mission on the built-in simulated vehicle.
+
+The vehicle starts on the ground at (N, E) from the target centre (the NED origin), takes off
+with the autopilot's own takeoff to -D, servos to the config's desired pose, hands back.
+--link inprocess (default) runs in lockstep, far faster than real time; udp and mavsdk run in
+real time over loopback against the SITL's socket server. --link mavsdk --mavsdk-transport
+memory runs the SITL in this process instead, in real time (MAVSDK's timers run on wall time:
+it cannot run in lockstep, see offboard/link/mavsdk_link.py). The mavsdk link uses MAVSDK's
+raw connection over our transports, so its flight log holds the MAVLink traffic. This module is the one shell that
+wires the product to sitl/ (see tests/unit/test_architecture.py).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from offboard.config import load_config
+from offboard.errors import ConfigError
+from offboard.commands.args import parse_vec3
+from offboard.runtime import cli_support as cs
+from offboard.runtime.flight import fly_lockstep, fly_realtime, parse_fault
+from offboard.runtime.machine import MissionParams
+
+HELP = "fly the default mission on the built-in simulated vehicle"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    cs.add_common_arguments(p)
+    p.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4")
+    p.add_argument("--link", choices=("inprocess", "udp", "mavsdk"), default="inprocess",
+                   help="inprocess: lockstep, in memory (default); udp: pymavlink over loopback; "
+                        "mavsdk: the mavsdk package over loopback")
+    p.add_argument("--start", default="1.5,-1.0,-3.0", metavar="N,E,D",
+                   help="start on the ground at N,E (m from the target centre), take off to height -D")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--hover-error", type=float, default=0.0, metavar="F",
+                   help="true hover throttle differs from the reported parameter by this fraction")
+    p.add_argument("--fault", action="append", default=[], metavar="KIND@T[:DUR]",
+                   help="inject a fault T s after servo engagement (target-loss, telemetry-loss, "
+                        "link-loss, pilot-takeover, nan-telemetry); repeatable")
+    p.add_argument("--port", type=int, default=None, help="loopback port for udp/mavsdk (default: the flavour's)")
+    p.add_argument("--mavsdk-transport", choices=("loopback", "memory"), default="loopback",
+                   help="--link mavsdk: loopback sockets to the SITL server (default), or memory: "
+                        "the SITL in this process, driven in real time")
+
+
+def run(args) -> int:
+    # the autopilot's preset (gains, inner-loop response) under the user's --config
+    cfg = load_config(args.config, autopilot=args.autopilot)
+    n, e, d = parse_vec3(args.start, "--start")
+    if not d < -0.5:
+        raise ConfigError(f"--start D must be below -0.5 m (a takeoff height), got {d:g}")
+    if not (args.duration > 0):
+        raise ConfigError("--duration must be > 0 s")
+    if not -0.5 < args.hover_error < 0.5:
+        raise ConfigError("--hover-error must be within (-0.5, 0.5)")
+    faults = [parse_fault(f) for f in args.fault]
+    try:
+        from sitl.camera import SimCamera
+        from sitl.server import SimVehicle, serve
+    except ImportError as exc:
+        print(f"offboard sim: the built-in SITL is not available ({exc})")
+        return 2
+    params = MissionParams(takeoff_alt_m=-d, servo_duration_s=args.duration)
+    cam = SimCamera(cfg.target.points_m, cfg.camera.mount_rpy_deg, cfg.camera.fov_deg, cfg.camera.noise_rad, seed=args.seed)
+    meta = {"command": "sim", "autopilot": args.autopilot, "link": args.link, "start": [n, e, d],
+            "seed": args.seed, "hover_error": args.hover_error, "faults": args.fault}
+    rec = cs.open_recorder(args, cfg, meta)
+    progress = cs.Progress()
+    start = (n, e, 0.0)
+    if args.link == "inprocess":
+        vehicle = SimVehicle(args.autopilot, seed=args.seed, start_pos_ned_m=start, hover_error=args.hover_error)
+        result = fly_lockstep(vehicle, cfg, params, autopilot=args.autopilot,
+                              bearings=lambda tr: cam.observe(tr.pos_ned_m, tr.q_wxyz), faults=faults,
+                              recorder=rec, progress=progress, max_time_s=args.duration + 120.0)
+    elif args.link == "mavsdk" and args.mavsdk_transport == "memory":
+        vehicle = SimVehicle(args.autopilot, seed=args.seed, start_pos_ned_m=start, hover_error=args.hover_error)
+        result = _run_mavsdk_memory(args, cfg, params, cam, faults, rec, progress, vehicle)
+    else:
+        result = _run_realtime(args, cfg, params, cam, faults, rec, progress, start, serve)
+    progress.done()
+    s = result.summary
+    cs.print_summary(s)
+    cs.write_json(args.json, s)
+    cs.close_recorder(rec, result.mission, s, args)
+    return result.exit_status
+
+
+def _run_realtime(args, cfg, params, cam, faults, rec, progress, start, serve):
+    from offboard.link.pymavlink_link import PymavlinkLink
+    from offboard.link.transport import open_transport
+
+    ap = args.autopilot
+    # PX4 over UDP, ArduPilot over TCP (its SITL's serial0), for both links
+    server = serve(ap, port=args.port, seed=args.seed, start_pos_ned_m=start, hover_error=args.hover_error)
+    sim = server.sim
+    try:
+        url = f"udpin:127.0.0.1:{args.port or 14540}" if ap == "px4" else f"tcp:127.0.0.1:{args.port or 5760}"
+        if args.link == "udp":
+            link = PymavlinkLink(open_transport(url), vel_max_age_s=cfg.safety.telemetry_timeout_s,
+                                 on_rx=rec and rec.mavlink_in, on_tx=rec and rec.mavlink_out)
+        else:
+            from offboard.link.mavsdk_link import MavsdkLink
+
+            # MAVSDK's raw connection over our socket: the recorder gets every packet
+            link = MavsdkLink(open_transport(url), vel_max_age_s=cfg.safety.telemetry_timeout_s,
+                              on_rx=rec and rec.mavlink_in, on_tx=rec and rec.mavlink_out)
+
+        def truth():
+            with server.lock:
+                tr = sim.truth
+            return tr.pos_ned_m, tr.q_wxyz
+
+        def bearings(obs):
+            with server.lock:
+                tr = sim.truth
+            return cam.observe(tr.pos_ned_m, tr.q_wxyz)
+
+        def pilot(mode):
+            with server.lock:
+                sim.pilot_set_mode(mode)
+
+        def crashed():
+            return bool(sim.crashed)
+
+        t0 = time.monotonic()
+        result = fly_realtime(link, cfg, params, autopilot=ap, bearings=bearings, truth=truth, recorder=rec,
+                              link_name=args.link, progress=progress, faults=faults, pilot_set_mode=pilot,
+                              crashed=crashed, max_time_s=args.duration + 60.0, linger_s=2.0)
+        result.summary["sim_time_s"] = round(sim.t_s, 3)
+        result.summary["wall_time_s"] = round(time.monotonic() - t0, 3)
+        link.close()
+        return result
+    finally:
+        server.stop()
+
+
+def _run_mavsdk_memory(args, cfg, params, cam, faults, rec, progress, sim):
+    """--link mavsdk --mavsdk-transport memory: MAVSDK (raw connection) against the SITL in
+    this process over a PacedTransport, in real time. The vehicle is advanced on this thread
+    (inside the link's poll / wait), so truth, pilot and crash checks need no lock."""
+    from offboard.link.mavsdk_link import MavsdkLink
+    from offboard.link.transport import PacedTransport
+
+    link = MavsdkLink(PacedTransport(sim), vel_max_age_s=cfg.safety.telemetry_timeout_s,
+                      on_rx=rec and rec.mavlink_in, on_tx=rec and rec.mavlink_out)
+    try:
+        t0 = time.monotonic()
+        result = fly_realtime(link, cfg, params, autopilot=args.autopilot,
+                              bearings=lambda obs: cam.observe(sim.truth.pos_ned_m, sim.truth.q_wxyz),
+                              truth=lambda: (sim.truth.pos_ned_m, sim.truth.q_wxyz), recorder=rec,
+                              link_name="mavsdk", progress=progress, faults=faults,
+                              pilot_set_mode=sim.pilot_set_mode, crashed=lambda: bool(sim.crashed),
+                              max_time_s=args.duration + 60.0, linger_s=2.0)
+        result.summary["sim_time_s"] = round(sim.t_s, 3)
+        result.summary["wall_time_s"] = round(time.monotonic() - t0, 3)
+        result.summary["mavsdk_transport"] = "memory"
+        return result
+    finally:
+        link.close()

@@ -1,0 +1,55 @@
+"""`offboard sitl`: run the simulated vehicle standalone over MAVLink on loopback."""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+HELP = "run the simulated vehicle standalone over MAVLink on loopback"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4")
+    parser.add_argument("--port", type=int, default=None,
+                        help="px4: the client's UDP port (default 14540, sent from 14580); "
+                             "ardupilot: the TCP port served (default 5760)")
+    parser.add_argument("--transport", choices=("udp", "tcp"), default=None,
+                        help="override the flavour's layout (default: px4 udp, ardupilot tcp)")
+    parser.add_argument("--speed", type=float, default=1.0, help="simulated seconds per wall second")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--hover-error", type=float, default=0.0,
+                        help="extra fractional error of the true hover throttle")
+    parser.add_argument("--duration", type=float, default=0.0, help="stop after this many wall seconds (0: until Ctrl-C)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from offboard.errors import ConfigError
+    from sitl.server import TcpServer, serve
+
+    if not (args.speed > 0):
+        raise ConfigError(f"--speed must be > 0, got {args.speed}")
+    try:
+        srv = serve(args.autopilot, port=args.port, speed=args.speed, seed=args.seed,
+                    transport=args.transport, hover_error=args.hover_error)
+    except OSError as exc:
+        raise ConfigError(f"cannot open the port: {exc}") from exc
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from exc
+    if isinstance(srv, TcpServer):
+        print(f"sitl {args.autopilot}: serving TCP 127.0.0.1:{srv.port} (clients: tcp:127.0.0.1:{srv.port}); "
+              f"the clock starts with the first client", flush=True)
+    else:
+        print(f"sitl {args.autopilot}: sending from UDP 127.0.0.1:{srv.local_port} to "
+              f"{srv.remote[0]}:{srv.remote[1]} (clients: udpin:127.0.0.1:{srv.remote[1]})", flush=True)
+    t0 = time.monotonic()
+    try:
+        while args.duration <= 0 or time.monotonic() - t0 < args.duration:
+            time.sleep(0.2)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        srv.stop()
+        sim = srv.sim
+        print(f"sitl: stopped at t={sim.t_s:.1f} s, mode {sim.mode_name}, "
+              f"{sim.rx_count} messages in, {sim.tx_count} out, {sim.rx_dropped} dropped", flush=True)
+    return 0

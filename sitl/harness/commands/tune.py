@@ -1,0 +1,127 @@
+"""`offboard tune --autopilot px4|ardupilot [--config F]`: search gains on the in-process SITL.
+
+Candidates come from a grid around the autopilot's preset; only those that pass the gain
+checker (Theorem 1 / quadratic form / time scales against that autopilot's measured rate
+loop) are flown. Each is flown in lockstep on the calibrated SITL flavour from a few starts;
+the fastest worst-case settle with every flight converged and the peak tilt under --max-tilt
+wins. Prints a ranked table and a TOML fragment to paste into a config.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import math
+import random
+import sys
+
+from offboard.config import Config, toml_value, load_config
+from offboard.errors import ConfigError
+
+STARTS = ((1.5, -1.0, -3.0), (-1.8, 1.2, -2.5), (0.8, 1.8, -3.5))
+GRID = {
+    "feature": ("conditioned", "centroid"),
+    "depth_gain": (2.0, 3.0, 4.0),
+    "k1": (0.7, 1.0, 1.3),
+    "k2": (3.0, 4.0),
+    "k34": (4.0, 6.0, 8.0, 12.0, 16.0, 20.0),
+}
+
+HELP = "search gains on the in-process SITL"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--autopilot", choices=("px4", "ardupilot"), required=True)
+    p.add_argument("--config", metavar="FILE", help="TOML config applied over the autopilot's preset")
+    p.add_argument("--budget", type=int, default=12, help="candidates to fly (after the gain check), default 12")
+    p.add_argument("--max-tilt", type=float, default=30.0, metavar="DEG", help="reject peak tilts above this (deg)")
+    p.add_argument("--duration", type=float, default=30.0, metavar="S", help="servo time per flight (s)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the SITL and of the candidate order")
+    p.add_argument("--json", metavar="PATH", help="write every candidate's result as JSON")
+
+
+def candidates(base: Config, rng: random.Random) -> list[dict]:
+    """Gain sets from the grid (the base's own first), each as a [gains] table."""
+    g = base.gains
+    own = {"feature": g.feature, "depth_gain": g.depth_gain, "k1": g.k1, "k2": g.k2, "k3": g.k3, "k4": g.k4}
+    out, seen = [own], {tuple(own.values())}
+    grid = []
+    for feat, a, k1, k2, k34 in itertools.product(*GRID.values()):
+        if feat == "centroid" and a != GRID["depth_gain"][0]:
+            continue
+        c = {"feature": feat, "depth_gain": a if feat == "conditioned" else 1.0, "k1": k1, "k2": k2, "k3": k34, "k4": k34}
+        if tuple(c.values()) not in seen:
+            seen.add(tuple(c.values()))
+            grid.append(c)
+    rng.shuffle(grid)
+    return out + grid
+
+
+def fly_one(cfg: Config, autopilot: str, start, duration: float, seed: int) -> dict:
+    from sitl.harness.missions import fly_mission
+
+    return fly_mission(cfg, autopilot, start, duration_s=duration, seed=seed).summary
+
+
+def run(args: argparse.Namespace) -> int:
+    from offboard.control.gains import check_gains
+
+    if args.budget < 1:
+        raise ConfigError("--budget must be at least 1")
+    base = load_config(args.config, autopilot=args.autopilot)
+    rng = random.Random(args.seed)
+    results = []
+    flown = 0
+    rejected = 0
+    say = lambda s: print(s, file=sys.stderr, flush=True)  # noqa: E731
+    say(f"tuning for {args.autopilot}: up to {args.budget} candidates that pass the gain checker, "
+        f"{len(STARTS)} starts each, peak tilt <= {args.max_tilt:g} deg")
+    for cand in candidates(base, rng):
+        if flown >= args.budget:
+            break
+        try:
+            cfg = base.replace(gains=cand)
+        except ConfigError:
+            continue
+        rep = check_gains(cfg)
+        if not rep.ok:
+            rejected += 1
+            continue
+        flown += 1
+        flights = [fly_one(cfg, args.autopilot, s, args.duration, args.seed) for s in STARTS]
+        ok = all(f["outcome"] == "converged" and (f["peak_tilt_deg"] or 0.0) <= args.max_tilt for f in flights)
+        settle = max((f["settle_time_s"] if f["settle_time_s"] is not None else math.inf) for f in flights)
+        tilt = max((f["peak_tilt_deg"] or 0.0) for f in flights)
+        res = {"gains": cand, "ok": ok, "worst_settle_s": settle if math.isfinite(settle) else None,
+               "peak_tilt_deg": tilt, "outcomes": [f["outcome"] for f in flights],
+               "fastest_mode_1_s": rep.fastest_mode_1_s, "slowest_mode_1_s": rep.slowest_mode_1_s}
+        results.append(res)
+        say(f"  [{flown:2d}/{args.budget}] {_label(cand):44s} "
+            f"{'ok ' if ok else 'no '} worst settle {_fmt(res['worst_settle_s'])} s, peak tilt {tilt:5.1f} deg")
+    good = sorted((r for r in results if r["ok"]), key=lambda r: r["worst_settle_s"])
+    print(f"# offboard tune --autopilot {args.autopilot}: {flown} flown, {rejected} rejected by the gain checker "
+          f"before flying, {len(good)} within limits")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump({"autopilot": args.autopilot, "results": results}, fh, indent=1)
+    if not good:
+        print("# no candidate converged within the limits; keep the current gains")
+        return 1
+    best = good[0]
+    print(f"# best: worst-case settle {best['worst_settle_s']:.2f} s over {len(STARTS)} starts, "
+          f"peak tilt {best['peak_tilt_deg']:.1f} deg; passes offboard check-gains")
+    print("[gains]")
+    for k, v in best["gains"].items():
+        print(f"{k} = {toml_value(v)}")
+    return 0
+
+
+def _label(c: dict) -> str:
+    f = "cond" if c["feature"] == "conditioned" else "centroid"
+    a = f" a={c['depth_gain']:g}" if c["feature"] == "conditioned" else ""
+    return f"{f}{a} k=({c['k1']:g}, {c['k2']:g}, {c['k3']:g}, {c['k4']:g})"
+
+
+def _fmt(x) -> str:
+    return "  -  " if x is None else f"{x:5.2f}"

@@ -1,0 +1,63 @@
+"""One simulated mission on a calibrated SITL flavour, in lockstep, for tests and tools.
+
+Wraps offboard.runtime.flight.fly_lockstep with the simulated camera and records the true
+position at the last servo tick (the error the servo left, before the autopilot's own hold
+takes over at hand-back).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from offboard.config import Config
+from offboard.types import Vec3
+from sitl.camera import SimCamera
+from sitl.server import SimVehicle
+
+# The grid of issue 4: 1-2.5 m lateral, 0.5-1.5 m above and below the 2 m goal, directions
+# spread over the circle (lateral m, height above the goal m, bearing rad). Low starts keep
+# the lateral offset small enough for the target to be in the camera's view at engagement.
+GRID_STARTS = [(lat * math.cos(a), lat * math.sin(a), -2.0 - dh) for lat, dh, a in [
+    (1.0, 0.5, 0.3), (1.0, -0.5, 2.0), (1.5, 1.0, 4.0), (1.5, -0.5, 1.0), (2.0, 1.5, 5.5),
+    (2.0, 0.5, 2.5), (2.5, 1.5, 0.8), (2.5, 1.0, 3.5), (1.0, -1.0, 4.7), (1.25, -1.5, 1.6),
+    (2.0, -0.5, 5.0), (1.0, 1.5, 3.0)]]
+STANDARD_START: Vec3 = (1.5, -1.0, -3.0)
+
+
+@dataclass
+class MissionResult:
+    summary: dict
+    servo_end_pos_ned_m: Vec3 | None
+    goal_ned_m: Vec3
+
+    @property
+    def height_error_m(self) -> float | None:
+        p = self.servo_end_pos_ned_m
+        return None if p is None else p[2] - self.goal_ned_m[2]
+
+    @property
+    def above_goal_m(self) -> float | None:
+        h = self.height_error_m
+        return None if h is None else -h
+
+
+def fly_mission(cfg: Config, autopilot: str, start: Vec3 = STANDARD_START, duration_s: float = 30.0,
+                seed: int = 0, hover_error: float = 0.0, **vehicle_overrides) -> MissionResult:
+    """Take off from (N, E) on the ground to -D, servo for up to duration_s, hand back."""
+    from offboard.runtime.flight import fly_lockstep
+    from offboard.runtime.machine import MissionParams
+
+    cam = SimCamera(cfg.target.points_m, cfg.camera.mount_rpy_deg, cfg.camera.fov_deg, cfg.camera.noise_rad, seed=seed)
+    v = SimVehicle(autopilot, seed=seed, start_pos_ned_m=(start[0], start[1], 0.0), hover_error=hover_error,
+                   **vehicle_overrides)
+    last: dict = {"pos": None}
+
+    def progress(t, mission, metrics):
+        if mission.state == "servo":
+            last["pos"] = v.truth.pos_ned_m
+
+    r = fly_lockstep(v, cfg, MissionParams(takeoff_alt_m=-start[2], servo_duration_s=duration_s),
+                     autopilot=autopilot, bearings=lambda tr: cam.observe(tr.pos_ned_m, tr.q_wxyz),
+                     max_time_s=duration_s + 60.0, progress=progress)
+    return MissionResult(r.summary, last["pos"], tuple(cfg.desired.position_m))
