@@ -2,17 +2,23 @@
 
 The vehicle starts on the ground at (N, E) from the target centre (the NED origin), takes off
 with the autopilot's own takeoff to -D, servos to the config's desired pose, hands back.
---link inprocess (default) runs in lockstep, far faster than real time; udp and mavsdk run in
-real time over loopback against the SITL's socket server. --link mavsdk --mavsdk-transport
+--link inprocess (default) runs in lockstep, far faster than real time; pymavlink and mavsdk
+run in real time over loopback against the SITL's socket server, on the flavour's socket:
+UDP for PX4 (from 14580 to 14540), TCP for ArduPilot (5760), like the real SITLs (`udp` is the
+old, misleading name of `pymavlink`, still accepted). --link mavsdk --mavsdk-transport
 memory runs the SITL in this process instead, in real time (MAVSDK's timers run on wall time:
 it cannot run in lockstep, see offboard/link/mavsdk_link.py). The mavsdk link uses MAVSDK's
-raw connection over our transports, so its flight log holds the MAVLink traffic. This module is the one shell that
-wires the product to sitl/ (see tests/unit/test_architecture.py).
+raw connection over our transports, so its flight log holds the MAVLink traffic.
+Gains that `offboard check-gains` rejects are refused (exit 2) unless --force. `--json -`
+writes the summary to stdout (the human-readable lines then go to stderr).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import json
+import sys
 import time
 
 from offboard.config import load_config
@@ -21,6 +27,7 @@ from offboard.commands.args import parse_vec3
 from offboard.runtime import cli_support as cs
 from offboard.runtime.flight import fly_lockstep, fly_realtime, parse_fault
 from offboard.runtime.machine import MissionParams
+from sitl.harness.commands.ports import PortInUse, check_layout, port_number
 
 HELP = "fly the default mission on the built-in simulated vehicle"
 
@@ -28,9 +35,10 @@ HELP = "fly the default mission on the built-in simulated vehicle"
 def add_arguments(p: argparse.ArgumentParser) -> None:
     cs.add_common_arguments(p)
     p.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4")
-    p.add_argument("--link", choices=("inprocess", "udp", "mavsdk"), default="inprocess",
-                   help="inprocess: lockstep, in memory (default); udp: pymavlink over loopback; "
-                        "mavsdk: the mavsdk package over loopback")
+    p.add_argument("--link", choices=("inprocess", "pymavlink", "mavsdk", "udp"), default="inprocess",
+                   help="inprocess: lockstep, in memory (default); pymavlink: our link over the "
+                        "flavour's loopback socket (PX4 UDP, ArduPilot TCP); mavsdk: the mavsdk "
+                        "package over that socket; udp: deprecated name of pymavlink")
     p.add_argument("--start", default="1.5,-1.0,-3.0", metavar="N,E,D",
                    help="start on the ground at N,E (m from the target centre), take off to height -D")
     p.add_argument("--seed", type=int, default=0)
@@ -39,15 +47,51 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fault", action="append", default=[], metavar="KIND@T[:DUR]",
                    help="inject a fault T s after servo engagement (target-loss, telemetry-loss, "
                         "link-loss, pilot-takeover, nan-telemetry); repeatable")
-    p.add_argument("--port", type=int, default=None, help="loopback port for udp/mavsdk (default: the flavour's)")
+    p.add_argument("--port", type=port_number, default=None,
+                   help="loopback port for pymavlink/mavsdk (default: the flavour's, 14540 or 5760)")
+    p.add_argument("--force", action="store_true",
+                   help="fly gains that `offboard check-gains` rejects (default: refuse, exit 2)")
     p.add_argument("--mavsdk-transport", choices=("loopback", "memory"), default="loopback",
                    help="--link mavsdk: loopback sockets to the SITL server (default), or memory: "
                         "the SITL in this process, driven in real time")
 
 
 def run(args) -> int:
+    if args.json != "-":
+        return _run(args)[0]
+    # stdout carries the JSON alone; everything said along the way goes to stderr
+    with contextlib.redirect_stdout(sys.stderr):
+        status, summary = _run(args)
+    if summary is not None:
+        sys.stdout.write(json.dumps(summary, indent=1) + "\n")
+        sys.stdout.flush()
+    return status
+
+
+def _refuse_bad_gains(cfg, force: bool) -> bool:
+    """True when the gains fail the checker and the flight must not start (as `fly` does)."""
+    from offboard.control.gains import check_gains
+
+    report = check_gains(cfg)
+    if report.ok:
+        return False
+    fails = "\n".join(f"  {line}" for line in report.failures())
+    if force:
+        print(f"offboard sim: warning: flying gains that check-gains rejects (--force):\n{fails}", file=sys.stderr)
+        return False
+    print(f"offboard sim: the gains do not pass the gain checker (offboard check-gains):\n{fails}\n"
+          f"refusing to fly; --force flies them anyway", file=sys.stderr)
+    return True
+
+
+def _run(args) -> tuple[int, dict | None]:
+    """The flight; (exit status, summary or None when it did not fly)."""
     # the autopilot's preset (gains, inner-loop response) under the user's --config
     cfg = load_config(args.config, autopilot=args.autopilot)
+    if args.link == "udp":
+        print("offboard sim: note: --link udp is deprecated, it means --link pymavlink: the flavour's "
+              "socket (UDP for PX4, TCP for ArduPilot)", file=sys.stderr)
+        args.link = "pymavlink"
     n, e, d = parse_vec3(args.start, "--start")
     if not d < -0.5:
         raise ConfigError(f"--start D must be below -0.5 m (a takeoff height), got {d:g}")
@@ -56,12 +100,20 @@ def run(args) -> int:
     if not -0.5 < args.hover_error < 0.5:
         raise ConfigError("--hover-error must be within (-0.5, 0.5)")
     faults = [parse_fault(f) for f in args.fault]
+    if _refuse_bad_gains(cfg, args.force):
+        return 2, None
+    if args.link != "inprocess" and not (args.link == "mavsdk" and args.mavsdk_transport == "memory"):
+        try:
+            check_layout(args.autopilot, args.port)
+        except (PortInUse, argparse.ArgumentTypeError) as exc:
+            print(f"offboard sim: {exc}", file=sys.stderr)
+            return 2, None
     try:
         from sitl.camera import SimCamera
         from sitl.server import SimVehicle, serve
     except ImportError as exc:
         print(f"offboard sim: the built-in SITL is not available ({exc})")
-        return 2
+        return 2, None
     params = MissionParams(takeoff_alt_m=-d, servo_duration_s=args.duration)
     cam = SimCamera(cfg.target.points_m, cfg.camera.mount_rpy_deg, cfg.camera.fov_deg, cfg.camera.noise_rad, seed=args.seed)
     meta = {"command": "sim", "autopilot": args.autopilot, "link": args.link, "start": [n, e, d],
@@ -82,9 +134,10 @@ def run(args) -> int:
     progress.done()
     s = result.summary
     cs.print_summary(s)
-    cs.write_json(args.json, s)
+    if args.json != "-":
+        cs.write_json(args.json, s)
     cs.close_recorder(rec, result.mission, s, args)
-    return result.exit_status
+    return result.exit_status, s
 
 
 def _run_realtime(args, cfg, params, cam, faults, rec, progress, start, serve):
@@ -97,7 +150,7 @@ def _run_realtime(args, cfg, params, cam, faults, rec, progress, start, serve):
     sim = server.sim
     try:
         url = f"udpin:127.0.0.1:{args.port or 14540}" if ap == "px4" else f"tcp:127.0.0.1:{args.port or 5760}"
-        if args.link == "udp":
+        if args.link == "pymavlink":
             link = PymavlinkLink(open_transport(url), vel_max_age_s=cfg.safety.telemetry_timeout_s,
                                  on_rx=rec and rec.mavlink_in, on_tx=rec and rec.mavlink_out)
         else:

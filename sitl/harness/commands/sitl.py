@@ -3,14 +3,18 @@
 from __future__ import annotations
 
 import argparse
+import math
+import sys
 import time
+
+from sitl.harness.commands.ports import PortInUse, check_layout, port_number
 
 HELP = "run the simulated vehicle standalone over MAVLink on loopback"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4")
-    parser.add_argument("--port", type=int, default=None,
+    parser.add_argument("--port", type=port_number, default=None,
                         help="px4: the client's UDP port (default 14540, sent from 14580); "
                              "ardupilot: the TCP port served (default 5760)")
     parser.add_argument("--transport", choices=("udp", "tcp"), default=None,
@@ -19,20 +23,41 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--hover-error", type=float, default=0.0,
                         help="extra fractional error of the true hover throttle")
-    parser.add_argument("--duration", type=float, default=0.0, help="stop after this many wall seconds (0: until Ctrl-C)")
+    parser.add_argument("--duration", type=_duration, default=0.0,
+                        help="stop after this many wall seconds (0: until Ctrl-C)")
+
+
+def _duration(text: str) -> float:
+    """argparse type: seconds >= 0 (0 runs until Ctrl-C; negative would also run forever)."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--duration must be seconds >= 0, got {text!r}") from None
+    if not (math.isfinite(v) and v >= 0.0):
+        raise argparse.ArgumentTypeError(f"--duration must be >= 0 s (0: until Ctrl-C), got {text}")
+    return v
 
 
 def run(args: argparse.Namespace) -> int:
     from offboard.errors import ConfigError
     from sitl.server import TcpServer, serve
 
-    if not (args.speed > 0):
+    if not (args.speed > 0 and math.isfinite(args.speed)):
         raise ConfigError(f"--speed must be > 0, got {args.speed}")
+    try:
+        # a client may already be waiting on the client port: only the server's own is refused
+        for note in check_layout(args.autopilot, args.port, args.transport, client_too=False):
+            print(f"offboard sitl: note: {note}", file=sys.stderr)
+    except (PortInUse, argparse.ArgumentTypeError) as exc:
+        print(f"offboard sitl: {exc}", file=sys.stderr)
+        return 2
     try:
         srv = serve(args.autopilot, port=args.port, speed=args.speed, seed=args.seed,
                     transport=args.transport, hover_error=args.hover_error)
-    except OSError as exc:
-        raise ConfigError(f"cannot open the port: {exc}") from exc
+    except OSError as exc:  # taken between the check and the bind
+        print(f"offboard sitl: cannot open port {args.port or 'default'}: {exc}; choose another with --port",
+              file=sys.stderr)
+        return 2
     except ValueError as exc:
         raise ConfigError(str(exc)) from exc
     if isinstance(srv, TcpServer):

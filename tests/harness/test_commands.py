@@ -1,0 +1,118 @@
+"""`offboard sim` and `offboard sitl` without sharp edges (issue 11): gains, ports, --json -."""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+
+import pytest
+
+from offboard.cli import main
+from sitl.harness.commands import ports
+
+BAD_GAINS = "[gains]\nk3 = 60.0\nk4 = 60.0\n"  # fastest mode ~87 1/s: too fast for PX4's rate loop
+
+
+def _held(proto: str, port: int = 0) -> socket.socket:
+    """A socket holding 127.0.0.1:port (0: any free one), as another program would."""
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM if proto == "udp" else socket.SOCK_STREAM)
+    s.bind(("127.0.0.1", port))
+    if proto == "tcp":
+        s.listen(1)
+    return s
+
+
+@pytest.mark.lockstep
+def test_sim_refuses_gains_that_check_gains_rejects_unless_forced(tmp_path, capsys):
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text(BAD_GAINS)
+    assert main(["check-gains", "--autopilot", "px4", "--config", str(cfg)]) == 1
+    capsys.readouterr()
+    assert main(["sim", "--config", str(cfg), "--no-log", "--json", str(tmp_path / "s.json")]) == 2
+    err = capsys.readouterr().err
+    assert "refusing to fly" in err and "--force" in err
+    assert "fastest mode 87 1/s too fast for the inner loop" in err  # the checker's own line
+    assert not (tmp_path / "s.json").exists()
+    rc = main(["sim", "--config", str(cfg), "--no-log", "--force", "--duration", "1", "--json", str(tmp_path / "f.json")])
+    assert "warning: flying gains that check-gains rejects" in capsys.readouterr().err
+    assert rc in (0, 1) and json.loads((tmp_path / "f.json").read_text())["outcome"]
+
+
+@pytest.mark.lockstep
+def test_sim_json_dash_is_stdout_and_nothing_else_is(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert main(["sim", "--no-log", "--duration", "3", "--json", "-"]) in (0, 1)
+    out, err = capsys.readouterr()
+    s = json.loads(out)  # stdout is the JSON alone: the summary lines went to stderr
+    assert s["autopilot"] == "px4" and s["link"] == "inprocess"
+    assert "outcome:" in err and not (tmp_path / "-").exists()
+
+
+@pytest.mark.unit
+@pytest.mark.parametrize("argv, says", [
+    (["sitl", "--port", "0"], "port 0 is out of range"),
+    (["sitl", "--port", "99999"], "port 99999 is out of range"),
+    (["sitl", "--port", "x1"], "port must be an integer"),
+    (["sitl", "--duration", "-1"], "--duration must be >= 0 s"),
+    (["sitl", "--duration", "nan"], "--duration must be >= 0 s"),
+    (["sim", "--port", "0"], "port 0 is out of range"),
+])
+def test_bad_ports_and_durations_exit_2_naming_them(argv, says, capsys):
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    assert e.value.code == 2 and says in capsys.readouterr().err
+
+
+@pytest.mark.unit
+def test_udp_layout_port_too_high_for_the_send_port(capsys):
+    assert main(["sitl", "--autopilot", "px4", "--port", "65530", "--duration", "0.1"]) == 2
+    err = capsys.readouterr().err
+    assert "port 65530 is too high" in err and "65570" in err and "--port 65495" in err
+
+
+@pytest.mark.realtime
+def test_sitl_port_in_use_names_the_port_and_its_holder_and_suggests_port(capsys):
+    with _held("tcp") as s:
+        port = s.getsockname()[1]
+        assert main(["sitl", "--autopilot", "ardupilot", "--port", str(port), "--duration", "0.2"]) == 2
+    err = capsys.readouterr().err
+    assert f"TCP port {port} (the simulator serves) is in use" in err and "--port" in err
+    assert f"by pid {os.getpid()}:" in err  # what holds it, from /proc
+
+
+@pytest.mark.realtime
+def test_default_px4_port_held_means_a_real_px4_sitl_and_sim_says_so(capsys):
+    try:
+        s = _held("udp", 14580)  # what a running PX4 SITL holds
+    except OSError:
+        pytest.skip("UDP 14580 is taken on this machine already")
+    with s:
+        assert main(["sitl", "--autopilot", "px4", "--duration", "0.2"]) == 2
+        err = capsys.readouterr().err
+        assert "UDP port 14580 (the simulator sends from) is in use" in err
+        assert "a PX4 SITL sends from it, so a real SITL is probably running" in err and "--port N" in err
+        assert main(["sim", "--link", "udp", "--no-log"]) == 2  # refused before any socket is opened
+        err = capsys.readouterr().err
+        assert "--link udp is deprecated, it means --link pymavlink" in err and "UDP port 14580" in err
+
+
+@pytest.mark.realtime
+def test_sitl_leaves_a_waiting_client_alone_but_sim_needs_both_ports(capsys):
+    with _held("udp") as client:
+        port = client.getsockname()[1]
+        if ports.in_use("udp", port + 40):
+            pytest.skip("the send port is taken")
+        assert main(["sim", "--link", "pymavlink", "--port", str(port), "--no-log"]) == 2
+        assert f"UDP port {port} (the client listens on) is in use" in capsys.readouterr().err
+        assert main(["sitl", "--autopilot", "px4", "--port", str(port), "--duration", "0.3"]) == 0
+        out, err = capsys.readouterr()
+        assert "a client is already waiting there" in err and "stopped" in out
+        assert client.recv(4096)  # and it got the simulator's heartbeat
+
+
+@pytest.mark.unit
+def test_layouts_match_the_servers():
+    assert ports.layout("px4", None) == [("udp", 14580, "the simulator sends from"), ("udp", 14540, "the client listens on")]
+    assert ports.layout("ardupilot", None) == [("tcp", 5760, "the simulator serves")]
+    assert ports.layout("ardupilot", 7000, "udp")[0][1] == 7040
