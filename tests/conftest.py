@@ -1,6 +1,80 @@
+"""Test tiers and the suite's own guards.
+
+Every test gets exactly one tier (markers registered in pyproject.toml):
+  unit      pure functions, milliseconds             default under tests/unit/
+  lockstep  the in-process SITL in lockstep           default everywhere else
+  realtime  sockets, threads or the wall clock        when the test says so, or its module
+            imports socket/threading/time at the top, or its source (or its fixtures')
+            opens sockets, servers, threads, MAVSDK or real-time flights
+A tier marked on the test, class or module wins. `python -m pytest -m "not realtime"` is
+the developer loop; `python -m pytest` (the README's, CI's) runs everything.
+"""
+
+from __future__ import annotations
+
+import inspect
 import sys
 from pathlib import Path
+
+import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
+
+TIERS = ("unit", "lockstep", "realtime")
+REALTIME_MODULES = {"socket", "threading", "time", "selectors", "asyncio"}
+REALTIME_HINTS = ("import socket", "socket.", "serve(", "UdpServer", "TcpServer", "time.sleep",
+                  "threading", "MavsdkLink", "PacedTransport", "fly_realtime", "run_realtime",
+                  '"--link", "udp"', '"--link", "pymavlink"', '"--link", "mavsdk"')
+
+
+def _source(obj) -> str:
+    try:
+        return inspect.getsource(obj)
+    except (OSError, TypeError):
+        return ""
+
+
+def _module_is_realtime(module, cache: dict) -> bool:
+    """The module imports a real-time module at its top (import socket / threading / time)."""
+    if module not in cache:
+        ns = vars(module)
+        cache[module] = any(n in ns and ns[n] is sys.modules.get(n) for n in REALTIME_MODULES)
+    return cache[module]
+
+
+def _uses_realtime(item) -> bool:
+    texts = [_source(getattr(item, "function", None))]
+    infos = getattr(getattr(item, "_fixtureinfo", None), "name2fixturedefs", {}) or {}
+    for defs in infos.values():
+        for d in defs:
+            f = getattr(d, "func", None)
+            path = getattr(getattr(f, "__code__", None), "co_filename", "")
+            if path.startswith(str(ROOT)):  # our fixtures, not pytest's (capsys, tmp_path)
+                texts.append(_source(f))
+    return any(h in t for t in texts for h in REALTIME_HINTS)
+
+
+def tier_of(item, cache: dict) -> str:
+    """The tier a test gets when it carries none."""
+    module = getattr(item, "module", None)
+    if (module is not None and _module_is_realtime(module, cache)) or _uses_realtime(item):
+        return "realtime"
+    rel = Path(str(item.fspath)).resolve().relative_to(ROOT) if str(item.fspath).startswith(str(ROOT)) else None
+    return "unit" if rel is not None and rel.parts[:2] == ("tests", "unit") else "lockstep"
+
+
+@pytest.hookimpl(tryfirst=True)  # before -m deselects by marker
+def pytest_collection_modifyitems(config, items) -> None:
+    cache: dict = {}
+    for item in items:
+        if not any(item.get_closest_marker(t) for t in TIERS):
+            item.add_marker(getattr(pytest.mark, tier_of(item, cache)))
+
+
+def pytest_sessionfinish(session, exitstatus) -> None:
+    # an empty run is never a pass: a moved folder or a bad -m must not turn CI green
+    if exitstatus == pytest.ExitCode.NO_TESTS_COLLECTED:
+        print("\nno tests were collected or selected: failing (tests/conftest.py)", file=sys.stderr)
+        session.exitstatus = pytest.ExitCode.TESTS_FAILED

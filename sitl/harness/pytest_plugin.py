@@ -12,7 +12,7 @@ already connected with telemetry flowing. Closed at the end of the test.
 - `vehicle_factory`: `vehicle_factory("ardupilot", seed=3, params={...}, connect=False)` for
   any other setup (SimBench's arguments); every bench made is closed after the test.
 
-Tests using these fixtures are marked `lockstep` (in-process, no sockets, no wall clock).
+Tests using these fixtures and carrying no tier (unit, lockstep, realtime) are marked `lockstep` (in-process, no sockets, no wall clock).
 The testing module is imported lazily so loading the plugin costs nothing for other tests.
 """
 
@@ -33,7 +33,8 @@ def pytest_configure(config: pytest.Config) -> None:
 @pytest.hookimpl(tryfirst=True)  # before -m deselects by marker
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     for item in items:
-        if set(FIXTURES) & set(getattr(item, "fixturenames", ())) and item.get_closest_marker("lockstep") is None:
+        tiered = any(item.get_closest_marker(t) for t in ("unit", "lockstep", "realtime"))
+        if set(FIXTURES) & set(getattr(item, "fixturenames", ())) and not tiered:
             item.add_marker(pytest.mark.lockstep)
 
 
