@@ -53,15 +53,14 @@ def test_sim_json_dash_is_stdout_and_nothing_else_is(tmp_path, monkeypatch, caps
 @pytest.mark.parametrize("argv, says", [
     (["sitl", "--port", "0"], "port 0 is out of range"),
     (["sitl", "--port", "99999"], "port 99999 is out of range"),
-    (["sitl", "--port", "x1"], "port must be an integer"),
+    (["sitl", "--port", "x1"], "port must be a whole number"),
     (["sitl", "--duration", "-1"], "--duration must be >= 0 s"),
     (["sitl", "--duration", "nan"], "--duration must be >= 0 s"),
     (["sim", "--port", "0"], "port 0 is out of range"),
 ])
 def test_bad_ports_and_durations_exit_2_naming_them(argv, says, capsys):
-    with pytest.raises(SystemExit) as e:
-        main(argv)
-    assert e.value.code == 2 and says in capsys.readouterr().err
+    assert main(argv) == 2  # argparse's usage error, as the CLI returns it
+    assert says in capsys.readouterr().err
 
 
 @pytest.mark.unit
@@ -78,7 +77,7 @@ def test_sitl_port_in_use_names_the_port_and_its_holder_and_suggests_port(capsys
         assert main(["sitl", "--autopilot", "ardupilot", "--port", str(port), "--duration", "0.2"]) == 2
     err = capsys.readouterr().err
     assert f"TCP port {port} (the simulator serves) is in use" in err and "--port" in err
-    assert f"by pid {os.getpid()}:" in err  # what holds it, from /proc
+    assert f"by pid {os.getpid()} (" in err  # what holds it, from /proc
 
 
 @pytest.mark.realtime

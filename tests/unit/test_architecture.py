@@ -204,8 +204,8 @@ def test_every_module_is_in_a_layer_and_the_graph_is_real():
 XFAIL = {
     "core": "offboard.control.controller and offboard.control.gains import offboard.config "
             "(tomllib); the CONTROL engineer's typed parameters remove it (branch control)",
-    "shell": "offboard/commands/sim.py and tune.py are re-exports of sitl.harness.commands for the "
-             "old cli.py command table; gone when cli.py discovers the offboard.commands entry points",
+    "middle": "offboard/runtime/cli_support.py is the CLI engineer's re-export of offboard.commands.common "
+              "(an arrow up from runtime to commands), kept until the merge; delete it then",
     "vehicle": "sitl/ideal.py, sitl/missions.py, sitl/command.py are re-exports of sitl.harness for "
                "branches still using the old paths; delete them at merge",
 }

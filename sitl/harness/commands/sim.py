@@ -5,37 +5,36 @@ with the autopilot's own takeoff to -D, servos to the config's desired pose, han
 --link inprocess (default) runs in lockstep, far faster than real time; pymavlink and mavsdk
 run in real time over loopback against the SITL's socket server, on the flavour's socket:
 UDP for PX4 (from 14580 to 14540), TCP for ArduPilot (5760), like the real SITLs (`udp` is the
-old, misleading name of `pymavlink`, still accepted). --link mavsdk --mavsdk-transport
-memory runs the SITL in this process instead, in real time (MAVSDK's timers run on wall time:
-it cannot run in lockstep, see offboard/link/mavsdk_link.py). The mavsdk link uses MAVSDK's
-raw connection over our transports, so its flight log holds the MAVLink traffic.
-Gains that `offboard check-gains` rejects are refused (exit 2) unless --force. `--json -`
-writes the summary to stdout (the human-readable lines then go to stderr).
+old, misleading name of `pymavlink`, still accepted). --link mavsdk --mavsdk-transport memory
+runs the SITL in this process instead, in real time (MAVSDK's timers run on wall time: it
+cannot run in lockstep, see offboard/link/mavsdk_link.py). The mavsdk link uses MAVSDK's raw
+connection over our transports, so its flight log holds the MAVLink traffic.
+
+Gains that `offboard check-gains` rejects are refused (exit 2, with the checker's lines) unless
+--force. `--json -` writes the summary to stdout (the human-readable lines then go to stderr).
+Ports are checked before anything binds (sitl/harness/commands/ports.py).
 """
 
 from __future__ import annotations
 
 import argparse
-import contextlib
-import json
 import sys
-import time
 
+from offboard.commands import common as cs
 from offboard.config import load_config
 from offboard.errors import ConfigError
-from offboard.commands.args import parse_vec3
-from offboard.runtime import cli_support as cs
-from offboard.runtime.flight import fly_lockstep, fly_realtime, parse_fault
+from offboard.runtime.flight import fly_lockstep, parse_fault
 from offboard.runtime.machine import MissionParams
-from sitl.harness.commands.ports import PortInUse, check_layout, port_number
+from sitl.harness.commands.ports import check_layout, port_number
 
 HELP = "fly the default mission on the built-in simulated vehicle"
+LINKS = ("inprocess", "pymavlink", "mavsdk", "udp")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     cs.add_common_arguments(p)
     p.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4")
-    p.add_argument("--link", choices=("inprocess", "pymavlink", "mavsdk", "udp"), default="inprocess",
+    p.add_argument("--link", choices=LINKS, default="inprocess",
                    help="inprocess: lockstep, in memory (default); pymavlink: our link over the "
                         "flavour's loopback socket (PX4 UDP, ArduPilot TCP); mavsdk: the mavsdk "
                         "package over that socket; udp: deprecated name of pymavlink")
@@ -47,8 +46,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fault", action="append", default=[], metavar="KIND@T[:DUR]",
                    help="inject a fault T s after servo engagement (target-loss, telemetry-loss, "
                         "link-loss, pilot-takeover, nan-telemetry); repeatable")
-    p.add_argument("--port", type=port_number, default=None,
-                   help="loopback port for pymavlink/mavsdk (default: the flavour's, 14540 or 5760)")
+    p.add_argument("--port", type=port_number, default=None, metavar="PORT",
+                   help="loopback port for pymavlink/mavsdk, 1-65535 (default: the flavour's, 14540 or 5760)")
     p.add_argument("--force", action="store_true",
                    help="fly gains that `offboard check-gains` rejects (default: refuse, exit 2)")
     p.add_argument("--mavsdk-transport", choices=("loopback", "memory"), default="loopback",
@@ -56,20 +55,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "the SITL in this process, driven in real time")
 
 
-def run(args) -> int:
-    if args.json != "-":
-        return _run(args)[0]
-    # stdout carries the JSON alone; everything said along the way goes to stderr
-    with contextlib.redirect_stdout(sys.stderr):
-        status, summary = _run(args)
-    if summary is not None:
-        sys.stdout.write(json.dumps(summary, indent=1) + "\n")
-        sys.stdout.flush()
-    return status
-
-
-def _refuse_bad_gains(cfg, force: bool) -> bool:
-    """True when the gains fail the checker and the flight must not start (as `fly` does)."""
+def refuse_bad_gains(cfg, force: bool) -> bool:
+    """True when the gains fail the checker and the flight must not start (as `fly` does);
+    the checker's failing lines go to stderr either way."""
     from offboard.control.gains import check_gains
 
     report = check_gains(cfg)
@@ -84,15 +72,14 @@ def _refuse_bad_gains(cfg, force: bool) -> bool:
     return True
 
 
-def _run(args) -> tuple[int, dict | None]:
-    """The flight; (exit status, summary or None when it did not fly)."""
+def run(args) -> int:
     # the autopilot's preset (gains, inner-loop response) under the user's --config
     cfg = load_config(args.config, autopilot=args.autopilot)
     if args.link == "udp":
         print("offboard sim: note: --link udp is deprecated, it means --link pymavlink: the flavour's "
               "socket (UDP for PX4, TCP for ArduPilot)", file=sys.stderr)
         args.link = "pymavlink"
-    n, e, d = parse_vec3(args.start, "--start")
+    n, e, d = cs.parse_vec3(args.start, "--start")
     if not d < -0.5:
         raise ConfigError(f"--start D must be below -0.5 m (a takeoff height), got {d:g}")
     if not (args.duration > 0):
@@ -100,115 +87,41 @@ def _run(args) -> tuple[int, dict | None]:
     if not -0.5 < args.hover_error < 0.5:
         raise ConfigError("--hover-error must be within (-0.5, 0.5)")
     faults = [parse_fault(f) for f in args.fault]
-    if _refuse_bad_gains(cfg, args.force):
-        return 2, None
-    if args.link != "inprocess" and not (args.link == "mavsdk" and args.mavsdk_transport == "memory"):
-        try:
-            check_layout(args.autopilot, args.port)
-        except (PortInUse, argparse.ArgumentTypeError) as exc:
-            print(f"offboard sim: {exc}", file=sys.stderr)
-            return 2, None
+    if refuse_bad_gains(cfg, args.force):
+        return cs.EXIT_INPUT
+    memory = args.link == "mavsdk" and args.mavsdk_transport == "memory"
+    if args.link != "inprocess" and not memory:
+        check_layout(args.autopilot, args.port)  # PortInUse (exit 2) names the port and its holder
     try:
         from sitl.camera import SimCamera
         from sitl.server import SimVehicle, serve
     except ImportError as exc:
-        print(f"offboard sim: the built-in SITL is not available ({exc})")
-        return 2, None
+        print(f"offboard sim: the built-in SITL is not available ({exc})", file=sys.stderr)
+        return cs.EXIT_INPUT
     params = MissionParams(takeoff_alt_m=-d, servo_duration_s=args.duration)
     cam = SimCamera(cfg.target.points_m, cfg.camera.mount_rpy_deg, cfg.camera.fov_deg, cfg.camera.noise_rad, seed=args.seed)
     meta = {"command": "sim", "autopilot": args.autopilot, "link": args.link, "start": [n, e, d],
             "seed": args.seed, "hover_error": args.hover_error, "faults": args.fault}
+    out = cs.human_stream(args)
     rec = cs.open_recorder(args, cfg, meta)
-    progress = cs.Progress()
+    progress = cs.Progress(stream=out)
     start = (n, e, 0.0)
     if args.link == "inprocess":
         vehicle = SimVehicle(args.autopilot, seed=args.seed, start_pos_ned_m=start, hover_error=args.hover_error)
         result = fly_lockstep(vehicle, cfg, params, autopilot=args.autopilot,
                               bearings=lambda tr: cam.observe(tr.pos_ned_m, tr.q_wxyz), faults=faults,
                               recorder=rec, progress=progress, max_time_s=args.duration + 120.0)
-    elif args.link == "mavsdk" and args.mavsdk_transport == "memory":
-        vehicle = SimVehicle(args.autopilot, seed=args.seed, start_pos_ned_m=start, hover_error=args.hover_error)
-        result = _run_mavsdk_memory(args, cfg, params, cam, faults, rec, progress, vehicle)
     else:
-        result = _run_realtime(args, cfg, params, cam, faults, rec, progress, start, serve)
+        from sitl.harness.commands import sim_realtime
+
+        if memory:
+            vehicle = SimVehicle(args.autopilot, seed=args.seed, start_pos_ned_m=start, hover_error=args.hover_error)
+            result = sim_realtime.run_mavsdk_memory(args, cfg, params, cam, faults, rec, progress, vehicle)
+        else:
+            result = sim_realtime.run_realtime(args, cfg, params, cam, faults, rec, progress, start, serve)
     progress.done()
     s = result.summary
-    cs.print_summary(s)
-    if args.json != "-":
-        cs.write_json(args.json, s)
+    cs.print_summary(s, out)
+    cs.write_json(args.json, s)
     cs.close_recorder(rec, result.mission, s, args)
-    return result.exit_status, s
-
-
-def _run_realtime(args, cfg, params, cam, faults, rec, progress, start, serve):
-    from offboard.link.pymavlink_link import PymavlinkLink
-    from offboard.link.transport import open_transport
-
-    ap = args.autopilot
-    # PX4 over UDP, ArduPilot over TCP (its SITL's serial0), for both links
-    server = serve(ap, port=args.port, seed=args.seed, start_pos_ned_m=start, hover_error=args.hover_error)
-    sim = server.sim
-    try:
-        url = f"udpin:127.0.0.1:{args.port or 14540}" if ap == "px4" else f"tcp:127.0.0.1:{args.port or 5760}"
-        if args.link == "pymavlink":
-            link = PymavlinkLink(open_transport(url), vel_max_age_s=cfg.safety.telemetry_timeout_s,
-                                 on_rx=rec and rec.mavlink_in, on_tx=rec and rec.mavlink_out)
-        else:
-            from offboard.link.mavsdk_link import MavsdkLink
-
-            # MAVSDK's raw connection over our socket: the recorder gets every packet
-            link = MavsdkLink(open_transport(url), vel_max_age_s=cfg.safety.telemetry_timeout_s,
-                              on_rx=rec and rec.mavlink_in, on_tx=rec and rec.mavlink_out)
-
-        def truth():
-            with server.lock:
-                tr = sim.truth
-            return tr.pos_ned_m, tr.q_wxyz
-
-        def bearings(obs):
-            with server.lock:
-                tr = sim.truth
-            return cam.observe(tr.pos_ned_m, tr.q_wxyz)
-
-        def pilot(mode):
-            with server.lock:
-                sim.pilot_set_mode(mode)
-
-        def crashed():
-            return bool(sim.crashed)
-
-        t0 = time.monotonic()
-        result = fly_realtime(link, cfg, params, autopilot=ap, bearings=bearings, truth=truth, recorder=rec,
-                              link_name=args.link, progress=progress, faults=faults, pilot_set_mode=pilot,
-                              crashed=crashed, max_time_s=args.duration + 60.0, linger_s=2.0)
-        result.summary["sim_time_s"] = round(sim.t_s, 3)
-        result.summary["wall_time_s"] = round(time.monotonic() - t0, 3)
-        link.close()
-        return result
-    finally:
-        server.stop()
-
-
-def _run_mavsdk_memory(args, cfg, params, cam, faults, rec, progress, sim):
-    """--link mavsdk --mavsdk-transport memory: MAVSDK (raw connection) against the SITL in
-    this process over a PacedTransport, in real time. The vehicle is advanced on this thread
-    (inside the link's poll / wait), so truth, pilot and crash checks need no lock."""
-    from offboard.link.mavsdk_link import MavsdkLink
-    from offboard.link.transport import PacedTransport
-
-    link = MavsdkLink(PacedTransport(sim), vel_max_age_s=cfg.safety.telemetry_timeout_s,
-                      on_rx=rec and rec.mavlink_in, on_tx=rec and rec.mavlink_out)
-    try:
-        t0 = time.monotonic()
-        result = fly_realtime(link, cfg, params, autopilot=args.autopilot,
-                              bearings=lambda obs: cam.observe(sim.truth.pos_ned_m, sim.truth.q_wxyz),
-                              truth=lambda: (sim.truth.pos_ned_m, sim.truth.q_wxyz), recorder=rec,
-                              link_name="mavsdk", progress=progress, faults=faults,
-                              pilot_set_mode=sim.pilot_set_mode, crashed=lambda: bool(sim.crashed),
-                              max_time_s=args.duration + 60.0, linger_s=2.0)
-        result.summary["sim_time_s"] = round(sim.t_s, 3)
-        result.summary["wall_time_s"] = round(time.monotonic() - t0, 3)
-        result.summary["mavsdk_transport"] = "memory"
-        return result
-    finally:
-        link.close()
+    return cs.flight_exit_status(s.get("outcome"), result.exit_status)

@@ -44,20 +44,15 @@ def run(args: argparse.Namespace) -> int:
 
     if not (args.speed > 0 and math.isfinite(args.speed)):
         raise ConfigError(f"--speed must be > 0, got {args.speed}")
-    try:
-        # a client may already be waiting on the client port: only the server's own is refused
-        for note in check_layout(args.autopilot, args.port, args.transport, client_too=False):
-            print(f"offboard sitl: note: {note}", file=sys.stderr)
-    except (PortInUse, argparse.ArgumentTypeError) as exc:
-        print(f"offboard sitl: {exc}", file=sys.stderr)
-        return 2
+    # a client may already be waiting on the client port: only the server's own is refused
+    # (PortInUse: exit 2, naming the port and its holder)
+    for note in check_layout(args.autopilot, args.port, args.transport, client_too=False):
+        print(f"offboard sitl: note: {note}", file=sys.stderr)
     try:
         srv = serve(args.autopilot, port=args.port, speed=args.speed, seed=args.seed,
                     transport=args.transport, hover_error=args.hover_error)
     except OSError as exc:  # taken between the check and the bind
-        print(f"offboard sitl: cannot open port {args.port or 'default'}: {exc}; choose another with --port",
-              file=sys.stderr)
-        return 2
+        raise PortInUse(f"cannot open port {args.port or 'default'}: {exc.strerror}; choose another with --port") from None
     except ValueError as exc:
         raise ConfigError(str(exc)) from exc
     if isinstance(srv, TcpServer):

@@ -1,6 +1,0 @@
-"""Moved to sitl/harness/commands/tune.py (the product never imports sitl). Temporary re-export
-so `offboard.cli`'s command table keeps working until it discovers commands through the
-`offboard.commands` entry points; delete at merge."""
-
-from sitl.harness.commands.tune import *  # noqa: F401,F403
-from sitl.harness.commands.tune import add_arguments, run  # noqa: F401
