@@ -115,3 +115,13 @@ def test_layouts_match_the_servers():
     assert ports.layout("px4", None) == [("udp", 14580, "the simulator sends from"), ("udp", 14540, "the client listens on")]
     assert ports.layout("ardupilot", None) == [("tcp", 5760, "the simulator serves")]
     assert ports.layout("ardupilot", 7000, "udp")[0][1] == 7040
+
+
+@pytest.mark.lockstep
+def test_tune_json_dash_is_stdout_too(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    rc = main(["tune", "--autopilot", "px4", "--budget", "1", "--duration", "15", "--json", "-"])
+    out, err = capsys.readouterr()
+    d = json.loads(out)
+    assert d["autopilot"] == "px4" and len(d["results"]) == 1 and "[gains]" in err
+    assert rc == (0 if d["results"][0]["ok"] else 1) and not (tmp_path / "-").exists()

@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import argparse
 import itertools
-import json
 import math
 import random
 import sys
 
+from offboard.commands import common as cs
 from offboard.config import Config, toml_value, load_config
 from offboard.errors import ConfigError
 
@@ -38,7 +38,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-tilt", type=float, default=30.0, metavar="DEG", help="reject peak tilts above this (deg)")
     p.add_argument("--duration", type=float, default=30.0, metavar="S", help="servo time per flight (s)")
     p.add_argument("--seed", type=int, default=0, help="seed of the SITL and of the candidate order")
-    p.add_argument("--json", metavar="PATH", help="write every candidate's result as JSON")
+    p.add_argument("--json", metavar="PATH", help="write every candidate's result as JSON ('-': stdout, "
+                                                  "the table and the fragment then go to stderr)")
 
 
 def candidates(base: Config, rng: random.Random) -> list[dict]:
@@ -100,20 +101,19 @@ def run(args: argparse.Namespace) -> int:
         say(f"  [{flown:2d}/{args.budget}] {_label(cand):44s} "
             f"{'ok ' if ok else 'no '} worst settle {_fmt(res['worst_settle_s'])} s, peak tilt {tilt:5.1f} deg")
     good = sorted((r for r in results if r["ok"]), key=lambda r: r["worst_settle_s"])
+    out = cs.human_stream(args)
     print(f"# offboard tune --autopilot {args.autopilot}: {flown} flown, {rejected} rejected by the gain checker "
-          f"before flying, {len(good)} within limits")
-    if args.json:
-        with open(args.json, "w") as fh:
-            json.dump({"autopilot": args.autopilot, "results": results}, fh, indent=1)
+          f"before flying, {len(good)} within limits", file=out)
+    cs.write_json(args.json, {"autopilot": args.autopilot, "results": results})
     if not good:
-        print("# no candidate converged within the limits; keep the current gains")
+        print("# no candidate converged within the limits; keep the current gains", file=out)
         return 1
     best = good[0]
     print(f"# best: worst-case settle {best['worst_settle_s']:.2f} s over {len(STARTS)} starts, "
-          f"peak tilt {best['peak_tilt_deg']:.1f} deg; passes offboard check-gains")
-    print("[gains]")
+          f"peak tilt {best['peak_tilt_deg']:.1f} deg; passes offboard check-gains", file=out)
+    print("[gains]", file=out)
     for k, v in best["gains"].items():
-        print(f"{k} = {toml_value(v)}")
+        print(f"{k} = {toml_value(v)}", file=out)
     return 0
 
 
