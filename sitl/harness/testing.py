@@ -56,6 +56,8 @@ class SimBench:
     hover_error: the true hover throttle differs from the reported parameter by this fraction.
     params: autopilot parameters at boot (e.g. {"COM_OF_LOSS_T": 1.0}).
     link_kwargs: passed to `PymavlinkLink` (e.g. vel_max_age_s, offboard_loss_timeout_s).
+    signing_key: 32-byte MAVLink 2 key for both ends (the link signs, the vehicle verifies and
+    ignores unsigned commands); vehicle_key / link_key set one end alone (a mismatch test).
     connect: advance until the link identified the autopilot, request telemetry at
     telemetry_hz and advance until the first observation arrived (raises TimeoutError if not).
     vehicle_overrides: `sitl.vehicle.VehicleParams` fields (e.g. gust_std_m_s=0.5).
@@ -64,15 +66,23 @@ class SimBench:
     def __init__(self, autopilot: str = "px4", *, seed: int = 0,
                  start_pos_ned_m: Vec3 = (0.0, 0.0, 0.0), hover_error: float = 0.0,
                  params: dict[str, float] | None = None, link_kwargs: dict[str, Any] | None = None,
-                 connect: bool = True, telemetry_hz: float = 50.0, **vehicle_overrides: Any):
+                 connect: bool = True, telemetry_hz: float = 50.0, signing_key: bytes | None = None,
+                 vehicle_key: bytes | None = None, link_key: bytes | None = None, **vehicle_overrides: Any):
         if autopilot not in AUTOPILOTS:
             raise ValueError(f"autopilot must be one of {', '.join(AUTOPILOTS)}, got {autopilot!r}")
         self.autopilot = autopilot
+        vehicle_key = vehicle_key if vehicle_key is not None else signing_key
+        link_key = link_key if link_key is not None else signing_key
+        if vehicle_key is not None:
+            vehicle_overrides["signing_key"] = vehicle_key  # ValueError from a SITL that cannot sign
         self.sim = SimVehicle(autopilot, seed=seed, start_pos_ned_m=tuple(start_pos_ned_m),
                               hover_error=hover_error, params=params, **vehicle_overrides)
         self.faults = WireFaults()
         self.transport = MemoryTransport(self._to_vehicle)
-        self.link = PymavlinkLink(self.transport, **(link_kwargs or {}))
+        kwargs = dict(link_kwargs or {})
+        if link_key is not None:
+            kwargs["signing_key"] = link_key  # TypeError from a link that cannot sign
+        self.link = PymavlinkLink(self.transport, **kwargs)
         self.observations: list[Observation] = []  # every observation the harness polled, oldest first
         self.closed = False
         if connect:

@@ -125,3 +125,20 @@ def test_tune_json_dash_is_stdout_too(tmp_path, monkeypatch, capsys):
     d = json.loads(out)
     assert d["autopilot"] == "px4" and len(d["results"]) == 1 and "[gains]" in err
     assert rc == (0 if d["results"][0]["ok"] else 1) and not (tmp_path / "-").exists()
+
+
+@pytest.mark.unit
+def test_signing_key_is_for_a_socket_link(tmp_path, capsys):
+    key = tmp_path / "key"
+    key.write_bytes(bytes(range(32)))
+    assert main(["sim", "--no-log", "--signing-key", str(key)]) == 2
+    assert "--signing-key signs what goes over a socket" in capsys.readouterr().err
+
+
+@pytest.mark.unit
+def test_a_bad_signing_key_file_is_named(tmp_path, capsys):
+    pytest.importorskip("offboard.link.signing", reason="MAVLink signing lands with branch link")
+    bad = tmp_path / "bad"
+    bad.write_text("not a key")
+    assert main(["sitl", "--signing-key", str(bad), "--duration", "0.1"]) == 2
+    assert "bad" in capsys.readouterr().err

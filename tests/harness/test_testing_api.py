@@ -102,3 +102,23 @@ def test_the_readme_example_passes_copied_into_an_empty_project(tmp_path):
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "5 passed" in r.stdout
+
+
+def _can_sign() -> bool:
+    import inspect
+
+    from offboard.link.pymavlink_link import PymavlinkLink
+    from sitl.server import SimVehicle
+
+    return all("signing_key" in inspect.signature(c).parameters for c in (PymavlinkLink, SimVehicle))
+
+
+@pytest.mark.skipif(not _can_sign(), reason="this build's link or SITL has no MAVLink signing yet (branches link, sitl)")
+@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
+def test_signed_bench_obeys_and_an_unsigned_link_is_ignored(autopilot, vehicle_factory):
+    key = bytes(range(32))
+    signed = vehicle_factory(autopilot, signing_key=key)
+    assert signed.wait(signed.arm(True, signed.now_s)).ok and signed.sim.armed
+    stranger = vehicle_factory(autopilot, vehicle_key=key)  # the link does not sign
+    pend = stranger.wait(stranger.arm(True, stranger.now_s))
+    assert not pend.ok and not stranger.sim.armed  # no ACK: ignored, as a signing autopilot does

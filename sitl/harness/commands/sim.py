@@ -26,6 +26,7 @@ from offboard.errors import ConfigError
 from offboard.runtime.flight import fly_lockstep, parse_fault
 from offboard.runtime.machine import MissionParams
 from sitl.harness.commands.ports import check_layout, port_number
+from sitl.harness.commands.signing import add_signing_argument, load_signing_key
 
 HELP = "fly the default mission on the built-in simulated vehicle"
 LINKS = ("inprocess", "pymavlink", "mavsdk", "udp")
@@ -50,6 +51,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="loopback port for pymavlink/mavsdk, 1-65535 (default: the flavour's, 14540 or 5760)")
     p.add_argument("--force", action="store_true",
                    help="fly gains that `offboard check-gains` rejects (default: refuse, exit 2)")
+    add_signing_argument(p, "the link signs, the SITL verifies (--link pymavlink or mavsdk)")
     p.add_argument("--mavsdk-transport", choices=("loopback", "memory"), default="loopback",
                    help="--link mavsdk: loopback sockets to the SITL server (default), or memory: "
                         "the SITL in this process, driven in real time")
@@ -90,6 +92,10 @@ def run(args) -> int:
     if refuse_bad_gains(cfg, args.force):
         return cs.EXIT_INPUT
     memory = args.link == "mavsdk" and args.mavsdk_transport == "memory"
+    if args.signing_key and (args.link == "inprocess" or memory):
+        raise ConfigError("--signing-key signs what goes over a socket: use it with --link pymavlink "
+                          "or --link mavsdk (over loopback), not the in-memory lockstep link")
+    key = load_signing_key(args.signing_key)
     if args.link != "inprocess" and not memory:
         check_layout(args.autopilot, args.port)  # PortInUse (exit 2) names the port and its holder
     try:
@@ -118,7 +124,7 @@ def run(args) -> int:
             vehicle = SimVehicle(args.autopilot, seed=args.seed, start_pos_ned_m=start, hover_error=args.hover_error)
             result = sim_realtime.run_mavsdk_memory(args, cfg, params, cam, faults, rec, progress, vehicle)
         else:
-            result = sim_realtime.run_realtime(args, cfg, params, cam, faults, rec, progress, start, serve)
+            result = sim_realtime.run_realtime(args, cfg, params, cam, faults, rec, progress, start, serve, key)
     progress.done()
     s = result.summary
     cs.print_summary(s, out)

@@ -10,25 +10,31 @@ import time
 from offboard.runtime.flight import fly_realtime
 
 
-def run_realtime(args, cfg, params, cam, faults, rec, progress, start, serve):
+def run_realtime(args, cfg, params, cam, faults, rec, progress, start, serve, key: bytes | None = None):
+    """Our link or MAVSDK over loopback to the SITL's socket server; key: MAVLink signing on both ends."""
     from offboard.link.pymavlink_link import PymavlinkLink
     from offboard.commands.common import open_link_transport
+    from sitl.harness.commands.signing import signing_kwargs
+    from sitl.server import SimVehicle
 
     ap = args.autopilot
     # PX4 over UDP, ArduPilot over TCP (its SITL's serial0), for both links
-    server = serve(ap, port=args.port, seed=args.seed, start_pos_ned_m=start, hover_error=args.hover_error)
+    server = serve(ap, port=args.port, seed=args.seed, start_pos_ned_m=start, hover_error=args.hover_error,
+                   **signing_kwargs(key, SimVehicle, "SITL"))
     sim = server.sim
     try:
         url = f"udpin:127.0.0.1:{args.port or 14540}" if ap == "px4" else f"tcp:127.0.0.1:{args.port or 5760}"
         if args.link == "pymavlink":
             link = PymavlinkLink(open_link_transport(url), vel_max_age_s=cfg.safety.telemetry_timeout_s,
-                                 on_rx=rec and rec.mavlink_in, on_tx=rec and rec.mavlink_out)
+                                 on_rx=rec and rec.mavlink_in, on_tx=rec and rec.mavlink_out,
+                                 **signing_kwargs(key, PymavlinkLink, "pymavlink link"))
         else:
             from offboard.link.mavsdk_link import MavsdkLink
 
             # MAVSDK's raw connection over our socket: the recorder gets every packet
             link = MavsdkLink(open_link_transport(url), vel_max_age_s=cfg.safety.telemetry_timeout_s,
-                              on_rx=rec and rec.mavlink_in, on_tx=rec and rec.mavlink_out)
+                              on_rx=rec and rec.mavlink_in, on_tx=rec and rec.mavlink_out,
+                              **signing_kwargs(key, MavsdkLink, "MAVSDK link"))
 
         def truth():
             with server.lock:

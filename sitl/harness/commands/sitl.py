@@ -8,6 +8,7 @@ import sys
 import time
 
 from sitl.harness.commands.ports import PortInUse, check_layout, port_number
+from sitl.harness.commands.signing import add_signing_argument, load_signing_key, signing_kwargs
 
 HELP = "run the simulated vehicle standalone over MAVLink on loopback"
 
@@ -23,6 +24,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--hover-error", type=float, default=0.0,
                         help="extra fractional error of the true hover throttle")
+    add_signing_argument(parser, "unsigned or wrongly signed commands are ignored, as an autopilot "
+                                 "with signing enabled does")
     parser.add_argument("--duration", type=_duration, default=0.0,
                         help="stop after this many wall seconds (0: until Ctrl-C)")
 
@@ -40,17 +43,18 @@ def _duration(text: str) -> float:
 
 def run(args: argparse.Namespace) -> int:
     from offboard.errors import ConfigError
-    from sitl.server import TcpServer, serve
+    from sitl.server import SimVehicle, TcpServer, serve
 
     if not (args.speed > 0 and math.isfinite(args.speed)):
         raise ConfigError(f"--speed must be > 0, got {args.speed}")
+    signing = signing_kwargs(load_signing_key(args.signing_key), SimVehicle, "SITL")
     # a client may already be waiting on the client port: only the server's own is refused
     # (PortInUse: exit 2, naming the port and its holder)
     for note in check_layout(args.autopilot, args.port, args.transport, client_too=False):
         print(f"offboard sitl: note: {note}", file=sys.stderr)
     try:
         srv = serve(args.autopilot, port=args.port, speed=args.speed, seed=args.seed,
-                    transport=args.transport, hover_error=args.hover_error)
+                    transport=args.transport, hover_error=args.hover_error, **signing)
     except OSError as exc:  # taken between the check and the bind
         raise PortInUse(f"cannot open port {args.port or 'default'}: {exc.strerror}; choose another with --port") from None
     except ValueError as exc:
