@@ -59,7 +59,7 @@ class SimBench:
     signing_key: 32-byte MAVLink 2 key for both ends (the link signs, the vehicle verifies and
     ignores unsigned commands); vehicle_key / link_key set one end alone (a mismatch test).
     connect: advance until the link identified the autopilot, request telemetry at
-    telemetry_hz and advance until the first observation arrived (raises TimeoutError if not).
+    telemetry_hz and advance until the first observation arrived (see `connect`).
     vehicle_overrides: `sitl.vehicle.VehicleParams` fields (e.g. gust_std_m_s=0.5).
     """
 
@@ -144,12 +144,15 @@ class SimBench:
         self.run_until(lambda: pending.done, timeout_s, what=f"request {pending.describe()}")
         return pending
 
-    def connect(self, timeout_s: float = 5.0, telemetry_hz: float = 50.0) -> None:
-        """Heartbeat seen and identified, telemetry requested and flowing."""
+    def connect(self, timeout_s: float = 5.0, telemetry_hz: float = 50.0, ready_timeout_s: float = 90.0) -> None:
+        """Heartbeat seen and identified within timeout_s, telemetry requested, and the first
+        observation (attitude with a position estimate) within ready_timeout_s: an ArduPilot
+        EKF takes tens of simulated seconds to set its origin, like the real one (well under
+        a second of wall time here)."""
         self.run_until(lambda: self.link.info is not None, timeout_s, what="autopilot heartbeat")
         self.link.request_telemetry(telemetry_hz, self.now_s)
         n = len(self.observations)
-        self.run_until(lambda: len(self.observations) > n, timeout_s, what="first observation")
+        self.run_until(lambda: len(self.observations) > n, ready_timeout_s, what="first observation")
 
     # ------------------------------------------------------------------ faults and pilot
     def set_fault(self, kind: str, on: bool = True) -> None:

@@ -119,6 +119,7 @@ def test_signed_bench_obeys_and_an_unsigned_link_is_ignored(autopilot, vehicle_f
     key = bytes(range(32))
     signed = vehicle_factory(autopilot, signing_key=key)
     assert signed.wait(signed.arm(True, signed.now_s)).ok and signed.sim.armed
-    stranger = vehicle_factory(autopilot, vehicle_key=key)  # the link does not sign
+    stranger = vehicle_factory(autopilot, vehicle_key=key, connect=False)  # the link does not sign
+    stranger.run_until(lambda: stranger.info is not None, 5.0)  # heartbeats still come
     pend = stranger.wait(stranger.arm(True, stranger.now_s))
     assert not pend.ok and not stranger.sim.armed  # no ACK: ignored, as a signing autopilot does
