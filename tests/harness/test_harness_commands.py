@@ -32,7 +32,11 @@ def test_sim_refuses_gains_that_check_gains_rejects_unless_forced(tmp_path, caps
     assert main(["sim", "--config", str(cfg), "--no-log", "--json", str(tmp_path / "s.json")]) == 2
     err = capsys.readouterr().err
     assert "refusing to fly" in err and "--force" in err
-    assert "fastest mode 87 1/s too fast for the inner loop" in err  # the checker's own line
+    from offboard.config import load_config
+    from offboard.control.gains import check_gains
+
+    fails = check_gains(load_config(str(cfg), autopilot="px4")).failures()
+    assert fails and all(line in err for line in fails)  # the checker's own lines
     assert not (tmp_path / "s.json").exists()
     rc = main(["sim", "--config", str(cfg), "--no-log", "--force", "--duration", "1", "--json", str(tmp_path / "f.json")])
     assert "warning: flying gains that check-gains rejects" in capsys.readouterr().err
