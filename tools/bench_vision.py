@@ -30,7 +30,7 @@ import numpy as np  # noqa: E402
 from offboard.frames import euler_to_quat  # noqa: E402
 from offboard.vision.camera import default_camera  # noqa: E402
 from offboard.vision.detect import MarkerTarget, TargetLocator, dictionary_by_name  # noqa: E402
-from sitl.render import RenderOptions, target_renderer  # noqa: E402
+from sitl.harness.render import RenderOptions, target_renderer  # noqa: E402
 
 
 def _poses(n: int, seed: int = 0):
@@ -101,7 +101,7 @@ def bench_render(n_frames: int) -> dict:
 
 def bench_flight(autopilot: str) -> dict:
     from offboard.config import load_config
-    from sitl.render_loop import fly_on_images
+    from sitl.harness.render_loop import fly_on_images
 
     cfg = load_config(autopilot=autopilot)
     f = fly_on_images(cfg, autopilot, options=RenderOptions(noise_gray=4.0, blur_px=0.6), corner_noise_px=1.0)

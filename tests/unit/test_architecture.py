@@ -201,32 +201,21 @@ def test_every_module_is_in_a_layer_and_the_graph_is_real():
     assert [n for n in GRAPH if layer_of(n) is None] == []
 
 
-XFAIL = {
-    "core": "offboard.control.controller and offboard.control.gains import offboard.config "
-            "(tomllib); the CONTROL engineer's typed parameters remove it (branch control)",
-    "middle": "offboard/runtime/cli_support.py is the CLI engineer's re-export of offboard.commands.common "
-              "(an arrow up from runtime to commands), kept until the merge; delete it then",
-    "vehicle": "sitl/ideal.py, sitl/missions.py, sitl/command.py are re-exports of sitl.harness for "
-               "branches still using the old paths; delete them at merge",
-}
 
 
-@pytest.mark.parametrize("layer", [
-    pytest.param(layer.name, marks=pytest.mark.xfail(strict=True, reason=XFAIL[layer.name]))
-    if layer.name in XFAIL else layer.name for layer in LAYERS])
+@pytest.mark.parametrize("layer", [layer.name for layer in LAYERS])
 def test_layer_imports_only_what_it_may_transitively(layer):
     bad = violations(GRAPH, only=layer)
     assert not bad, "forbidden imports:\n" + "\n".join(bad)
 
 
-@pytest.mark.xfail(strict=True, reason=XFAIL["core"])
 def test_importing_the_core_loads_nothing_else():
     """The same rule seen by the interpreter: after numpy and the pure stdlib, importing every
     core module adds only core modules to sys.modules (no config, tomllib, clock or sockets)."""
     core = sorted(n for n in GRAPH if layer_of(n) is not None and layer_of(n).name == "core")
     code = textwrap.dedent(f"""
         import sys, importlib
-        for m in {list(PURE_EXTERNAL[1:])!r}:
+        for m in {list(PURE_EXTERNAL)!r}:
             importlib.import_module(m)
         before = set(sys.modules)
         for m in {core!r}:

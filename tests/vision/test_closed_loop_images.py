@@ -6,8 +6,8 @@ noise on every detected corner."""
 import pytest
 
 from offboard.config import load_config
-from sitl.render import RenderOptions
-from sitl.render_loop import STANDARD_START, fly_on_images
+from sitl.harness.render import RenderOptions
+from sitl.harness.render_loop import STANDARD_START, fly_on_images
 
 pytestmark = pytest.mark.lockstep
 NOISY = RenderOptions(noise_gray=4.0, blur_px=0.6, seed=1)
@@ -62,8 +62,8 @@ def test_teach_by_showing_then_the_controller_returns_there():
     from offboard.vision.camera import default_camera
     from offboard.vision.detect import TargetLocator
     from offboard.vision.teach import teach
-    from sitl.render import target_renderer
-    from sitl.render_loop import target_for
+    from sitl.harness.render import target_renderer
+    from sitl.harness.render_loop import target_for
 
     cfg = load_config(autopilot="ardupilot")
     shown, q = (0.2, -0.1, -2.1), euler_to_quat(math.radians(4), math.radians(-3), math.radians(25))

@@ -21,8 +21,8 @@ from offboard.runtime.machine import Mission, MissionParams
 from offboard.vision.camera import CameraModel, default_camera
 from offboard.vision.detect import MarkerTarget
 from offboard.vision.pipeline import ImageBearings
-from sitl.render import RenderOptions, target_renderer
-from sitl.render_source import RenderedFrames
+from sitl.harness.render import RenderOptions, target_renderer
+from sitl.harness.render_source import RenderedFrames
 from sitl.server import SimVehicle
 
 STANDARD_START = (1.5, -1.0, -3.0)

@@ -13,7 +13,7 @@ from collections import deque
 from typing import Callable
 
 from offboard.vision.pipeline import Frame
-from sitl.render import Renderer
+from sitl.harness.render import Renderer
 
 
 class RenderedFrames:
