@@ -22,15 +22,16 @@ PREARM_PREFIXES = ("PreArm:", "Preflight Fail", "Arm: ")
 PREARM_RECENT_S = 12.0   # ArduPilot repeats a failing PreArm text every ~30 s; PX4 on each try
 
 
-def prearm_problem(link, now_s: float) -> str | None:
+def prearm_problem(link, now_s: float, since_s: float = -math.inf) -> str | None:
     """Why the autopilot will refuse to arm, as it told us, or None (ok, or it said nothing):
     link.prearm_ok (where the link decodes SYS_STATUS's pre-arm bit) wins; else a pre-arm
-    STATUSTEXT newer than PREARM_RECENT_S (host clock) in link.statustext."""
+    STATUSTEXT newer than PREARM_RECENT_S and than since_s (host clock: when the position
+    estimate began to flow; the usual boot complaint is its absence) in link.statustext."""
     ok = getattr(link, "prearm_ok", None)
     texts = getattr(link, "statustext", None) or ()
     recent = None
     for t, _sev, text in reversed(list(texts)):
-        if now_s - t > PREARM_RECENT_S:
+        if now_s - t > PREARM_RECENT_S or t < since_s:
             break
         if text.startswith(PREARM_PREFIXES):
             recent = text
@@ -70,7 +71,7 @@ class StartPhases:
             self._ask_hover(now_s)
             self._pending_s = now_s
             self._telemetry_n = 0 if el < 1.0 else self._telemetry_n
-        self._wait_for(f"telemetry ({self._telemetry_n} usable samples; {self.link.stats.samples_dropped} dropped)")
+        self._wait_for("telemetry" + (" (samples dropped as invalid)" if self.link.stats.samples_dropped else ""))
         limit = max(self.p.telemetry_timeout_s, self.p.ready_timeout_s)
         if el > limit:
             self._finish(now_s, "aborted:no-telemetry",
@@ -102,8 +103,12 @@ class StartPhases:
             waits.append("telemetry")
         elif o.pos_ned_m is None or not all(map(math.isfinite, o.pos_ned_m)):
             waits.append("a position estimate (EKF origin / GPS)")
+            self._pos_since_s = None
+        elif self._pos_since_s is None:
+            self._pos_since_s = now_s
         if self.p.takeoff_alt_m is not None and not self.link.armed:
-            why = prearm_problem(self.link, now_s)
+            since = self._pos_since_s if self._pos_since_s is not None else -math.inf
+            why = prearm_problem(self.link, now_s, since)
             if why is not None:
                 waits.append(f"pre-arm checks ({why})")
         return waits
@@ -120,6 +125,7 @@ class StartPhases:
                     pass
 
     _waiting_for = ""
+    _pos_since_s: float | None = None   # host time the position estimate began to flow
 
     def _ask_hover(self, now_s: float) -> None:
         req = getattr(self.link, "request_param", None)

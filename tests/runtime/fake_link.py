@@ -33,6 +33,8 @@ class FakeLink:
     refuse: frozenset = frozenset()
     send_truth: bool = True
     samples_until_s: float = float("inf")   # telemetry stops then (the heartbeat goes on)
+    expose_prearm: bool = False             # link.prearm_ok as SYS_STATUS's pre-arm bit says (else None)
+    prearm_ok: bool | None = None
     stats: LinkStats = field(default_factory=LinkStats)
     requested_modes: list = field(default_factory=list)
     info: VehicleInfo | None = None
@@ -63,6 +65,8 @@ class FakeLink:
         self.last_rx_s = now_s
         if self._now() < self.prearm_ok_after_s and (not self.statustext or now_s - self.statustext[-1][0] > 5.0):
             self.statustext.append((now_s, 2, "PreArm: EKF attitude is bad"))  # repeated while failing
+        if self.expose_prearm:
+            self.prearm_ok = self._now() >= self.prearm_ok_after_s
         if self.info is None:
             self.info = VehicleInfo(self.autopilot, 1, 1, 2)
         n, e, d = self.pos_ned_m

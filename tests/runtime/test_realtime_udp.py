@@ -20,9 +20,10 @@ def free_port(kind=socket.SOCK_DGRAM) -> int:
     return port
 
 
-@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
+@pytest.mark.parametrize("autopilot", ["px4"])
 def test_sim_over_udp_or_tcp_converges(autopilot, tmp_path):
-    """pymavlink over loopback (PX4 UDP, ArduPilot TCP), the flavour's preset (sim loads it)."""
+    """pymavlink over loopback (PX4 UDP), the flavour's preset (sim loads it). ArduPilot over
+    TCP: test_fly_ardupilot_started_at_boot_waits_then_converges (its SITL boots for 40 s)."""
     port = free_port(socket.SOCK_DGRAM if autopilot == "px4" else socket.SOCK_STREAM)
     out = tmp_path / "rt.json"
     # --duration caps the servo: it settles in ~9 s, then 3 s under 5 cm end it
@@ -74,3 +75,24 @@ def test_fly_refuses_without_heartbeat(tmp_path):
     s = json.loads(out.read_text())
     assert rc == 1 and s["outcome"] == "aborted:no-heartbeat" and s["setpoints_sent"] == 0
     assert "within 1 s" in s["message"] and 0.9 < s["wall_time_s"] < 3.0
+
+
+def test_fly_ardupilot_started_at_boot_waits_then_converges(tmp_path):
+    """`offboard fly` against an ArduPilot SITL (TCP) the moment it boots: no position
+    estimate for the first seconds (boot shortened to 6 s here; 40 s by default, like the
+    real EKF), pre-arm failing meanwhile; the ready phase waits, then it takes off and servos."""
+    from sitl.server import serve
+
+    port = free_port(socket.SOCK_STREAM)
+    server = serve("ardupilot", port=port, start_pos_ned_m=(1.5, -1.0, 0.0), boot_position_delay_s=6.0)
+    try:
+        out = tmp_path / "fly.json"
+        rc = main(["fly", "--connect", f"tcp:127.0.0.1:{port}", "--autopilot", "ardupilot", "--no-log", "--takeoff", "3",
+                   "--camera", "virtual", "--target-ned", "0,0,0", "--duration", "20", "--json", str(out)])
+    finally:
+        server.stop()
+    s = json.loads(out.read_text())
+    ready = next(t for t in s["transitions"] if t["from"] == "ready")
+    print({k: s[k] for k in ("outcome", "final_error_m", "wall_time_s")}, ready)
+    assert ready["to"] == "takeoff" and ready["t_s"] >= 6.0   # on the vehicle's boot clock
+    assert rc == 0 and s["outcome"] == "converged", s["message"]

@@ -28,16 +28,29 @@ def _fly(link, params=MissionParams(takeoff_alt_m=None, servo_duration_s=2.0), w
 
 @pytest.mark.unit
 def test_ready_waits_for_the_position_estimate_and_says_so():
-    """An ArduPilot booting: no position estimate for 40 s (a real EKF), a PreArm text until
-    then; fly right after boot waits instead of aborting."""
+    """An ArduPilot booting: no position estimate for 40 s (a real EKF), 'PreArm:' texts every
+    5 s until 30 s; fly right after boot waits instead of aborting, and the PreArm texts from
+    before the position estimate came do not hold it back."""
     waits = []
-    link = FakeLink(armed=False, estimate_after_s=40.0, prearm_ok_after_s=42.0, mode_name="STABILIZE")
+    link = FakeLink(armed=False, estimate_after_s=40.0, prearm_ok_after_s=30.0, mode_name="STABILIZE")
     r, m = _fly(link, MissionParams(takeoff_alt_m=3.0, servo_duration_s=2.0), waits)
-    assert any("position estimate" in w for w in waits), waits
-    assert any("pre-arm" in w and "PreArm: EKF" in w for w in waits), waits
+    assert waits == ["waiting for telemetry", "waiting for a position estimate (EKF origin / GPS)"]
     ready = next(t for t in m.transitions if t.src == "ready")
-    assert ready.t_host_s >= 42.0 and ready.dst == "takeoff"
+    assert ready.dst == "takeoff" and 40.0 <= ready.t_s <= 40.1
     assert r.outcome != "aborted:not-ready" and link.armed
+
+
+@pytest.mark.unit
+def test_ready_waits_for_the_prearm_checks_before_a_takeoff():
+    """Position there, pre-arm failing (SYS_STATUS's bit, as link.prearm_ok) until 48 s: the
+    wait names the autopilot's own words."""
+    waits = []
+    link = FakeLink(armed=False, estimate_after_s=0.0, prearm_ok_after_s=48.0, mode_name="STABILIZE",
+                    expose_prearm=True)
+    r, m = _fly(link, MissionParams(takeoff_alt_m=3.0, servo_duration_s=2.0), waits)
+    assert "waiting for pre-arm checks (PreArm: EKF attitude is bad)" in waits, waits
+    ready = next(t for t in m.transitions if t.src == "ready")
+    assert 48.0 <= ready.t_s <= 48.1 and link.armed
 
 
 @pytest.mark.unit
