@@ -17,7 +17,8 @@ from collections import Counter
 
 import pytest
 
-from offboard.link.base import RESULT_ACCEPTED, RESULT_DENIED, RESULT_TEMPORARILY_REJECTED, RESULT_TIMEOUT
+from offboard.link.base import (RESULT_ACCEPTED, RESULT_DENIED, RESULT_FAILED, RESULT_TEMPORARILY_REJECTED,
+                                RESULT_TIMEOUT)
 from offboard.link import mavsdk_link
 from offboard.link.mavsdk_link import MavsdkLink, PacketSplitter, mav_result, rate_command_deg_s, to_mavsdk_url
 from offboard.link.transport import MemoryTransport, PacedTransport
@@ -123,6 +124,7 @@ def telemetry(link, t_us=1_000_000, q=(0.9, 0.1, -0.2, 0.3), w=(0.1, -0.2, 0.3),
 
 
 # ---------------------------------------------------------------- units
+@pytest.mark.unit
 def test_rate_conversion_rad_to_deg_only_here():
     v = rate_command_deg_s(Command(0.0, (math.pi, -math.pi / 2, 0.1), 0.55))
     assert v == pytest.approx((180.0, -90.0, math.degrees(0.1), 0.55))
@@ -132,6 +134,7 @@ def test_rate_conversion_rad_to_deg_only_here():
         assert rate_command_deg_s(bad) is None
 
 
+@pytest.mark.unit
 def test_send_setpoint_hands_mavsdk_deg_s_and_refuses_bad_commands():
     link = make_link()
     _, _, off = plugins(link)
@@ -145,6 +148,7 @@ def test_send_setpoint_hands_mavsdk_deg_s_and_refuses_bad_commands():
     assert len(off.calls) == 1 and link.stats.setpoints_sent == 1 and link.stats.setpoints_refused == 2
 
 
+@pytest.mark.unit
 def test_send_setpoint_never_raises_when_mavsdk_does():
     link = make_link()
 
@@ -155,6 +159,7 @@ def test_send_setpoint_never_raises_when_mavsdk_does():
     assert link.stats.setpoints_refused == 1
 
 
+@pytest.mark.unit
 def test_observation_mapping_and_autopilot_time():
     link = make_link()
     assert link.poll(0.1) == [] and link.info is None
@@ -176,16 +181,19 @@ def test_observation_mapping_and_autopilot_time():
     assert link.stats.samples == 2
 
 
+@pytest.mark.unit
 def test_stale_velocity_gives_no_observation_and_bad_samples_are_dropped():
     link = make_link(vel_max_age_s=0.3)
     heartbeat(link)
     telemetry(link)
-    link._pv = (link._pv[0], link._pv[1], link._pv[2] - 1.0)   # velocity received 1 s earlier
+    c = link._cache
+    c.pv = (c.pv[0], c.pv[1], c.pv[2] - 1.0)   # velocity received 1 s earlier
     assert link.poll(0.1) == []
     telemetry(link, t_us=1_100_000, q=(math.nan, 0.0, 0.0, 0.0))
     assert link.poll(0.2) == [] and link.stats.samples_dropped == 1
 
 
+@pytest.mark.unit
 def test_ardupilot_modes_through_mavsdk():
     link = make_link()
     heartbeat(link, autopilot=3, custom_mode=4, base_mode=1 | 128)
@@ -197,6 +205,7 @@ def test_ardupilot_modes_through_mavsdk():
     assert link.mode_name == "ALT_HOLD" and not link.mode_is("offboard") and not link.armed
 
 
+@pytest.mark.unit
 def test_gcs_heartbeat_is_not_the_vehicle():
     link = make_link()
     heartbeat(link, autopilot=8, mav_type=6)
@@ -204,6 +213,7 @@ def test_gcs_heartbeat_is_not_the_vehicle():
     assert link.info is None
 
 
+@pytest.mark.unit
 def test_offboard_start_needs_a_setpoint_first_and_results_are_mapped():
     link = make_link()
     heartbeat(link)
@@ -224,6 +234,7 @@ def test_offboard_start_needs_a_setpoint_first_and_results_are_mapped():
     assert mav_result(NS(name="SUCCESS")) == RESULT_ACCEPTED and mav_result("TIMEOUT") == RESULT_TIMEOUT
 
 
+@pytest.mark.unit
 def test_mavsdk_resend_stops_when_our_stream_stops():
     """MAVSDK re-sends the last setpoint at 20 Hz: silence from us must end it."""
     link = make_link(resend_stop_s=0.2)
@@ -240,6 +251,7 @@ def test_mavsdk_resend_stops_when_our_stream_stops():
     assert link.set_mode("offboard", 0.4).result == RESULT_TEMPORARILY_REJECTED  # needs a new setpoint
 
 
+@pytest.mark.unit
 def test_url_translation():
     assert to_mavsdk_url("udpin:0.0.0.0:14540") == "udpin://0.0.0.0:14540"
     assert to_mavsdk_url("tcp:127.0.0.1:5760") == "tcpout://127.0.0.1:5760"
@@ -267,12 +279,14 @@ def make_raw_link(transport, **kw):
     return link, rx, tx
 
 
+@pytest.mark.unit
 def test_raw_mode_bytes_in_go_to_mavsdk_and_recorder_one_whole_packet_per_call():
     sent = []
     tr = MemoryTransport(sent.append)
-    link, rx, _ = make_raw_link(tr)
+    now = [10.0]
+    link, rx, _ = make_raw_link(tr, clock=lambda: now[0])
     assert link.url == "raw://" and link._drone.url == "raw://"
-    assert not link._rx_threaded                  # no fd: read on the caller's thread
+    assert not link.raw.threaded                  # no fd: read on the caller's thread
     pk = _packets(5)
     blob = b"".join(pk)
     tr.feed(blob[:7])                             # fragmented, then several in one read, plus garbage
@@ -280,19 +294,22 @@ def test_raw_mode_bytes_in_go_to_mavsdk_and_recorder_one_whole_packet_per_call()
     assert link._drone.received == [blob[:7]] and rx == []
     cut = len(pk[0]) + len(pk[1])
     tr.feed(blob[7:cut] + b"\x00garbage")        # garbage between packets
+    now[0] = 10.1
     link.service(10.1)
     tr.feed(blob[cut:])
+    now[0] = 10.2
     link.poll(10.2)
     assert b"".join(link._drone.received) == blob[:cut] + b"\x00garbage" + blob[cut:]  # MAVSDK gets every byte
     assert [b for _, b in rx] == pk               # the recorder: whole packets, one per call, no garbage
-    assert all(10.1 <= t < 10.3 for t, _ in rx)   # on the caller's clock
+    assert [t for t, _ in rx] == [10.1, 10.1, 10.2, 10.2, 10.2]  # on the injected (driving) clock
     link.close()
 
 
+@pytest.mark.unit
 def test_raw_mode_mavsdk_sends_from_its_thread_to_transport_and_recorder():
     sent = []
     tr = MemoryTransport(sent.append)
-    link, _, tx = make_raw_link(tr)
+    link, _, tx = make_raw_link(tr, clock=lambda: 100.5)
     link.poll(100.0)
     pk = _packets(4, compid=191)
     threads = [threading.Thread(target=link._drone.send, args=(p,)) for p in pk]
@@ -300,7 +317,7 @@ def test_raw_mode_mavsdk_sends_from_its_thread_to_transport_and_recorder():
         th.start()
         th.join()
     assert sent == pk and sorted(b for _, b in tx) == sorted(pk)
-    assert all(100.0 <= t < 101.0 for t, _ in tx) and link.raw_tx_bytes == sum(map(len, pk))
+    assert all(t == 100.5 for t, _ in tx) and link.raw.tx_bytes == sum(map(len, pk))
     link.close()
     assert link._drone.destroyed
     link._drone.send(pk[0])                       # a late send after close: nowhere, no raise
@@ -308,6 +325,7 @@ def test_raw_mode_mavsdk_sends_from_its_thread_to_transport_and_recorder():
     assert link.poll(101.0) == [] and link._drone.received == []  # nothing passed after destroy
 
 
+@pytest.mark.unit
 def test_raw_mode_callbacks_never_raise():
     class Broken:
         def read(self):
@@ -332,6 +350,7 @@ def test_raw_mode_callbacks_never_raise():
     link.close()                                  # transport.close raising is swallowed too
 
 
+@pytest.mark.realtime
 def test_raw_mode_socket_transport_is_read_on_a_thread():
     a = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     a.bind(("127.0.0.1", 0))
@@ -339,7 +358,7 @@ def test_raw_mode_socket_transport_is_read_on_a_thread():
 
     tr = UdpTransport("127.0.0.1", _free(socket.SOCK_DGRAM), listen=True)
     link, rx, _ = make_raw_link(tr)
-    assert link._rx_threaded and link._rx_thread is None   # started by the first poll / service
+    assert link.raw.threaded and link.raw.thread is None   # started by the first poll / service
     link.poll(0.0)
     pk = _packets(3)
     a.sendto(b"".join(pk), tr.sock.getsockname())
@@ -348,16 +367,18 @@ def test_raw_mode_socket_transport_is_read_on_a_thread():
         time.sleep(0.005)
     assert [b for _, b in rx] == pk and b"".join(link._drone.received) == b"".join(pk)
     link.close()
-    assert not link._rx_thread.is_alive()
+    assert not link.raw.thread.is_alive()
     a.close()
 
 
+@pytest.mark.unit
 def test_packet_splitter_counts_bad_bytes():
     sp = PacketSplitter()
     pk = _packets(2)
     assert sp.split(pk[0][:5]) == [] and sp.split(pk[0][5:] + pk[1]) == pk
 
 
+@pytest.mark.unit
 def test_mavsdk_log_lines_go_to_python_logging(caplog):
     caplog.set_level("DEBUG", logger="offboard.mavsdk")
     assert mavsdk_link._mavsdk_log(1, "MAVSDK version: v4.1.0", "mavsdk_impl.cpp", 58) is True  # suppressed
@@ -368,6 +389,7 @@ def test_mavsdk_log_lines_go_to_python_logging(caplog):
     assert mavsdk_link.route_mavsdk_log(NS()) in (False, True)  # no log_subscribe: nothing to do
 
 
+@pytest.mark.realtime
 def test_paced_transport_runs_the_vehicle_on_the_readers_clock():
     class Veh:
         def __init__(self):
@@ -395,11 +417,13 @@ def test_paced_transport_runs_the_vehicle_on_the_readers_clock():
 
 
 # ---------------------------------------------------------------- raw connection, real mavsdk, in memory
-def test_real_mavsdk_raw_connection_identifies_the_fake_autopilot_and_records_both_ways():
+@pytest.mark.realtime
+def test_real_mavsdk_raw_connection_identifies_the_sitl_vehicle_and_records_both_ways():
     pytest.importorskip("mavsdk")
-    from tests.link.fake_autopilot import FakeAutopilot
+    from sitl.server import SimVehicle
+    from tests.link.helpers import Tap
 
-    ap = FakeAutopilot("px4")
+    ap = Tap(SimVehicle("px4"))
     rx, tx = [], []
     link = MavsdkLink(PacedTransport(ap), on_rx=lambda t, b: rx.append(b), on_tx=lambda t, b: tx.append(b))
     try:
@@ -444,6 +468,7 @@ def _tlog_types(path) -> Counter:
     return c
 
 
+@pytest.mark.realtime
 @pytest.mark.slow
 @pytest.mark.parametrize("autopilot,transport", [("px4", "loopback"), ("ardupilot", "loopback"),
                                                  ("ardupilot", "memory")])
@@ -469,9 +494,80 @@ def test_sim_through_mavsdk_converges(autopilot, transport, tmp_path, capfd):
     assert s["final_error_m"] < 0.05 and s["peak_tilt_deg"] < 35.0
     assert s["setpoint_rate_hz"] > 90.0 and s["setpoints_refused"] == 0
     assert s["hover_source"] == "autopilot"                    # MPC_THR_HOVER / MOT_THST_HOVER via Param
-    assert s["transitions"][-1]["reason"] == "done" and "LOITER" in s["message"]  # handed back to hold
+    hold = {"px4": "AUTO.LOITER", "ardupilot": "GUIDED"}[autopilot]   # the dialect's "hold"
+    assert s["transitions"][-1]["reason"] == "done" and hold in s["message"]  # handed back to hold
     assert "MAVSDK version" not in stdout and "[Info" not in stdout  # MAVSDK's log goes to logging
     # every setpoint MAVSDK sent is in the log (plus its own re-sends), and what the vehicle sent
     assert types_["SET_ATTITUDE_TARGET"] >= s["setpoints_sent"]
     assert types_["ATTITUDE" if autopilot == "px4" else "ATTITUDE_QUATERNION"] > 500
     assert types_["HEARTBEAT"] > 20 and types_["COMMAND_ACK"] >= 1 and types_["PARAM_VALUE"] >= 1
+
+
+# ---------------------------------------------------------------- param worker
+class FakeParam:
+    """MAVSDK's Param: typed parameters (WRONG_TYPE for the other type), optionally refusing."""
+
+    def __init__(self, values, refuse=()):
+        self.values, self.refuse, self.sets = dict(values), set(refuse), []
+
+    def _get(self, name, want_int):
+        v = self.values[name]
+        if isinstance(v, int) != want_int:
+            raise RuntimeError("ParamResult.WRONG_TYPE")
+        return v
+
+    def get_param_float(self, name):
+        return self._get(name, False)
+
+    def get_param_int(self, name):
+        return self._get(name, True)
+
+    def set_param_float(self, name, v):
+        if isinstance(self.values[name], int):
+            raise RuntimeError("ParamResult.WRONG_TYPE")
+        self.sets.append((name, v))
+        if name not in self.refuse:
+            self.values[name] = float(v)
+
+    def set_param_int(self, name, v):
+        self.sets.append((name, v))
+        if name not in self.refuse:
+            self.values[name] = int(v)
+
+
+def _drain(link, pend, t=1.0):
+    deadline = time.monotonic() + 5.0
+    while not pend.done and time.monotonic() < deadline:
+        link.service(t)
+        time.sleep(0.005)
+    return pend
+
+
+@pytest.mark.unit
+def test_prepare_through_mavsdk_uses_each_parameters_type_and_restores_after_it():
+    link = make_link()
+    heartbeat(link, autopilot=3, custom_mode=0)
+    link.poll(0.1)
+    prm = FakeParam({"GUID_OPTIONS": 0, "GUID_TIMEOUT": 3.0, "MOT_THST_HOVER": 0.39})
+    link._worker.plugin = prm
+    p = link.prepare_offboard(0.2)
+    names = link.restore_params(0.2)     # queued right behind prepare, before it ran: still restored
+    assert _drain(link, p).ok, p.describe()
+    deadline = time.monotonic() + 5.0
+    while prm.values["GUID_TIMEOUT"] != 3.0 and time.monotonic() < deadline:
+        time.sleep(0.005)
+    assert prm.values == {"GUID_OPTIONS": 0, "GUID_TIMEOUT": 3.0, "MOT_THST_HOVER": 0.39}
+    assert ("GUID_OPTIONS", 8) in prm.sets and ("GUID_TIMEOUT", 0.5) in prm.sets
+    assert names == [] and link.changed_params == {}
+    link.close()
+
+
+@pytest.mark.unit
+def test_a_safety_parameter_mavsdk_could_not_apply_fails_prepare_naming_it():
+    link = make_link()
+    heartbeat(link)
+    link.poll(0.1)
+    link._worker.plugin = FakeParam({"COM_OF_LOSS_T": 1.0}, refuse={"COM_OF_LOSS_T"})
+    p = _drain(link, link.prepare_offboard(0.2))
+    assert p.result == RESULT_FAILED and "COM_OF_LOSS_T not applied" in p.message
+    link.close()
