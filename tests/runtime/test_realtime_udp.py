@@ -96,3 +96,4 @@ def test_fly_ardupilot_started_at_boot_waits_then_converges(tmp_path):
     print({k: s[k] for k in ("outcome", "final_error_m", "wall_time_s")}, ready)
     assert ready["to"] == "takeoff" and ready["t_s"] >= 6.0   # on the vehicle's boot clock
     assert rc == 0 and s["outcome"] == "converged", s["message"]
+    assert s["handback_mode"] == "GUIDED" and s["handback_hold_ok"] is True, s   # BRAKE, then GUIDED holds

@@ -60,4 +60,6 @@ def test_sigterm_then_sighup_hand_back_to_hold(tmp_path):
     assert any(f["kind"] == "stop" for f in s["failsafes"])
     text = (log / "flight.jsonl").read_text()
     assert '"handback", "done"' in text and '"end"' in text.splitlines()[-1]
-    assert p.returncode in (1, 130)
+    # the second signal may land after the flight (and its log and JSON) finished: outside the
+    # runner the CLI decides (130 with its handler, else the signal's default action)
+    assert p.returncode in (1, 130, -signal.SIGHUP)

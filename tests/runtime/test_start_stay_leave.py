@@ -118,3 +118,26 @@ def test_no_climb_past_the_takeoff_altitude_at_the_switch(autopilot):
                      bearings=lambda tr: cam.observe(tr.pos_ned_m, tr.q_wxyz), progress=progress)
     assert peak["states"] == {"acquire", "prestream", "engage"} and r.mission.engaged_s is not None
     assert peak["h"] <= 3.0 + 0.3, f"climbed to {peak['h']:.2f} m"
+
+
+@pytest.mark.lockstep
+@pytest.mark.parametrize("autopilot, final, via", [("px4", "AUTO.LOITER", ()), ("ardupilot", "GUIDED", ("BRAKE",))])
+def test_hand_back_on_the_sitl_holds_its_height(autopilot, final, via):
+    """The SITL's own flavours (ArduPilot LOITER without RC descends like the real one): the
+    hand-back goes through the dialect and the vehicle is still at its height 10 s later."""
+    from offboard.runtime.flight import fly_lockstep
+    from sitl.camera import SimCamera
+    from sitl.server import SimVehicle
+
+    cfg = load_config(None, autopilot=autopilot)
+    cam = SimCamera(cfg.target.points_m, cfg.camera.mount_rpy_deg, cfg.camera.fov_deg)
+    v = SimVehicle(autopilot, seed=0, start_pos_ned_m=(1.5, -1.0, 0.0))
+    r = fly_lockstep(v, cfg, MissionParams(takeoff_alt_m=3.0, servo_duration_s=6.0), autopilot=autopilot,
+                     bearings=lambda tr: cam.observe(tr.pos_ned_m, tr.q_wxyz), linger_s=10.0)
+    s = r.summary
+    modes = [e for _, e in v.events if e.startswith("mode ")]
+    after = modes[next(i for i, e in enumerate(modes) if "-> OFFBOARD" in e or "-> GUIDED_NOGPS" in e) + 1:]
+    assert [e.split("-> ")[1].split(" ")[0] for e in after] == [*via, final], modes
+    assert s["handback_mode"] == final and s["handback_watch_s"] >= 10.0
+    assert s["handback_hold_ok"] is True and s["handback_height_drift_m"] < 0.3, s
+    assert -v.truth.pos_ned_m[2] > 1.5

@@ -70,7 +70,7 @@ def _fly_virtual(anchor_tau_s):
         return sim.t_s
 
     runner = FlightRunner(mission, link, SimClock(), bearings=bearings, truth=lambda: sim.truth,
-                          progress=after, crashed=lambda: sim.crashed, linger_s=0.0)
+                          progress=after, crashed=lambda: sim.crashed, linger_s=0.0, confirm_s=1e9)  # servo 25 s
     runner.run_lockstep(step, cfg.control.rate_hz, 120.0)
     assert mission.outcome == "done" and not sim.crashed, mission.message
     return max(c for c, _ in late), max(t for _, t in late)
