@@ -18,6 +18,10 @@ from offboard.types import Command
 from sitl.camera import SimCamera
 from sitl.server import SimVehicle
 
+# ArduPilot's SITL boots for 40 s of sim time (its EKF) like the real one: 2 s here where
+# the boot is not what a test is about (test_realtime_udp waits for a real one)
+BOOT_S = 2.0
+
 pytestmark = pytest.mark.lockstep
 
 # each flavour flies its preset, as `offboard sim --autopilot X` does
@@ -51,7 +55,7 @@ class WireCheck:
 def fly(autopilot, faults=(), duration=40.0, cfg=None, **kw):
     cfg = cfg or CFGS[autopilot]
     cam = SimCamera(cfg.target.points_m, cfg.camera.mount_rpy_deg, cfg.camera.fov_deg)
-    v = WireCheck(SimVehicle(autopilot, seed=0, start_pos_ned_m=(1.5, -1.0, 0.0)), cfg)
+    v = WireCheck(SimVehicle(autopilot, seed=0, start_pos_ned_m=(1.5, -1.0, 0.0), boot_position_delay_s=BOOT_S if autopilot == "ardupilot" else None), cfg)
     r = fly_lockstep(v, cfg, MissionParams(takeoff_alt_m=3.0, servo_duration_s=duration), autopilot=autopilot,
                      bearings=lambda tr: cam.observe(tr.pos_ned_m, tr.q_wxyz),
                      faults=[parse_fault(f) for f in faults], **kw)

@@ -12,6 +12,10 @@ from offboard.runtime.machine import Mission, MissionParams
 from offboard.runtime.runner import FlightRunner
 from tests.runtime.fake_link import FakeLink
 
+# ArduPilot's SITL boots for 40 s of sim time (its EKF) like the real one: 2 s here where
+# the boot is not what a test is about (test_realtime_udp waits for a real one)
+BOOT_S = 2.0
+
 BEARINGS = ((0.1, 0.0, 0.995), (-0.1, 0.0, 0.995), (0.0, 0.1, 0.995), (0.0, -0.1, 0.995))
 
 
@@ -106,7 +110,7 @@ def test_no_climb_past_the_takeoff_altitude_at_the_switch(autopilot):
 
     cfg = load_config(None, autopilot=autopilot)
     cam = SimCamera(cfg.target.points_m, cfg.camera.mount_rpy_deg, cfg.camera.fov_deg)
-    v = SimVehicle(autopilot, seed=0, start_pos_ned_m=(1.5, -1.0, 0.0))
+    v = SimVehicle(autopilot, seed=0, start_pos_ned_m=(1.5, -1.0, 0.0), boot_position_delay_s=BOOT_S if autopilot == "ardupilot" else None)
     peak = {"h": 0.0, "states": set()}
 
     def progress(_t, m, _met):
@@ -131,7 +135,7 @@ def test_hand_back_on_the_sitl_holds_its_height(autopilot, final, via):
 
     cfg = load_config(None, autopilot=autopilot)
     cam = SimCamera(cfg.target.points_m, cfg.camera.mount_rpy_deg, cfg.camera.fov_deg)
-    v = SimVehicle(autopilot, seed=0, start_pos_ned_m=(1.5, -1.0, 0.0))
+    v = SimVehicle(autopilot, seed=0, start_pos_ned_m=(1.5, -1.0, 0.0), boot_position_delay_s=BOOT_S if autopilot == "ardupilot" else None)
     r = fly_lockstep(v, cfg, MissionParams(takeoff_alt_m=3.0, servo_duration_s=6.0), autopilot=autopilot,
                      bearings=lambda tr: cam.observe(tr.pos_ned_m, tr.q_wxyz), linger_s=10.0)
     s = r.summary

@@ -12,6 +12,10 @@ from offboard.runtime.machine import Mission, MissionParams
 from offboard.runtime.runner import FlightRunner
 from tests.runtime.fake_link import FakeLink
 
+# ArduPilot's SITL boots for 40 s of sim time (its EKF) like the real one: 2 s here where
+# the boot is not what a test is about (test_realtime_udp waits for a real one)
+BOOT_S = 2.0
+
 TIMEOUTS = {"target": 0.5, "telemetry": 0.3, "link": 1.5}
 
 
@@ -39,7 +43,7 @@ def _sim(autopilot, fault):
 
     cfg = load_config(None, autopilot=autopilot)
     cam = SimCamera(cfg.target.points_m, cfg.camera.mount_rpy_deg, cfg.camera.fov_deg)
-    v = SimVehicle(autopilot, seed=0, start_pos_ned_m=(1.5, -1.0, 0.0))
+    v = SimVehicle(autopilot, seed=0, start_pos_ned_m=(1.5, -1.0, 0.0), boot_position_delay_s=BOOT_S if autopilot == "ardupilot" else None)
     return fly_lockstep(v, cfg, MissionParams(takeoff_alt_m=3.0, servo_duration_s=30.0), autopilot=autopilot,
                         bearings=lambda tr: cam.observe(tr.pos_ned_m, tr.q_wxyz), faults=[parse_fault(fault)])
 
