@@ -89,6 +89,7 @@ class FlightRunner:
         self.link_name = link_name
         self.autopilot = autopilot
         self.signal_name: str | None = None
+        self.warnings: list[str] = []
         self._signals = 0
         self._engaged_host: float | None = None
         self._takeover_seen: tuple[float, int] | None = None
@@ -127,6 +128,18 @@ class FlightRunner:
         elif kind == "fs":
             rec.event("fs", ev.t_s, ev.t_host_s, ev.kind, ev.action, ev.message, t_servo_s=ev.t_servo_s)
 
+    def _truth_pq(self):
+        """(pos, q) of the truth source, or None (absent, or it failed: counted as absent)."""
+        if self.truth is None:
+            return None
+        try:
+            pq = _pos_q(self.truth())
+        except Exception:  # noqa: BLE001 - a truth source's fault must not end a flight
+            return None
+        if pq is None or not all(map(math.isfinite, pq[0])):
+            return None
+        return pq
+
     def _after_tick(self, now_s: float) -> bool:
         """Judge, inject, complete; True ends the run (crash, or the linger after the end)."""
         m = self.mission
@@ -136,7 +149,7 @@ class FlightRunner:
         rel = now_s - eng if eng is not None else 0.0
         if eng is not None:
             in_servo = m.state == "servo"
-            pq = _pos_q(self.truth()) if self.truth is not None else None
+            pq = self._truth_pq()
             if pq is not None:
                 self._truth_seen = True
                 self.truth_metrics.update(rel, pq[0], pq[1], in_servo)
@@ -155,7 +168,11 @@ class FlightRunner:
             # from the tick that saw the switch on, nothing may be sent
             self._takeover_seen = (now_s, self.link.stats.setpoints_sent)
         if self.progress is not None:
-            self.progress(now_s - self._t0, m, self.metrics)
+            try:
+                self.progress(now_s - self._t0, m, self.metrics)
+            except Exception as exc:  # noqa: BLE001 - a progress printer must not end a flight
+                self.progress = None
+                self.warnings.append(f"progress display stopped: {type(exc).__name__}: {exc}")
         if self.crashed():
             return True
         if m.finished:
@@ -176,7 +193,7 @@ class FlightRunner:
 
     def _height_m(self) -> float | None:
         """Height (-down, m) from truth if any, else the estimate."""
-        pq = _pos_q(self.truth()) if self.truth is not None else None
+        pq = self._truth_pq()
         if pq is None:
             o = self.mission.last_obs
             pq = (o.pos_ned_m, None) if o is not None and o.pos_ned_m is not None else None
@@ -271,7 +288,9 @@ class FlightRunner:
                             next_t = now + period
                         if self._after_tick(now):
                             break
-                except KeyboardInterrupt:   # SIGINT without our handler (not the main thread)
+                except KeyboardInterrupt:   # SIGINT without our handler (not the main thread), or the third signal
+                    if self._signals >= 3:
+                        raise
                     self._request_stop(clock.now())
                 if self._stop_bound_hit(clock.now()):
                     break
@@ -312,7 +331,7 @@ class FlightRunner:
         m, met, link = self.mission, self.metrics, self.link
         crashed = bool(self.crashed())
         outcome = final_outcome(m.outcome, m.finished, crashed, met.final_error_m)
-        pq = _pos_q(self.truth()) if self.truth is not None else None
+        pq = self._truth_pq()
         airborne = pq is not None and -pq[0][2] > 0.3
         seen = self._takeover_seen
         after = 0 if seen is None else max(0, link.stats.setpoints_sent - seen[1])
@@ -340,4 +359,5 @@ class FlightRunner:
         path = getattr(self.recorder, "path", None)
         s["log_dir"] = str(path) if path is not None else None
         s["signal"] = self.signal_name
+        s["warnings"] = list(self.warnings) + [str(w) for w in (getattr(link, "warnings", None) or [])]
         return FlightResult(outcome, m.message, s, safe, m)
