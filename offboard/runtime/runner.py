@@ -52,9 +52,9 @@ class FlightRunner:
 
     bearings(obs): the camera (None: target not seen). truth(): the vehicle's true pose (sim
     truth, link.truth) or None; truth_label names it in the JSON ('sim-truth', 'anchored').
-    faults: a FaultInjector (or None). goal_ned_m: where the servo should bring the vehicle.
-    confirm_s: the servo is complete after the error stayed under 5 cm this long (never while
-    a fault is pending). linger_s: keep servicing the link after the mission ended (see the
+    faults: a FaultInjector (wire-level kinds need its `wire`), a list of FaultSpec, or None.
+    goal_ned_m: where the servo should bring the vehicle (NED, m). confirm_s: the servo is
+    complete after the error stayed under 5 cm this long, counted after the last fault ended. linger_s: keep servicing the link after the mission ended (see the
     autopilot's own behaviour). crashed(), vehicle_mode(), sim_time(): the simulator's, if any.
     progress(t_s, mission, metrics): called every tick (t_s since the start of the run).
     """
@@ -71,7 +71,9 @@ class FlightRunner:
         self.link = link
         self.clock = as_clock(clock)
         self.recorder = recorder
-        self.faults = faults if faults is not None else FaultInjector()
+        if faults is None or isinstance(faults, (list, tuple)):
+            faults = FaultInjector(faults or ())   # specs alone: real-time kinds only (no wire filter)
+        self.faults = faults
         if truth is None and hasattr(link, "truth"):
             truth = lambda: link.truth  # noqa: E731 - contract 4: the link's newest TruthSample
         self.truth = truth
