@@ -1,6 +1,6 @@
 """The mission state machine: one `step(now_s, obs)` per loop tick, no clock or I/O of its own.
 
-    connect -> telemetry -> [takeoff] -> acquire -> prestream -> engage -> servo -> handback -> done
+    connect -> telemetry -> ready -> [takeoff] -> acquire -> prestream -> engage -> servo -> handback -> done
 
 It talks to the vehicle only through a VehicleLink's non-blocking calls, so the same machine is
 driven by the lockstep SIM clock (tests, `offboard sim`) or by wall time (`offboard fly`): the

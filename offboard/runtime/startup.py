@@ -44,7 +44,7 @@ def prearm_problem(link, now_s: float, since_s: float = -math.inf) -> str | None
 
 
 class StartPhases:
-    """connect -> telemetry -> [takeoff] -> acquire."""
+    """connect -> telemetry -> ready -> [takeoff] -> acquire."""
 
     def _connect(self, now_s: float) -> Tick:
         if self.link.info is not None:

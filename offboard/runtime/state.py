@@ -14,7 +14,7 @@ from offboard.types import Command, ControllerStatus
 
 
 class State(StrEnum):
-    """connect -> telemetry -> [ready] -> [takeoff] -> acquire -> prestream -> engage -> servo
+    """connect -> telemetry -> ready -> [takeoff] -> acquire -> prestream -> engage -> servo
     -> handback -> done. A StrEnum, so `state == "servo"` and JSON keep the plain names."""
 
     CONNECT = "connect"
