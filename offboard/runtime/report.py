@@ -142,9 +142,9 @@ def event_lists(mission) -> dict:
     r3 = lambda x: None if x is None else round(x, 3)  # noqa: E731
     return {
         "failsafes": [{"time_s": round(f.time_s, 3), "kind": f.kind, "action": f.action, "message": f.message,
-                       "t_s": r3(f.t_s), "t_host_s": r3(f.t_host_s), "t_servo_s": r3(f.t_servo_s)}
+                       "t_s": r3(f.t_vehicle_s), "t_host_s": r3(f.t_host_s), "t_servo_s": r3(f.t_servo_s)}
                       for f in mission.failsafes],
-        "transitions": [{"t_s": r3(t.t_s), "t_host_s": r3(t.t_host_s), "from": t.src, "to": t.dst, "reason": t.reason}
+        "transitions": [{"t_s": r3(t.t_vehicle_s), "t_host_s": r3(t.t_host_s), "from": t.src, "to": t.dst, "reason": t.reason}
                         for t in mission.transitions],
     }
 

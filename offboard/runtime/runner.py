@@ -126,9 +126,9 @@ class FlightRunner:
         if rec is None or not hasattr(rec, "event"):
             return
         if kind == "tr":
-            rec.event("tr", ev.t_s, ev.t_host_s, str(ev.src), str(ev.dst), ev.reason)
+            rec.event("tr", ev.t_vehicle_s, ev.t_host_s, str(ev.src), str(ev.dst), ev.reason)
         elif kind == "fs":
-            rec.event("fs", ev.t_s, ev.t_host_s, ev.kind, ev.action, ev.message, t_servo_s=ev.t_servo_s)
+            rec.event("fs", ev.t_vehicle_s, ev.t_host_s, ev.kind, ev.action, ev.message, t_servo_s=ev.t_servo_s)
 
     def _truth_pq(self):
         """(pos, q) of the truth source, or None (absent, or it failed: counted as absent)."""

@@ -69,31 +69,38 @@ class Outcome:
 
 @dataclass(slots=True)
 class Failsafe:
-    """A safety rule fired. t_servo_s: s since servo engagement (None before it); t_s: vehicle
-    time of the newest sample (None before any); t_host_s: the runner's clock."""
+    """A safety rule fired. t_servo_s: s since servo engagement (None before it); t_host_s:
+    the runner's clock; t_vehicle_s: vehicle time when it happened (None before any sample).
+    `t_s` / `time_s` are the historic value (t_servo_s once engaged, else the host clock)."""
 
     t_servo_s: float | None
     kind: str
     action: str
     message: str
     t_host_s: float = 0.0
-    t_s: float | None = None
+    t_vehicle_s: float | None = None
 
     @property
     def time_s(self) -> float:
-        """The historic JSON 'time_s': servo-relative once engaged, else the host clock."""
         return self.t_servo_s if self.t_servo_s is not None else self.t_host_s
+
+    t_s = time_s
 
 
 @dataclass(slots=True)
 class Transition:
-    """A state change. t_host_s: the runner's clock; t_s: vehicle time (None before a sample)."""
+    """A state change. t_host_s: the runner's clock; t_vehicle_s: vehicle time (None before a
+    sample). `t_s` is the historic value (the host clock)."""
 
     t_host_s: float
     src: str
     dst: str
     reason: str
-    t_s: float | None = None
+    t_vehicle_s: float | None = None
+
+    @property
+    def t_s(self) -> float:
+        return self.t_host_s
 
 
 @dataclass(slots=True)

@@ -40,7 +40,7 @@ def test_ready_waits_for_the_position_estimate_and_says_so():
     r, m = _fly(link, MissionParams(takeoff_alt_m=3.0, servo_duration_s=2.0), waits)
     assert waits == ["waiting for telemetry", "waiting for a position estimate (EKF origin / GPS)"]
     ready = next(t for t in m.transitions if t.src == "ready")
-    assert ready.dst == "takeoff" and 40.0 <= ready.t_s <= 40.1
+    assert ready.dst == "takeoff" and 40.0 <= ready.t_vehicle_s <= 40.1
     assert r.outcome != "aborted:not-ready" and link.armed
 
 
@@ -54,7 +54,7 @@ def test_ready_waits_for_the_prearm_checks_before_a_takeoff():
     r, m = _fly(link, MissionParams(takeoff_alt_m=3.0, servo_duration_s=2.0), waits)
     assert "waiting for pre-arm checks (PreArm: EKF attitude is bad)" in waits, waits
     ready = next(t for t in m.transitions if t.src == "ready")
-    assert 48.0 <= ready.t_s <= 48.1 and link.armed
+    assert 48.0 <= ready.t_vehicle_s <= 48.1 and link.armed
 
 
 @pytest.mark.unit
