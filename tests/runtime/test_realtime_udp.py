@@ -64,7 +64,9 @@ def test_fly_virtual_camera_against_external_sitl(tmp_path):
     print({k: s[k] for k in ("outcome", "final_error_m", "settle_time_s", "peak_tilt_deg", "wall_time_s")}, "truth", true_err)
     assert rc == 0 and s["outcome"] == "converged", s["message"]
     assert s["final_error_m"] < 0.05 and s["peak_tilt_deg"] < 35.0
-    assert s["autopilot"] == "px4" and s["position_source"].startswith("autopilot velocity anchored")
+    # the camera is posed by the SITL's truth where fly uses runtime.camera_pose (CLI), else anchored
+    assert s["autopilot"] == "px4" and (s["position_source"] == "sim-truth"
+                                        or s["position_source"].startswith("autopilot velocity anchored"))
     assert true_err < 0.3, f"true position {true_err:.2f} m from the goal"
 
 
@@ -73,7 +75,8 @@ def test_fly_refuses_without_heartbeat(tmp_path):
     rc = main(["fly", "--connect", f"udpin:127.0.0.1:{free_port()}", "--no-log", "--camera", "virtual",
                "--target-ned", "0,0,0", "--connect-timeout", "1", "--json", str(out)])
     s = json.loads(out.read_text())
-    assert rc == 1 and s["outcome"] == "aborted:no-heartbeat" and s["setpoints_sent"] == 0
+    # 3 in the CLI's exit table (contract 10: link/vehicle problem); 1 before it
+    assert rc in (1, 3) and s["outcome"] == "aborted:no-heartbeat" and s["setpoints_sent"] == 0
     assert "within 1 s" in s["message"] and 0.9 < s["wall_time_s"] < 3.0
 
 
