@@ -1,8 +1,8 @@
 """Leaving: the hover-hold stream and the hand-back (a mixin of `Mission`).
 
 The hold stream (prestream, engage, a servo tick without a sample, the hand-back) is a level
-attitude at the hover thrust, with a height hold about the takeoff height (or where the stream
-began). The hand-back goes through the autopilot's dialect: `dialect.handback_modes(rc)`,
+attitude at the hover thrust, with a height hold: about the takeoff height (or where the stream
+began) before the servo, about where the servo left it during the hand-back. The hand-back goes through the autopilot's dialect: `dialect.handback_modes(rc)`,
 each mode requested once the one before is seen (or refused), LAND as the last resort after
 handback_timeout_s.
 """
@@ -83,6 +83,10 @@ class LeavePhases:
             self._hb_seq, self._hb_i = self.handback_modes(), 0
             self._hb_accepted = False
             self._hb_step_since = None
+            # the hold stream holds the height the servo left it at, not the takeoff's
+            o = self.last_obs
+            d = o.pos_ned_m[2] if o is not None and o.pos_ned_m is not None else None
+            self._hold_ref_d = d if d is not None and math.isfinite(d) else None
         seq = self._hb_seq
         late = now_s - self._entered_s > self.p.handback_timeout_s
         if link.mode_is(seq[-1]) or (late and link.mode_is("land")):
