@@ -12,6 +12,10 @@ from offboard.runtime.machine import Mission, MissionParams
 from offboard.runtime.runner import FlightRunner
 from tests.runtime.fake_link import FakeLink
 
+# ArduPilot's SITL boots for 40 s of sim time (its EKF) like the real one: 2 s here where
+# the boot is not what a test is about (test_realtime_udp waits for a real one)
+BOOT_S = 2.0
+
 BEARINGS = ((0.1, 0.0, 0.995), (-0.1, 0.0, 0.995), (0.0, 0.1, 0.995), (0.0, -0.1, 0.995))
 
 
@@ -28,16 +32,29 @@ def _fly(link, params=MissionParams(takeoff_alt_m=None, servo_duration_s=2.0), w
 
 @pytest.mark.unit
 def test_ready_waits_for_the_position_estimate_and_says_so():
-    """An ArduPilot booting: no position estimate for 40 s (a real EKF), a PreArm text until
-    then; fly right after boot waits instead of aborting."""
+    """An ArduPilot booting: no position estimate for 40 s (a real EKF), 'PreArm:' texts every
+    5 s until 30 s; fly right after boot waits instead of aborting, and the PreArm texts from
+    before the position estimate came do not hold it back."""
     waits = []
-    link = FakeLink(armed=False, estimate_after_s=40.0, prearm_ok_after_s=42.0, mode_name="STABILIZE")
+    link = FakeLink(armed=False, estimate_after_s=40.0, prearm_ok_after_s=30.0, mode_name="STABILIZE")
     r, m = _fly(link, MissionParams(takeoff_alt_m=3.0, servo_duration_s=2.0), waits)
-    assert any("position estimate" in w for w in waits), waits
-    assert any("pre-arm" in w and "PreArm: EKF" in w for w in waits), waits
+    assert waits == ["waiting for telemetry", "waiting for a position estimate (EKF origin / GPS)"]
     ready = next(t for t in m.transitions if t.src == "ready")
-    assert ready.t_host_s >= 42.0 and ready.dst == "takeoff"
+    assert ready.dst == "takeoff" and 40.0 <= ready.t_vehicle_s <= 40.1
     assert r.outcome != "aborted:not-ready" and link.armed
+
+
+@pytest.mark.unit
+def test_ready_waits_for_the_prearm_checks_before_a_takeoff():
+    """Position there, pre-arm failing (SYS_STATUS's bit, as link.prearm_ok) until 48 s: the
+    wait names the autopilot's own words."""
+    waits = []
+    link = FakeLink(armed=False, estimate_after_s=0.0, prearm_ok_after_s=48.0, mode_name="STABILIZE",
+                    expose_prearm=True)
+    r, m = _fly(link, MissionParams(takeoff_alt_m=3.0, servo_duration_s=2.0), waits)
+    assert "waiting for pre-arm checks (PreArm: EKF attitude is bad)" in waits, waits
+    ready = next(t for t in m.transitions if t.src == "ready")
+    assert 48.0 <= ready.t_vehicle_s <= 48.1 and link.armed
 
 
 @pytest.mark.unit
@@ -93,7 +110,7 @@ def test_no_climb_past_the_takeoff_altitude_at_the_switch(autopilot):
 
     cfg = load_config(None, autopilot=autopilot)
     cam = SimCamera(cfg.target.points_m, cfg.camera.mount_rpy_deg, cfg.camera.fov_deg)
-    v = SimVehicle(autopilot, seed=0, start_pos_ned_m=(1.5, -1.0, 0.0))
+    v = SimVehicle(autopilot, seed=0, start_pos_ned_m=(1.5, -1.0, 0.0), boot_position_delay_s=BOOT_S if autopilot == "ardupilot" else None)
     peak = {"h": 0.0, "states": set()}
 
     def progress(_t, m, _met):
@@ -105,3 +122,26 @@ def test_no_climb_past_the_takeoff_altitude_at_the_switch(autopilot):
                      bearings=lambda tr: cam.observe(tr.pos_ned_m, tr.q_wxyz), progress=progress)
     assert peak["states"] == {"acquire", "prestream", "engage"} and r.mission.engaged_s is not None
     assert peak["h"] <= 3.0 + 0.3, f"climbed to {peak['h']:.2f} m"
+
+
+@pytest.mark.lockstep
+@pytest.mark.parametrize("autopilot, final, via", [("px4", "AUTO.LOITER", ()), ("ardupilot", "GUIDED", ("BRAKE",))])
+def test_hand_back_on_the_sitl_holds_its_height(autopilot, final, via):
+    """The SITL's own flavours (ArduPilot LOITER without RC descends like the real one): the
+    hand-back goes through the dialect and the vehicle is still at its height 10 s later."""
+    from offboard.runtime.flight import fly_lockstep
+    from sitl.camera import SimCamera
+    from sitl.server import SimVehicle
+
+    cfg = load_config(None, autopilot=autopilot)
+    cam = SimCamera(cfg.target.points_m, cfg.camera.mount_rpy_deg, cfg.camera.fov_deg)
+    v = SimVehicle(autopilot, seed=0, start_pos_ned_m=(1.5, -1.0, 0.0), boot_position_delay_s=BOOT_S if autopilot == "ardupilot" else None)
+    r = fly_lockstep(v, cfg, MissionParams(takeoff_alt_m=3.0, servo_duration_s=6.0), autopilot=autopilot,
+                     bearings=lambda tr: cam.observe(tr.pos_ned_m, tr.q_wxyz), linger_s=10.0)
+    s = r.summary
+    modes = [e for _, e in v.events if e.startswith("mode ")]
+    after = modes[next(i for i, e in enumerate(modes) if "-> OFFBOARD" in e or "-> GUIDED_NOGPS" in e) + 1:]
+    assert [e.split("-> ")[1].split(" ")[0] for e in after] == [*via, final], modes
+    assert s["handback_mode"] == final and s["handback_watch_s"] >= 10.0
+    assert s["handback_hold_ok"] is True and s["handback_height_drift_m"] < 0.3, s
+    assert -v.truth.pos_ned_m[2] > 1.5
