@@ -87,10 +87,17 @@ class ParamStore:
     def __init__(self):
         self.values: dict[str, float] = {}
         self.types: dict[str, int] = {}
+        self.rejected = 0   # non-finite PARAM_VALUEs not stored
 
     def on_value(self, name: str, raw_value: float, ptype: int, dialect: Dialect | None,
                  raw_bytes: bytes | None = None) -> float:
+        """Store a PARAM_VALUE; returns the decoded value. A non-finite one (no autopilot stores
+        NaN or inf in a parameter: garbage on the wire) is returned but not stored, so the
+        parameter stays unknown and is read again, and no check ever sees it."""
         v = decode_value(raw_value, ptype, bool(dialect and dialect.param_bytewise), raw_bytes)
+        if not math.isfinite(v):
+            self.rejected += 1
+            return v
         self.values[name] = v
         self.types[name] = int(ptype)
         return v

@@ -43,6 +43,20 @@ class Tap:
         return [m for m in self.received if m.get_type() == mtype]
 
 
+def drop_messages(*names: str):
+    """A `Tap.downlink` filter: the vehicle's own frames of these message types are removed
+    (whole frames, the rest byte for byte), so a test's hand-built messages are the only ones
+    of that type the link sees."""
+    parser = mavlink.MAVLink(None)
+    parser.robust_parsing = True
+    drop = set(names)
+
+    def f(data: bytes) -> bytes:
+        return b"".join(bytes(m.get_msgbuf()) for m in parser.parse_buffer(data) or []
+                        if m.get_type() not in drop)
+    return f
+
+
 def make(autopilot: str = "px4", link_kw: dict | None = None, **sim_kw):
     """(tap, transport, link) wired in memory; nothing has run yet."""
     tap = Tap(SimVehicle(autopilot, **sim_kw))

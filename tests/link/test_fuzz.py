@@ -177,7 +177,8 @@ class _HostileVehicle:
 
     def __init__(self, autopilot: str, injections: dict[int, bytes], corrupt_every: int):
         from sitl.server import SimVehicle
-        self.sim = SimVehicle(autopilot)
+        # the ArduPilot EKF's 40 s boot wait is not the subject (the flight must stream)
+        self.sim = SimVehicle(autopilot, boot_position_delay_s=0.0 if autopilot == "ardupilot" else None)
         self.injections, self.corrupt_every = injections, corrupt_every
         self.steps = 0
         self.setpoints: list = []

@@ -27,7 +27,8 @@ def test_identifies_streams_and_answers_over_loopback(autopilot):
     from sitl.server import serve
 
     port = _free(socket.SOCK_DGRAM if autopilot == "px4" else socket.SOCK_STREAM)
-    server = serve(autopilot, port=port)
+    # the ArduPilot EKF's boot wait (40 s) is not the subject: position from the start
+    server = serve(autopilot, port=port, **({"boot_position_delay_s": 0.0} if autopilot == "ardupilot" else {}))
     url = f"udpin:127.0.0.1:{port}" if autopilot == "px4" else f"tcp:127.0.0.1:{port}"
     link = PymavlinkLink(open_transport(url))
     obs, asked, pend = [], False, None

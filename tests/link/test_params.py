@@ -122,3 +122,23 @@ def test_a_parameter_that_is_not_given_back_is_said():
     assert link.restore_params(tap.t_s) == ["COM_OF_LOSS_T"]
     run(tap, tr, link, 2.0)
     assert any("not restored" in w and "COM_OF_LOSS_T" in w for w in link.warnings)
+
+
+@pytest.mark.lockstep
+def test_a_non_finite_param_value_is_not_stored_and_prepare_offboard_does_not_raise():
+    """A hostile PARAM_VALUE GUID_OPTIONS = NaN (found by test_fuzz's flight: prepare_offboard
+    raised "cannot convert float NaN to integer" inside the mission's tick) is dropped: the
+    value the vehicle reported before stays, and prepare_offboard sets bit 3 as usual."""
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+    tap, tr, link = make("ardupilot", params={"GUID_OPTIONS": 0}, boot_position_delay_s=0.0)
+    run(tap, tr, link, 1.2)
+    assert link.store.values.get("GUID_OPTIONS") == 0.0                 # read at identification
+    enc = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    nan = enc.param_value_encode(b"GUID_OPTIONS", float("nan"), mavlink.MAV_PARAM_TYPE_INT32, 100, 5)
+    run(tap, tr, link, 0.05, extra=bytes(nan.pack(enc)))
+    assert link.store.values["GUID_OPTIONS"] == 0.0 and link.store.rejected == 1
+    p = link.prepare_offboard(tap.t_s)
+    assert until(tap, tr, link, lambda: p.done, 3.0)
+    assert p.ok, p.describe()
+    assert int(tap.sim.params["GUID_OPTIONS"]) & 8

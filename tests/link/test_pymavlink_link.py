@@ -36,7 +36,8 @@ def test_forced_dialect_wins_over_the_heartbeat():
 
 
 def test_ardupilot_streams_only_after_request_with_p3_zero():
-    tap, tr, link = make("ardupilot")
+    # the EKF's boot wait (40 s) is not the subject: position from the start
+    tap, tr, link = make("ardupilot", boot_position_delay_s=0.0)
     assert run(tap, tr, link, 1.2) == []  # heartbeats only
     link.request_telemetry(100.0, tap.t_s)
     obs = run(tap, tr, link, 2.5)

@@ -1,6 +1,8 @@
-"""Ground truth (contract 4) and IMU specific force (contract 6) through the pymavlink link.
-Until the SITL streams HIL_STATE_QUATERNION / SIM_STATE / GPS_GLOBAL_ORIGIN / RAW_IMU, the
-messages are built here with pymavlink from the SITL's true state, as the real SITLs send them."""
+"""Decoding of ground truth (contract 4) and IMU specific force (contract 6) by the pymavlink
+link: the messages are built here with pymavlink (from the SITL's true state, as the real SITLs
+send them, or with chosen values), and the SITL's own frames of those types are removed from
+its stream (`drop_messages`), so the hand-built ones are all the link decodes. The SITL's own
+streams, end to end: tests/link/test_truth_end_to_end.py."""
 
 from __future__ import annotations
 
@@ -10,9 +12,10 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from offboard.link.truth import geodetic_to_ned, ned_to_geodetic
-from tests.link.helpers import make, run
+from tests.link.helpers import drop_messages, make, run
 
 LAT0, LON0, ALT0 = 47.397742, 8.545594, 488.0
+TRUTH_TYPES = ("HIL_STATE_QUATERNION", "SIM_STATE", "GPS_GLOBAL_ORIGIN")
 VEH = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)  # packets "from the vehicle"
 
 
@@ -50,6 +53,7 @@ def _origin():
 @pytest.mark.lockstep
 def test_px4_truth_about_the_gps_global_origin():
     tap, tr, link = make("px4", start_pos_ned_m=(2.0, -1.0, 0.0))
+    tap.downlink = drop_messages(*TRUTH_TYPES)
     run(tap, tr, link, 1.1)
     link.request_telemetry(50.0, tap.t_s)
     asked = [m for m in tap.sent("COMMAND_LONG") if m.command == 511]
@@ -66,6 +70,7 @@ def test_px4_truth_about_the_gps_global_origin():
 @pytest.mark.lockstep
 def test_truth_without_origin_is_anchored_to_the_estimate_and_absurd_truth_is_dropped():
     tap, tr, link = make("px4")
+    tap.downlink = drop_messages(*TRUTH_TYPES)       # no origin comes: the link must anchor
     run(tap, tr, link, 1.1)
     link.request_telemetry(50.0, tap.t_s)
     run(tap, tr, link, 0.3)
@@ -82,7 +87,8 @@ def test_truth_without_origin_is_anchored_to_the_estimate_and_absurd_truth_is_dr
 
 @pytest.mark.lockstep
 def test_ardupilot_sim_state_with_integer_lat_lon():
-    tap, tr, link = make("ardupilot", start_pos_ned_m=(-1.0, 0.5, 0.0))
+    tap, tr, link = make("ardupilot", start_pos_ned_m=(-1.0, 0.5, 0.0), boot_position_delay_s=0.0)
+    tap.downlink = drop_messages(*TRUTH_TYPES)
     run(tap, tr, link, 1.2)
     link.request_telemetry(50.0, tap.t_s)
     asked = {int(m.param1) for m in tap.sent("COMMAND_LONG") if m.command == 511}
@@ -114,7 +120,8 @@ def test_px4_highres_imu_is_attached_to_observations():
 
 @pytest.mark.lockstep
 def test_ardupilot_raw_imu_in_mg_and_stale_imu_not_attached():
-    tap, tr, link = make("ardupilot")
+    tap, tr, link = make("ardupilot", boot_position_delay_s=0.0)
+    tap.downlink = drop_messages("RAW_IMU", "SCALED_IMU")
     run(tap, tr, link, 1.2)
     link.request_telemetry(100.0, tap.t_s)
     run(tap, tr, link, 0.2)
