@@ -150,10 +150,12 @@ class Dialect:
         """The offboard-loss timeout at most loss_timeout_s (until it expires the autopilot keeps
         flying our last body rates); ArduPilot also GUID_OPTIONS bit 3 (thrust is throttle)."""
         lim = loss_timeout_s
-        checks = [ParamCheck(self.offboard_loss_param, lambda v: 0.0 < v <= lim + 1e-6, lambda v: lim)]
+        checks = [ParamCheck(self.offboard_loss_param, lambda v: 0.0 < v <= lim + 1e-6, lambda v: lim)]  # NaN: not ok
         if self.name == "ardupilot":
-            checks.insert(0, ParamCheck("GUID_OPTIONS", lambda v: bool(int(v) & GUID_OPTIONS_THRUST_BIT),
-                                        lambda v: float(int(v) | GUID_OPTIONS_THRUST_BIT)))
+            # a non-finite value read off the wire is "not ok" and is replaced, never int()-ed
+            checks.insert(0, ParamCheck("GUID_OPTIONS",
+                                        lambda v: math.isfinite(v) and bool(int(v) & GUID_OPTIONS_THRUST_BIT),
+                                        lambda v: float((int(v) if math.isfinite(v) else 0) | GUID_OPTIONS_THRUST_BIT)))
         return tuple(checks)
 
     def hover_ok(self, value: float | None) -> float | None:
