@@ -21,18 +21,13 @@ from offboard.runtime.machine import Mission, MissionParams
 from offboard.vision.camera import CameraModel, default_camera
 from offboard.vision.detect import MarkerTarget
 from offboard.vision.pipeline import ImageBearings
-from sitl.harness.render import RenderOptions, target_renderer
-from sitl.harness.render_source import RenderedFrames
+from offboard.vision.render import RenderOptions, target_renderer
+from offboard.vision.render_source import RenderedFrames
+from offboard.vision.rendered import target_for  # noqa: F401 - historic path
 from sitl.server import SimVehicle
 
 STANDARD_START = (1.5, -1.0, -3.0)
 TOL_M = 0.05
-
-
-def target_for(cfg: Config, **kw) -> MarkerTarget:
-    """The default marker target on the config's target points (ids 0..n-1, centres)."""
-    pts = tuple(tuple(float(c) for c in p) for p in cfg.target.points_m)
-    return MarkerTarget(points_m=pts, ids=tuple(range(len(pts))), **kw)
 
 
 def rendered_camera(cfg: Config, truth, *, camera: CameraModel | None = None, target: MarkerTarget | None = None,
@@ -126,3 +121,30 @@ def fly_on_images(cfg: Config, autopilot: str, start=STANDARD_START, *, camera: 
     return ImageFlight(outcome, mission.message, st["err"], st["min"], v.t_s, wall, frames.rendered,
                        bearings.frames_used, bearings.frames_lost, bearings.ticks_coasted,
                        [(round(f.t_s, 2), f.kind, f.message) for f in mission.failsafes], trace)
+
+
+def fly_lockstep_camera(vehicle, cfg: Config, params: MissionParams, *, autopilot: str, bearings,
+                        faults=(), recorder=None, progress=None, max_time_s: float = 200.0,
+                        confirm_s: float = 3.0, linger_s: float = 3.0, on_wait=None):
+    """offboard.runtime.flight.fly_lockstep for a camera that is called with each Observation
+    (the camera pipeline, `offboard.vision.rendered.rendered_camera`: it needs the telemetry's
+    attitude and times), where fly_lockstep hands its camera the vehicle's truth. The same
+    runner, link, wire filter and fault injector; returns the FlightResult."""
+    from offboard.link.faults import WireFaults
+    from offboard.runtime.clock import SimClock
+    from offboard.runtime.faults import FaultInjector
+    from offboard.runtime.flight import PILOT_MODE, lockstep_link
+    from offboard.runtime.runner import FlightRunner
+
+    wire = WireFaults()
+    link, vehicle_step = lockstep_link(vehicle, cfg, wire, recorder)
+    mission = Mission(cfg, link, params)
+    mission.on_wait = on_wait
+    injector = FaultInjector(list(faults), wire=wire, pilot_set_mode=vehicle.pilot_set_mode,
+                             pilot_mode=PILOT_MODE.get(autopilot, "POSCTL"))
+    runner = FlightRunner(mission, link, SimClock(vehicle.t_s), bearings=bearings, recorder=recorder,
+                          faults=injector, truth=lambda: vehicle.truth, confirm_s=confirm_s, linger_s=linger_s,
+                          progress=progress, crashed=lambda: bool(getattr(vehicle, "crashed", False)),
+                          vehicle_mode=lambda: getattr(vehicle, "mode_name", None),
+                          sim_time=lambda: vehicle.t_s, link_name="inprocess", autopilot=autopilot)
+    return runner.run_lockstep(vehicle_step, cfg.control.rate_hz, max_time_s)

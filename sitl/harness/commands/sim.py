@@ -13,6 +13,11 @@ connection over our transports, so its flight log holds the MAVLink traffic.
 Gains that `offboard check-gains` rejects are refused (exit 2, with the checker's lines) unless
 --force. `--json -` writes the summary to stdout (the human-readable lines then go to stderr).
 Ports are checked before anything binds (sitl/harness/commands/ports.py).
+
+--camera points (default) projects the target points from the true pose (fast); --camera
+images runs the whole camera pipeline on every frame: render (from the true pose, 640x480 90 deg
+or --calibration's camera) -> detect -> bearings (latency compensated) -> law -> MAVLink, with
+--frame-rate, --latency-ms and --pixel-noise (offboard/vision/rendered.py).
 """
 
 from __future__ import annotations
@@ -52,6 +57,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--force", action="store_true",
                    help="fly gains that `offboard check-gains` rejects (default: refuse, exit 2)")
     add_signing_argument(p, "the link signs, the SITL verifies (--link pymavlink or mavsdk)")
+    p.add_argument("--camera", choices=("points", "images"), default="points",
+                   help="points: the target points projected from the true pose (default, fast); images: "
+                        "render -> detect -> bearings on every frame")
+    from offboard.vision.rendered import add_images_arguments
+
+    add_images_arguments(p)
     p.add_argument("--mavsdk-transport", choices=("loopback", "memory"), default="loopback",
                    help="--link mavsdk: loopback sockets to the SITL server (default), or memory: "
                         "the SITL in this process, driven in real time")
@@ -72,6 +83,45 @@ def refuse_bad_gains(cfg, force: bool) -> bool:
     print(f"offboard sim: the gains do not pass the gain checker (offboard check-gains):\n{fails}\n"
           f"refusing to fly; --force flies them anyway", file=sys.stderr)
     return True
+
+
+def camera_factory(args, cfg, SimCamera):
+    """truth() -> the flight's bearing source. points: the SimCamera's projection of the
+    target points from truth (called with the truth sample; `cam(obs)` ignores obs); images:
+    the camera pipeline on frames rendered from truth() (called with each Observation). The
+    source built last is kept on the factory (`.last`) for the summary."""
+    if args.camera == "points":
+        sc = SimCamera(cfg.target.points_m, cfg.camera.mount_rpy_deg, cfg.camera.fov_deg, cfg.camera.noise_rad,
+                       seed=args.seed)
+
+        def make(truth):
+            def bearings(_obs=None):
+                tr = truth()
+                return sc.observe(tr.pos_ned_m, tr.q_wxyz)
+            return bearings
+        return make
+    from offboard.vision.render import RenderOptions
+    from offboard.vision.rendered import images_options, rendered_camera
+    import dataclasses
+
+    opts = images_options(args, seed=args.seed)
+    # a real sensor: a little noise and blur on the image itself
+    opts = dataclasses.replace(opts, render=RenderOptions(noise_gray=4.0, blur_px=0.6, seed=args.seed + 1))
+    rendered_camera(cfg, lambda: None, opts)  # a bad calibration file fails here, before any flight
+
+    def make_images(truth):
+        make_images.last = rendered_camera(cfg, truth, opts)
+        return make_images.last
+    make_images.last = None
+    return make_images
+
+
+def images_summary(cam) -> dict | None:
+    """The camera pipeline's counters for the JSON summary."""
+    if cam is None:
+        return None
+    return {"frames_rendered": cam.frames.rendered, "frames_used": cam.frames_used, "frames_lost": cam.frames_lost,
+            "ticks_coasted": cam.ticks_coasted, "errors": cam.errors, "full_searches": cam.full_searches}
 
 
 def run(args) -> int:
@@ -105,28 +155,39 @@ def run(args) -> int:
         print(f"offboard sim: the built-in SITL is not available ({exc})", file=sys.stderr)
         return cs.EXIT_INPUT
     params = MissionParams(takeoff_alt_m=-d, servo_duration_s=args.duration)
-    cam = SimCamera(cfg.target.points_m, cfg.camera.mount_rpy_deg, cfg.camera.fov_deg, cfg.camera.noise_rad, seed=args.seed)
+    cameras = camera_factory(args, cfg, SimCamera)
     meta = {"command": "sim", "autopilot": args.autopilot, "link": args.link, "start": [n, e, d],
-            "seed": args.seed, "hover_error": args.hover_error, "faults": args.fault}
+            "seed": args.seed, "hover_error": args.hover_error, "faults": args.fault, "camera": args.camera}
     out = cs.human_stream(args)
     rec = cs.open_recorder(args, cfg, meta)
     progress = cs.Progress(stream=out)
     start = (n, e, 0.0)
     if args.link == "inprocess":
         vehicle = SimVehicle(args.autopilot, seed=args.seed, start_pos_ned_m=start, hover_error=args.hover_error)
-        result = fly_lockstep(vehicle, cfg, params, autopilot=args.autopilot,
-                              bearings=lambda tr: cam.observe(tr.pos_ned_m, tr.q_wxyz), faults=faults,
-                              recorder=rec, progress=progress, max_time_s=args.duration + 120.0)
+        if args.camera == "points":
+            cam = cameras(lambda: vehicle.truth)
+            result = fly_lockstep(vehicle, cfg, params, autopilot=args.autopilot,
+                                  bearings=lambda tr: cam(tr), faults=faults,
+                                  recorder=rec, progress=progress, max_time_s=args.duration + 120.0)
+        else:  # the pipeline needs the observation (telemetry attitude and times), not the truth
+            from sitl.harness.render_loop import fly_lockstep_camera
+
+            cam = cameras(lambda: vehicle.truth)
+            result = fly_lockstep_camera(vehicle, cfg, params, autopilot=args.autopilot, bearings=cam, faults=faults,
+                                         recorder=rec, progress=progress, max_time_s=args.duration + 120.0)
     else:
         from sitl.harness.commands import sim_realtime
 
         if memory:
             vehicle = SimVehicle(args.autopilot, seed=args.seed, start_pos_ned_m=start, hover_error=args.hover_error)
-            result = sim_realtime.run_mavsdk_memory(args, cfg, params, cam, faults, rec, progress, vehicle)
+            result = sim_realtime.run_mavsdk_memory(args, cfg, params, cameras, faults, rec, progress, vehicle)
         else:
-            result = sim_realtime.run_realtime(args, cfg, params, cam, faults, rec, progress, start, serve, key)
+            result = sim_realtime.run_realtime(args, cfg, params, cameras, faults, rec, progress, start, serve, key)
     progress.done()
     s = result.summary
+    s["camera"] = args.camera
+    if args.camera == "images":
+        s["images"] = images_summary(getattr(cameras, "last", None))
     cs.print_summary(s, out)
     cs.write_json(args.json, s)
     cs.close_recorder(rec, result.mission, s, args)

@@ -10,8 +10,9 @@ import time
 from offboard.runtime.flight import fly_realtime
 
 
-def run_realtime(args, cfg, params, cam, faults, rec, progress, start, serve, key: bytes | None = None):
-    """Our link or MAVSDK over loopback to the SITL's socket server; key: MAVLink signing on both ends."""
+def run_realtime(args, cfg, params, cameras, faults, rec, progress, start, serve, key: bytes | None = None):
+    """Our link or MAVSDK over loopback to the SITL's socket server; key: MAVLink signing on both ends.
+    cameras(truth) -> the bearing source (sim.camera_factory), rendered from the truth under the lock."""
     from offboard.link.pymavlink_link import PymavlinkLink
     from offboard.commands.common import open_link_transport
     from sitl.harness.commands.signing import signing_kwargs
@@ -36,15 +37,15 @@ def run_realtime(args, cfg, params, cam, faults, rec, progress, start, serve, ke
                               on_rx=rec and rec.mavlink_in, on_tx=rec and rec.mavlink_out,
                               **signing_kwargs(key, MavsdkLink, "MAVSDK link"))
 
-        def truth():
+        def truth_sample():
             with server.lock:
-                tr = sim.truth
+                return sim.truth
+
+        def truth():
+            tr = truth_sample()
             return tr.pos_ned_m, tr.q_wxyz
 
-        def bearings(obs):
-            with server.lock:
-                tr = sim.truth
-            return cam.observe(tr.pos_ned_m, tr.q_wxyz)
+        bearings = cameras(truth_sample)
 
         def pilot(mode):
             with server.lock:
@@ -65,7 +66,7 @@ def run_realtime(args, cfg, params, cam, faults, rec, progress, start, serve, ke
         server.stop()
 
 
-def run_mavsdk_memory(args, cfg, params, cam, faults, rec, progress, sim):
+def run_mavsdk_memory(args, cfg, params, cameras, faults, rec, progress, sim):
     """--link mavsdk --mavsdk-transport memory: MAVSDK (raw connection) against the SITL in
     this process over a PacedTransport, in real time. The vehicle is advanced on this thread
     (inside the link's poll / wait), so truth, pilot and crash checks need no lock."""
@@ -77,7 +78,7 @@ def run_mavsdk_memory(args, cfg, params, cam, faults, rec, progress, sim):
     try:
         t0 = time.monotonic()
         result = fly_realtime(link, cfg, params, autopilot=args.autopilot,
-                              bearings=lambda obs: cam.observe(sim.truth.pos_ned_m, sim.truth.q_wxyz),
+                              bearings=cameras(lambda: sim.truth),
                               truth=lambda: (sim.truth.pos_ned_m, sim.truth.q_wxyz), recorder=rec,
                               link_name="mavsdk", progress=progress, faults=faults,
                               pilot_set_mode=sim.pilot_set_mode, crashed=lambda: bool(sim.crashed),

@@ -1,0 +1,263 @@
+"""Rendered camera images: what the simulated camera sees of the pad and the ground.
+
+The ground is a plane at NED down = ground_d_m carrying a texture (gray, `res_m` per texel,
+row 0 at the north edge, column 0 at the west edge). A frame is rendered exactly through the
+camera model (offboard.vision.camera): every pixel's undistorted normalised coordinates are
+computed once per camera; per frame they go through one homography (camera pose -> ground
+plane -> texture texel) and cv2.remap samples the texture. Distortion, mount and offset are
+the camera model's, so the image agrees with `CameraModel.project_body` to numerical noise.
+
+Options (RenderOptions): Gaussian blur (px), sensor noise (gray levels, seeded), exposure
+gain, motion blur along the image motion of the body rates during `exposure_s`.
+The pad: a white square with the target's markers (printed face up, top edge north, the
+convention of offboard.vision.detect), optional extra markers with other ids (distractors).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from offboard.frames import quat_to_rot
+from offboard.vision.camera import CameraModel
+from offboard.vision.detect import CORNER_NE, MarkerTarget, dictionary_by_name
+
+
+@dataclass(frozen=True)
+class RenderOptions:
+    """blur_px: Gaussian blur sigma (px). noise_gray: sensor noise 1 sigma (gray levels of
+    255). exposure: gain on the radiance (1 = nominal; >1 over-exposed, clipped).
+    exposure_s: shutter time for motion blur (s; 0: none). seed: noise seed."""
+
+    blur_px: float = 0.0
+    noise_gray: float = 0.0
+    exposure: float = 1.0
+    exposure_s: float = 0.0
+    seed: int = 0
+
+
+@dataclass
+class PlaneTexture:
+    """A gray texture on the ground plane: image[row, col], res_m per texel; (n0_m, e0_m) is
+    the north-west corner (the outer edge of texel (0, 0))."""
+
+    image: np.ndarray
+    res_m: float
+    n0_m: float
+    e0_m: float
+
+    def ne_to_texel(self) -> np.ndarray:
+        """3x3: homogeneous (N, E, 1) -> (col, row, 1), texel centres at integer + 0."""
+        r = self.res_m
+        return np.array([[0.0, 1.0 / r, -self.e0_m / r - 0.5],
+                         [-1.0 / r, 0.0, self.n0_m / r - 0.5],
+                         [0.0, 0.0, 1.0]])
+
+
+@functools.lru_cache(maxsize=4)
+def ground_texture(half_size_m: float = 8.0, res_m: float = 0.005, seed: int = 0, lo: int = 70, hi: int = 150) -> np.ndarray:
+    """Smooth random gray ground (grass/gravel-like blobs, no straight edges), square.
+    Cached and read-only: copy before drawing on it."""
+    n = int(round(2 * half_size_m / res_m))
+    rng = np.random.default_rng(seed)
+    coarse = cv2.resize(rng.random((64, 64), dtype=np.float32), (n, n), interpolation=cv2.INTER_CUBIC)
+    mid = cv2.resize(rng.random((512, 512), dtype=np.float32), (n, n), interpolation=cv2.INTER_LINEAR)
+    t = 0.65 * coarse + 0.35 * mid
+    t = (t - t.min()) / max(1e-6, float(t.max() - t.min()))
+    img = (lo + (hi - lo) * t).astype(np.uint8)
+    img.flags.writeable = False
+    return img
+
+
+def pad_texture(target: MarkerTarget, pad_half_m: float | None = None, res_m: float = 0.005,
+                ground_half_m: float = 8.0, extra_markers: tuple = (), seed: int = 0) -> PlaneTexture:
+    """The ground with the pad: a white square (default: 0.15 m of white around the markers)
+    carrying the target's markers at their positions (NED offsets about the target centre;
+    the texture is centred on it). extra_markers: ((id, n_m, e_m, size_m), ...) distractors."""
+    img = ground_texture(ground_half_m, res_m, seed).copy()
+    tex = PlaneTexture(img, res_m, ground_half_m, -ground_half_m)
+    corners = target.marker_corners_ne()
+    if pad_half_m is None:
+        pad_half_m = max(float(np.abs(c).max()) for c in corners.values()) + 0.15
+    _fill_square(tex, 0.0, 0.0, pad_half_m, 255)
+    d = dictionary_by_name(target.dictionary)
+    for mid, cs in corners.items():
+        centre = cs.mean(axis=0)
+        _draw_marker(tex, d, mid, centre[0], centre[1], target.marker_size_m)
+    for mid, n, e, size in extra_markers:
+        _fill_square(tex, n, e, size * 0.75, 255)
+        _draw_marker(tex, d, int(mid), n, e, size)
+    return tex
+
+
+def _texel(tex: PlaneTexture, n: float, e: float) -> tuple[int, int]:
+    """(col, row) of the texel boundary nearest to (n, e)."""
+    return int(round((e - tex.e0_m) / tex.res_m)), int(round((tex.n0_m - n) / tex.res_m))
+
+
+def _fill_square(tex: PlaneTexture, n: float, e: float, half_m: float, value: int) -> None:
+    c0, r0 = _texel(tex, n + half_m, e - half_m)
+    c1, r1 = _texel(tex, n - half_m, e + half_m)
+    tex.image[max(0, r0):max(0, r1), max(0, c0):max(0, c1)] = value
+
+
+def _draw_marker(tex: PlaneTexture, dictionary, mid: int, n: float, e: float, size_m: float) -> None:
+    """The marker's black square with its top-left corner at (n + s/2, e - s/2); the corner
+    must fall on a texel boundary for the image to be exact (checked)."""
+    side = size_m / tex.res_m
+    if abs(side - round(side)) > 1e-6:
+        raise ValueError(f"marker size {size_m} m is not a whole number of {tex.res_m} m texels")
+    c0, r0 = _texel(tex, n + size_m / 2, e - size_m / 2)
+    for got, want in ((c0, (e - size_m / 2 - tex.e0_m) / tex.res_m), (r0, (tex.n0_m - n - size_m / 2) / tex.res_m)):
+        if abs(got - want) > 1e-6:
+            raise ValueError(f"marker {mid} corner is not on a texel boundary: choose positions in multiples of {tex.res_m} m")
+    side = int(round(side))
+    m = cv2.aruco.generateImageMarker(dictionary, int(mid), side, borderBits=1)
+    tex.image[r0:r0 + side, c0:c0 + side] = m
+
+
+class Renderer:
+    """Renders gray frames of a textured ground plane through a camera model."""
+
+    def __init__(self, camera: CameraModel, texture: PlaneTexture, ground_d_m: float = 0.0,
+                 target_ned_m=(0.0, 0.0, 0.0), options: RenderOptions = RenderOptions(), sky_gray: int = 200):
+        self.camera = camera
+        self.texture = texture
+        self.ground_d_m = float(ground_d_m)
+        self.target_ned_m = tuple(float(c) for c in target_ned_m)
+        self.options = options
+        self.sky_gray = int(sky_gray)
+        self._rng = np.random.default_rng(options.seed)
+        w, h = camera.width_px, camera.height_px
+        u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+        xy = camera.normalized(np.stack([u.ravel(), v.ravel()], axis=1))
+        self._xy = xy.reshape(h, w, 2).astype(np.float32)
+        self._x, self._y = self._xy[:, :, 0].copy(), self._xy[:, :, 1].copy()
+        self._A = texture.ne_to_texel() @ np.array([[1.0, 0, -self.target_ned_m[0]], [0, 1.0, -self.target_ned_m[1]], [0, 0, 1.0]])
+
+    def camera_pose(self, pos_ned_m, q_wxyz) -> tuple[np.ndarray, np.ndarray]:
+        """(optical centre NED, camera -> NED rotation 3x3) for a body pose."""
+        R_nb = np.array(quat_to_rot(tuple(q_wxyz)), dtype=float).reshape(3, 3)
+        C = np.asarray(pos_ned_m, dtype=float) + R_nb @ np.asarray(self.camera.offset_frd_m, dtype=float)
+        return C, R_nb @ self.camera.R_body_cam
+
+    def texel_homography(self, pos_ned_m, q_wxyz) -> np.ndarray:
+        """3x3: undistorted normalised image coordinates (x, y, 1) -> texture (col, row, 1)."""
+        C, M = self.camera_pose(pos_ned_m, q_wxyz)
+        h = self.ground_d_m - C[2]
+        H_ne = np.stack([C[0] * M[2] + h * M[0], C[1] * M[2] + h * M[1], M[2]])
+        return self._A @ H_ne
+
+    def render(self, pos_ned_m, q_wxyz, rate_frd_rad_s=(0.0, 0.0, 0.0)) -> np.ndarray:
+        """A gray uint8 frame (height x width) seen from body pose (NED m, q FRD->NED)."""
+        H = self.texel_homography(pos_ned_m, q_wxyz)
+        cam = self.camera
+        above = self.ground_d_m > self.camera_pose(pos_ned_m, q_wxyz)[0][2]
+        if not cam.dist_coeffs.any() and above:
+            # undistorted: one projective warp, pixel -> texel, when every ray meets the
+            # ground (w is linear in x, y: its sign over the image is that of the corners)
+            M = H @ np.linalg.inv(cam.camera_matrix)
+            c = np.array([[0, 0, 1], [cam.width_px - 1, 0, 1], [0, cam.height_px - 1, 1],
+                          [cam.width_px - 1, cam.height_px - 1, 1]], dtype=float) @ M[2]
+            if np.all(c > 1e-6):
+                img = cv2.warpPerspective(self.texture.image, M, (cam.width_px, cam.height_px),
+                                          flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REFLECT_101)
+                return self._finish(img, rate_frd_rad_s)
+        H = H.astype(np.float32)
+        x, y = self._x, self._y
+        wz = H[2, 0] * x + H[2, 1] * y + H[2, 2]
+        up = wz <= 1e-6 if above else np.ones_like(wz, bool)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = 1.0 / wz
+            mx = (H[0, 0] * x + H[0, 1] * y + H[0, 2]) * inv
+            my = (H[1, 0] * x + H[1, 1] * y + H[1, 2]) * inv
+        if up.any():
+            mx[up] = -1e6
+            my[up] = -1e6
+        img = cv2.remap(self.texture.image, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT_101)
+        if up.any():
+            img[up] = self.sky_gray
+        return self._finish(img, rate_frd_rad_s)
+
+    def _finish(self, img: np.ndarray, rate_frd_rad_s) -> np.ndarray:
+        o = self.options
+        if o.exposure_s > 0.0:
+            w_cam = self.camera.R_body_cam.T @ np.asarray(rate_frd_rad_s, dtype=float)
+            f = float(self.camera.camera_matrix[0, 0])
+            dx, dy = f * w_cam[1] * o.exposure_s, -f * w_cam[0] * o.exposure_s
+            length = math.hypot(dx, dy)
+            if length > 0.5:
+                img = cv2.filter2D(img, -1, _line_kernel(dx, dy))
+        if o.blur_px > 0.0:
+            img = cv2.GaussianBlur(img, (0, 0), o.blur_px)
+        if o.exposure != 1.0:
+            img = cv2.convertScaleAbs(img, alpha=o.exposure)  # saturating gain
+        if o.noise_gray > 0.0:
+            img = self._add_noise(img)
+        return img
+
+    _BANK, _PAD = 6, 37
+
+    def _add_noise(self, img: np.ndarray) -> np.ndarray:
+        """Gaussian sensor noise (sigma noise_gray), saturating: a seeded bank of noise fields
+        drawn once, a random one at a random offset per frame (C-speed per frame)."""
+        h, w = img.shape
+        if getattr(self, "_noise_bank", None) is None:
+            bank = []
+            for _ in range(self._BANK):
+                n = np.rint(self._rng.standard_normal((h + self._PAD, w + self._PAD), dtype=np.float32)
+                            * np.float32(self.options.noise_gray))
+                bank.append((np.clip(n, 0, 255).astype(np.uint8), np.clip(-n, 0, 255).astype(np.uint8)))
+            self._noise_bank = bank
+        pos, neg = self._noise_bank[int(self._rng.integers(self._BANK))]
+        dy, dx = (int(v) for v in self._rng.integers(0, self._PAD, 2))
+        return cv2.subtract(cv2.add(img, pos[dy:dy + h, dx:dx + w]), neg[dy:dy + h, dx:dx + w])
+
+    # --- truth -------------------------------------------------------------------------------
+    def true_bearings(self, points_ned_m, pos_ned_m, q_wxyz) -> np.ndarray:
+        """Body bearings (from the optical centre) of absolute NED points, Nx3."""
+        C, _ = self.camera_pose(pos_ned_m, q_wxyz)
+        R_nb = np.array(quat_to_rot(tuple(q_wxyz)), dtype=float).reshape(3, 3)
+        d = (np.asarray(points_ned_m, dtype=float).reshape(-1, 3) - C) @ R_nb
+        return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+    def true_pixels(self, points_ned_m, pos_ned_m, q_wxyz) -> tuple[np.ndarray, np.ndarray]:
+        """Pixels (Nx2) of absolute NED points and the in-front mask."""
+        return self.camera.project_body(self.true_bearings(points_ned_m, pos_ned_m, q_wxyz))
+
+
+def _line_kernel(dx: float, dy: float) -> np.ndarray:
+    n = int(math.ceil(max(abs(dx), abs(dy)))) | 1
+    k = np.zeros((n + 2, n + 2), np.float32)
+    c = (n + 1) / 2.0
+    steps = max(8, 4 * n)
+    for s in np.linspace(-0.5, 0.5, steps):
+        k[int(round(c + s * dy)), int(round(c + s * dx))] += 1.0
+    return k / k.sum()
+
+
+def target_renderer(camera: CameraModel, target: MarkerTarget, target_ned_m=(0.0, 0.0, 0.0),
+                    options: RenderOptions = RenderOptions(), extra_markers: tuple = (), seed: int = 0) -> Renderer:
+    """A renderer of the pad with the target's markers, its centre at target_ned_m (on the
+    ground plane through it)."""
+    tex = pad_texture(target, extra_markers=extra_markers, seed=seed)
+    return Renderer(camera, tex, ground_d_m=target_ned_m[2], target_ned_m=target_ned_m, options=options)
+
+
+def target_points_ned(target: MarkerTarget, target_ned_m=(0.0, 0.0, 0.0)) -> np.ndarray:
+    """Absolute NED positions of the target points."""
+    return np.asarray(target.points_m, dtype=float) + np.asarray(target_ned_m, dtype=float)
+
+
+def marker_corners_ned(target: MarkerTarget, target_ned_m=(0.0, 0.0, 0.0)) -> dict[int, np.ndarray]:
+    """Marker id -> its 4 corners in NED (OpenCV order)."""
+    t = np.asarray(target_ned_m, dtype=float)
+    return {m: np.concatenate([c, np.zeros((4, 1))], axis=1) + t for m, c in target.marker_corners_ne().items()}
+
+
+__all__ = ["RenderOptions", "PlaneTexture", "Renderer", "pad_texture", "ground_texture", "target_renderer",
+           "target_points_ned", "marker_corners_ned", "CORNER_NE"]
