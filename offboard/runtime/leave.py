@@ -12,7 +12,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from offboard.runtime.state import Tick
+from offboard.runtime.state import State, Tick
 from offboard.safety.envelope import level_hold_command
 from offboard.types import Command, Observation
 
@@ -121,6 +121,58 @@ class LeavePhases:
         self._request(now_s, lambda: link.set_mode(target, now_s))
         self._sub = "sent"
         return tick
+
+    # ------------------------------------------------------------- target lost: re-acquire
+    _reacquiring = False
+
+    def _lose_target(self, now_s: float, message: str) -> Tick:
+        """Target lost with re-acquires left (MissionParams.reacquire_max): a level hover hold
+        in offboard (the engage state, so the transitions show it) for reacquire_window_s."""
+        w = self.p.reacquire_window_s
+        self._failsafe(now_s, "target-lost", f"level hold, re-acquire within {w:g} s", message)
+        o = self.last_obs  # hold the height the servo left it at
+        d = o.pos_ned_m[2] if o is not None and o.pos_ned_m is not None else None
+        self._hold_ref_d = d if d is not None and math.isfinite(d) else None
+        self._reacquiring, self._seen = True, 0
+        if self.controller is not None:
+            self.controller.state.engaged = False
+        self._go(now_s, State.ENGAGE, f"target lost: level hold, re-acquire within {w:g} s")
+        return self._stream_hold(now_s)
+
+    def _reacquire(self, now_s: float) -> Tick:
+        """Re-engage once the target is seen acquire_samples times in a row; hand back
+        (hold:target-lost) when the window ends; the other safety rules as in the servo."""
+        link = self.link
+        verdict = self.watchdog.check(now_s)
+        if verdict.problem == "link-lost":
+            self._reacquiring = False
+            self._failsafe(now_s, "link-lost", "stop sending; autopilot failsafe", verdict.message)
+            self._finish(now_s, "aborted:link-lost", verdict.message + "; stopped sending, the autopilot's own failsafe takes over")
+            return Tick()
+        if not link.mode_is("offboard") and link.mode_name is not None:
+            self._reacquiring = False
+            msg = f"vehicle left offboard (now {link.mode_name}) while re-acquiring; stopped sending"
+            self._failsafe(now_s, "pilot-takeover", "stop sending", msg)
+            self._finish(now_s, "aborted:pilot-takeover", msg)
+            return Tick()
+        o = self.last_obs
+        if o is not None and self.last_obs_s == now_s:
+            self._seen = self._seen + 1 if o.bearings_frd is not None else 0
+        stale = verdict.problem if verdict.problem not in (None, "target-lost") else None
+        if stale is None and self._seen >= self.p.acquire_samples:
+            self._reacquiring = False
+            self.reacquires += 1
+            self._engage_servo(now_s, f"target re-acquired ({self.reacquires} of {self.p.reacquire_max})")
+            return self._stream_hold(now_s)
+        if stale is not None or now_s - self._entered_s > self.p.reacquire_window_s:
+            self._reacquiring = False
+            msg = verdict.message if stale else f"target not re-acquired within {self.p.reacquire_window_s:g} s"
+            kind = stale or "target-lost"
+            self._failsafe(now_s, kind, f"level hold, then {self.p.handback}", msg)
+            self._handback_reason, self._handback_kind = msg, kind
+            self._go(now_s, State.HANDBACK, kind)
+            return self._handback(now_s)
+        return self._stream_hold(now_s)
 
     handed_back_mode: str | None = None   # the autopilot mode we handed back to (None: we did not)
     _hb_seq: tuple[str, ...] = ("hold",)

@@ -26,6 +26,7 @@ writes them to the log at once.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Callable
 
 from offboard.config import Config
@@ -33,14 +34,35 @@ from offboard.control.controller import Controller
 from offboard.link.base import Pending, VehicleLink
 from offboard.runtime.leave import LeavePhases
 from offboard.runtime.startup import StartPhases
-from offboard.runtime.state import (STREAMING_STATES, Failsafe, MissionParams, Outcome, State, Tick,
-                                    Transition)
+from offboard.runtime.state import MissionParams as _BaseParams
+from offboard.runtime.state import STREAMING_STATES, Failsafe, Outcome, State, Tick, Transition
 from offboard.safety.envelope import clamp_to_envelope
 from offboard.safety.watchdog import Watchdog
 from offboard.types import Command, Observation
 
 STATES = tuple(s.value for s in State)
 EventSink = Callable[[str, object], None]
+
+
+
+@dataclass(frozen=True)
+class MissionParams(_BaseParams):
+    """state.MissionParams plus what the camera side adds (both off by default):
+
+    reacquire_max: after a target-lost failsafe, level-hover in offboard and re-engage the
+      servo (a new engagement: controller reset) when the target is seen again
+      (acquire_samples in a row) within reacquire_window_s, at most this many times; 0: a
+      target loss hands back at once (hold:target-lost), as without it.
+    reacquire_window_s: how long the level hold waits for the target (s, host clock); after
+      it the hand-back goes on and the outcome is hold:target-lost.
+    teach_s: teach by showing instead of servoing: once the target is in view after the
+      takeoff, record teach_s seconds of observations with bearings (`Mission.taught`), then
+      finish 'done' without ever switching to offboard (None: servo)."""
+
+    reacquire_max: int = 0
+    reacquire_window_s: float = 3.0
+    teach_s: float | None = None
+
 
 __all__ = ["Mission", "MissionParams", "Failsafe", "Transition", "Tick", "State", "Outcome", "STATES"]
 
@@ -86,6 +108,9 @@ class Mission(StartPhases, LeavePhases):
         self._home_down_m: float | None = None
         self._complete = False
         self._started = False
+        self.reacquires = 0                  # re-engagements after a target-lost hold
+        self.first_engaged_s: float | None = None
+        self.taught: list[Observation] = []  # teach_s: the observations recorded
 
     # ---------------------------------------------------------------- external requests
     def stop(self, reason: str = "interrupted") -> None:
@@ -234,6 +259,8 @@ class Mission(StartPhases, LeavePhases):
         o = self.last_obs
         if o is not None and self.last_obs_s == now_s:
             self._seen = self._seen + 1 if o.bearings_frd is not None else 0
+        if self._seen >= self.p.acquire_samples and getattr(self.p, "teach_s", None) is not None:
+            return self._teach(now_s)
         if self._seen >= self.p.acquire_samples:
             self._go(now_s, State.PRESTREAM, "target in view")
             p = self.last_obs.pos_ned_m if self.last_obs is not None else None
@@ -246,6 +273,16 @@ class Mission(StartPhases, LeavePhases):
             return self._prestream(now_s)
         if now_s - self._entered_s > self.p.acquire_timeout_s:
             self._finish(now_s, "aborted:target-not-found", f"target not in view within {self.p.acquire_timeout_s:g} s")
+        return Tick()
+
+    def _teach(self, now_s: float) -> Tick:
+        """Teach by showing: record the observations with bearings (each with its attitude)
+        for teach_s, then finish 'done'; nothing is sent, the autopilot keeps flying."""
+        o = self.last_obs
+        if o is not None and self.last_obs_s == now_s and o.bearings_frd is not None:
+            self.taught.append(o)
+        if self.taught and self.taught[-1].t_s - self.taught[0].t_s >= self.p.teach_s:
+            self._finish(now_s, "done", f"taught {len(self.taught)} samples over {self.p.teach_s:g} s; no servo")
         return Tick()
 
     def _stream_hold(self, now_s: float) -> Tick:
@@ -269,15 +306,12 @@ class Mission(StartPhases, LeavePhases):
         return tick
 
     def _engage(self, now_s: float) -> Tick:
+        if self._reacquiring:
+            return self._reacquire(now_s)
         tick = self._stream_hold(now_s)
         link = self.link
         if link.mode_is("offboard"):
-            self.controller = Controller(self.cfg, self.hover_norm)
-            self.controller.reset(self.last_obs)  # thrust state starts at hover (u = m g)
-            self.engaged_s = now_s
-            self.engaged_t_vehicle_s = self.last_obs.t_s if self.last_obs is not None else None
-            self.watchdog.arm(now_s)
-            self._go(now_s, State.SERVO, f"vehicle in {link.mode_name}")
+            self._engage_servo(now_s, f"vehicle in {link.mode_name}")
             return tick
         verdict = self.watchdog.check(now_s)
         if verdict.problem == "link-lost":
@@ -293,6 +327,17 @@ class Mission(StartPhases, LeavePhases):
             return tick
         self._request(now_s, lambda: link.set_mode("offboard", now_s))
         return tick
+
+    def _engage_servo(self, now_s: float, reason: str) -> None:
+        """A new engagement: a fresh controller reset on the newest sample, the watchdog armed."""
+        self.controller = Controller(self.cfg, self.hover_norm)
+        self.controller.reset(self.last_obs)  # thrust state starts at hover (u = m g)
+        self.engaged_s = now_s
+        if self.first_engaged_s is None:
+            self.first_engaged_s = now_s
+        self.engaged_t_vehicle_s = self.last_obs.t_s if self.last_obs is not None else None
+        self.watchdog.arm(now_s)
+        self._go(now_s, State.SERVO, reason)
 
     def _servo(self, now_s: float) -> Tick:
         link = self.link
@@ -310,12 +355,15 @@ class Mission(StartPhases, LeavePhases):
             self._failsafe(now_s, "pilot-takeover", "stop sending", msg)
             self._finish(now_s, "aborted:pilot-takeover", msg)
             return Tick()
+        if verdict.problem == "target-lost" and self.reacquires < getattr(self.p, "reacquire_max", 0):
+            return self._lose_target(now_s, verdict.message)
         if verdict.problem is not None:
             self._failsafe(now_s, verdict.problem, f"level hold, then {self.p.handback}", verdict.message)
             self._handback_reason, self._handback_kind = verdict.message, verdict.problem
             self._go(now_s, State.HANDBACK, verdict.problem)
             return self._handback(now_s)
-        if self._complete or (self.p.servo_duration_s is not None and now_s - self.engaged_s >= self.p.servo_duration_s):
+        # the servo time counts from the first engagement (a re-engagement does not extend it)
+        if self._complete or (self.p.servo_duration_s is not None and now_s - self.first_engaged_s >= self.p.servo_duration_s):
             self._handback_reason = "goal reached" if self._complete else "servo duration elapsed"
             self._handback_kind = "done"
             self._go(now_s, State.HANDBACK, self._handback_reason)

@@ -29,6 +29,7 @@ from offboard.commands import common as cs
 from offboard.config import load_config
 from offboard.errors import ConfigError
 from offboard.runtime.flight import fly_lockstep, parse_fault
+from offboard.commands.reacquire import add_reacquire_arguments, reacquire_params
 from offboard.runtime.machine import MissionParams
 from sitl.harness.commands.ports import check_layout, port_number
 from sitl.harness.commands.signing import add_signing_argument, load_signing_key
@@ -60,6 +61,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--camera", choices=("points", "images"), default="points",
                    help="points: the target points projected from the true pose (default, fast); images: "
                         "render -> detect -> bearings on every frame")
+    add_reacquire_arguments(p)
     from offboard.vision.rendered import add_images_arguments
 
     add_images_arguments(p)
@@ -154,7 +156,7 @@ def run(args) -> int:
     except ImportError as exc:
         print(f"offboard sim: the built-in SITL is not available ({exc})", file=sys.stderr)
         return cs.EXIT_INPUT
-    params = MissionParams(takeoff_alt_m=-d, servo_duration_s=args.duration)
+    params = MissionParams(takeoff_alt_m=-d, servo_duration_s=args.duration, **reacquire_params(args))
     cameras = camera_factory(args, cfg, SimCamera)
     meta = {"command": "sim", "autopilot": args.autopilot, "link": args.link, "start": [n, e, d],
             "seed": args.seed, "hover_error": args.hover_error, "faults": args.fault, "camera": args.camera}
