@@ -6,8 +6,13 @@ unless the vehicle is identified and ready (up to --ready-timeout) and telemetry
 --camera virtual synthesises bearings of a target at --target-ned from a camera pose chosen by
 --pose-source (offboard/runtime/camera_pose.py: the simulator's truth when the autopilot
 sends it, else the velocity anchored to the position estimate over --anchor-tau seconds);
-the flight is judged by truth whenever it comes (JSON position_source). SIGTERM and SIGHUP
-hand back like Ctrl-C (the runner's handlers).
+the flight is judged by truth whenever it comes (JSON position_source). --camera images runs
+the whole camera pipeline against an external SITL: frames rendered from the autopilot's ground
+truth (HIL_STATE_QUATERNION / SIM_STATE, link.truth) -> detect -> bearings -> law; an autopilot
+that sends no truth is refused (exit 2). --teach OUT.toml teaches by showing instead of
+servoing: after the ready phase (and --takeoff) the bearings seen with the attitude of that
+moment become the [desired] fragment; nothing is sent. SIGTERM and SIGHUP hand back like
+Ctrl-C (the runner's handlers).
 Exit status as in offboard/cli.py: 3 when no autopilot answers or it refuses.
 """
 
@@ -37,8 +42,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     cs.add_common_arguments(p)
     p.add_argument("--takeoff", type=float, default=None, metavar="H",
                    help="arm and take off to H m with the autopilot's own takeoff (default: already flying)")
-    p.add_argument("--camera", choices=("virtual",), default=None,
-                   help="virtual: bearings of a target at --target-ned seen from --pose-source")
+    p.add_argument("--camera", choices=("virtual", "images"), default=None,
+                   help="virtual: bearings of a target at --target-ned seen from --pose-source; images: "
+                        "frames rendered from the SITL's ground truth -> detect -> bearings")
     p.add_argument("--target-ned", type=cs.vec3_arg("--target-ned"), default=None, metavar="N,E,D",
                    help="target centre in the autopilot's local NED frame (m); negative values as typed")
     p.add_argument("--pose-source", choices=SOURCES, default=None,
@@ -57,6 +63,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--ready-timeout", type=float, default=90.0, metavar="S",
                    help="wait this long for the vehicle to be ready: EKF origin and position, GPS, "
                         "pre-arm (s, default 90; ArduCopter's EKF needs ~40 s after boot)")
+    p.add_argument("--teach", metavar="OUT.toml",
+                   help="teach by showing: record the bearings at the pose after the ready phase (and "
+                        "--takeoff), write the [desired] fragment here; no servo")
+    p.add_argument("--teach-window", type=float, default=1.0, metavar="S",
+                   help="--teach: average this many seconds of samples (default 1)")
+    from offboard.commands.reacquire import add_reacquire_arguments
+    from offboard.vision.rendered import add_images_arguments
+
+    add_reacquire_arguments(p)
+    add_images_arguments(p)
     p.add_argument("--anchor-tau", type=float, default=30.0, metavar="S",
                    help="--pose-source anchored: its position follows the velocity and is pulled to "
                         "the position estimate with this time constant (s, default 30)")
@@ -64,11 +80,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def _check_args(args) -> None:
     cs.check_connect_url(args.connect)
-    if args.camera != "virtual":
-        raise ConfigError("no camera source: this build flies with --camera virtual --target-ned N,E,D "
-                          "(a real detector is not wired into `fly` yet)")
+    if args.camera not in ("virtual", "images"):
+        raise ConfigError("no camera source: this build flies with --camera virtual or --camera images "
+                          "and --target-ned N,E,D (a live camera is not wired into `fly` yet)")
     if args.target_ned is None:
-        raise ConfigError("--camera virtual needs --target-ned N,E,D")
+        raise ConfigError(f"--camera {args.camera} needs --target-ned N,E,D")
+    if args.camera == "images" and args.pose_source not in (None, "truth"):
+        raise ConfigError("--camera images renders from the SITL's ground truth: --pose-source must be truth")
+    if args.teach:
+        cs.positive("--teach-window", args.teach_window)
     if args.takeoff is not None and not 0.5 <= args.takeoff <= 50.0:
         raise ConfigError("--takeoff must be between 0.5 and 50 m")
     for name in ("connect_timeout", "ready_timeout", "anchor_tau"):
@@ -187,6 +207,13 @@ def _fly(args, link, out) -> int:
     target = args.target_ned
     points = [tuple(t + p for t, p in zip(target, pt)) for pt in cfg.target.points_m]
     goal = tuple(t + d for t, d in zip(target, cfg.desired.position_m))
+    images = None
+    if args.camera == "images":  # before anything is recorded: refused (exit 2) without ground truth
+        from offboard.commands.fly_images import images_camera
+
+        images = images_camera(args, cfg, link, target)
+        if images is None:
+            return cs.EXIT_INPUT
     cs.check_not_stopped("before the flight")  # from here on the runner's handlers hand back
     rec = cs.open_recorder(args, cfg, {"command": "fly", "connect": args.connect, "autopilot": autopilot,
                                        "target_ned_m": list(target), "pose_source": args.pose_source})
@@ -194,10 +221,15 @@ def _fly(args, link, out) -> int:
         link.on_rx, link.on_tx = rec.mavlink_in, rec.mavlink_out
     camera = CameraPose(link, points, cfg.camera.fov_deg, cfg.camera.mount_rpy_deg, source=args.pose_source,
                         anchor_tau_s=args.anchor_tau)
-    from offboard.runtime.state import MissionParams
+    bearings, truth, label = camera.bearings, camera.judge, camera.label
+    if images is not None:
+        bearings, truth, label = images, (lambda: link.truth), "sim-truth"
+    from offboard.commands.reacquire import reacquire_params
+    from offboard.runtime.machine import MissionParams
 
     params = MissionParams(takeoff_alt_m=args.takeoff, servo_duration_s=args.duration,
-                             connect_timeout_s=args.connect_timeout, ready_timeout_s=args.ready_timeout)
+                           connect_timeout_s=args.connect_timeout, ready_timeout_s=args.ready_timeout,
+                           teach_s=args.teach_window if args.teach else None, **reacquire_params(args))
     progress = cs.Progress(stream=out)
     shown = {"key": None}
 
@@ -213,11 +245,17 @@ def _fly(args, link, out) -> int:
         shown["key"] = key
 
     extra = {"on_wait": on_wait} if "on_wait" in inspect.signature(fly_realtime).parameters else {}
-    result = fly_realtime(link, cfg, params, autopilot=autopilot, bearings=camera.bearings, truth=camera.judge,
-                          truth_label=camera.label, recorder=rec, **extra, goal_ned_m=goal, link_name=args.link, progress=progress,
+    result = fly_realtime(link, cfg, params, autopilot=autopilot, bearings=bearings, truth=truth,
+                          truth_label=label, recorder=rec, **extra, goal_ned_m=goal, link_name=args.link, progress=progress,
                           max_time_s=args.duration + args.ready_timeout + (args.takeoff is not None) * 90.0 + 30.0)
     progress.done()
     s = result.summary
+    s["camera"] = args.camera
+    taught = None
+    if args.teach:
+        from offboard.commands.fly_images import write_taught
+
+        taught = write_taught(args.teach, result.mission, cfg, s, f"fly --connect {args.connect}")
     s["autopilot"] = autopilot
     s.setdefault("position_source", camera.label())
     s["pose_source"] = args.pose_source or "auto"
@@ -229,4 +267,5 @@ def _fly(args, link, out) -> int:
               file=sys.stderr)
     cs.close_recorder(rec, result.mission, s, args)
     cs.write_json(args.json, s)
-    return cs.flight_exit_status(s.get("outcome"), result.exit_status)
+    verdict = result.exit_status if taught is None else (0 if taught else 1)
+    return cs.flight_exit_status(s.get("outcome"), verdict)

@@ -57,7 +57,7 @@ class MissionParams(_BaseParams):
       it the hand-back goes on and the outcome is hold:target-lost.
     teach_s: teach by showing instead of servoing: once the target is in view after the
       takeoff, record teach_s seconds of observations with bearings (`Mission.taught`), then
-      finish 'done' without ever switching to offboard (None: servo)."""
+      finish 'done:taught' without ever switching to offboard (None: servo)."""
 
     reacquire_max: int = 0
     reacquire_window_s: float = 3.0
@@ -282,7 +282,7 @@ class Mission(StartPhases, LeavePhases):
         if o is not None and self.last_obs_s == now_s and o.bearings_frd is not None:
             self.taught.append(o)
         if self.taught and self.taught[-1].t_s - self.taught[0].t_s >= self.p.teach_s:
-            self._finish(now_s, "done", f"taught {len(self.taught)} samples over {self.p.teach_s:g} s; no servo")
+            self._finish(now_s, "done:taught", f"taught {len(self.taught)} samples over {self.p.teach_s:g} s; no servo")
         return Tick()
 
     def _stream_hold(self, now_s: float) -> Tick:

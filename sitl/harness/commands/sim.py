@@ -62,6 +62,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="points: the target points projected from the true pose (default, fast); images: "
                         "render -> detect -> bearings on every frame")
     add_reacquire_arguments(p)
+    p.add_argument("--teach", metavar="OUT.toml",
+                   help="teach by showing: take off to --start, hover, record the bearings seen there with "
+                        "the attitude of that moment and write the [desired] fragment; no servo")
+    p.add_argument("--teach-window", type=float, default=1.0, metavar="S",
+                   help="--teach: average this many seconds of samples (default 1)")
     from offboard.vision.rendered import add_images_arguments
 
     add_images_arguments(p)
@@ -156,7 +161,10 @@ def run(args) -> int:
     except ImportError as exc:
         print(f"offboard sim: the built-in SITL is not available ({exc})", file=sys.stderr)
         return cs.EXIT_INPUT
-    params = MissionParams(takeoff_alt_m=-d, servo_duration_s=args.duration, **reacquire_params(args))
+    if args.teach and not args.teach_window > 0:
+        raise ConfigError("--teach-window must be > 0 s")
+    params = MissionParams(takeoff_alt_m=-d, servo_duration_s=args.duration, **reacquire_params(args),
+                           teach_s=args.teach_window if args.teach else None)
     cameras = camera_factory(args, cfg, SimCamera)
     meta = {"command": "sim", "autopilot": args.autopilot, "link": args.link, "start": [n, e, d],
             "seed": args.seed, "hover_error": args.hover_error, "faults": args.fault, "camera": args.camera}
@@ -190,7 +198,13 @@ def run(args) -> int:
     s["camera"] = args.camera
     if args.camera == "images":
         s["images"] = images_summary(getattr(cameras, "last", None))
+    taught = None
+    if args.teach:
+        from offboard.commands.fly_images import write_taught
+
+        taught = write_taught(args.teach, result.mission, cfg, s, f"sim --autopilot {args.autopilot} --start {args.start}")
     cs.print_summary(s, out)
     cs.write_json(args.json, s)
     cs.close_recorder(rec, result.mission, s, args)
-    return cs.flight_exit_status(s.get("outcome"), result.exit_status)
+    verdict = result.exit_status if taught is None else (0 if taught else 1)
+    return cs.flight_exit_status(s.get("outcome"), verdict)

@@ -1,0 +1,75 @@
+"""Teach by showing on the simulator (issue 10 item 3), in lockstep: take off to a pose, hover,
+record the bearings the camera pipeline sees there with the attitude of the same moment, write
+the [desired] fragment (nothing is sent to the vehicle); then the servo, flown with that
+fragment from the standard start, brings the vehicle back to where it was taught."""
+
+import math
+import tomllib
+
+import pytest
+
+from offboard.cli import main
+from offboard.config import load_config
+from offboard.runtime.machine import MissionParams
+from offboard.vision.rendered import ImagesOptions, rendered_camera
+from sitl.harness.render_loop import fly_lockstep_camera
+from sitl.server import SimVehicle
+
+pytestmark = pytest.mark.lockstep
+SHOWN = (0.4, -0.3, -2.5)
+
+
+@pytest.fixture(scope="module")
+def taught():
+    """A teach-mode mission on rendered images at SHOWN; the truth while it recorded."""
+    from offboard.commands.fly_images import write_taught
+
+    cfg = load_config(autopilot="px4")
+    v = SimVehicle("px4", seed=0, start_pos_ned_m=(SHOWN[0], SHOWN[1], 0.0))
+    cam = rendered_camera(cfg, lambda: v.truth, ImagesOptions(corner_noise_px=1.0))
+    truths = []
+
+    def progress(_t, m, _met):
+        if m.taught and (not truths or truths[-1][0] != m.taught[-1].t_s):
+            truths.append((m.taught[-1].t_s, v.truth.pos_ned_m))
+
+    res = fly_lockstep_camera(v, cfg, MissionParams(takeoff_alt_m=-SHOWN[2], teach_s=1.0), autopilot="px4",
+                              bearings=cam, progress=progress, max_time_s=60.0)
+    s = dict(res.summary)
+    import tempfile
+    from pathlib import Path
+
+    out = Path(tempfile.mkdtemp()) / "taught.toml"
+    assert write_taught(str(out), res.mission, cfg, s, "test")
+    mean_truth = tuple(sum(p[i] for _, p in truths) / len(truths) for i in range(3))
+    return s, tomllib.loads(out.read_text())["desired"], mean_truth
+
+
+def test_teach_records_where_it_hovered_and_sends_nothing(taught):
+    s, desired, mean_truth = taught
+    assert s["outcome"] == "done:taught" and s["setpoints_sent"] == 0
+    assert s["taught_samples"] >= 50  # a second of samples at the telemetry rate
+    assert math.dist(desired["position_m"], mean_truth) < 0.02   # the true hover, within 2 cm
+    assert len(desired["bearings_ned"]) == 4
+
+
+def test_the_servo_returns_to_the_taught_pose(taught, tmp_path):
+    _, desired, mean_truth = taught
+    cfg = tmp_path / "taught.toml"
+    cfg.write_text("[desired]\nposition_m = [%s]\n" % ", ".join(f"{x:.4f}" for x in desired["position_m"]))
+    out = tmp_path / "s.json"
+    assert main(["sim", "--config", str(cfg), "--camera", "images", "--pixel-noise", "1", "--no-log",
+                 "--json", str(out)]) == 0
+    import json
+
+    s = json.loads(out.read_text())
+    assert s["outcome"] == "converged" and s["final_error_m"] < 0.05   # by truth, to the taught goal
+    assert s["position_source"] == "sim-truth"
+
+
+def test_teach_sim_command_writes_the_fragment(tmp_path, capsys):
+    out = tmp_path / "d.toml"
+    assert main(["teach", "--sim", "1.0,0.5,-3.0", "-o", str(out)]) == 0
+    d = tomllib.loads(out.read_text())["desired"]
+    assert math.dist(d["position_m"][:2], (1.0, 0.5)) < 0.05 and abs(d["position_m"][2] + 3.0) < 0.2
+    assert main(["teach", "--sim", "1,nope,-3"]) == 2
