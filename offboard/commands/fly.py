@@ -251,6 +251,10 @@ def _fly(args, link, out) -> int:
     progress.done()
     s = result.summary
     s["camera"] = args.camera
+    if images is not None:
+        from offboard.vision.rendered import images_summary
+
+        s["images"] = images_summary(images)
     taught = None
     if args.teach:
         from offboard.commands.fly_images import write_taught

@@ -98,3 +98,11 @@ def rendered_camera(cfg, truth: Callable[[], object], opts: ImagesOptions = Imag
     max_age = opts.max_age_s if opts.max_age_s is not None else opts.latency_s + 0.3
     return ImageBearings(camera, target, frames, seed=opts.seed, max_age_s=max_age,
                          corner_noise_px=opts.corner_noise_px, **bearing_kw)
+
+
+def images_summary(cam: ImageBearings | None) -> dict | None:
+    """The camera pipeline's counters for a flight's JSON summary (None: no pipeline)."""
+    if cam is None:
+        return None
+    return {"frames_rendered": cam.frames.rendered, "frames_used": cam.frames_used, "frames_lost": cam.frames_lost,
+            "ticks_coasted": cam.ticks_coasted, "errors": cam.errors, "full_searches": cam.full_searches}

@@ -123,14 +123,6 @@ def camera_factory(args, cfg, SimCamera):
     return make_images
 
 
-def images_summary(cam) -> dict | None:
-    """The camera pipeline's counters for the JSON summary."""
-    if cam is None:
-        return None
-    return {"frames_rendered": cam.frames.rendered, "frames_used": cam.frames_used, "frames_lost": cam.frames_lost,
-            "ticks_coasted": cam.ticks_coasted, "errors": cam.errors, "full_searches": cam.full_searches}
-
-
 def run(args) -> int:
     # the autopilot's preset (gains, inner-loop response) under the user's --config
     cfg = load_config(args.config, autopilot=args.autopilot)
@@ -197,6 +189,8 @@ def run(args) -> int:
     s = result.summary
     s["camera"] = args.camera
     if args.camera == "images":
+        from offboard.vision.rendered import images_summary
+
         s["images"] = images_summary(getattr(cameras, "last", None))
     taught = None
     if args.teach:

@@ -1,0 +1,59 @@
+"""`offboard fly --camera images` against the SITL's socket server (what `offboard sitl` runs)
+on loopback, as an external autopilot: frames rendered from the ground truth the autopilot
+sends (HIL_STATE_QUATERNION) -> detect -> bearings -> law, in real time. Refused (exit 2)
+when the autopilot sends no truth."""
+
+from __future__ import annotations
+
+import json
+import socket
+
+import pytest
+
+from offboard.cli import main
+
+pytestmark = [pytest.mark.realtime]
+
+
+def free_udp_port() -> int:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+def test_fly_on_rendered_images_from_the_sitls_truth_converges(tmp_path):
+    from sitl.server import serve
+
+    port = free_udp_port()
+    server = serve("px4", port=port, start_pos_ned_m=(1.5, -1.0, 0.0))
+    try:
+        out = tmp_path / "fly.json"
+        rc = main(["fly", "--connect", f"udpin:127.0.0.1:{port}", "--no-log", "--takeoff", "3", "--camera", "images",
+                   "--target-ned", "0,0,0", "--pixel-noise", "1", "--duration", "25", "--json", str(out)])
+    finally:
+        server.stop()
+    s = json.loads(out.read_text())
+    print({k: s.get(k) for k in ("outcome", "final_error_m", "settle_time_s", "wall_time_s", "images")})
+    assert rc == 0 and s["outcome"] == "converged", s["message"]
+    assert s["position_source"] == "sim-truth" and s["final_error_m"] < 0.05
+    assert s["camera"] == "images" and s["images"]["frames_used"] > 100 and s["images"]["errors"] == 0
+
+
+def test_fly_images_refuses_an_autopilot_without_ground_truth(tmp_path, capsys):
+    from sitl.server import serve
+
+    port = free_udp_port()
+    server = serve("px4", port=port)
+    with server.lock:  # a real PX4: HIL_STATE_QUATERNION is not a stream it serves
+        server.sim.ap.STREAMS = frozenset(server.sim.ap.STREAMS) - {"HIL_STATE_QUATERNION"}
+    try:
+        rc = main(["fly", "--connect", f"udpin:127.0.0.1:{port}", "--no-log", "--takeoff", "3", "--camera", "images",
+                   "--target-ned", "0,0,0", "--json", str(tmp_path / "s.json")])
+        sent = server.sim.ap.armed
+    finally:
+        server.stop()
+    assert rc == 2
+    assert "sends none" in capsys.readouterr().err
+    assert not sent   # refused before anything flew
