@@ -21,8 +21,7 @@ from offboard.runtime.machine import Mission, MissionParams
 from offboard.vision.camera import CameraModel, default_camera
 from offboard.vision.detect import MarkerTarget
 from offboard.vision.pipeline import ImageBearings
-from offboard.vision.render import RenderOptions, target_renderer
-from offboard.vision.render_source import RenderedFrames
+from offboard.vision.render import RenderOptions
 from offboard.vision.rendered import target_for  # noqa: F401 - historic path
 from sitl.server import SimVehicle
 
@@ -34,17 +33,19 @@ def rendered_camera(cfg: Config, truth, *, camera: CameraModel | None = None, ta
                     options: RenderOptions = RenderOptions(), rate_hz: float = 30.0, latency_s: float = 0.1,
                     target_ned_m=(0.0, 0.0, 0.0), extra_markers: tuple = (), seed: int = 0,
                     **bearing_kw) -> ImageBearings:
-    """The bearing source of `--camera images`: ImageBearings on frames rendered from truth()
+    """offboard.vision.rendered.rendered_camera with its historic keywords: ImageBearings on frames rendered from truth()
     (in process: `lambda: vehicle.truth`; an external SITL: `lambda: link.truth`), default
     camera 640x480 90 deg HFOV with the config's mount, the target on the config's points.
     bearing_kw: ImageBearings options (max_age_s, default latency + 0.3 s; corner_noise_px,
     compensate, track)."""
-    bearing_kw.setdefault("max_age_s", latency_s + 0.3)
-    camera = camera or default_camera(cfg.camera.mount_rpy_deg)
-    target = target or target_for(cfg)
-    renderer = target_renderer(camera, target, target_ned_m, options, extra_markers, seed=seed)
-    frames = RenderedFrames(renderer, truth, rate_hz, latency_s)
-    return ImageBearings(camera, target, frames, seed=seed, **bearing_kw)
+    from offboard.vision import rendered
+
+    opts = rendered.ImagesOptions(frame_rate_hz=rate_hz, latency_s=latency_s, render=options, seed=seed,
+                                  corner_noise_px=bearing_kw.pop("corner_noise_px", 0.0),
+                                  max_age_s=bearing_kw.pop("max_age_s", None))
+    return rendered.rendered_camera(cfg, truth, opts, camera=camera or default_camera(cfg.camera.mount_rpy_deg),
+                                    target=target, target_ned_m=target_ned_m, extra_markers=extra_markers,
+                                    **bearing_kw)
 
 
 @dataclass
