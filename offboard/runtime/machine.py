@@ -329,9 +329,13 @@ class Mission(StartPhases, LeavePhases):
         return tick
 
     def _engage_servo(self, now_s: float, reason: str) -> None:
-        """A new engagement: a fresh controller reset on the newest sample, the watchdog armed."""
-        self.controller = Controller(self.cfg, self.hover_norm)
-        self.controller.reset(self.last_obs)  # thrust state starts at hover (u = m g)
+        """An engagement: the controller reset on the newest sample (thrust state at hover, u = m g;
+        rate setpoint = measured), the watchdog armed. The first one builds the controller; a
+        re-engagement after a target-lost hold resets the same one (its thrust estimate, learned
+        while servoing, carries over; the runner logs the reset for replay)."""
+        if self.controller is None or self.first_engaged_s is None:
+            self.controller = Controller(self.cfg, self.hover_norm)
+        self.controller.reset(self.last_obs)
         self.engaged_s = now_s
         if self.first_engaged_s is None:
             self.first_engaged_s = now_s

@@ -166,6 +166,15 @@ class FlightRunner:
             if m.state == "servo" and met.below_since_s is not None and not self.faults.pending(rel) \
                     and rel - max(met.below_since_s, self.faults.settled_since(rel)) >= self.confirm_s:
                 m.complete()
+        if getattr(m, "reacquires", 0) > self._reacquires_logged:
+            # a re-engagement resets the same controller: the driver logs only new ones
+            self._reacquires_logged = m.reacquires
+            ctl = m.controller
+            if self.recorder is not None and ctl is not None and hasattr(self.recorder, "controller_reset"):
+                try:
+                    self.recorder.controller_reset(ctl.state.t_s, ctl.estimator.seed_hover, None)
+                except Exception:  # noqa: BLE001 - logging must never stop the loop
+                    pass
         if self._takeover_seen is None and any(f.kind == "pilot-takeover" for f in m.failsafes):
             # from the tick that saw the switch on, nothing may be sent
             self._takeover_seen = (now_s, self.link.stats.setpoints_sent)
@@ -189,6 +198,7 @@ class FlightRunner:
         return False
 
     _stop_requested_at: float | None = None
+    _reacquires_logged = 0
     _hb_h0: float | None = None
     _hb_drift = 0.0
     _hb_watched_s = 0.0
@@ -339,6 +349,9 @@ class FlightRunner:
         after = 0 if seen is None else max(0, link.stats.setpoints_sent - seen[1])
         w = m.watchdog
         timeouts = {"target": w.target_timeout_s, "telemetry": w.telemetry_timeout_s, "link": w.link_timeout_s}
+        if getattr(m.p, "reacquire_max", 0) > 0:
+            # re-acquire on: a target loss ends in the hold only once the window has passed too
+            timeouts["target"] += m.p.reacquire_window_s
         safe, why = judge(outcome, self.faults, timeouts, crashed, airborne, after)
         faults = bool(self.faults)
         sim_s = self.sim_time() if self.sim_time is not None else wall_s
