@@ -57,3 +57,28 @@ def test_fly_images_refuses_an_autopilot_without_ground_truth(tmp_path, capsys):
     assert rc == 2
     assert "sends none" in capsys.readouterr().err
     assert not sent   # refused before anything flew
+
+
+def test_fly_teach_records_the_hover_and_sends_no_setpoint(tmp_path):
+    """`fly --teach`: after the ready phase and the takeoff, the bearings of the rendered
+    frames with the attitude of that moment become the [desired] fragment; no servo."""
+    import math
+    import tomllib
+
+    from sitl.server import serve
+
+    port = free_udp_port()
+    server = serve("px4", port=port, start_pos_ned_m=(1.2, 0.6, 0.0))
+    try:
+        out, frag = tmp_path / "fly.json", tmp_path / "taught.toml"
+        rc = main(["fly", "--connect", f"udpin:127.0.0.1:{port}", "--no-log", "--takeoff", "3", "--camera", "images",
+                   "--target-ned", "0,0,0", "--teach", str(frag), "--json", str(out)])
+        with server.lock:
+            true_pos = server.sim.truth.pos_ned_m
+    finally:
+        server.stop()
+    s = json.loads(out.read_text())
+    assert rc == 0 and s["outcome"] == "done:taught", s["message"]
+    assert s["setpoints_sent"] == 0 and s["taught_samples"] > 20
+    d = tomllib.loads(frag.read_text())["desired"]
+    assert math.dist(d["position_m"], true_pos) < 0.1   # where it hovers (the SITL's hold wanders a little)
