@@ -83,6 +83,7 @@ def _from_image(args, cfg):
 def _from_sim(args) -> int:
     """--sim: the `sim` command (a plug-in: the simulator is not part of the product) flown in
     teach mode; its fragment goes to -o or stdout."""
+    import contextlib
     import tempfile
 
     from offboard.cli import main
@@ -97,7 +98,8 @@ def _from_sim(args) -> int:
             argv += ["--config", args.config]
         if args.calibration:
             argv += ["--calibration", args.calibration]
-        rc = main(argv)
+        with contextlib.redirect_stdout(sys.stderr):  # stdout is the fragment's
+            rc = main(argv)
         if rc == 0 and not args.output:
             sys.stdout.write(Path(out).read_text())
     return rc

@@ -58,8 +58,8 @@ def test_the_servo_returns_to_the_taught_pose(taught, tmp_path):
     cfg = tmp_path / "taught.toml"
     cfg.write_text("[desired]\nposition_m = [%s]\n" % ", ".join(f"{x:.4f}" for x in desired["position_m"]))
     out = tmp_path / "s.json"
-    assert main(["sim", "--config", str(cfg), "--camera", "images", "--pixel-noise", "1", "--no-log",
-                 "--json", str(out)]) == 0
+    # the return flight on the projection camera (fast): the taught goal is what is tested
+    assert main(["sim", "--config", str(cfg), "--no-log", "--json", str(out)]) == 0
     import json
 
     s = json.loads(out.read_text())
@@ -67,9 +67,10 @@ def test_the_servo_returns_to_the_taught_pose(taught, tmp_path):
     assert s["position_source"] == "sim-truth"
 
 
-def test_teach_sim_command_writes_the_fragment(tmp_path, capsys):
-    out = tmp_path / "d.toml"
-    assert main(["teach", "--sim", "1.0,0.5,-3.0", "-o", str(out)]) == 0
-    d = tomllib.loads(out.read_text())["desired"]
+def test_teach_sim_command_prints_the_fragment(capsys):
+    """`offboard teach --sim N,E,D`: stdout is the fragment alone (the flight's lines go to stderr)."""
+    capsys.readouterr()
+    assert main(["teach", "--sim", "1.0,0.5,-3.0"]) == 0
+    d = tomllib.loads(capsys.readouterr().out)["desired"]
     assert math.dist(d["position_m"][:2], (1.0, 0.5)) < 0.05 and abs(d["position_m"][2] + 3.0) < 0.2
     assert main(["teach", "--sim", "1,nope,-3"]) == 2
