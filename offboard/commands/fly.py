@@ -87,8 +87,14 @@ def _check_args(args) -> None:
         raise ConfigError(f"--camera {args.camera} needs --target-ned N,E,D")
     if args.camera == "images" and args.pose_source not in (None, "truth"):
         raise ConfigError("--camera images renders from the SITL's ground truth: --pose-source must be truth")
-    if args.teach:
-        cs.positive("--teach-window", args.teach_window)
+    if args.teach and not 0 < args.teach_window <= 10.0:
+        raise ConfigError("--teach-window must be within (0, 10] s")
+    from offboard.commands.reacquire import reacquire_params
+    from offboard.vision.rendered import images_options
+
+    reacquire_params(args)   # bad values: exit 2 before anything connects
+    if args.camera == "images":
+        images_options(args)
     if args.takeoff is not None and not 0.5 <= args.takeoff <= 50.0:
         raise ConfigError("--takeoff must be between 0.5 and 50 m")
     for name in ("connect_timeout", "ready_timeout", "anchor_tau"):

@@ -44,7 +44,6 @@ STATES = tuple(s.value for s in State)
 EventSink = Callable[[str, object], None]
 
 
-
 @dataclass(frozen=True)
 class MissionParams(_BaseParams):
     """state.MissionParams plus what the camera side adds (both off by default):
@@ -277,7 +276,8 @@ class Mission(StartPhases, LeavePhases):
 
     def _teach(self, now_s: float) -> Tick:
         """Teach by showing: record the observations with bearings (each with its attitude)
-        for teach_s, then finish 'done'; nothing is sent, the autopilot keeps flying."""
+        for teach_s, then finish 'done:taught'; nothing is sent, the autopilot keeps flying (the
+        acquire timeout still bounds it: the commands keep teach_s well below it)."""
         o = self.last_obs
         if o is not None and self.last_obs_s == now_s and o.bearings_frd is not None:
             self.taught.append(o)

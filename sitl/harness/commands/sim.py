@@ -153,8 +153,8 @@ def run(args) -> int:
     except ImportError as exc:
         print(f"offboard sim: the built-in SITL is not available ({exc})", file=sys.stderr)
         return cs.EXIT_INPUT
-    if args.teach and not args.teach_window > 0:
-        raise ConfigError("--teach-window must be > 0 s")
+    if args.teach and not 0 < args.teach_window <= 10.0:
+        raise ConfigError("--teach-window must be within (0, 10] s")
     params = MissionParams(takeoff_alt_m=-d, servo_duration_s=args.duration, **reacquire_params(args),
                            teach_s=args.teach_window if args.teach else None)
     cameras = camera_factory(args, cfg, SimCamera)
