@@ -3,7 +3,8 @@ start where the target centre begins 10 px from the image corner, the camera sto
 2 s after engagement: the target-lost failsafe holds level in offboard; when frames come back
 within the re-acquire window the servo re-engages (the controller reset, logged so that replay
 reproduces every command) and converges. A camera
-that stays away longer than the window still ends in hold:target-lost."""
+that stays away longer than the window still ends in hold:target-lost. (Re-acquire off, the
+default: tests/vision/test_closed_loop_images.py's camera stop ends in the hold at once.)"""
 
 import math
 
@@ -74,13 +75,6 @@ def test_a_camera_away_longer_than_the_window_ends_in_the_target_lost_hold():
     t_lost, t_gone = (f["t_s"] for f in s["failsafes"])
     assert math.isclose(t_gone - t_lost, 1.5, abs_tol=0.05)   # the window, then the hand-back
     assert s["handback_mode"] is not None
-
-
-def test_reacquire_off_is_the_historic_behaviour():
-    res, _, _ = fly(stop_after_s=2.0, resume_after_s=3.5, reacquire_max=0, duration_s=10.0)
-    s = res.summary
-    assert s["outcome"] == "hold:target-lost" and s["reacquires"] == 0
-    assert [f["kind"] for f in s["failsafes"]] == ["target-lost"]
 
 
 def test_sim_reacquire_after_a_target_loss_fault_is_safe_and_replays_exactly(tmp_path):
