@@ -21,7 +21,7 @@ NUMBER = (int, float)
 
 @dataclass
 class Event:
-    """One transition ('tr') or failsafe ('fs'). t: vehicle time (s) once aligned."""
+    """One transition ('tr'), failsafe ('fs') or injected fault ('fi'). t: vehicle time (s) once aligned."""
 
     t: float | None
     kind: str
@@ -40,6 +40,8 @@ class Event:
     def text(self) -> str:
         if self.kind == "tr":
             return f"{self.src} -> {self.dst}"
+        if self.kind == "fi":
+            return f"FAULT {self.texts[0] if self.texts else '?'} {self.texts[1] if len(self.texts) > 1 else ''}"
         kind = self.texts[0] if self.texts else "?"
         action = self.texts[1] if len(self.texts) > 1 else ""
         return f"FAILSAFE {kind}: {action}"

@@ -32,6 +32,7 @@ Kinds (vectors are lists; frames as in offboard/types.py):
   ["hs", t, hover_thrust_norm]                                      Controller.set_hover_seed
   ["tr", t | null, from_state, to_state, reason, t_host]            written when it happens
   ["fs", t | null, kind, action, message, t_host, t_servo | null]   written when it happens
+  ["fi", t | null, fault 'KIND@T[:DUR]', 'start' | 'end', t_host, t_servo]  injected (sim --fault), as it happens
   ["end", {"summary": {...}, "wall_time_s": unix seconds}]         last line of a clean close
 
 Version 1 logs (no t_host in o/tr/fs; tr/fs stamped on the host clock, fs relative to
@@ -143,7 +144,7 @@ def decode_command(r: list) -> Command:
 
 
 # record lengths (items incl. the kind) each kind may have: version 2 first, then version 1
-RECORD_LENS = {"o": (9, 8), "s": (15,), "c": (4,), "r": (4,), "hs": (3,), "tr": (6, 5), "fs": (7, 5),
+RECORD_LENS = {"o": (9, 8), "s": (15,), "c": (4,), "r": (4,), "hs": (3,), "tr": (6, 5), "fs": (7, 5), "fi": (6,),
                "hdr": (2,), "end": (2,)}
 
 

@@ -23,7 +23,7 @@ def series_from_own_log(log) -> FlightSeries:
         f = add.get(kind)
         if f is not None:
             f(payload)
-        elif kind in ("tr", "fs"):
+        elif kind in ("tr", "fs", "fi"):
             s.add_event(kind, payload)
     meta = log.meta or {}
     cfg = log.config or {}
@@ -84,7 +84,19 @@ def _gapped(t: list, ys: list, gap_s: float = 0.25) -> tuple[list, list]:
 
 
 def _events(axes, series: FlightSeries) -> None:
-    for t, kind, _text in series.events:
+    started: dict[str, float] = {}
+    for t, kind, text in series.events:
+        if kind == "fi":  # an injected fault: shaded from its start to its end
+            label = text.split(" ")[1] if " " in text else text
+            if text.endswith(" start"):
+                started[label] = t
+            elif label in started:
+                t_start = started.pop(label)
+                for ax in axes:
+                    ax.axvspan(t_start, t, color="orange", alpha=0.18, lw=0)
+            for ax in axes:
+                ax.axvline(t, color="darkorange", lw=1.0, ls="--")
+            continue
         for ax in axes:
             if kind == "fs":
                 ax.axvline(t, color="red", lw=1.2, alpha=0.8)
@@ -217,7 +229,7 @@ def plot_series(series: FlightSeries | None, out_png: str | Path, title: str = "
     if len(s.events) > 18:
         lines.append(f"... and {len(s.events) - 18} more")
     notes = "".join(f"\n* {textwrap.fill(n, 60, subsequent_indent='  ')}" for n in s.notes)
-    ax_e.text(0.0, 0.84, "events, vehicle time (red lines: failsafes)\n" + ("\n".join(lines) or "none") + notes,
+    ax_e.text(0.0, 0.84, "events, vehicle time (red: failsafes, orange: injected faults)\n" + ("\n".join(lines) or "none") + notes,
               va="top", family="monospace", fontsize=8, transform=ax_e.transAxes)
     fs = [text for _t, k, text in s.events if k == "fs"]
     for t, k, text in s.events:

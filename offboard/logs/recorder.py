@@ -148,7 +148,8 @@ class FlightRecorder:
 
     def event(self, kind: str, t_s: float | None, t_host_s: float, *fields: Any,
               t_servo_s: float | None = None) -> None:
-        """A transition ('tr': from, to, reason) or a failsafe ('fs': kind, action, message),
+        """A transition ('tr': from, to, reason), a failsafe ('fs': kind, action, message) or an
+        injected fault starting or ending ('fi': label 'target-loss@3:1', 'start' | 'end'),
         written and flushed as it happens. t_s: vehicle time of the newest sample (None before
         any); t_host_s: the runner's clock; t_servo_s: s since engagement (failsafes)."""
         self._live_events = True
@@ -157,6 +158,8 @@ class FlightRecorder:
             self._write(fmt.encode_other("tr", t_s, *f[:3], t_host_s), force=True)
         elif kind == "fs":
             self._write(fmt.encode_other("fs", t_s, *f[:3], t_host_s, t_servo_s), force=True)
+        elif kind == "fi":
+            self._write(fmt.encode_other("fi", t_s, *f[:2], t_host_s, t_servo_s), force=True)
         else:
             self._write(fmt.encode_other("bad", "event", str(kind)), force=True)
 

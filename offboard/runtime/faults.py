@@ -109,6 +109,8 @@ class FaultInjector:
         self.pilot_set_mode = pilot_set_mode
         self.pilot_mode = pilot_mode
         self.fired: list[str] = []
+        self.edges: list[tuple[str, bool]] = []  # (label, on) as faults start and end; the runner logs them
+        self._on: set[int] = set()
         self.camera_off = False
         self.takeover_host_s: float | None = None   # when the pilot switched (runner clock)
         if wire is None:
@@ -122,8 +124,11 @@ class FaultInjector:
     def apply(self, rel_s: float, now_s: float) -> None:
         """Set every fault's state for rel_s s after engagement (call only once engaged)."""
         w = self.wire
-        for f in self.specs:
+        for i, f in enumerate(self.specs):
             on = f.active(rel_s)
+            if on != (i in self._on):
+                (self._on.add if on else self._on.discard)(i)
+                self.edges.append((str(f), on))
             if on and f.kind not in self.fired:
                 self.fired.append(f.kind)
                 if f.kind == "pilot-takeover" and self.pilot_set_mode is not None:

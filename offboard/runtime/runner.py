@@ -160,6 +160,8 @@ class FlightRunner:
                 self.estimate_metrics.update(rel, o.pos_ned_m, o.q_wxyz, in_servo)
             if self.faults:
                 self.faults.apply(rel, now_s)
+                if self.faults.edges:
+                    self._log_fault_edges(now_s, rel)
             met = self.metrics
             # complete once under 5 cm for confirm_s, counted from after the last fault ended
             # (a fault shorter than its timeout is ridden through: the servo must still converge)
@@ -196,6 +198,18 @@ class FlightRunner:
             watch = m.p.handback_watch_s if m.handed_back_mode is not None else 0.0
             return now_s - self._done_at >= max(self.linger_s, watch) + extra
         return False
+
+    def _log_fault_edges(self, now_s: float, rel_s: float) -> None:
+        """An injected fault starting or ending, written to the log as it happens ('fi')."""
+        edges, self.faults.edges = self.faults.edges, []
+        if self.recorder is None or not hasattr(self.recorder, "event"):
+            return
+        t_vehicle = self.mission.vehicle_time(now_s)
+        for label, on in edges:
+            try:
+                self.recorder.event("fi", t_vehicle, now_s, label, "start" if on else "end", t_servo_s=rel_s)
+            except Exception:  # noqa: BLE001 - logging must never stop the loop
+                pass
 
     _stop_requested_at: float | None = None
     _reacquires_logged = 0
