@@ -16,7 +16,9 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from sitl.autopilot import AutopilotBase
 from sitl.ground_truth import GroundTruth
 from sitl.params import Param, ParamCodec
-from sitl.position_control import q_from_b3_yaw, yaw_of
+from sitl.position_control import ARDUPILOT_CASCADE, q_from_b3_yaw, yaw_of
+from sitl.position_target import (FRAME_BODY_NED, FRAME_BODY_OFFSET_NED, FRAME_LOCAL_NED,
+                                  FRAME_LOCAL_OFFSET_NED)
 from sitl.protocol import (MAV_PARAM_TYPE_INT8, MAV_PARAM_TYPE_INT16, MAV_PARAM_TYPE_INT32,
                            MAV_PARAM_TYPE_REAL32, MAV_RESULT_ACCEPTED, MAV_RESULT_FAILED, SEV_CRITICAL,
                            SEV_INFO, SEV_WARNING, TM_ATTITUDE_IGNORE, TM_RATES, TM_THROTTLE_IGNORE,
@@ -67,6 +69,9 @@ class ArduPilotAutopilot(AutopilotBase):
                     | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST)
     SW_VERSION = (4 << 24) | (7 << 16) | (0 << 8) | 0
     STREAMS = AutopilotBase.STREAMS | {"SIM_STATE", "RAW_IMU", "SCALED_IMU", "EKF_STATUS_REPORT"}
+    CASCADE = ARDUPILOT_CASCADE
+    TARGET_PER_AXIS_MASK = False    # all three position (velocity) bits ignore it, or none do
+    TARGET_FRAMES = frozenset({FRAME_LOCAL_NED, FRAME_LOCAL_OFFSET_NED, FRAME_BODY_NED, FRAME_BODY_OFFSET_NED})
     BUMPLESS_Z = True               # AC_PosControl::init_z_controller keeps the throttle
     BOOT_POSITION_DELAY_S = 40.0    # EKF3 uses GPS ~40 s after SITL boot (AUTOPILOTS.md)
     # Mode::requires_GPS() in ArduCopter: these refuse to start (or arm) without a position
@@ -239,6 +244,16 @@ class ArduPilotAutopilot(AutopilotBase):
         if self.armed:
             self._apply_att(0.0)
 
+    def accept_position_target(self, target: Any) -> None:
+        """GUIDED only (elsewhere silently ignored, like attitude targets)."""
+        if self.mode != "GUIDED":
+            return
+        self.target = target
+        self.target_t = self.t_s
+        if self._guided_kind != "target":
+            self.pos.reset(keep_z=True)
+        self._guided_kind = "target"
+
     def _apply_att(self, dt: float) -> None:
         v = self.v
         thr_direct = int(self.p("GUID_OPTIONS")) & 8
@@ -285,6 +300,19 @@ class ArduPilotAutopilot(AutopilotBase):
                 self.event("guided timeout: level, hold height")
             else:
                 self._apply_att(dt)
+        if self._guided_kind == "target":
+            t = self.target
+            if t is not None and t.velocity_only and self.t_s - self.target_t > self.p("GUID_TIMEOUT"):
+                # ModeGuided: no velocity command for GUID_TIMEOUT -> stop (hold where it is)
+                self._guided_kind = "pos"
+                self.hold_sp = (x[0], x[1], x[2])
+                self.yaw_sp = yaw_of(v.body.q_wxyz)
+                self.event("guided velocity timeout: stop")
+            elif v.landed and (t is None or t.pos_ned_m[2] is None or t.pos_ned_m[2] > x[2] - 0.1) \
+                    and (t is None or t.vel_ned_m_s[2] is None or t.vel_ned_m_s[2] >= 0.0):
+                self.idle_on_ground()
+            else:
+                self.fly_target(dt)
         if self._guided_kind == "level":
             self.pos.run(dt, (x[0], x[1], self._climb_d), self.yaw_sp, hold_xy=False)
         elif self._guided_kind == "takeoff":
@@ -342,8 +370,8 @@ class ArduPilotAutopilot(AutopilotBase):
             if mode in ("LAND", "RTL", "SMART_RTL") and self.took_off and t - self.landed_since > 1.0:
                 self.disarm("landed", SEV_INFO)
             elif self.p("DISARM_DELAY") > 0 and t - self.landed_since >= self.p("DISARM_DELAY") \
-                    and not (self._guided_kind in ("takeoff", "att") and mode.startswith("GUIDED")
-                             and t - self.last_sp_t < 0.5):
+                    and not (self._guided_kind in ("takeoff", "att", "target") and mode.startswith("GUIDED")
+                             and t - max(self.last_sp_t, self.target_t) < 0.5):
                 self.disarm("auto disarm", SEV_INFO)
         else:
             self.landed_since = 0.0

@@ -21,9 +21,11 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sitl.options import SimOptions
 from sitl.params import ParamCodec, ParamTable
-from sitl.position_control import PositionController, yaw_of
+from sitl.position_control import PX4_CASCADE, CascadeGains, PositionController, yaw_of
+from sitl.position_target import FRAME_LOCAL_NED, PositionTarget, parse_target
 from sitl.protocol import (LANDED_IN_AIR, LANDED_LANDING, LANDED_ON_GROUND, LANDED_TAKEOFF,
-                           MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_UNSUPPORTED, SEV_INFO,
+                           MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_UNSUPPORTED, SEV_CRITICAL,
+                           SEV_INFO,
                            finite)
 from sitl.readiness import Readiness
 from sitl.return_land import ReturnAndLand
@@ -57,6 +59,12 @@ class AutopilotBase:
     BOOT_POSITION_DELAY_S = 0.0         # sim seconds from boot to a position estimate
     DEFAULT_RC_RATES_US: dict[str, int] = {}   # streams added to the defaults when RC is present
     BUMPLESS_Z = False                  # keep the vertical integrator across mode changes
+    # SET_POSITION_TARGET_LOCAL_NED rules (sitl.position_target) and the cascade that flies it
+    CASCADE: CascadeGains = PX4_CASCADE
+    TARGET_PER_AXIS_MASK = True
+    TARGET_FRAMES: frozenset[int] = frozenset({FRAME_LOCAL_NED})
+    TARGET_BODY_POSITIONS = True
+    TARGET_FRAME_REFUSAL: str | None = None   # STATUSTEXT for an unsupported frame ({} = frame)
 
     def __init__(self, vehicle: Vehicle, rng: Any, system_id: int = 1, params: dict | None = None,
                  options: SimOptions | None = None):
@@ -88,6 +96,8 @@ class AutopilotBase:
         self.took_off = False
         self.landed_state = LANDED_ON_GROUND
         self.wander = [0.0, 0.0, 0.0]
+        self.target: PositionTarget | None = None   # last accepted position/velocity target
+        self.target_t = -1e9                        # when it arrived (sim s)
 
     # --- hooks for flavours -------------------------------------------------------------
     def boot_mode(self) -> str:
@@ -126,6 +136,10 @@ class AutopilotBase:
         raise NotImplementedError
 
     def handle_attitude_target(self, msg: Any) -> None:
+        raise NotImplementedError
+
+    def accept_position_target(self, target: PositionTarget) -> None:
+        """The flavour's rules once a SET_POSITION_TARGET_LOCAL_NED parsed (modes, signal)."""
         raise NotImplementedError
 
     def fly(self, dt: float) -> str:
@@ -208,6 +222,30 @@ class AutopilotBase:
     def idle_on_ground(self) -> None:
         """Motors at idle where the vehicle rests."""
         self.v.set_attitude(self.v.body.q_wxyz, 0.0)
+
+    # --- position / velocity targets ---------------------------------------------------------
+    def handle_position_target(self, msg: Any) -> None:
+        """SET_POSITION_TARGET_LOCAL_NED: parse with the flavour's rules, then its hook."""
+        x = self.v.body.x
+        t = parse_target(msg, self.TARGET_PER_AXIS_MASK, self.TARGET_FRAMES, (x[0], x[1], x[2]),
+                         yaw_of(self.v.body.q_wxyz), self.TARGET_BODY_POSITIONS)
+        if t is None:
+            self.rejected += 1
+            if self.TARGET_FRAME_REFUSAL and msg.coordinate_frame not in self.TARGET_FRAMES:
+                self.statustext(SEV_CRITICAL, self.TARGET_FRAME_REFUSAL.format(msg.coordinate_frame))
+            return
+        self.accept_position_target(t)
+
+    def fly_target(self, dt: float) -> None:
+        """One tick of the cascade on the last target (heading held, set or turned at a rate)."""
+        t = self.target
+        if t is None:
+            return
+        if t.yaw_rad is not None:
+            self.yaw_sp = t.yaw_rad
+        elif t.yaw_rate_rad_s is not None:
+            self.yaw_sp = math.remainder(self.yaw_sp + t.yaw_rate_rad_s * dt, 2.0 * math.pi)
+        self.pos.track(dt, t.pos_ned_m, t.vel_ned_m_s, self.yaw_sp, self.CASCADE)
 
     # --- commands (COMMAND_LONG / COMMAND_INT, SET_MODE) -------------------------------------------
     def handle_command(self, command: int, p: list[float], msg: Any) -> None:

@@ -142,6 +142,8 @@ class MavEndpoint:
             return
         if mtype == "SET_ATTITUDE_TARGET":
             ap.handle_attitude_target(m)
+        elif mtype == "SET_POSITION_TARGET_LOCAL_NED":
+            ap.handle_position_target(m)
         elif mtype == "COMMAND_LONG":
             p = [m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7]
             self.command(m.command, p, m)

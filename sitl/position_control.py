@@ -7,6 +7,7 @@ Frames: NED world, FRD body; m, m/s, m/s^2, rad. Runs at the autopilot tick (100
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Callable
 
 from offboard.frames import quat_to_euler, rot_to_quat
@@ -31,6 +32,40 @@ def q_from_b3_yaw(b3: tuple[float, float, float], yaw: float) -> tuple[float, fl
     return rot_to_quat((b1[0], b2[0], b3[0], b1[1], b2[1], b3[1], b1[2], b2[2], b3[2]))
 
 
+@dataclass(frozen=True, slots=True)
+class CascadeGains:
+    """Gains and limits of an autopilot's position -> velocity cascade (SI units).
+
+    kp_*: velocity (m/s) per m of position error; kv_*: acceleration (m/s^2) per m/s of velocity
+    error; ki_*: its integral (m/s^2 per m); kd_xy: m/s^2 per m/s^2 of measured acceleration
+    (derivative on the measurement, as PX4's MPC_XY_VEL_D_ACC and ArduPilot's PSC_VELXY_D act);
+    tilt_max_rad: thrust-vector tilt limit; vmax_*: velocity-setpoint limits (m/s).
+    """
+
+    kp_xy: float
+    kp_z: float
+    kv_xy: float
+    ki_xy: float
+    kd_xy: float
+    kv_z: float
+    ki_z: float
+    tilt_max_rad: float
+    vmax_xy: float
+    vmax_up: float
+    vmax_dn: float
+
+
+# PX4 mc_pos_control defaults: MPC_XY_P 0.95, MPC_Z_P 1.0, MPC_XY_VEL_P_ACC 1.8,
+# MPC_XY_VEL_I_ACC 0.4, MPC_XY_VEL_D_ACC 0.2, MPC_Z_VEL_P_ACC 4, MPC_Z_VEL_I_ACC 2,
+# MPC_TILTMAX_AIR 45 deg, MPC_XY_VEL_MAX 12, MPC_Z_VEL_MAX_UP 3, MPC_Z_VEL_MAX_DN 1.5
+PX4_CASCADE = CascadeGains(0.95, 1.0, 1.8, 0.4, 0.2, 4.0, 2.0, math.radians(45.0), 12.0, 3.0, 1.5)
+# ArduCopter AC_PosControl defaults: PSC_POSXY_P 1, PSC_VELXY_P 2, PSC_VELXY_I 1, PSC_VELXY_D 0.5,
+# PSC_POSZ_P 1, PSC_VELZ_P 5 (its PSC_ACCZ_P 0.5 / I 1 throttle loop folded into the vertical
+# integrator), ANGLE_MAX 30 deg, WPNAV_SPEED 10, WPNAV_SPEED_UP 2.5, WPNAV_SPEED_DN 1.5 m/s
+ARDUPILOT_CASCADE = CascadeGains(1.0, 1.0, 2.0, 1.0, 0.5, 5.0, 1.0, math.radians(30.0), 10.0, 2.5, 1.5)
+ACC_FILTER_HZ = 5.0     # low-pass on the measured acceleration feeding the D term (PSC_VELXY_FLTD)
+
+
 class PositionController:
     """The autopilot's own cascade: position P -> velocity PI -> acceleration -> tilt + collective.
 
@@ -47,11 +82,15 @@ class PositionController:
         self.vmax_xy, self.vmax_up, self.vmax_dn = 5.0, 3.0, 1.5
         self.i_xy = [0.0, 0.0]
         self.i_z = 0.0
+        self._vel_prev: tuple[float, float] | None = None
+        self._acc_f = [0.0, 0.0]
 
     def reset(self, keep_z: bool = False) -> None:
         """Zero the integrators; keep_z keeps the vertical one (a bumpless hand-over of the
         collective, as ArduPilot's init_z_controller does on a mode change)."""
         self.i_xy = [0.0, 0.0]
+        self._vel_prev = None
+        self._acc_f = [0.0, 0.0]
         if not keep_z:
             self.i_z = 0.0
 
@@ -107,3 +146,52 @@ class PositionController:
         up = self._collective(dt, vz_sp, x[5])
         cos_tilt = 1.0 - 2.0 * (x[7] * x[7] + x[8] * x[8])
         return self._thrust_norm(up, cos_tilt)
+
+    def track(self, dt: float, pos_sp: tuple[float | None, float | None, float | None],
+              vel_ff: tuple[float | None, float | None, float | None], yaw_sp: float,
+              g: CascadeGains) -> None:
+        """External position / velocity setpoints (SET_POSITION_TARGET_LOCAL_NED), PX4's
+        PositionControl structure: per axis v_sp = kp (p_sp - p) + v_ff (either term may be
+        absent; both absent: v_sp = 0), limited to g.vmax_*; velocity PID -> acceleration;
+        thrust vector tilted at most g.tilt_max_rad. NED, m, m/s, rad."""
+        x = self.v.body.x
+        pos, vel = (x[0], x[1], x[2]), (x[3], x[4], x[5])
+        vs = [0.0, 0.0, 0.0]
+        for i in range(3):
+            k = g.kp_xy if i < 2 else g.kp_z
+            if pos_sp[i] is not None:
+                vs[i] += k * (pos_sp[i] - pos[i])
+            if vel_ff[i] is not None:
+                vs[i] += vel_ff[i]
+        s = math.hypot(vs[0], vs[1])
+        if s > g.vmax_xy:
+            vs[0], vs[1] = vs[0] * g.vmax_xy / s, vs[1] * g.vmax_xy / s
+        vs[2] = max(-g.vmax_up, min(g.vmax_dn, vs[2]))
+        # vertical: velocity PI -> upward specific force (the shared vertical integrator)
+        e_z = vs[2] - vel[2]
+        self.i_z = max(-6.0, min(6.0, self.i_z + g.ki_z * e_z * dt))
+        grav = self.v.p.body.gravity_m_s2
+        up = max(0.5, min(2.0 * grav, grav - (g.kv_z * e_z + self.i_z)))
+        # measured horizontal acceleration, low-passed, for the derivative term
+        if self._vel_prev is None or dt <= 0.0:
+            acc = (0.0, 0.0)
+        else:
+            acc = ((vel[0] - self._vel_prev[0]) / dt, (vel[1] - self._vel_prev[1]) / dt)
+        self._vel_prev = (vel[0], vel[1])
+        a_f = 1.0 - math.exp(-2.0 * math.pi * ACC_FILTER_HZ * dt) if dt > 0.0 else 0.0
+        self._acc_f[0] += a_f * (acc[0] - self._acc_f[0])
+        self._acc_f[1] += a_f * (acc[1] - self._acc_f[1])
+        en, ee = vs[0] - vel[0], vs[1] - vel[1]
+        lim = up * math.tan(g.tilt_max_rad)
+        an = g.kv_xy * en + self.i_xy[0] - g.kd_xy * self._acc_f[0]
+        ae = g.kv_xy * ee + self.i_xy[1] - g.kd_xy * self._acc_f[1]
+        a = math.hypot(an, ae)
+        if a > lim:
+            an, ae = an * lim / a, ae * lim / a
+        else:
+            # integrate only while not saturated (anti-windup, as PX4 does)
+            self.i_xy[0] = max(-lim, min(lim, self.i_xy[0] + g.ki_xy * en * dt))
+            self.i_xy[1] = max(-lim, min(lim, self.i_xy[1] + g.ki_xy * ee * dt))
+        n = math.sqrt(an * an + ae * ae + up * up)
+        b3 = (-an / n, -ae / n, up / n)
+        self.v.set_attitude(q_from_b3_yaw(b3, yaw_sp), self._thrust_norm(n, 1.0))

@@ -88,7 +88,12 @@ class Px4Autopilot(AutopilotBase):
     # COM_OBL_RC_ACT: offboard-loss action when RC is present (src/modules/commander)
     OBL_RC_ACTION = {0: "POSCTL", 1: "ALTCTL", 2: "MANUAL", 3: "AUTO.RTL", 4: "AUTO.LAND", 5: "AUTO.LOITER"}
 
+    # mavlink_receiver: LOCAL_NED, or BODY_NED velocities rotated by the heading
+    TARGET_FRAMES = frozenset({1, 8})
+    TARGET_BODY_POSITIONS = False
+    TARGET_FRAME_REFUSAL = "SET_POSITION_TARGET_LOCAL_NED coordinate frame {} unsupported"
     _last_thrust = 0.0
+    _of_kind = "att"                 # what the newest offboard setpoint was: att | target
 
     def boot_mode(self) -> str:
         return "AUTO.LOITER"
@@ -222,6 +227,7 @@ class Px4Autopilot(AutopilotBase):
         if t - self.last_sp_t > 0.5:
             self.stream_start_t = t
         self.last_sp_t = t
+        self._of_kind = "att"
         thrust = self._last_thrust if m & TM_THROTTLE_IGNORE else min(1.0, max(0.0, msg.thrust))
         self._last_thrust = thrust
         if self.mode != "OFFBOARD" or not self.armed:
@@ -231,6 +237,17 @@ class Px4Autopilot(AutopilotBase):
             self.v.set_rates(r, thrust)
         else:
             self.v.set_attitude(q, thrust, r)
+
+    def accept_position_target(self, target: Any) -> None:
+        """Position / velocity setpoints feed the same offboard signal as attitude ones; in
+        OFFBOARD the newest setpoint's kind decides what flies (offboard_control_mode)."""
+        t = self.t_s
+        if t - self.last_sp_t > 0.5:
+            self.stream_start_t = t
+        self.last_sp_t = t
+        self.target = target
+        self.target_t = t
+        self._of_kind = "target"
 
     def on_mode_entered(self, mode: str) -> None:
         if mode == "AUTO.RTL":
@@ -264,7 +281,9 @@ class Px4Autopilot(AutopilotBase):
                 self.set_mode("AUTO.RTL", "failsafe: offboard signal lost")
                 self.statustext(SEV_CRITICAL, "Failsafe activated: Autopilot disengaged, switching to RTL")
         mode = self.mode
-        if mode == "AUTO.TAKEOFF":
+        if mode == "OFFBOARD" and self._of_kind == "target":
+            self.fly_target(dt)
+        elif mode == "AUTO.TAKEOFF":
             vz = -self.p("MPC_TKO_SPEED") if x[2] > self.hold_sp[2] + 0.3 else None
             self.pos.run(dt, self.hold_sp, self.yaw_sp, vz_sp=vz)
             if abs(x[2] - self.hold_sp[2]) < 0.15:
