@@ -245,7 +245,7 @@ class AutopilotBase:
             self.yaw_sp = t.yaw_rad
         elif t.yaw_rate_rad_s is not None:
             self.yaw_sp = math.remainder(self.yaw_sp + t.yaw_rate_rad_s * dt, 2.0 * math.pi)
-        self.pos.track(dt, t.pos_ned_m, t.vel_ned_m_s, self.yaw_sp, self.CASCADE)
+        self.pos.track(dt, t.pos_ned_m, t.vel_ned_m_s, self.yaw_sp, self.CASCADE, self.wander)
 
     # --- commands (COMMAND_LONG / COMMAND_INT, SET_MODE) -------------------------------------------
     def handle_command(self, command: int, p: list[float], msg: Any) -> None:

@@ -149,13 +149,17 @@ class PositionController:
 
     def track(self, dt: float, pos_sp: tuple[float | None, float | None, float | None],
               vel_ff: tuple[float | None, float | None, float | None], yaw_sp: float,
-              g: CascadeGains) -> None:
+              g: CascadeGains, est_error_ned_m: tuple[float, float, float] | list[float] = (0.0, 0.0, 0.0)) -> None:
         """External position / velocity setpoints (SET_POSITION_TARGET_LOCAL_NED), PX4's
         PositionControl structure: per axis v_sp = kp (p_sp - p) + v_ff (either term may be
         absent; both absent: v_sp = 0), limited to g.vmax_*; velocity PID -> acceleration;
-        thrust vector tilted at most g.tilt_max_rad. NED, m, m/s, rad."""
+        thrust vector tilted at most g.tilt_max_rad. NED, m, m/s, rad.
+        p is the autopilot's estimate (truth + est_error_ned_m, what its telemetry reports):
+        external setpoints are in the estimate's frame, so the vehicle settles where its
+        estimate equals the setpoint, as a real one does."""
         x = self.v.body.x
-        pos, vel = (x[0], x[1], x[2]), (x[3], x[4], x[5])
+        pos = (x[0] + est_error_ned_m[0], x[1] + est_error_ned_m[1], x[2] + est_error_ned_m[2])
+        vel = (x[3], x[4], x[5])
         vs = [0.0, 0.0, 0.0]
         for i in range(3):
             k = g.kp_xy if i < 2 else g.kp_z

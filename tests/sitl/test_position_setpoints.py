@@ -37,6 +37,12 @@ def stream(c, secs, hz=20.0, **kw):
     return tilt, speed
 
 
+def estimate(sim):
+    """Where the autopilot believes it is (truth + its estimate error): what it servos."""
+    p, w = sim.truth.pos_ned_m, sim.ap.wander
+    return (p[0] + w[0], p[1] + w[1], p[2] + w[2])
+
+
 def px4_offboard(**kw):
     sim, c = px4_airborne(**kw)
     p = sim.truth.pos_ned_m
@@ -56,10 +62,10 @@ def test_gains_are_the_autopilots_defaults():
 
 
 def test_px4_position_target_is_reached_within_the_tilt_limit():
-    sim, c = px4_offboard()
+    sim, c = px4_offboard(pos_wander_std_m=(0.0, 0.0))
     goal = (3.0, -2.0, -4.0)
     tilt, _ = stream(c, 10.0, mask=POS_ONLY, pos=goal)
-    assert math.dist(sim.truth.pos_ned_m, goal) < 0.1
+    assert math.dist(estimate(sim), goal) < 0.1
     assert tilt <= 45.0 + 3.0
     assert sim.mode_name == "OFFBOARD"
 
@@ -88,7 +94,7 @@ def test_type_mask_per_axis_on_px4_all_or_none_on_ardupilot():
     """Only the x-position bit set: PX4 leaves x to the velocity field (0 here: stops along x),
     ArduPilot still uses all three positions."""
     mask = 0b0000_1111_1100_0001     # x ignored; y, z, vx, vy, vz used (accel, yaw rate ignored)
-    sim, c = px4_offboard()
+    sim, c = px4_offboard(pos_wander_std_m=(0.0, 0.0))
     x0 = sim.truth.pos_ned_m[0]
     stream(c, 8.0, mask=mask, pos=(5.0, 1.0, -3.0))
     p = sim.truth.pos_ned_m
@@ -156,3 +162,16 @@ def test_ardupilot_ignores_targets_outside_guided():
     stream(c, 3.0, mask=POS_ONLY, pos=(p0[0] + 3.0, p0[1], p0[2]))
     assert math.dist(sim.truth.pos_ned_m, p0) < 0.2
     assert sim.ap.target is None
+
+
+def test_targets_are_flown_in_the_estimates_frame():
+    """The vehicle settles where its estimate (what telemetry reports) is on the setpoint, so
+    its truth is off by the estimate's error, as on a real autopilot."""
+    sim, c = px4_offboard(seed=0)
+    goal = (1.0, 1.0, -3.0)
+    stream(c, 10.0, mask=POS_ONLY, pos=goal)
+    w = sim.ap.wander
+    assert math.hypot(w[0], w[1]) > 0.4                        # seed 0 has a large error now
+    # the cascade lags the moving estimate a little (its error drifts at ~0.2 m/s)
+    assert math.dist(estimate(sim), goal) < 0.25
+    assert math.dist(sim.truth.pos_ned_m, goal) > 0.4
