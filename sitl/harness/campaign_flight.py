@@ -28,7 +28,7 @@ from sitl.server import SimVehicle
 
 SERVO_S = 14.0           # servo time per flight (s): the default scenario settles in < 8 s
 SUCCESS_TOL_M = 0.10     # success: true final error below this, no crash, still engaged
-OFFBOARD_MODES = ("OFFBOARD", "GUIDED")
+OFFBOARD_MODES = ("OFFBOARD", "GUIDED", "GUIDED_NOGPS")
 G_MS2 = 9.80665
 
 
@@ -91,13 +91,15 @@ class Flight:
         self.cfg = cfg or load_config(None, autopilot=scn.autopilot)
         c = self.cfg
         over = dict(wind_ned_m_s=scn.wind_ned_m_s, gust_std_m_s=scn.gust_std_m_s)
-        params = {"MIS_TAKEOFF_ALT": scn.start_height_m} if scn.autopilot == "px4" else None
+        # what the product's prepare_offboard sets: ArduPilot thrust as throttle (GUID_OPTIONS bit 3)
+        params = {"MIS_TAKEOFF_ALT": scn.start_height_m} if scn.autopilot == "px4" else {"GUID_OPTIONS": 8}
         self.sim = SimVehicle(scn.autopilot, seed=scn.seed, start_pos_ned_m=(scn.start_n_m, scn.start_e_m, 0.0),
                               params=params, boot_position_delay_s=0.0, **over)
         self.sim.vehicle.body.set_state(q_wxyz=euler_to_quat(0.0, 0.0, math.radians(scn.yaw_deg)))
         self.enc = mav.MAVLink(None, 255, 190)
         self.tel = _Telemetry()
         self.wire = _Wire(scn)
+        self.poses: deque = deque()
         self.camera = PerturbedCamera(c.target.points_m, c.camera.fov_deg, scn)
         self.goal_ned = tuple(c.desired.position_m)     # true goal: pad centre (origin) + desired
         model = [tuple(v * scn.marker_scale for v in p) for p in c.target.points_m]
@@ -124,12 +126,21 @@ class Flight:
         return self.sim.t_s
 
     def observation(self) -> Observation | None:
+        """The newest telemetry with the camera's bearings of the true pose at the same delay
+        (the scenario's latency is the whole sensing chain's: image and telemetry arrive
+        together, as a synchronised companion computer pairs them)."""
         tel = self.tel
         if tel.q is None or tel.vel is None:
             return None
+        poses = self.poses
         tr = self.sim.truth
-        return Observation(tel.t_att, tel.q, tel.rates, tel.vel, self.camera.observe(tr.pos_ned_m, tr.q_wxyz),
-                           tel.pos, tel.acc, self.sim.t_s)
+        poses.append((self.sim.t_s, tr.pos_ned_m, tr.q_wxyz))
+        t_img = self.sim.t_s - self.scn.latency_s
+        while len(poses) > 1 and poses[1][0] <= t_img + 1e-9:
+            poses.popleft()
+        _, p, q = poses[0]
+        return Observation(tel.t_att, tel.q, tel.rates, tel.vel, self.camera.observe(p, q), tel.pos, tel.acc,
+                           self.sim.t_s)
 
     # --- phases --------------------------------------------------------------------------
     def takeoff(self) -> bool:
@@ -159,6 +170,8 @@ class Flight:
             self.send(self.law.hold(self.observation(), int(self.sim.t_s * 1000)))
         if self.scn.autopilot == "px4":
             self.cmd(mav.MAV_CMD_DO_SET_MODE, 1, 6)
+        elif self.name == "backstepping":
+            self.cmd(mav.MAV_CMD_DO_SET_MODE, 1, 20)   # attitude targets: GUIDED_NOGPS, as the product
         self.run(dt)
         return self.sim.mode_name in OFFBOARD_MODES
 
@@ -187,6 +200,8 @@ class Flight:
                 why = "stale"
             elif obs.bearings_frd is None:
                 why = "target"
+            if why is None and why_prev is not None:
+                self.law.reset(obs)          # re-engage after a hold, as at engagement
             msg = self.law.step(obs) if why is None else None
             if msg is None:
                 why = why or "target"

@@ -22,11 +22,12 @@ from offboard.baselines.setpoints import PositionSetpoint, VelocitySetpoint, pos
 from offboard.config import Config
 from offboard.control.controller import Controller
 from offboard.control.features import desired_bearings_ned
-from offboard.frames import quat_to_rot
+from offboard.frames import euler_to_quat, quat_to_euler, quat_to_rot
 from offboard.types import Observation, Vec3
 from offboard.vision.pnp import pad_pose
 
-TYPE_MASK_RATES = 128
+TYPE_MASK_RATES = 128        # body rates + thrust, attitude ignored
+TYPE_MASK_ATTITUDE = 7       # attitude + thrust, body rates ignored
 
 
 def position_target_msg(t_ms: int, sp: VelocitySetpoint | PositionSetpoint) -> Any:
@@ -81,8 +82,13 @@ class BacksteppingLaw(Law):
         return self._msg(cmd, int(obs.t_s * 1000))
 
     def hold(self, obs: Observation | None, t_ms: int) -> Any:
-        cmd, _ = self.ctl.hold_command(obs, "hold")
-        return self._msg(cmd, t_ms)
+        """Level ATTITUDE (quaternion, rates ignored) at the last heading and the estimated
+        hover thrust: the autopilot levels itself, so the hold needs no fresh telemetry
+        (rate commands computed from a stale attitude would keep turning the vehicle)."""
+        yaw = quat_to_euler(obs.q_wxyz)[2] if obs is not None else 0.0
+        q = euler_to_quat(0.0, 0.0, yaw)
+        th = min(max(self.ctl.estimator.hover_norm, 0.1), 0.9)
+        return mav.MAVLink_set_attitude_target_message(t_ms, 1, 1, TYPE_MASK_ATTITUDE, list(q), 0.0, 0.0, 0.0, th)
 
 
 class IbvsLaw(Law):

@@ -1,0 +1,80 @@
+"""`offboard campaign`: the Monte-Carlo side-by-side of the backstepping law, kinematic IBVS and
+PBVS on the in-process SITL (sitl.harness.campaign). Writes campaign.md (tables), campaign.png
+(success rate and settle time vs each perturbation) and, with --json, every flight's row.
+
+    offboard campaign [--config F] [--runs N] [--workers K] [--json PATH] [--dask tcp://HOST:PORT]
+                      [--seed S] [--autopilot px4|ardupilot|both] [--servo S] [--out DIR]
+Same seed -> the same rows whatever --workers or --dask.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+HELP = "Monte-Carlo side by side: backstepping vs kinematic IBVS vs PBVS on the in-process SITL"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", metavar="F", help="TOML config applied over the autopilot's preset")
+    p.add_argument("--runs", type=int, default=200, help="scenarios, each flown by every controller (default 200)")
+    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="local processes (default: the CPU count)")
+    p.add_argument("--dask", metavar="ADDRESS", help="run on this dask.distributed scheduler (tcp://host:port) instead")
+    p.add_argument("--json", metavar="PATH", help="write every flight's row as JSON ('-': stdout)")
+    p.add_argument("--seed", type=int, default=0, help="the campaign's draw (default 0)")
+    p.add_argument("--autopilot", choices=("px4", "ardupilot", "both"), default="px4")
+    p.add_argument("--controllers", default="backstepping,ibvs,pbvs", help="comma-separated subset")
+    p.add_argument("--servo", type=float, default=14.0, metavar="S", help="servo time per flight (s, default 14)")
+    p.add_argument("--out", default="campaign-report", metavar="DIR", help="where campaign.md / campaign.png go")
+
+
+def run(args: argparse.Namespace) -> int:
+    from offboard.config import load_config
+    from offboard.errors import ConfigError
+    from sitl.harness.campaign import CampaignSettings, run_dask, run_local
+    from sitl.harness.campaign_report import markdown, plot
+    from sitl.harness.campaign_scenario import CONTROLLERS
+
+    ctrls = tuple(c.strip() for c in args.controllers.split(",") if c.strip())
+    bad = [c for c in ctrls if c not in CONTROLLERS]
+    if bad or not ctrls:
+        raise ConfigError(f"--controllers: unknown {bad or 'empty'}; choose from {', '.join(CONTROLLERS)}")
+    if args.runs < 1 or args.workers < 1 or not args.servo > 0:
+        raise ConfigError("--runs and --workers must be >= 1 and --servo > 0")
+    aps = ("px4", "ardupilot") if args.autopilot == "both" else (args.autopilot,)
+    for ap in aps:
+        load_config(args.config, autopilot=ap)          # a bad config fails here (exit 2), not in a worker
+    st = CampaignSettings(args.runs, args.seed, aps, ctrls, args.servo, args.config)
+    t0 = time.perf_counter()
+    if args.dask:
+        try:
+            rows = run_dask(st, args.dask)
+        except ImportError as exc:
+            raise ConfigError(str(exc)) from exc
+    else:
+        rows = run_local(st, args.workers)
+    wall = time.perf_counter() - t0
+    os.makedirs(args.out, exist_ok=True)
+    title = (f"Campaign: {args.runs} scenarios x {len(ctrls)} controllers, seed {args.seed}, "
+             f"{'/'.join(aps)}, {args.servo:g} s servo")
+    md = markdown(rows, ctrls, title)
+    md += f"\n`offboard campaign --runs {args.runs} --seed {args.seed} --autopilot {args.autopilot}` " \
+          f"took {wall:.0f} s of wall time ({'dask' if args.dask else f'{args.workers} workers'}).\n"
+    with open(os.path.join(args.out, "campaign.md"), "w") as f:
+        f.write(md)
+    plot(rows, os.path.join(args.out, "campaign.png"), ctrls)
+    if args.json:
+        text = json.dumps({"settings": vars(st) | {"autopilots": list(aps), "controllers": list(ctrls)},
+                           "wall_s": round(wall, 1), "rows": rows}, indent=1)
+        if args.json == "-":
+            print(text)
+        else:
+            with open(args.json, "w") as f:
+                f.write(text)
+    out = sys.stderr if args.json == "-" else sys.stdout
+    print(md, file=out)
+    print(f"campaign: wrote {args.out}/campaign.md and campaign.png", file=out)
+    return 0
