@@ -22,9 +22,9 @@ TM_IGNORE_YAW = 1024
 TM_IGNORE_YAW_RATE = 2048
 # velocity + yaw rate (position, acceleration, yaw ignored) = 1479
 MASK_VELOCITY_YAW_RATE = TM_IGNORE_POS | TM_IGNORE_ACC | TM_IGNORE_YAW
-# position + yaw (velocity, acceleration, yaw rate ignored) = 3064
+# position + yaw (velocity, acceleration, yaw rate ignored) = 2552
 MASK_POSITION_YAW = TM_IGNORE_VEL | TM_IGNORE_ACC | TM_IGNORE_YAW_RATE
-# position only, heading held (yaw and yaw rate ignored) = 4088
+# position only, heading held (yaw and yaw rate ignored) = 3576
 MASK_POSITION = TM_IGNORE_VEL | TM_IGNORE_ACC | TM_IGNORE_YAW | TM_IGNORE_YAW_RATE
 
 

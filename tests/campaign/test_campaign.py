@@ -1,0 +1,123 @@
+"""The campaign on the in-process SITL: every law converges on the default scenario with a
+perfect camera; scenarios are a function of (seed, index) only; the same rows whatever the
+worker count or a Dask cluster; the report and the command."""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+
+import pytest
+
+from sitl.harness.campaign import CampaignSettings, fly_index, print_progress, run_dask, run_local
+from sitl.harness.campaign_flight import SUCCESS_TOL_M, fly
+from sitl.harness.campaign_report import by_perturbation, markdown, pct, summarise, wins
+from sitl.harness.campaign_scenario import CONTROLLERS, PERTURBATIONS, nominal, sample
+
+SHORT = CampaignSettings(runs=2, seed=5, servo_s=3.0)
+
+
+@pytest.mark.lockstep
+@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
+@pytest.mark.parametrize("controller", CONTROLLERS)
+def test_every_law_converges_on_the_default_scenario(autopilot, controller):
+    """Perfect camera, exact marker: a baseline failing here would be a broken baseline."""
+    r = fly(nominal(autopilot=autopilot), controller)
+    assert r["engaged"] and not r["crashed"]
+    assert r["success"], r
+    assert r["final_error_m"] < SUCCESS_TOL_M / 2 and r["settle_s"] < 10.0
+    assert r["holds_target"] == 0 and r["holds_stale"] == 0 and r["autopilot_failsafes"] == 0
+
+
+@pytest.mark.unit
+def test_scenarios_depend_only_on_seed_and_index():
+    a = [sample(3, i) for i in range(6)]
+    b = [sample(3, i) for i in reversed(range(6))][::-1]
+    assert a == b
+    assert sample(3, 1) != sample(4, 1)
+    assert {s.goal for s in a} == {"taught", "metric"}
+    d = a[0].to_dict()
+    assert all(k in d for k in PERTURBATIONS)
+    both = [sample(0, i, ("px4", "ardupilot")).autopilot for i in range(4)]
+    assert both == ["px4", "ardupilot", "px4", "ardupilot"]
+
+
+@pytest.mark.lockstep
+def test_same_rows_whatever_the_worker_count():
+    one = run_local(SHORT, workers=1, progress=None)
+    two = run_local(SHORT, workers=2, progress=None)
+    assert len(one) == SHORT.runs * len(CONTROLLERS)
+    assert json.dumps(one, sort_keys=True) == json.dumps(two, sort_keys=True)
+    assert [r["controller"] for r in one[:3]] == list(CONTROLLERS)
+
+
+@pytest.mark.realtime
+def test_dask_local_cluster_gives_the_same_rows():
+    distributed = pytest.importorskip("dask.distributed")
+    with distributed.LocalCluster(n_workers=1, processes=False, protocol="tcp", host="127.0.0.1",
+                                   dashboard_address=None) as cl:
+        rows = run_dask(SHORT, cl.scheduler_address, progress=None)
+    ref = [r for i in range(SHORT.runs) for r in fly_index(SHORT, i)]
+    assert json.dumps(rows, sort_keys=True) == json.dumps(ref, sort_keys=True)
+
+
+@pytest.mark.unit
+def test_progress_shows_done_total_and_eta():
+    s = io.StringIO()
+    print_progress(5, 20, 10.0, s)
+    assert "5/20 runs" in s.getvalue() and "ETA 30 s" in s.getvalue()
+
+
+def _rows():
+    rows = []
+    for i in range(12):
+        scn = sample(0, i).to_dict()
+        for c in CONTROLLERS:
+            ok = c != "backstepping" or scn["latency_s"] < 0.04
+            rows.append({"index": i, "controller": c, "goal": scn["goal"], "success": ok, "crashed": False,
+                         "final_error_m": 0.01 if ok else 0.5, "settle_s": 4.0 + i if ok else None,
+                         "peak_tilt_deg": 10.0 + i, "autopilot_failsafes": 0, "holds_target": 1, "holds_stale": 0,
+                         "scenario": scn})
+    return rows
+
+
+@pytest.mark.unit
+def test_report_figures_and_wins():
+    assert pct([3.0, 1.0, 2.0, None], 50) == 2.0 and pct([], 50) is None
+    rows = _rows()
+    s = summarise([r for r in rows if r["controller"] == "ibvs"])
+    assert s["n"] == 12 and s["success_rate"] == 1.0 and s["holds_target"] == 12
+    per = by_perturbation(rows)
+    assert set(per) == set(PERTURBATIONS)
+    w = wins(per)
+    assert any(x.startswith("ibvs beats backstepping at telemetry latency") for x in w)
+    md = markdown(rows)
+    assert "| ibvs | all | 12 | 100% |" in md and "telemetry latency" in md
+
+
+@pytest.mark.lockstep
+def test_campaign_command_writes_table_plot_and_json(tmp_path):
+    from sitl.harness.commands import campaign
+
+    p = argparse.ArgumentParser()
+    campaign.add_arguments(p)
+    out = tmp_path / "rep"
+    args = p.parse_args(["--runs", "1", "--workers", "1", "--servo", "2", "--controllers", "ibvs",
+                         "--out", str(out), "--json", str(tmp_path / "c.json")])
+    assert campaign.run(args) == 0
+    assert (out / "campaign.png").stat().st_size > 1000
+    assert "| ibvs |" in (out / "campaign.md").read_text()
+    data = json.loads((tmp_path / "c.json").read_text())
+    assert len(data["rows"]) == 1 and data["rows"][0]["controller"] == "ibvs"
+
+
+@pytest.mark.unit
+def test_campaign_command_refuses_unknown_controllers():
+    from offboard.errors import ConfigError
+    from sitl.harness.commands import campaign
+
+    p = argparse.ArgumentParser()
+    campaign.add_arguments(p)
+    with pytest.raises(ConfigError):
+        campaign.run(p.parse_args(["--controllers", "lqr"]))
