@@ -26,7 +26,7 @@ from sitl.harness.campaign_laws import make_law
 from sitl.harness.campaign_scenario import PerturbedCamera, Scenario
 from sitl.server import SimVehicle
 
-SERVO_S = 14.0           # servo time per flight (s): the default scenario settles in < 8 s
+SERVO_S = 10.0           # servo time per flight (s): the default scenario settles in < 8 s
 SUCCESS_TOL_M = 0.10     # success: true final error below this, no crash, still engaged
 OFFBOARD_MODES = ("OFFBOARD", "GUIDED", "GUIDED_NOGPS")
 G_MS2 = 9.80665
@@ -146,14 +146,19 @@ class Flight:
     def takeoff(self) -> bool:
         s, scn = self.sim, self.scn
         self.run(0.3)
+        # streams nobody here reads, off (what a companion link trims to save bandwidth)
+        for mid in (mav.MAVLINK_MSG_ID_ATTITUDE, mav.MAVLINK_MSG_ID_ODOMETRY, mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT):
+            self.cmd(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mid, -1)
+        # what the product's link asks for: attitude at the control rate, position <= 50 Hz
+        rate = scn.control_rate_hz
+        for mid, hz in ((mav.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, rate), (mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED, min(rate, 50.0))):
+            self.cmd(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mid, 1e6 / hz)
         if scn.autopilot == "px4":
             self.cmd(mav.MAV_CMD_DO_SET_MODE, 1, 4, 3)
             self.cmd(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)
             self.cmd(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.radians(scn.yaw_deg), math.nan, math.nan, math.nan)
         else:
-            for mid, us in ((mav.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, 10_000), (mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 33_333),
-                            (mav.MAVLINK_MSG_ID_SCALED_IMU, 20_000)):
-                self.cmd(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mid, us)
+            self.cmd(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_SCALED_IMU, 20_000)
             self.cmd(mav.MAV_CMD_DO_SET_MODE, 1, 4)
             self.cmd(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)
             self.cmd(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, scn.start_height_m)

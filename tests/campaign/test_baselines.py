@@ -113,3 +113,22 @@ def test_wrong_marker_size_scales_a_metric_pbvs_goal_not_a_taught_one():
     assert metric.step(obs_at(low)).pos_ned_m == pytest.approx(low, abs=1e-6)
     assert taught.step(obs_at(GOAL)).pos_ned_m == pytest.approx(GOAL, abs=1e-6)
     assert metric.step(obs_at(GOAL)).pos_ned_m[2] > GOAL[2] + 0.3          # metric: it descends
+
+
+def test_adapter_flies_either_baseline_and_holds():
+    from offboard.baselines.adapter import BaselineController, desired_points_for, pbvs_goal_for
+
+    ib = BaselineController("ibvs", desired_points=desired_points_for(PAD, GOAL))
+    o = obs_at((1.0, 0.0, -3.0))
+    sp = ib.step(o)
+    assert isinstance(sp, VelocitySetpoint) and sp.vel_ned_m_s[0] < 0.0 and sp.vel_ned_m_s[2] > 0.0
+    assert ib.hold(o).vel_ned_m_s == (0.0, 0.0, 0.0)
+    taught = desired_points_for(PAD, GOAL, taught=(bearings_frd(GOAL, (1.0, 0.0, 0.0, 0.0)), (1.0, 0.0, 0.0, 0.0)))
+    assert [c for p in taught for c in p] == pytest.approx([c for p in desired_points_for(PAD, GOAL) for c in p])
+    pb = BaselineController("pbvs", goal_m=pbvs_goal_for(PAD, GOAL, pad_pose), model_points_m=PAD, solver=pad_pose)
+    assert pb.step(o).pos_ned_m == pytest.approx(GOAL, abs=1e-6)
+    lost = Observation(1.0, o.q_wxyz, o.rate_frd_rad_s, o.vel_ned_m_s, None, (1.0, 0.0, -3.0))
+    assert pb.step(lost) is None
+    assert pb.hold(lost).pos_ned_m == (1.0, 0.0, -3.0)
+    with pytest.raises(ValueError):
+        BaselineController("lqr")
