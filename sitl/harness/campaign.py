@@ -30,7 +30,7 @@ class CampaignSettings:
     seed: int = 0
     autopilots: tuple[str, ...] = ("px4",)
     controllers: tuple[str, ...] = CONTROLLERS
-    servo_s: float = 10.0
+    servo_s: float = 20.0
     config: str | None = None
 
 

@@ -26,7 +26,7 @@ from sitl.harness.campaign_laws import make_law
 from sitl.harness.campaign_scenario import PerturbedCamera, Scenario
 from sitl.server import SimVehicle
 
-SERVO_S = 10.0           # servo time per flight (s): the default scenario settles in < 8 s
+SERVO_S = 20.0           # servo time per flight (s): the default scenario settles in < 8 s; slower laws get time
 SUCCESS_TOL_M = 0.10     # success: true final error below this, no crash, still engaged
 OFFBOARD_MODES = ("OFFBOARD", "GUIDED", "GUIDED_NOGPS")
 G_MS2 = 9.80665

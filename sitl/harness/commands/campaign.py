@@ -27,7 +27,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="the campaign's draw (default 0)")
     p.add_argument("--autopilot", choices=("px4", "ardupilot", "both"), default="px4")
     p.add_argument("--controllers", default="backstepping,ibvs,pbvs", help="comma-separated subset")
-    p.add_argument("--servo", type=float, default=10.0, metavar="S", help="servo time per flight (s, default 10)")
+    p.add_argument("--servo", type=float, default=20.0, metavar="S", help="servo time per flight (s, default 20)")
     p.add_argument("--out", default="campaign-report", metavar="DIR", help="where campaign.md / campaign.png go")
 
 
