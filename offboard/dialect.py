@@ -33,6 +33,12 @@ CMD_NAV_TAKEOFF = 22
 CMD_DO_SET_MODE = 176
 CMD_COMPONENT_ARM_DISARM = 400
 CMD_SET_MESSAGE_INTERVAL = 511
+CMD_REQUEST_MESSAGE = 512
+
+# message ids the links ask for by number (MAVLink common)
+MSG_HEARTBEAT = 0
+MSG_GPS_GLOBAL_ORIGIN = 49
+MSG_RC_CHANNELS = 65
 
 # MAV_PARAM_TYPE
 PARAM_TYPE_INT32 = 6
@@ -126,6 +132,12 @@ class Dialect:
     def set_mode_params(self, generic: str) -> tuple[float, ...]:
         """DO_SET_MODE params p1..: (MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main[, sub])."""
         return (float(MAV_MODE_FLAG_CUSTOM_MODE_ENABLED),) + tuple(float(x) for x in self.modes[generic])
+
+    def custom_mode(self, generic: str) -> int:
+        """HEARTBEAT.custom_mode of the generic mode: PX4 (sub << 24) | (main << 16) from its
+        (main, sub) pair, ArduPilot its mode number."""
+        m = self.modes[generic]
+        return (int(m[1]) << 24) | (int(m[0]) << 16) if len(m) == 2 else int(m[0])
 
     def param_type(self, name: str) -> int:
         """The MAV_PARAM_TYPE this autopilot stores `name` as (when it has not told us yet)."""

@@ -11,6 +11,8 @@ from offboard.logs.reader import OwnLog
 from offboard.logs.replay import replay, resolve_config
 from offboard.logs.sources import open_log
 
+pytestmark = pytest.mark.unit  # files and the controller only: no SITL, no sockets
+
 
 def _copy(flight, tmp_path):
     dst = tmp_path / "log"
@@ -57,7 +59,7 @@ def test_corrupt_own_log_line_stops_there(flight, tmp_path, capsys):
     log = OwnLog(d)
     n = sum(1 for _ in log.events())
     assert n == 399 and log.error.offset == bad and "corrupt record at byte" in str(log.error)
-    assert main(["replay", str(d)]) == 1
+    assert main(["replay", str(d)]) == 2  # a corrupt input file (exit table in offboard/cli.py)
     err = capsys.readouterr().err
     assert f"corrupt record at byte {bad}" in err and "line 401" in err and "Traceback" not in err
 
@@ -111,7 +113,7 @@ def test_corrupt_and_truncated_bin(ardu_bin, tmp_path):
 
 def test_unknown_and_missing_files_are_clear_errors(tmp_path, capsys):
     (tmp_path / "junk.tlog").write_bytes(b"hello world, not a log at all")
-    assert main(["replay", str(tmp_path / "junk.tlog")]) == 1
+    assert main(["replay", str(tmp_path / "junk.tlog")]) == 2
     assert main(["replay", str(tmp_path / "nope.ulg")]) == 2
     assert main(["replay", str(tmp_path / "junk.tlog"), "--camera", "virtual", "--target-ned", "1,2"]) == 2
     err = capsys.readouterr().err

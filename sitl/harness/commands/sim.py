@@ -1,0 +1,133 @@
+"""`offboard sim`: fly the default mission on the built-in simulated vehicle.
+
+The vehicle starts on the ground at (N, E) from the target centre (the NED origin), takes off
+with the autopilot's own takeoff to -D, servos to the config's desired pose, hands back.
+--link inprocess (default) runs in lockstep, far faster than real time; pymavlink and mavsdk
+run in real time over loopback against the SITL's socket server, on the flavour's socket:
+UDP for PX4 (from 14580 to 14540), TCP for ArduPilot (5760), like the real SITLs (`udp` is the
+old, misleading name of `pymavlink`, still accepted). --link mavsdk --mavsdk-transport memory
+runs the SITL in this process instead, in real time (MAVSDK's timers run on wall time: it
+cannot run in lockstep, see offboard/link/mavsdk_link.py). The mavsdk link uses MAVSDK's raw
+connection over our transports, so its flight log holds the MAVLink traffic.
+
+Gains that `offboard check-gains` rejects are refused (exit 2, with the checker's lines) unless
+--force. `--json -` writes the summary to stdout (the human-readable lines then go to stderr).
+Ports are checked before anything binds (sitl/harness/commands/ports.py).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from offboard.commands import common as cs
+from offboard.config import load_config
+from offboard.errors import ConfigError
+from offboard.runtime.flight import fly_lockstep, parse_fault
+from offboard.runtime.machine import MissionParams
+from sitl.harness.commands.ports import check_layout, port_number
+from sitl.harness.commands.signing import add_signing_argument, load_signing_key
+
+HELP = "fly the default mission on the built-in simulated vehicle"
+LINKS = ("inprocess", "pymavlink", "mavsdk", "udp")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    cs.add_common_arguments(p)
+    p.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4")
+    p.add_argument("--link", choices=LINKS, default="inprocess",
+                   help="inprocess: lockstep, in memory (default); pymavlink: our link over the "
+                        "flavour's loopback socket (PX4 UDP, ArduPilot TCP); mavsdk: the mavsdk "
+                        "package over that socket; udp: deprecated name of pymavlink")
+    p.add_argument("--start", default="1.5,-1.0,-3.0", metavar="N,E,D",
+                   help="start on the ground at N,E (m from the target centre), take off to height -D")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--hover-error", type=float, default=0.0, metavar="F",
+                   help="true hover throttle differs from the reported parameter by this fraction")
+    p.add_argument("--fault", action="append", default=[], metavar="KIND@T[:DUR]",
+                   help="inject a fault T s after servo engagement (target-loss, telemetry-loss, "
+                        "link-loss, pilot-takeover, nan-telemetry); repeatable")
+    p.add_argument("--port", type=port_number, default=None, metavar="PORT",
+                   help="loopback port for pymavlink/mavsdk, 1-65535 (default: the flavour's, 14540 or 5760)")
+    p.add_argument("--force", action="store_true",
+                   help="fly gains that `offboard check-gains` rejects (default: refuse, exit 2)")
+    add_signing_argument(p, "the link signs, the SITL verifies (--link pymavlink or mavsdk)")
+    p.add_argument("--mavsdk-transport", choices=("loopback", "memory"), default="loopback",
+                   help="--link mavsdk: loopback sockets to the SITL server (default), or memory: "
+                        "the SITL in this process, driven in real time")
+
+
+def refuse_bad_gains(cfg, force: bool) -> bool:
+    """True when the gains fail the checker and the flight must not start (as `fly` does);
+    the checker's failing lines go to stderr either way."""
+    from offboard.control.gains import check_gains
+
+    report = check_gains(cfg)
+    if report.ok:
+        return False
+    fails = "\n".join(f"  {line}" for line in report.failures())
+    if force:
+        print(f"offboard sim: warning: flying gains that check-gains rejects (--force):\n{fails}", file=sys.stderr)
+        return False
+    print(f"offboard sim: the gains do not pass the gain checker (offboard check-gains):\n{fails}\n"
+          f"refusing to fly; --force flies them anyway", file=sys.stderr)
+    return True
+
+
+def run(args) -> int:
+    # the autopilot's preset (gains, inner-loop response) under the user's --config
+    cfg = load_config(args.config, autopilot=args.autopilot)
+    if args.link == "udp":
+        print("offboard sim: note: --link udp is deprecated, it means --link pymavlink: the flavour's "
+              "socket (UDP for PX4, TCP for ArduPilot)", file=sys.stderr)
+        args.link = "pymavlink"
+    n, e, d = cs.parse_vec3(args.start, "--start")
+    if not d < -0.5:
+        raise ConfigError(f"--start D must be below -0.5 m (a takeoff height), got {d:g}")
+    if not (args.duration > 0):
+        raise ConfigError("--duration must be > 0 s")
+    if not -0.5 < args.hover_error < 0.5:
+        raise ConfigError("--hover-error must be within (-0.5, 0.5)")
+    faults = [parse_fault(f) for f in args.fault]
+    if refuse_bad_gains(cfg, args.force):
+        return cs.EXIT_INPUT
+    memory = args.link == "mavsdk" and args.mavsdk_transport == "memory"
+    if args.signing_key and (args.link == "inprocess" or memory):
+        raise ConfigError("--signing-key signs what goes over a socket: use it with --link pymavlink "
+                          "or --link mavsdk (over loopback), not the in-memory lockstep link")
+    key = load_signing_key(args.signing_key)
+    if args.link != "inprocess" and not memory:
+        check_layout(args.autopilot, args.port)  # PortInUse (exit 2) names the port and its holder
+    try:
+        from sitl.camera import SimCamera
+        from sitl.server import SimVehicle, serve
+    except ImportError as exc:
+        print(f"offboard sim: the built-in SITL is not available ({exc})", file=sys.stderr)
+        return cs.EXIT_INPUT
+    params = MissionParams(takeoff_alt_m=-d, servo_duration_s=args.duration)
+    cam = SimCamera(cfg.target.points_m, cfg.camera.mount_rpy_deg, cfg.camera.fov_deg, cfg.camera.noise_rad, seed=args.seed)
+    meta = {"command": "sim", "autopilot": args.autopilot, "link": args.link, "start": [n, e, d],
+            "seed": args.seed, "hover_error": args.hover_error, "faults": args.fault}
+    out = cs.human_stream(args)
+    rec = cs.open_recorder(args, cfg, meta)
+    progress = cs.Progress(stream=out)
+    start = (n, e, 0.0)
+    if args.link == "inprocess":
+        vehicle = SimVehicle(args.autopilot, seed=args.seed, start_pos_ned_m=start, hover_error=args.hover_error)
+        result = fly_lockstep(vehicle, cfg, params, autopilot=args.autopilot,
+                              bearings=lambda tr: cam.observe(tr.pos_ned_m, tr.q_wxyz), faults=faults,
+                              recorder=rec, progress=progress, max_time_s=args.duration + 120.0)
+    else:
+        from sitl.harness.commands import sim_realtime
+
+        if memory:
+            vehicle = SimVehicle(args.autopilot, seed=args.seed, start_pos_ned_m=start, hover_error=args.hover_error)
+            result = sim_realtime.run_mavsdk_memory(args, cfg, params, cam, faults, rec, progress, vehicle)
+        else:
+            result = sim_realtime.run_realtime(args, cfg, params, cam, faults, rec, progress, start, serve, key)
+    progress.done()
+    s = result.summary
+    cs.print_summary(s, out)
+    cs.write_json(args.json, s)
+    cs.close_recorder(rec, result.mission, s, args)
+    return cs.flight_exit_status(s.get("outcome"), result.exit_status)
