@@ -139,22 +139,29 @@ def plot(rows: Sequence[dict], path: str, controllers: Sequence[str] = CONTROLLE
 
     per = by_perturbation(rows, controllers)
     keys = list(per)
-    fig, axes = plt.subplots(2, len(keys), figsize=(2.4 * len(keys), 5.2), squeeze=False)
+    cols = 6
+    groups = (len(keys) + cols - 1) // cols
+    fig, axes = plt.subplots(2 * groups, cols, figsize=(2.6 * cols, 2.5 * 2 * groups), squeeze=False)
     for j, key in enumerate(keys):
         d = per[key]
+        top, bot = axes[2 * (j // cols)][j % cols], axes[2 * (j // cols) + 1][j % cols]
         x = [0.5 * (d["edges"][i] + d["edges"][i + 1]) for i in range(len(d["bins"]))]
         for c in controllers:
             sr = [b[c]["success_rate"] for b in d["bins"]]
             st = [b[c]["settle_p50_s"] for b in d["bins"]]
-            axes[0][j].plot(x, [100 * v if v is not None else math.nan for v in sr], "o-", label=c)
-            axes[1][j].plot(x, [v if v is not None else math.nan for v in st], "o-", label=c)
+            top.plot(x, [100 * v if v is not None else math.nan for v in sr], "o-", label=c)
+            bot.plot(x, [v if v is not None else math.nan for v in st], "o-", label=c)
         label, unit = PERTURBATIONS[key]
-        axes[1][j].set_xlabel(f"{label} ({unit})", fontsize=7)
-        axes[0][j].set_ylim(-5, 105)
-        for a in (axes[0][j], axes[1][j]):
+        bot.set_xlabel(f"{label} ({unit})", fontsize=7)
+        top.set_ylim(-5, 105)
+        for a in (top, bot):
             a.tick_params(labelsize=6)
-    axes[0][0].set_ylabel("success (%)")
-    axes[1][0].set_ylabel("settle p50 (s)")
+        if j % cols == 0:
+            top.set_ylabel("success (%)", fontsize=7)
+            bot.set_ylabel("settle p50 (s)", fontsize=7)
+    for j in range(len(keys), groups * cols):
+        axes[2 * (j // cols)][j % cols].axis("off")
+        axes[2 * (j // cols) + 1][j % cols].axis("off")
     axes[0][0].legend(fontsize=6)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
