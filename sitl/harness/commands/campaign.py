@@ -78,3 +78,20 @@ def run(args: argparse.Namespace) -> int:
     print(md, file=out)
     print(f"campaign: wrote {args.out}/campaign.md and campaign.png", file=out)
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`python -m sitl.harness.commands.campaign ...` (the same as `offboard campaign ...`)."""
+    from offboard.errors import ConfigError
+
+    p = argparse.ArgumentParser(prog="offboard campaign", description=HELP)
+    add_arguments(p)
+    try:
+        return run(p.parse_args(argv))
+    except ConfigError as exc:
+        print(f"offboard campaign: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
