@@ -32,7 +32,8 @@ ROOT = Path(__file__).resolve().parents[2]
 PURE_EXTERNAL = ("__future__", "math", "cmath", "dataclasses", "typing", "collections", "enum",
                  "functools", "itertools", "operator", "numbers", "abc", "numpy")
 # an entry "x" covers x and its submodules, "=x" the module x alone (a root package's __init__)
-CORE = ("=offboard", "offboard.types", "offboard.frames", "offboard.errors", "offboard.control", "offboard.safety")
+CORE = ("=offboard", "offboard.types", "offboard.frames", "offboard.errors", "offboard.control", "offboard.safety",
+        "offboard.baselines")
 DIALECT = ("offboard.dialect",)
 CONFIG = ("offboard.config",)
 MIDDLE = ("offboard.link", "offboard.vision", "offboard.logs", "offboard.runtime")
