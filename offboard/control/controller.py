@@ -20,10 +20,13 @@ from offboard.control.backstepping import LawGains, centroid_error, law
 from offboard.control.estimator import ThrustEstimator
 from offboard.control.features import desired_bearings_ned
 from offboard.control.params import ControllerParams
+from offboard.control.view import VIEW_MARGIN_DEG, view_limit
 from offboard.frames import mat_t_vec, quat_to_rot
 from offboard.safety.envelope import WIRE_MARGIN
 from offboard.types import (SAT_RATE, SAT_THRUST_HIGH, SAT_THRUST_LOW, SAT_THRUST_RATE, SAT_TILT,
                             Command, ControllerStatus, Observation, Vec3)
+
+SAT_VIEW = 32   # the visibility limit (offboard/control/view.py) removed a rotation
 
 
 @dataclass(slots=True)
@@ -60,6 +63,11 @@ class Controller:
         hover = hover_thrust_norm or params.hover_thrust_norm
         self.estimator = ThrustEstimator(hover, lp.mass_kg, params.estimator, slope_seed=params.slope_seed_m_s2)
         self._tilt_max = math.radians(params.limits.max_tilt_deg)
+        # the optical axis in the body frame (TargetParams holds it for the level vehicle at
+        # yaw 0, where NED and FRD coincide); no view limit for an all-round camera
+        self._view_axis_frd: Vec3 = tp.optical_axis_ned
+        fov = tp.fov_deg
+        self._view_max = math.radians(fov / 2.0 - VIEW_MARGIN_DEG) if fov < 360.0 else None
         # the envelope pulled in by the wire gate's float32 margin, so that what this sends
         # passes offboard.safety.envelope.clamp_to_envelope unchanged (the gate is a net)
         lim = params.limits
@@ -170,23 +178,10 @@ class Controller:
         else:
             sp = s.rate_sp_frd_rad_s
             wx, wy, wz = sp[0] + out.w1 * dt, sp[1] + out.w2 * dt, sp[2] + w3 * dt
-        # tilt: d(cos tilt)/dt = gb1*wy - gb2*wx with gb = R^T e3, so the tilting speed is
-        # -(gb1*wy - gb2*wx)/sin(tilt). It may not exceed (max - tilt)/tilt_time_s: the vehicle
-        # slows its tilting before the limit, since the inner loop overshoots a hard cut by
-        # about its lag times the rate (PX4: 0.17 s x 2 rad/s ~ 20 deg)
-        gb1, gb2, gb3 = R[6], R[7], R[8]
-        sin_t = math.sqrt(gb1 * gb1 + gb2 * gb2)
-        if sin_t > 0.02:
-            tilt = math.atan2(sin_t, gb3)
-            room = self._tilt_max - tilt
-            allowed = room / lim.tilt_time_s if lim.tilt_time_s > 0 else (math.inf if room > 0 else 0.0)
-            if allowed < 0.0:
-                allowed = 0.0
-            p_ = (gb1 * wy - gb2 * wx) / sin_t   # = -tilting speed
-            if p_ < -allowed:
-                k = (-allowed - p_) / sin_t
-                wx, wy = wx - k * gb2, wy + k * gb1
-                sat |= SAT_TILT
+        # the tilt limit, then the view limit (it only scales the roll/pitch setpoint down, so
+        # the tilt limit stays met)
+        wx, wy, sat = self._tilt(R, wx, wy, sat)
+        wx, wy, sat = self._view(wx, wy, wz, obs.bearings_frd, sat)
         mr, my = self._rate_max, self._yaw_rate_max
         n2 = math.hypot(wx, wy)
         if n2 > mr:
@@ -213,6 +208,34 @@ class Controller:
                                   {"hover_sigma": est.hover_sigma, "hover_adapt": est.h_adapt,
                                    "hover_bounds": est.p.hover_bounds})
         return cmd, status
+
+    def _view(self, wx: float, wy: float, wz: float, bearings_frd, sat: int) -> tuple[float, float, int]:
+        if self._view_max is None:
+            return wx, wy, sat
+        wx, wy, hit = view_limit(wx, wy, wz, bearings_frd, self._view_axis_frd, self._view_max,
+                                 self.params.limits.tilt_time_s)
+        return wx, wy, (sat | SAT_VIEW) if hit else sat
+
+    def _tilt(self, R, wx: float, wy: float, sat: int) -> tuple[float, float, int]:
+        lim = self.params.limits
+        # tilt: d(cos tilt)/dt = gb1*wy - gb2*wx with gb = R^T e3, so the tilting speed is
+        # -(gb1*wy - gb2*wx)/sin(tilt). It may not exceed (max - tilt)/tilt_time_s: the vehicle
+        # slows its tilting before the limit, since the inner loop overshoots a hard cut by
+        # about its lag times the rate (PX4: 0.17 s x 2 rad/s ~ 20 deg)
+        gb1, gb2, gb3 = R[6], R[7], R[8]
+        sin_t = math.sqrt(gb1 * gb1 + gb2 * gb2)
+        if sin_t > 0.02:
+            tilt = math.atan2(sin_t, gb3)
+            room = self._tilt_max - tilt
+            allowed = room / lim.tilt_time_s if lim.tilt_time_s > 0 else (math.inf if room > 0 else 0.0)
+            if allowed < 0.0:
+                allowed = 0.0
+            p_ = (gb1 * wy - gb2 * wx) / sin_t   # = -tilting speed
+            if p_ < -allowed:
+                k = (-allowed - p_) / sin_t
+                wx, wy = wx - k * gb2, wy + k * gb1
+                sat |= SAT_TILT
+        return wx, wy, sat
 
     # ------------------------------------------------------------------------------------
     def hold_command(self, obs: Observation | None, fault: str = "") -> tuple[Command, ControllerStatus]:
