@@ -20,12 +20,17 @@ from offboard.config import Config, toml_value, load_config
 from offboard.errors import ConfigError
 
 STARTS = ((1.5, -1.0, -3.0), (-1.8, 1.2, -2.5), (0.8, 1.8, -3.5))
+# Around both presets (PX4 k 0.8, 3, 3, 5, lead 0.15 s; ArduPilot k 1, 3, 6, 6, lead 0.08 s):
+# k3 and k4 apart, and the lead mapping's lead_s, which sets the phase margin through the
+# autopilot's rate loop more than any gain (offboard/control/DERIVATION.md section 8)
 GRID = {
     "feature": ("conditioned", "centroid"),
     "depth_gain": (2.0, 3.0, 4.0),
-    "k1": (0.7, 1.0, 1.3),
+    "k1": (0.6, 0.7, 0.8, 1.0),
     "k2": (3.0, 4.0),
-    "k34": (4.0, 6.0, 8.0, 12.0, 16.0, 20.0),
+    "k3": (3.0, 4.0, 6.0),
+    "k4": (4.0, 5.0, 6.0, 8.0),
+    "lead_s": (0.05, 0.08, 0.12, 0.15),
 }
 
 HELP = "search gains on the in-process SITL"
@@ -43,20 +48,32 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def candidates(base: Config, rng: random.Random) -> list[dict]:
-    """Gain sets from the grid (the base's own first), each as a [gains] table."""
+    """Candidates from the grid (the base's own first), each {"gains": a [gains] table,
+    "control": {"lead_s": s}}. lead_s only matters for the lead mapping: with the integrate
+    mapping the base's value is kept and the dimension is not searched."""
     g = base.gains
-    own = {"feature": g.feature, "depth_gain": g.depth_gain, "k1": g.k1, "k2": g.k2, "k3": g.k3, "k4": g.k4}
-    out, seen = [own], {tuple(own.values())}
+    lead = base.control.rate_mapping == "lead"
+    own = {"gains": {"feature": g.feature, "depth_gain": g.depth_gain, "k1": g.k1, "k2": g.k2, "k3": g.k3, "k4": g.k4},
+           "control": {"lead_s": base.control.lead_s}}
+    out, seen = [own], {_key(own)}
     grid = []
-    for feat, a, k1, k2, k34 in itertools.product(*GRID.values()):
+    for feat, a, k1, k2, k3, k4, lead_s in itertools.product(*GRID.values()):
         if feat == "centroid" and a != GRID["depth_gain"][0]:
             continue
-        c = {"feature": feat, "depth_gain": a if feat == "conditioned" else 1.0, "k1": k1, "k2": k2, "k3": k34, "k4": k34}
-        if tuple(c.values()) not in seen:
-            seen.add(tuple(c.values()))
+        if not lead and lead_s != GRID["lead_s"][0]:
+            continue
+        c = {"gains": {"feature": feat, "depth_gain": a if feat == "conditioned" else 1.0,
+                       "k1": k1, "k2": k2, "k3": k3, "k4": k4},
+             "control": {"lead_s": lead_s if lead else base.control.lead_s}}
+        if _key(c) not in seen:
+            seen.add(_key(c))
             grid.append(c)
     rng.shuffle(grid)
     return out + grid
+
+
+def _key(c: dict) -> tuple:
+    return tuple(c["gains"].values()) + tuple(c["control"].values())
 
 
 def fly_one(cfg: Config, autopilot: str, start, duration: float, seed: int) -> dict:
@@ -82,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
         if flown >= args.budget:
             break
         try:
-            cfg = base.replace(gains=cand)
+            cfg = base.replace(gains=cand["gains"], control=cand["control"])
         except ConfigError:
             continue
         rep = check_gains(cfg)
@@ -94,11 +111,11 @@ def run(args: argparse.Namespace) -> int:
         ok = all(f["outcome"] == "converged" and (f["peak_tilt_deg"] or 0.0) <= args.max_tilt for f in flights)
         settle = max((f["settle_time_s"] if f["settle_time_s"] is not None else math.inf) for f in flights)
         tilt = max((f["peak_tilt_deg"] or 0.0) for f in flights)
-        res = {"gains": cand, "ok": ok, "worst_settle_s": settle if math.isfinite(settle) else None,
+        res = {"gains": cand["gains"], "control": cand["control"], "ok": ok, "worst_settle_s": settle if math.isfinite(settle) else None,
                "peak_tilt_deg": tilt, "outcomes": [f["outcome"] for f in flights],
                "fastest_mode_1_s": rep.fastest_mode_1_s, "slowest_mode_1_s": rep.slowest_mode_1_s}
         results.append(res)
-        say(f"  [{flown:2d}/{args.budget}] {_label(cand):44s} "
+        say(f"  [{flown:2d}/{args.budget}] {_label(cand):58s} "
             f"{'ok ' if ok else 'no '} worst settle {_fmt(res['worst_settle_s'])} s, peak tilt {tilt:5.1f} deg")
     good = sorted((r for r in results if r["ok"]), key=lambda r: r["worst_settle_s"])
     out = cs.human_stream(args)
@@ -114,13 +131,17 @@ def run(args: argparse.Namespace) -> int:
     print("[gains]", file=out)
     for k, v in best["gains"].items():
         print(f"{k} = {toml_value(v)}", file=out)
+    print("[control]", file=out)
+    for k, v in best["control"].items():
+        print(f"{k} = {toml_value(v)}", file=out)
     return 0
 
 
-def _label(c: dict) -> str:
+def _label(cand: dict) -> str:
+    c = cand["gains"]
     f = "cond" if c["feature"] == "conditioned" else "centroid"
     a = f" a={c['depth_gain']:g}" if c["feature"] == "conditioned" else ""
-    return f"{f}{a} k=({c['k1']:g}, {c['k2']:g}, {c['k3']:g}, {c['k4']:g})"
+    return f"{f}{a} k=({c['k1']:g}, {c['k2']:g}, {c['k3']:g}, {c['k4']:g}) lead {cand['control']['lead_s']:g} s"
 
 
 def _fmt(x) -> str:
