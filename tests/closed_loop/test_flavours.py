@@ -2,6 +2,8 @@
 the shipped presets converge from a grid of starts, with the hover parameter further off,
 and the direct implementation of the law fails the way the sysid README recorded."""
 
+import functools
+
 import pytest
 
 from offboard.config import load_config
@@ -13,11 +15,35 @@ STARTS = [STANDARD_START] + GRID_STARTS
 
 pytestmark = pytest.mark.lockstep
 
-# Starts where the hover parameter 10 % off loses the target before the servo begins: taking off
-# to 0.5 m at 1.25 m lateral puts the target at the edge of the camera's view, and the
-# prestream's hover setpoints (the runtime's, on the autopilot's parameter) let the vehicle sink
-# out of view before engagement. Not the servo's doing; asserted so that a fix shows up here.
+HOVER_ERRORS = (-0.10, 0.0, 0.10)
+# The ArduPilot flavour boots like the real one (no position for 40 s of sim time); the boot is
+# not these tests' subject (tests/sitl and tests/runtime fly it), so it is shortened here.
+BOOT = {"px4": {}, "ardupilot": {"boot_position_delay_s": 2.0}}
+
+# Starts where the hover parameter 10 % off loses the target before the servo begins. ArduPilot,
+# (-0.04, 1.25, -0.5), hover +10 %: its takeoff stops at 0.46 m and creeps to 0.49 m, where the
+# target's far corner is just inside the 75 deg half-view (it needs >= 0.485 m); the prestream's
+# height hold (a PD about the hover parameter, offboard/runtime/leave.py) sinks 7 cm on the
+# parameter's 3 % error and the target is gone 0.1 s later, before the servo starts. Not the
+# servo's doing (it never gets a bearing); asserted so that a fix shows up here.
 LOST_BEFORE_SERVO = {("ardupilot", 0.10, GRID_STARTS[9])}
+
+
+# The fast tier flies the hardest starts at the nominal hover parameter (the standard start; the
+# edge start that lost the target at the first roll; the farthest and the slowest to settle);
+# the slow tier every start with the hover parameter -10 %, 0 and +10 % off.
+FAST_STARTS = [STANDARD_START, GRID_STARTS[9], GRID_STARTS[6], GRID_STARTS[7]]
+
+
+@functools.cache
+def _fly(autopilot: str, hover_error: float, start) -> object:
+    """One mission, flown once per module run and shared by every test that needs it."""
+    return fly_mission(load_config(autopilot=autopilot), autopilot, start, hover_error=hover_error,
+                       **BOOT[autopilot])
+
+
+def _grid(autopilot: str, hover_error: float, starts=STARTS) -> list:
+    return [(start, _fly(autopilot, hover_error, start)) for start in starts]
 
 
 def _check(res):
@@ -29,35 +55,49 @@ def _check(res):
     assert s["settle_time_s"] is not None and s["settle_time_s"] < 20.0
 
 
-@pytest.mark.parametrize("autopilot", FLAVOURS)
-def test_preset_converges_from_every_start(autopilot, capsys):
-    cfg = load_config(autopilot=autopilot)
-    assert len(STARTS) >= 13
-    rows = []
-    for start in STARTS:
-        res = fly_mission(cfg, autopilot, start)
-        rows.append((start, res.summary["settle_time_s"], res.summary["peak_tilt_deg"], res.height_error_m))
-        _check(res)
-    with capsys.disabled():  # the settle time per start, reported
-        print(f"\n{autopilot}: start N,E,D -> settle s, peak tilt deg, height error m")
-        for start, settle, tilt, dz in rows:
-            print(f"  {start[0]:+5.2f},{start[1]:+5.2f},{start[2]:+5.2f} -> {settle:5.2f}, {tilt:4.1f}, {dz:+.3f}")
-
-
-@pytest.mark.slow  # 52 missions, ~35 s of CPU
-@pytest.mark.parametrize("autopilot", FLAVOURS)
-@pytest.mark.parametrize("hover_error", [-0.10, 0.10])
-def test_every_start_with_the_hover_parameter_10pct_off(autopilot, hover_error):
-    """Converged (< 5 cm, settled < 20 s) and peak tilt < 30 deg from every start with the
-    hover parameter 10 % off either way."""
-    cfg = load_config(autopilot=autopilot)
-    for start in STARTS:
-        res = fly_mission(cfg, autopilot, start, hover_error=hover_error)
-        assert res.summary["peak_tilt_deg"] < 30.0, (start, res.summary["peak_tilt_deg"])
+def _check_grid(autopilot: str, hover_error: float, starts=STARTS) -> None:
+    for start, res in _grid(autopilot, hover_error, starts):
         if (autopilot, hover_error, start) in LOST_BEFORE_SERVO:
             assert res.summary["outcome"] == "hold:target-lost", res.summary["outcome"]
+            assert res.summary["servo_time_s"] < 1.0 and res.summary["peak_tilt_deg"] < 1.0
             continue
-        _check(res)
+        try:
+            _check(res)
+        except AssertionError as exc:
+            raise AssertionError(f"{autopilot}, hover {hover_error:+.0%}, start {start}: {exc}") from exc
+
+
+@pytest.mark.parametrize("autopilot", FLAVOURS)
+def test_preset_converges_from_the_hardest_starts(autopilot):
+    """Converged (< 5 cm, height within 5 cm, settled < 20 s) and peak tilt < 30 deg."""
+    _check_grid(autopilot, 0.0, FAST_STARTS)
+
+
+@pytest.mark.slow  # 78 missions, ~60 s of CPU
+@pytest.mark.parametrize("autopilot", FLAVOURS)
+@pytest.mark.parametrize("hover_error", HOVER_ERRORS)
+def test_preset_converges_from_every_start(autopilot, hover_error):
+    """The same from every start of the grid, with the hover parameter -10 %, 0 and +10 % off."""
+    assert len(STARTS) >= 13
+    _check_grid(autopilot, hover_error)
+
+
+@pytest.mark.slow
+def test_settle_table(capsys):
+    """The per-start table of the README (-s shows it): settle s, peak tilt deg, height error m
+    for every start, flavour and hover error; every flight is shared with the tests above."""
+    with capsys.disabled():
+        print("\n| flavour | start N, E, D (m) | " + " | ".join(f"hover {h:+.0%}: settle s, tilt deg" for h in HOVER_ERRORS) + " |")
+        print("|---|---|" + "---|" * len(HOVER_ERRORS))
+        for ap in FLAVOURS:
+            cols = [_grid(ap, h) for h in HOVER_ERRORS]
+            for i, start in enumerate(STARTS):
+                cells = []
+                for col in cols:
+                    s = col[i][1].summary
+                    st = "-" if s["settle_time_s"] is None else f"{s['settle_time_s']:.1f}"
+                    cells.append(f"{st}, {s['peak_tilt_deg'] or 0.0:.1f}" + ("" if s["outcome"] == "converged" else f" ({s['outcome']})"))
+                print(f"| {ap} | {start[0]:+.2f}, {start[1]:+.2f}, {start[2]:+.2f} | " + " | ".join(cells) + " |")
 
 
 def _direct_implementation():
@@ -70,7 +110,7 @@ def _direct_implementation():
 
 def test_direct_implementation_drifts_up_on_ardupilot_as_recorded():
     # recorded: lateral error 3 cm within 10 s, height drifting metres above the goal
-    res = fly_mission(_direct_implementation(), "ardupilot", duration_s=40.0)
+    res = fly_mission(_direct_implementation(), "ardupilot", duration_s=40.0, **BOOT["ardupilot"])
     assert res.above_goal_m > 1.0
     assert res.summary["outcome"] != "converged"
 

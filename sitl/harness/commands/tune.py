@@ -21,8 +21,9 @@ from offboard.errors import ConfigError
 
 STARTS = ((1.5, -1.0, -3.0), (-1.8, 1.2, -2.5), (0.8, 1.8, -3.5))
 # Around both presets (PX4 k 0.8, 3, 3, 5, lead 0.15 s; ArduPilot k 1, 3, 6, 6, lead 0.08 s):
-# k3 and k4 apart, and the lead mapping's lead_s, which sets the phase margin through the
-# autopilot's rate loop more than any gain (offboard/control/DERIVATION.md section 8)
+# k3 and k4 apart, and the lead mapping's lead_s about the base's own (it is set by the
+# autopilot's loop delay: 0.15 s for PX4, 0.08 s for ArduPilot), which moves the phase margin
+# through that loop more than any gain (offboard/control/DERIVATION.md section 8)
 GRID = {
     "feature": ("conditioned", "centroid"),
     "depth_gain": (2.0, 3.0, 4.0),
@@ -30,7 +31,7 @@ GRID = {
     "k2": (3.0, 4.0),
     "k3": (3.0, 4.0, 6.0),
     "k4": (4.0, 5.0, 6.0, 8.0),
-    "lead_s": (0.05, 0.08, 0.12, 0.15),
+    "lead_x": (0.67, 0.8, 1.0, 1.25),   # lead_s as a multiple of the base's (rounded to 10 ms)
 }
 
 HELP = "search gains on the in-process SITL"
@@ -50,21 +51,22 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def candidates(base: Config, rng: random.Random) -> list[dict]:
     """Candidates from the grid (the base's own first), each {"gains": a [gains] table,
     "control": {"lead_s": s}}. lead_s only matters for the lead mapping: with the integrate
-    mapping the base's value is kept and the dimension is not searched."""
+    mapping the base's value is kept and that dimension is not searched."""
     g = base.gains
     lead = base.control.rate_mapping == "lead"
     own = {"gains": {"feature": g.feature, "depth_gain": g.depth_gain, "k1": g.k1, "k2": g.k2, "k3": g.k3, "k4": g.k4},
            "control": {"lead_s": base.control.lead_s}}
     out, seen = [own], {_key(own)}
     grid = []
-    for feat, a, k1, k2, k3, k4, lead_s in itertools.product(*GRID.values()):
+    for feat, a, k1, k2, k3, k4, lead_x in itertools.product(*GRID.values()):
         if feat == "centroid" and a != GRID["depth_gain"][0]:
             continue
-        if not lead and lead_s != GRID["lead_s"][0]:
+        if not lead and lead_x != 1.0:
             continue
+        lead_s = max(0.01, round(base.control.lead_s * lead_x, 2))
         c = {"gains": {"feature": feat, "depth_gain": a if feat == "conditioned" else 1.0,
                        "k1": k1, "k2": k2, "k3": k3, "k4": k4},
-             "control": {"lead_s": lead_s if lead else base.control.lead_s}}
+             "control": {"lead_s": lead_s}}
         if _key(c) not in seen:
             seen.add(_key(c))
             grid.append(c)
