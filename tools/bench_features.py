@@ -6,7 +6,9 @@ with a 5 Hz low-pass on the measured rates (control.rate_filter_hz); one the pre
 (before the margin rule: lead_s 0.05 s, and PX4's k 1, 3, 4, 4). "PM" is the checker's phase
 margin of the lateral loop through the autopilot's measured rate loop (DERIVATION.md sec. 8).
 
-Run: python tools/bench_features.py [--starts N]. Lockstep, deterministic (seed 0).
+Run: python tools/bench_features.py [--starts N] (13: every start of the grid, the edge start
+(-0.04, 1.25, -0.5) included). Lockstep, deterministic (seed 0); ArduPilot's 40 s boot is
+shortened to 2 s (the servo is the subject, not the boot).
 """
 
 from __future__ import annotations
@@ -48,7 +50,8 @@ def main() -> None:
         for name, cfg in variants(ap):
             rep = check_gains(cfg)
             pm = "-" if rep.phase.crossover_hz is None else f"{rep.phase.phase_margin_deg:.1f}"
-            res = [fly_mission(cfg, ap, s) for s in starts]
+            boot = {"boot_position_delay_s": 2.0} if ap == "ardupilot" else {}
+            res = [fly_mission(cfg, ap, s, **boot) for s in starts]
             conv = [r for r in res if r.summary["outcome"] == "converged"]
             settles = [r.summary["settle_time_s"] for r in conv]
             tilt = max((r.summary["peak_tilt_deg"] or 0.0) for r in res)
