@@ -22,10 +22,12 @@ BOOT = {"px4": {}, "ardupilot": {"boot_position_delay_s": 2.0}}
 
 # Starts where the hover parameter 10 % off loses the target before the servo begins. ArduPilot,
 # (-0.04, 1.25, -0.5), hover +10 %: its takeoff stops at 0.46 m and creeps to 0.49 m, where the
-# target's far corner is just inside the 75 deg half-view (it needs >= 0.485 m); the prestream's
-# height hold (a PD about the hover parameter, offboard/runtime/leave.py) sinks 7 cm on the
-# parameter's 3 % error and the target is gone 0.1 s later, before the servo starts. Not the
-# servo's doing (it never gets a bearing); asserted so that a fix shows up here.
+# target's far corner (1.81 m away laterally) just enters the 75 deg half-view: it needs
+# >= 0.485 m, 5 mm of margin. The prestream's height hold (a PD about the hover parameter,
+# offboard/runtime/leave.py) sinks on the parameter's 3 % error and the target is gone 0.1 s
+# later, before the servo starts; an integral on that hold (tried) does not save 5 mm either.
+# Not the servo's doing (it never gets a bearing): the start itself has no margin. Asserted so
+# that a fix shows up here.
 LOST_BEFORE_SERVO = {("ardupilot", 0.10, GRID_STARTS[9])}
 
 
