@@ -70,6 +70,7 @@ class Limits:
     thrust_max_norm: float = P(0.9, "0..1", "highest normalised thrust sent", 0.0, 1.0)
     max_tilt_deg: float = P(35.0, "deg", "tilt beyond which rates that tilt further are cut", 1.0, 89.0)
     tilt_time_s: float = P(0.1, "s", "approach to the tilt limit: tilting speed <= (max - tilt) / this (0: hard cut)", 0.0, 5.0)
+    view_time_s: float = P(0.1, "s", "approach to the edge of the camera's view: a target point nears it at <= (room left) / this (0: hard cut)", 0.0, 5.0)
     max_thrust_rate_n_s: float = P(50.0, "N/s", "limit on the dynamic-extension udot", 0.01, 1e4)
 
 
@@ -174,7 +175,7 @@ class Config:
     def limit_params(self) -> LimitParams:
         lim = self.limits
         return LimitParams(lim.max_rate_rad_s, lim.max_yaw_rate_rad_s, lim.thrust_min_norm, lim.thrust_max_norm,
-                           lim.max_tilt_deg, lim.tilt_time_s, lim.max_thrust_rate_n_s)
+                           lim.max_tilt_deg, lim.tilt_time_s, lim.max_thrust_rate_n_s, lim.view_time_s)
 
     def controller_params(self) -> ControllerParams:
         """What offboard.control.controller.Controller takes."""

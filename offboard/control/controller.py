@@ -178,10 +178,7 @@ class Controller:
         else:
             sp = s.rate_sp_frd_rad_s
             wx, wy, wz = sp[0] + out.w1 * dt, sp[1] + out.w2 * dt, sp[2] + w3 * dt
-        # the tilt limit, then the view limit (it only scales the roll/pitch setpoint down, so
-        # the tilt limit stays met)
         wx, wy, sat = self._tilt(R, wx, wy, sat)
-        wx, wy, sat = self._view(wx, wy, wz, obs.bearings_frd, sat)
         mr, my = self._rate_max, self._yaw_rate_max
         n2 = math.hypot(wx, wy)
         if n2 > mr:
@@ -191,6 +188,9 @@ class Controller:
             wz, sat = my, sat | SAT_RATE
         elif wz < -my:
             wz, sat = -my, sat | SAT_RATE
+        # last, on what will be sent: the view limit only scales the roll/pitch setpoint down,
+        # so the tilt and rate limits stay met
+        wx, wy, sat = self._view(wx, wy, wz, obs.bearings_frd, sat)
         s.rate_sp_frd_rad_s = (wx, wy, wz)
 
         thrust_norm = hover + (u / m - g) / slope
@@ -213,7 +213,7 @@ class Controller:
         if self._view_max is None:
             return wx, wy, sat
         wx, wy, hit = view_limit(wx, wy, wz, bearings_frd, self._view_axis_frd, self._view_max,
-                                 self.params.limits.tilt_time_s)
+                                 self.params.limits.view_time_s)
         return wx, wy, (sat | SAT_VIEW) if hit else sat
 
     def _tilt(self, R, wx: float, wy: float, sat: int) -> tuple[float, float, int]:

@@ -58,6 +58,7 @@ class LimitParams:
     max_tilt_deg: float = 35.0
     tilt_time_s: float = 0.1
     max_thrust_rate_n_s: float = 50.0
+    view_time_s: float = 0.1      # approach to the edge of the camera's view (view.py)
 
 
 @dataclass(frozen=True, slots=True)

@@ -11,7 +11,7 @@ the body frame; theta = angle(b, a)): a rotation Omega moves a fixed point's bea
 b' = -Omega x b, so theta' = Omega . n with n = (b x a) / |b x a| (the vehicle's own translation
 adds a term the law does not command through the rates, and it brings an off-centre target
 towards the centre when the vehicle flies towards it). The limit: theta' <= (theta_max - theta)
-/ approach_s, at most 0 past theta_max (never rotate the target further out). Where a point
+/ approach_s (limits.view_time_s), at most 0 past theta_max (never rotate the target further out). Where a point
 would break it, the roll/pitch setpoint is scaled down (the yaw rate kept) until none does:
 scaling keeps the law's direction (removing the excess along n instead turns a roll towards
 the target into a pitch about it, a rotation the law never asked for) and keeps the tilt limit

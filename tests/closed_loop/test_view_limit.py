@@ -65,7 +65,7 @@ def test_the_controller_applies_it_at_an_edge_start():
         theta = math.acos(b[2])
         n = (b[1] / math.sin(theta), -b[0] / math.sin(theta))   # (b x down) / |b x down|
         room = math.radians(75.0 - VIEW_MARGIN_DEG) - theta
-        assert wx * n[0] + wy * n[1] <= max(0.0, room) / cfg.limits.tilt_time_s + 1e-9
+        assert wx * n[0] + wy * n[1] <= max(0.0, room) / cfg.limits.view_time_s + 1e-9
     # without the limit the law rolls left at the rate limit, turning the camera away from it
     free, _ = Controller(cfg.replace(camera={"fov_deg": 360.0}), 0.39).step(obs)
     assert free.rate_frd_rad_s[0] < -1.0 and wx > free.rate_frd_rad_s[0]
