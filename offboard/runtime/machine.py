@@ -26,7 +26,6 @@ writes them to the log at once.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Callable
 
 from offboard.config import Config
@@ -34,33 +33,15 @@ from offboard.control.controller import Controller
 from offboard.link.base import Pending, VehicleLink
 from offboard.runtime.leave import LeavePhases
 from offboard.runtime.startup import StartPhases
-from offboard.runtime.state import MissionParams as _BaseParams
+from offboard.runtime.state import MissionParams
 from offboard.runtime.state import STREAMING_STATES, Failsafe, Outcome, State, Tick, Transition
-from offboard.safety.envelope import clamp_to_envelope
+from offboard.safety.envelope import clamp_to_envelope, level_hold_command
 from offboard.safety.watchdog import Watchdog
 from offboard.types import Command, Observation
 
 STATES = tuple(s.value for s in State)
+REPEAT_MAX_S = 0.05  # servo: longest a setpoint is repeated while no sample comes (s)
 EventSink = Callable[[str, object], None]
-
-
-@dataclass(frozen=True)
-class MissionParams(_BaseParams):
-    """state.MissionParams plus what the camera side adds (both off by default):
-
-    reacquire_max: after a target-lost failsafe, level-hover in offboard and re-engage the
-      servo (a new engagement: controller reset) when the target is seen again
-      (acquire_samples in a row) within reacquire_window_s, at most this many times; 0: a
-      target loss hands back at once (hold:target-lost), as without it.
-    reacquire_window_s: how long the level hold waits for the target (s, host clock); after
-      it the hand-back goes on and the outcome is hold:target-lost.
-    teach_s: teach by showing instead of servoing: once the target is in view after the
-      takeoff, record teach_s seconds of observations with bearings (`Mission.taught`), then
-      finish 'done:taught' without ever switching to offboard (None: servo)."""
-
-    reacquire_max: int = 0
-    reacquire_window_s: float = 3.0
-    teach_s: float | None = None
 
 
 __all__ = ["Mission", "MissionParams", "Failsafe", "Transition", "Tick", "State", "Outcome", "STATES"]
@@ -373,13 +354,25 @@ class Mission(StartPhases, LeavePhases):
             self._go(now_s, State.HANDBACK, self._handback_reason)
             return self._handback(now_s)
         o = self.last_obs
-        if o is not None and self.last_obs_s == now_s and o.bearings_frd is not None and self.controller is not None:
+        fresh = o is not None and self.last_obs_s == now_s
+        if fresh and o.bearings_frd is not None and self.controller is not None:
             cmd, status = self.controller.step(o)
+            self._servo_cmd_s = now_s
             return Tick(self._send(now_s, cmd, o), status)
-        # no new sample this tick: repeat the last setpoint so the stream stays continuous
-        if self.last_cmd is not None:
+        if fresh and self.controller is not None:
+            # a sample without the target: the law has nothing to act on, so level on the law's
+            # hover estimate until the target is back or target_timeout_s trips. Repeating the
+            # last body rates instead kept rolling at up to the rate limit (2 rad/s for 0.5 s is
+            # 57 deg): the soft tilt limit only acts inside the law.
+            hold = level_hold_command(o, self.controller.estimator.hover_norm, self.cfg.limits)
+            return Tick(self._send(now_s, hold, o))
+        # no new sample this tick: repeat the last setpoint so the stream stays continuous, for
+        # a few control periods at most (telemetry slower than the loop); then level
+        if self.last_cmd is not None and now_s - self._servo_cmd_s <= REPEAT_MAX_S:
             return Tick(self._send(now_s, self.last_cmd, o))
         return self._stream_hold(now_s)
+
+    _servo_cmd_s = -math.inf
 
 # state -> its phase (one method per state; DONE is handled in _step)
 Mission._PHASES = {

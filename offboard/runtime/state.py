@@ -122,6 +122,14 @@ class MissionParams:
     ready_timeout_s: how long the `ready` phase waits for heartbeat, position estimate and
       pre-arm checks (a real ArduPilot EKF needs ~40 s after boot).
     handback_watch_s: after the hand-back, watch this long whether the vehicle holds altitude.
+    reacquire_max: after a target-lost failsafe, level-hover in offboard and re-engage the
+      servo (a new engagement: controller reset) when the target is seen again
+      (acquire_samples in a row) within reacquire_window_s, at most this many times; 0: a
+      target loss hands back at once (hold:target-lost).
+    reacquire_window_s: how long the level hold waits for the target (s, host clock).
+    teach_s: teach by showing instead of servoing: once the target is in view after the
+      takeoff, record teach_s seconds of observations with bearings (`Mission.taught`), then
+      finish 'done:taught' without ever switching to offboard (None: servo).
     """
 
     takeoff_alt_m: float | None = 3.0
@@ -140,3 +148,6 @@ class MissionParams:
     link_timeout_s: float | None = None  # None: the config's safety.link_timeout_s
     retry_s: float = 0.5                # re-send an unanswered / refused mode or arm request
     min_telemetry_hz: float = 20.0
+    reacquire_max: int = 0
+    reacquire_window_s: float = 3.0
+    teach_s: float | None = None
