@@ -11,12 +11,15 @@ from sitl.harness.render_loop import STANDARD_START, fly_on_images
 
 pytestmark = pytest.mark.lockstep
 NOISY = RenderOptions(noise_gray=4.0, blur_px=0.6, seed=1)
+# ArduPilot's EKF has no position for 40 s of sim time after boot, like the real one (and the
+# camera renders and detects at 30 Hz all the while): 2 s here, the boot is not the subject
+BOOT = {"px4": {}, "ardupilot": {"boot_position_delay_s": 2.0}}
 
 
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
 def test_converges_on_rendered_images_from_the_standard_start(autopilot):
     f = fly_on_images(load_config(autopilot=autopilot), autopilot, STANDARD_START, options=NOISY,
-                      rate_hz=30.0, latency_s=0.1, corner_noise_px=1.0)
+                      rate_hz=30.0, latency_s=0.1, corner_noise_px=1.0, **BOOT[autopilot])
     assert f.outcome == "converged", (f.message, f.failsafes)
     assert f.final_error_m < 0.05
     assert not f.failsafes
@@ -35,7 +38,7 @@ def test_target_starting_at_the_image_corner_is_kept_while_the_vehicle_tilts():
 
 def test_a_camera_that_stops_delivering_ends_in_the_target_lost_hold():
     f = fly_on_images(load_config(autopilot="ardupilot"), "ardupilot", STANDARD_START, camera_stop_at_s=2.0,
-                      duration_s=10.0)
+                      duration_s=10.0, **BOOT["ardupilot"])
     assert f.outcome == "hold:target-lost", (f.outcome, f.message)
     assert [k for _, k, _ in f.failsafes] == ["target-lost"]
     t_fs = f.failsafes[0][0]
@@ -72,6 +75,6 @@ def test_teach_by_showing_then_the_controller_returns_there():
     taught = teach([type("S", (), {"q_wxyz": q, "bearings_frd": b, "t_s": 0.0})()], cfg.target.points_m)
     assert math.dist(taught.position_m, shown) < 0.01
     f = fly_on_images(cfg.replace(desired={"position_m": list(taught.position_m)}), "ardupilot", STANDARD_START,
-                      options=NOISY, corner_noise_px=1.0)
+                      options=NOISY, corner_noise_px=1.0, **BOOT["ardupilot"])
     assert f.outcome == "converged", f.message
     assert f.final_error_m < 0.05  # judged against the taught goal, which is within 1 cm of the shown pose

@@ -20,6 +20,9 @@ from offboard.config import Config, toml_value, load_config
 from offboard.errors import ConfigError
 
 STARTS = ((1.5, -1.0, -3.0), (-1.8, 1.2, -2.5), (0.8, 1.8, -3.5))
+# sim seconds from boot to the EKF's position on ArduPilot (40 s by default, like the real one):
+# tuning flies the servo, not the boot, so every candidate's flights boot in 2 s
+BOOT_POSITION_DELAY_S = 2.0
 GRID = {
     "feature": ("conditioned", "centroid"),
     "depth_gain": (2.0, 3.0, 4.0),
@@ -62,7 +65,8 @@ def candidates(base: Config, rng: random.Random) -> list[dict]:
 def fly_one(cfg: Config, autopilot: str, start, duration: float, seed: int) -> dict:
     from sitl.harness.missions import fly_mission
 
-    return fly_mission(cfg, autopilot, start, duration_s=duration, seed=seed).summary
+    boot = BOOT_POSITION_DELAY_S if autopilot == "ardupilot" else None
+    return fly_mission(cfg, autopilot, start, duration_s=duration, seed=seed, boot_position_delay_s=boot).summary
 
 
 def run(args: argparse.Namespace) -> int:
