@@ -12,6 +12,7 @@ from offboard.control.gains import check_gains
 pytestmark = pytest.mark.lockstep
 
 
+@pytest.mark.slow  # a campaign: 3 candidates x 3 flights (`offboard tune --json -` flies in the fast tier)
 def test_tune_prints_a_fragment_that_passes_the_checker(tmp_path):
     out = tmp_path / "tune.json"
     r = subprocess.run([sys.executable, "-m", "offboard.cli", "tune", "--autopilot", "ardupilot", "--budget", "3",

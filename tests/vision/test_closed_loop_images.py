@@ -45,6 +45,7 @@ def test_a_camera_that_stops_delivering_ends_in_the_target_lost_hold():
     assert 2.0 < t_fs < 2.0 + 0.4 + 0.5 + 0.2  # frame age limit + the mission's target timeout
 
 
+@pytest.mark.slow  # two image flights (~9 s of CPU); images are flown in the fast tier by the others
 def test_latency_compensation_is_what_makes_200_ms_flyable():
     """200 ms from exposure to bearings: rotating the bearings by the attitude change since
     capture converges; using the frame as it is does not (the delayed rotation feeds back)."""
