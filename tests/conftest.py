@@ -99,6 +99,19 @@ def pytest_terminal_summary(terminalreporter, exitstatus, config) -> None:
                                     "`python -m pytest` runs them (tests/conftest.py)")
 
 
+@pytest.fixture(scope="session")
+def default_sim_flight(tmp_path_factory) -> tuple[int, dict]:
+    """`offboard sim --no-log --json F` with every default (PX4, standard start, seed 0), flown
+    once per session for the tests that assert on that one flight: (exit code, JSON summary)."""
+    import json
+
+    from offboard.cli import main
+
+    out = tmp_path_factory.mktemp("default_sim") / "run.json"
+    rc = main(["sim", "--no-log", "--json", str(out)])
+    return rc, json.loads(out.read_text())
+
+
 def pytest_sessionfinish(session, exitstatus) -> None:
     # an empty run is never a pass: a moved folder or a bad -m must not turn CI green
     if exitstatus == pytest.ExitCode.NO_TESTS_COLLECTED:

@@ -3,6 +3,7 @@ flavours, and every fault injected mid-servo."""
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 
@@ -62,9 +63,15 @@ def fly(autopilot, faults=(), duration=40.0, cfg=None, **kw):
     return v, r
 
 
+@functools.cache
+def fault_free_flight(autopilot):
+    """The fault-free flight of each flavour, flown once for the tests that assert on it."""
+    return fly(autopilot)
+
+
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
 def test_converges_inprocess(autopilot):
-    v, r = fly(autopilot)
+    v, r = fault_free_flight(autopilot)
     s = r.summary
     print(autopilot, {k: s[k] for k in ("final_error_m", "settle_time_s", "peak_tilt_deg", "wall_time_s")})
     assert r.outcome == "converged", s["message"]
@@ -137,10 +144,8 @@ def test_ctrl_c_hands_back_to_hold():
     assert any(f["kind"] == "stop" for f in r.summary["failsafes"])
 
 
-def test_default_sim_command(tmp_path):
-    out = tmp_path / "run.json"
-    rc = main(["sim", "--no-log", "--json", str(out)])
-    s = json.loads(out.read_text())
+def test_default_sim_command(default_sim_flight):
+    rc, s = default_sim_flight  # `offboard sim --no-log --json F`, flown once (tests/conftest.py)
     for key in ("outcome", "final_error_m", "settle_time_s", "peak_tilt_deg", "min_altitude_m", "setpoints_sent",
                 "setpoint_rate_hz", "sim_time_s", "wall_time_s", "failsafes"):
         assert key in s
@@ -168,7 +173,7 @@ def test_fault_run_exit_status_reflects_safe_state(tmp_path):
 @pytest.mark.parametrize("autopilot, changed", [("px4", {"COM_OF_LOSS_T": 1.0}),
                                                 ("ardupilot", {"GUID_TIMEOUT": 3.0, "GUID_OPTIONS": 0.0})])
 def test_parameters_changed_for_offboard_are_restored_at_hand_back(autopilot, changed):
-    v, r = fly(autopilot, duration=15.0)
+    v, r = fault_free_flight(autopilot)
     assert r.outcome == "converged", r.summary["message"]
     assert sorted(r.summary["params_restored"]) == sorted(changed)
     for name, default in changed.items():
