@@ -50,6 +50,10 @@ class SimVehicle:
     Unknown names raise ValueError.
     """
 
+    # advance() returns whole, valid MAVLink packets only (never a fragment or garbage): a
+    # lockstep wire-fault filter may pass them on untouched while no fault is on
+    EMITS_WHOLE_PACKETS = True
+
     def __init__(self, autopilot: str = "px4", seed: int = 0,
                  start_pos_ned_m: Vec3 = (1.5, -1.0, 0.0), hover_error: float = 0.0,
                  params: dict[str, float] | None = None, system_id: int = 1,

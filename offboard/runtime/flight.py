@@ -45,8 +45,15 @@ def lockstep_link(vehicle, cfg: Config, wire, recorder=None):
                          on_rx=getattr(recorder, "mavlink_in", None) and (lambda t, b: recorder.mavlink_in(t, b)),
                          on_tx=getattr(recorder, "mavlink_out", None) and (lambda t, b: recorder.mavlink_out(t, b)))
 
+    # A vehicle whose class says its output is whole, valid MAVLink packets (the SITL's
+    # SimVehicle) needs the wire filter only while a fault is on: without one the filter gives
+    # those bytes back unchanged, after parsing every packet a second time (a third of a
+    # lockstep flight's CPU). Other vehicles (wrappers that inject garbage) always go through.
+    whole = bool(getattr(type(vehicle), "EMITS_WHOLE_PACKETS", False))
+
     def vehicle_step(dt_s: float) -> float:
-        transport.feed(wire.filter_in(vehicle.advance(dt_s)))
+        data = vehicle.advance(dt_s)
+        transport.feed(wire.filter_in(data) if wire.active or not whole else data)
         return vehicle.t_s
 
     return link, vehicle_step
