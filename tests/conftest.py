@@ -77,7 +77,19 @@ def pytest_collection_modifyitems(config, items) -> None:
     for item in items:
         if not any(item.get_closest_marker(t) for t in TIERS):
             item.add_marker(getattr(pytest.mark, tier_of(item, cache)))
-    _leave_out_slow(config, items)
+
+
+class _SlowFilter:
+    """Runs after -m has deselected (trylast), so the summary counts only the slow tests the
+    expression would have run."""
+
+    @pytest.hookimpl(trylast=True)
+    def pytest_collection_modifyitems(self, config, items) -> None:
+        _leave_out_slow(config, items)
+
+
+def pytest_configure(config) -> None:
+    config.pluginmanager.register(_SlowFilter(), "offboard-slow-filter")
 
 
 def _leave_out_slow(config, items) -> None:
