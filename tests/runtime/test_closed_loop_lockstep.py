@@ -32,6 +32,8 @@ CFGS = {ap: load_config(None, autopilot=ap) for ap in ("px4", "ardupilot")}
 class WireCheck:
     """Wraps the vehicle: every SET_ATTITUDE_TARGET we send is decoded and checked."""
 
+    EMITS_WHOLE_PACKETS = True  # its output is the SimVehicle's own, untouched
+
     def __init__(self, sim, cfg):
         self.sim = sim
         self.cfg = cfg
