@@ -8,6 +8,11 @@ Every test gets exactly one tier (markers registered in pyproject.toml):
             opens sockets, servers, threads, MAVSDK or real-time flights
 A tier marked on the test, class or module wins. `python -m pytest -m "not realtime"` is
 the developer loop; `python -m pytest` (the README's, CI's) runs everything.
+
+`slow` (any tier) marks the long campaigns (many flights asserting one claim). A `-m`
+expression that does not name `slow` leaves them out, so the developer loop stays fast; they
+run in the full suite (no -m), and with `-m slow` or e.g. `-m "not realtime or slow"`. The
+summary says how many were left out.
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 TIERS = ("unit", "lockstep", "realtime")
+SLOW_LEFT_OUT = pytest.StashKey[int]()
 REALTIME_MODULES = {"socket", "threading", "time", "selectors", "asyncio"}
 REALTIME_HINTS = ("import socket", "socket.", "serve(", "UdpServer", "TcpServer", "time.sleep",
                   "threading", "MavsdkLink", "PacedTransport", "fly_realtime", "run_realtime",
@@ -71,6 +77,51 @@ def pytest_collection_modifyitems(config, items) -> None:
     for item in items:
         if not any(item.get_closest_marker(t) for t in TIERS):
             item.add_marker(getattr(pytest.mark, tier_of(item, cache)))
+
+
+class _SlowFilter:
+    """Runs after -m has deselected (trylast), so the summary counts only the slow tests the
+    expression would have run."""
+
+    @pytest.hookimpl(trylast=True)
+    def pytest_collection_modifyitems(self, config, items) -> None:
+        _leave_out_slow(config, items)
+
+
+def pytest_configure(config) -> None:
+    config.pluginmanager.register(_SlowFilter(), "offboard-slow-filter")
+
+
+def _leave_out_slow(config, items) -> None:
+    """-m without the word 'slow': deselect the slow tests (see the module docstring)."""
+    expr = config.getoption("markexpr", "") or ""
+    if not expr or "slow" in expr:
+        return
+    slow = [it for it in items if it.get_closest_marker("slow")]
+    if slow:
+        items[:] = [it for it in items if not it.get_closest_marker("slow")]
+        config.hook.pytest_deselected(items=slow)
+        config.stash[SLOW_LEFT_OUT] = len(slow)
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config) -> None:
+    n = config.stash.get(SLOW_LEFT_OUT, 0)
+    if n:
+        terminalreporter.write_line(f"{n} slow tests left out (-m does not name 'slow'); "
+                                    "`python -m pytest` runs them (tests/conftest.py)")
+
+
+@pytest.fixture(scope="session")
+def default_sim_flight(tmp_path_factory) -> tuple[int, dict]:
+    """`offboard sim --no-log --json F` with every default (PX4, standard start, seed 0), flown
+    once per session for the tests that assert on that one flight: (exit code, JSON summary)."""
+    import json
+
+    from offboard.cli import main
+
+    out = tmp_path_factory.mktemp("default_sim") / "run.json"
+    rc = main(["sim", "--no-log", "--json", str(out)])
+    return rc, json.loads(out.read_text())
 
 
 def pytest_sessionfinish(session, exitstatus) -> None:
