@@ -6,13 +6,13 @@ Every test gets exactly one tier (markers registered in pyproject.toml):
   realtime  sockets, threads or the wall clock        when the test says so, or its module
             imports socket/threading/time at the top, or its source (or its fixtures')
             opens sockets, servers, threads, MAVSDK or real-time flights
-A tier marked on the test, class or module wins. `python -m pytest -m "not realtime"` is
-the developer loop; `python -m pytest` (the README's, CI's) runs everything.
+A tier marked on the test, class or module wins. `python -m pytest` (the README's, CI's)
+runs everything; `-m` selects exactly what its expression says (pytest's own rule, nothing
+left out behind it).
 
-`slow` (any tier) marks the long campaigns (many flights asserting one claim). A `-m`
-expression that does not name `slow` leaves them out, so the developer loop stays fast; they
-run in the full suite (no -m), and with `-m slow` or e.g. `-m "not realtime or slow"`. The
-summary says how many were left out.
+`slow` (any tier) marks the long campaigns (many flights asserting one claim): the quickest
+developer loop is `python -m pytest -m "not realtime and not slow"` (add `-n 2` with
+pytest-xdist, in the test extra).
 """
 
 from __future__ import annotations
@@ -28,7 +28,6 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 TIERS = ("unit", "lockstep", "realtime")
-SLOW_LEFT_OUT = pytest.StashKey[int]()
 REALTIME_MODULES = {"socket", "threading", "time", "selectors", "asyncio"}
 REALTIME_HINTS = ("import socket", "socket.", "serve(", "UdpServer", "TcpServer", "time.sleep",
                   "threading", "MavsdkLink", "PacedTransport", "fly_realtime", "run_realtime",
@@ -77,38 +76,6 @@ def pytest_collection_modifyitems(config, items) -> None:
     for item in items:
         if not any(item.get_closest_marker(t) for t in TIERS):
             item.add_marker(getattr(pytest.mark, tier_of(item, cache)))
-
-
-class _SlowFilter:
-    """Runs after -m has deselected (trylast), so the summary counts only the slow tests the
-    expression would have run."""
-
-    @pytest.hookimpl(trylast=True)
-    def pytest_collection_modifyitems(self, config, items) -> None:
-        _leave_out_slow(config, items)
-
-
-def pytest_configure(config) -> None:
-    config.pluginmanager.register(_SlowFilter(), "offboard-slow-filter")
-
-
-def _leave_out_slow(config, items) -> None:
-    """-m without the word 'slow': deselect the slow tests (see the module docstring)."""
-    expr = config.getoption("markexpr", "") or ""
-    if not expr or "slow" in expr:
-        return
-    slow = [it for it in items if it.get_closest_marker("slow")]
-    if slow:
-        items[:] = [it for it in items if not it.get_closest_marker("slow")]
-        config.hook.pytest_deselected(items=slow)
-        config.stash[SLOW_LEFT_OUT] = len(slow)
-
-
-def pytest_terminal_summary(terminalreporter, exitstatus, config) -> None:
-    n = config.stash.get(SLOW_LEFT_OUT, 0)
-    if n:
-        terminalreporter.write_line(f"{n} slow tests left out (-m does not name 'slow'); "
-                                    "`python -m pytest` runs them (tests/conftest.py)")
 
 
 @pytest.fixture(scope="session")

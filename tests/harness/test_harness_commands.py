@@ -61,6 +61,7 @@ def test_sim_json_dash_is_stdout_and_nothing_else_is(tmp_path, monkeypatch, caps
     (["sitl", "--duration", "-1"], "--duration must be >= 0 s"),
     (["sitl", "--duration", "nan"], "--duration must be >= 0 s"),
     (["sim", "--port", "0"], "port 0 is out of range"),
+    (["sim", "--autopilot", "ardupilot", "--ekf-boot", "-1", "--no-log"], "--ekf-boot must be within [0, 600] s"),
 ])
 def test_bad_ports_and_durations_exit_2_naming_them(argv, says, capsys):
     assert main(argv) == 2  # argparse's usage error, as the CLI returns it

@@ -482,7 +482,8 @@ def test_sim_through_mavsdk_converges(autopilot, transport, tmp_path, capfd):
     port = _free(socket.SOCK_DGRAM if autopilot == "px4" else socket.SOCK_STREAM)
     out = tmp_path / "m.json"
     rc = main(["sim", "--log", str(tmp_path / "log"), "--link", "mavsdk", "--autopilot", autopilot,
-               "--port", str(port), "--mavsdk-transport", transport, "--duration", "20", "--json", str(out)])
+               "--port", str(port), "--mavsdk-transport", transport, "--duration", "20", "--json", str(out),
+               "--ekf-boot", "3"])  # the boot is tests/sitl's and the ready tests' subject, not this one's
     stdout = capfd.readouterr().out
     s = json.loads(out.read_text())
     types_ = _tlog_types(tmp_path / "log" / "mavlink.tlog")

@@ -55,6 +55,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "link-loss, pilot-takeover, nan-telemetry); repeatable")
     p.add_argument("--port", type=port_number, default=None, metavar="PORT",
                    help="loopback port for pymavlink/mavsdk, 1-65535 (default: the flavour's, 14540 or 5760)")
+    p.add_argument("--ekf-boot", type=float, default=None, metavar="S",
+                   help="ArduPilot flavour: sim seconds from boot until its EKF has a position "
+                        "(default 40, as the real ArduCopter SITL; the mission waits for it)")
     p.add_argument("--force", action="store_true",
                    help="fly gains that `offboard check-gains` rejects (default: refuse, exit 2)")
     add_signing_argument(p, "the link signs, the SITL verifies (--link pymavlink or mavsdk)")
@@ -123,6 +126,16 @@ def camera_factory(args, cfg, SimCamera):
     return make_images
 
 
+def boot_kwargs(args) -> dict:
+    """--ekf-boot as the SITL's keyword (nothing when not given: the flavour's own boot)."""
+    b = getattr(args, "ekf_boot", None)
+    if b is None:
+        return {}
+    if not (0.0 <= b <= 600.0):
+        raise ConfigError(f"--ekf-boot must be within [0, 600] s, got {b:g}")
+    return {"boot_position_delay_s": b}
+
+
 def run(args) -> int:
     # the autopilot's preset (gains, inner-loop response) under the user's --config
     cfg = load_config(args.config, autopilot=args.autopilot)
@@ -165,7 +178,7 @@ def run(args) -> int:
     progress = cs.Progress(stream=out)
     start = (n, e, 0.0)
     if args.link == "inprocess":
-        vehicle = SimVehicle(args.autopilot, seed=args.seed, start_pos_ned_m=start, hover_error=args.hover_error)
+        vehicle = SimVehicle(args.autopilot, seed=args.seed, start_pos_ned_m=start, hover_error=args.hover_error, **boot_kwargs(args))
         if args.camera == "points":
             cam = cameras(lambda: vehicle.truth)
             result = fly_lockstep(vehicle, cfg, params, autopilot=args.autopilot,
@@ -181,7 +194,7 @@ def run(args) -> int:
         from sitl.harness.commands import sim_realtime
 
         if memory:
-            vehicle = SimVehicle(args.autopilot, seed=args.seed, start_pos_ned_m=start, hover_error=args.hover_error)
+            vehicle = SimVehicle(args.autopilot, seed=args.seed, start_pos_ned_m=start, hover_error=args.hover_error, **boot_kwargs(args))
             result = sim_realtime.run_mavsdk_memory(args, cfg, params, cameras, faults, rec, progress, vehicle)
         else:
             result = sim_realtime.run_realtime(args, cfg, params, cameras, faults, rec, progress, start, serve, key)

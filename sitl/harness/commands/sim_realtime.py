@@ -16,11 +16,13 @@ def run_realtime(args, cfg, params, cameras, faults, rec, progress, start, serve
     from offboard.link.pymavlink_link import PymavlinkLink
     from offboard.commands.common import open_link_transport
     from sitl.harness.commands.signing import signing_kwargs
+    from sitl.harness.commands.sim import boot_kwargs
     from sitl.server import SimVehicle
 
     ap = args.autopilot
     # PX4 over UDP, ArduPilot over TCP (its SITL's serial0), for both links
     server = serve(ap, port=args.port, seed=args.seed, start_pos_ned_m=start, hover_error=args.hover_error,
+                   **boot_kwargs(args),
                    **signing_kwargs(key, SimVehicle, "SITL"))
     sim = server.sim
     try:
