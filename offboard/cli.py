@@ -170,7 +170,27 @@ def exit_status_of(exc: BaseException) -> int:
     return EXIT_VERDICT
 
 
-def main(argv: list[str] | None = None) -> int:
+def console_main() -> int:
+    """The `offboard` executable: main() with the stop signals kept noted until the process
+    exits, so a second SIGTERM/SIGHUP that lands after the hand-back, while results are written
+    or the interpreter shuts down, cannot kill it half way (main() called in-process, by tests
+    or scripts, gives the previous handlers back)."""
+    rc = main(keep_signals=True)
+    # all done (handed back, logged): a stop signal landing during interpreter shutdown, when
+    # Python has put the default handlers back, would otherwise kill the process and lose rc
+    import signal
+
+    for name in ("SIGTERM", "SIGHUP"):
+        sig = getattr(signal, name, None)
+        if sig is not None:
+            try:
+                signal.signal(sig, signal.SIG_IGN)
+            except (ValueError, OSError):
+                pass
+    return rc
+
+
+def main(argv: list[str] | None = None, *, keep_signals: bool = False) -> int:
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
@@ -208,8 +228,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{name}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     finally:
-        STOP.restore()
+        if not keep_signals:
+            STOP.restore()
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(console_main())

@@ -30,7 +30,7 @@ import numpy as np  # noqa: E402
 from offboard.frames import euler_to_quat  # noqa: E402
 from offboard.vision.camera import default_camera  # noqa: E402
 from offboard.vision.detect import MarkerTarget, TargetLocator, dictionary_by_name  # noqa: E402
-from sitl.harness.render import RenderOptions, target_renderer  # noqa: E402
+from offboard.vision.render import RenderOptions, target_renderer  # noqa: E402
 
 
 def _poses(n: int, seed: int = 0):

@@ -187,9 +187,14 @@ def _fly(args, link, out) -> int:
     try:
         autopilot = _identify(link, args.connect_timeout, args.connect)
     except LinkError as exc:  # the JSON a script waits for, even when nothing answered
-        s = {"outcome": "aborted:no-heartbeat", "message": str(exc), "autopilot": None, "link": args.link,
+        why = str(exc)
+        seen = [w for w in getattr(link, "warnings", []) if w]
+        if seen:  # e.g. an autopilot that is not --target-system: say what was on the wire
+            why += "; " + "; ".join(seen)
+        s = {"outcome": "aborted:no-heartbeat", "message": why, "autopilot": None, "link": args.link,
              "setpoints_sent": 0, "wall_time_s": round(time.monotonic() - t0, 3), "log_dir": None}
-        print(f"outcome: {s['outcome']}  ({exc})", file=out)
+        print(f"outcome: {s['outcome']}", file=out)
+        print(f"offboard fly: {why}", file=sys.stderr)
         cs.write_json(args.json, s)
         return cs.EXIT_LINK
     if args.target_system is not None and link.info.system_id != args.target_system:

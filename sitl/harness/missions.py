@@ -61,3 +61,33 @@ def fly_mission(cfg: Config, autopilot: str, start: Vec3 = STANDARD_START, durat
                      autopilot=autopilot, bearings=lambda tr: cam.observe(tr.pos_ned_m, tr.q_wxyz),
                      max_time_s=duration_s + 60.0, progress=progress)
     return MissionResult(r.summary, last["pos"], tuple(cfg.desired.position_m))
+
+
+def fly_servo_rates(cfg: Config, start_ned_m: Vec3, servo_s: float, autopilot: str = "px4", seed: int = 0,
+                    **vehicle_overrides) -> dict:
+    """Fly `cfg` on a flavour from start_ned_m (N, E on the ground, take off to -D) with bearings
+    from the SITL's truth, for servo_s s of servo that is never ended early; record the true body
+    rates (rad/s FRD) and the truth error (m) on every servo tick after engagement.
+    Returns {'t': [s since engagement], 'p': [...], 'q': [...], 'e': [...], 'summary': {...}}."""
+    from offboard.runtime.flight import fly_lockstep
+    from offboard.runtime.machine import MissionParams
+
+    cam = SimCamera(cfg.target.points_m, cfg.camera.mount_rpy_deg, cfg.camera.fov_deg, cfg.camera.noise_rad, seed=seed)
+    v = SimVehicle(autopilot, seed=seed, start_pos_ned_m=(start_ned_m[0], start_ned_m[1], 0.0), **vehicle_overrides)
+    rec: dict = {"t": [], "p": [], "q": [], "e": []}
+
+    def progress(t, mission, metrics):
+        if mission.state == "servo":
+            r = v.truth.rate_frd_rad_s
+            rec["t"].append(t)
+            rec["p"].append(r[0])
+            rec["q"].append(r[1])
+            rec["e"].append(metrics.error_m)
+
+    r = fly_lockstep(v, cfg, MissionParams(takeoff_alt_m=-start_ned_m[2], servo_duration_s=servo_s),
+                     autopilot=autopilot, bearings=lambda tr: cam.observe(tr.pos_ned_m, tr.q_wxyz),
+                     max_time_s=servo_s + 60.0, confirm_s=1e9, progress=progress)
+    t0 = rec["t"][0] if rec["t"] else 0.0
+    rec["t"] = [t - t0 for t in rec["t"]]
+    rec["summary"] = r.summary
+    return rec

@@ -20,30 +20,9 @@ SERVO_S = 45.0
 
 
 def fly(cfg, seed: int = 0, **overrides) -> dict:
-    from offboard.runtime.flight import fly_lockstep
-    from offboard.runtime.machine import MissionParams
-    from sitl.camera import SimCamera
-    from sitl.server import SimVehicle
+    from sitl.harness.missions import fly_servo_rates
 
-    cam = SimCamera(cfg.target.points_m, cfg.camera.mount_rpy_deg, cfg.camera.fov_deg, cfg.camera.noise_rad, seed=seed)
-    v = SimVehicle("px4", seed=seed, start_pos_ned_m=(START_NED_M[0], START_NED_M[1], 0.0), **overrides)
-    rec = {"t": [], "p": [], "q": [], "e": []}
-
-    def progress(t, mission, metrics):
-        if mission.state == "servo":
-            r = v.truth.rate_frd_rad_s
-            rec["t"].append(t)
-            rec["p"].append(r[0])
-            rec["q"].append(r[1])
-            rec["e"].append(metrics.error_m)
-
-    r = fly_lockstep(v, cfg, MissionParams(takeoff_alt_m=-START_NED_M[2], servo_duration_s=SERVO_S),
-                     autopilot="px4", bearings=lambda tr: cam.observe(tr.pos_ned_m, tr.q_wxyz),
-                     max_time_s=SERVO_S + 60.0, confirm_s=1e9, progress=progress)
-    t0 = rec["t"][0]
-    rec["t"] = [t - t0 for t in rec["t"]]
-    rec["summary"] = r.summary
-    return rec
+    return fly_servo_rates(cfg, START_NED_M, SERVO_S, seed=seed, **overrides)
 
 
 @pytest.mark.parametrize("extra_latency_s", [0.0, 0.010])

@@ -8,7 +8,7 @@ from offboard.errors import ConfigError
 from offboard.frames import euler_to_quat
 from offboard.vision.calibration import Board, calibrate, load_calibration, parse_board
 from offboard.vision.camera import CameraModel
-from sitl.harness.render import PlaneTexture, RenderOptions, Renderer
+from offboard.vision.render import PlaneTexture, RenderOptions, Renderer
 
 pytestmark = pytest.mark.unit
 LENS = CameraModel(640, 480, ((330.0, 0.0, 318.0), (0.0, 331.0, 244.0), (0.0, 0.0, 1.0)), (-0.21, 0.045, 0.0007, -0.0004, 0.0))

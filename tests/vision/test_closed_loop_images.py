@@ -6,7 +6,7 @@ noise on every detected corner."""
 import pytest
 
 from offboard.config import load_config
-from sitl.harness.render import RenderOptions
+from offboard.vision.render import RenderOptions
 from sitl.harness.render_loop import STANDARD_START, fly_on_images
 
 pytestmark = pytest.mark.lockstep
@@ -66,7 +66,7 @@ def test_teach_by_showing_then_the_controller_returns_there():
     from offboard.vision.camera import default_camera
     from offboard.vision.detect import TargetLocator
     from offboard.vision.teach import teach
-    from sitl.harness.render import target_renderer
+    from offboard.vision.render import target_renderer
     from sitl.harness.render_loop import target_for
 
     cfg = load_config(autopilot="ardupilot")

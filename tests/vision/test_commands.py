@@ -18,7 +18,7 @@ from offboard.vision.camera import CameraModel, default_camera
 from offboard.vision.detect import MarkerTarget
 from offboard.vision.sources import FolderSource, FrameSourceError, VideoSource, open_frames
 from offboard.vision.teach import teach
-from sitl.harness.render import target_points_ned, target_renderer
+from offboard.vision.render import target_points_ned, target_renderer
 
 pytestmark = pytest.mark.unit
 CAM = default_camera()

@@ -9,7 +9,7 @@ import pytest
 from offboard.frames import euler_to_quat, quat_to_rot
 from offboard.vision.camera import CameraModel, default_camera
 from offboard.vision.detect import MarkerTarget, TargetLocator, angle_between, detect_markers, make_detector
-from sitl.harness.render import RenderOptions, target_points_ned, target_renderer
+from offboard.vision.render import RenderOptions, target_points_ned, target_renderer
 
 pytestmark = pytest.mark.unit
 
@@ -44,7 +44,7 @@ def test_rendered_frames_give_the_true_bearings_within_a_pixel(name):
 
 
 def _pad_canvas(res_m=0.004, half_m=0.8, ids=(0, 1, 2, 3), centres=((0.5, 0.5), (0.5, -0.5), (-0.5, -0.5), (-0.5, 0.5)), size_m=0.3):
-    """A top view of the pad drawn independently of sitl.harness.render: white, markers top = north."""
+    """A top view of the pad drawn independently of offboard.vision.render: white, markers top = north."""
     n = int(round(2 * half_m / res_m))
     canvas = np.full((n, n), 255, np.uint8)
     d = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_50)

@@ -11,8 +11,8 @@ from offboard.frames import euler_to_quat
 from offboard.vision.camera import default_camera
 from offboard.vision.detect import MarkerTarget, angle_between
 from offboard.vision.pipeline import AttitudeHistory, Frame, ImageBearings, slerp
-from sitl.harness.render import target_points_ned, target_renderer
-from sitl.harness.render_source import RenderedFrames
+from offboard.vision.render import target_points_ned, target_renderer
+from offboard.vision.render_source import RenderedFrames
 
 pytestmark = pytest.mark.unit
 TARGET = MarkerTarget()
