@@ -221,7 +221,8 @@ class Controller:
         # tilt: d(cos tilt)/dt = gb1*wy - gb2*wx with gb = R^T e3, so the tilting speed is
         # -(gb1*wy - gb2*wx)/sin(tilt). It may not exceed (max - tilt)/tilt_time_s: the vehicle
         # slows its tilting before the limit, since the inner loop overshoots a hard cut by
-        # about its lag times the rate (PX4: 0.17 s x 2 rad/s ~ 20 deg)
+        # about its lag times the rate (PX4: ~0.1 s of delay plus its roll-off above 2 Hz, from the
+        # sine sweeps in its preset; at 2 rad/s that is 11 deg or more)
         gb1, gb2, gb3 = R[6], R[7], R[8]
         sin_t = math.sqrt(gb1 * gb1 + gb2 * gb2)
         if sin_t > 0.02:
