@@ -31,6 +31,23 @@ RECORDINGS = {"px4": "px4-1.18-sih.json.gz", "ardupilot": "arducopter-4.7dev.jso
 STEPS = (("roll+0.6", 0, "rollspeed"), ("pitch+0.6", 1, "pitchspeed"), ("yaw+0.8", 2, "yawspeed"))
 
 
+def client_takeoff(autopilot: str, sim, gcs, cmd) -> None:
+    """Take off to 2.5 m as the recordings' client did: PX4 AUTO.LOITER, arm, NAV_TAKEOFF with
+    NaNs (MIS_TAKEOFF_ALT); ArduPilot GUID_OPTIONS 8 (thrust is throttle), GUIDED, arm,
+    NAV_TAKEOFF p7 = 2.5 m. cmd(command, *params) sends a COMMAND_LONG; gcs packs messages."""
+    from pymavlink.dialects.v20 import ardupilotmega as mav
+
+    if autopilot == "px4":
+        cmd(mav.MAV_CMD_DO_SET_MODE, 1, 4, 3)
+        cmd(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        cmd(mav.MAV_CMD_NAV_TAKEOFF, *([math.nan] * 7))
+    else:
+        sim.receive(mav.MAVLink_param_set_message(1, 1, b"GUID_OPTIONS", 8.0, 6).pack(gcs))
+        cmd(mav.MAV_CMD_DO_SET_MODE, 1, 4)
+        cmd(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        cmd(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 2.5)
+
+
 def load_recording(autopilot: str) -> dict[str, Any]:
     """The recorded responses of one autopilot flavour ('px4' or 'ardupilot')."""
     with gzip.open(os.path.join(DATA_DIR, RECORDINGS[autopilot]), "rt") as f:
@@ -237,15 +254,7 @@ def simulate(autopilot: str, seed: int = 0, rec: dict | None = None, **overrides
         cmd(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mid, us)
     while not state.get("lpn") and sim.t_s < 120.0:   # an autopilot whose EKF has no origin yet
         run(0.1)
-    if autopilot == "px4":
-        cmd(mav.MAV_CMD_DO_SET_MODE, 1, 4, 3)
-        cmd(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)
-        cmd(mav.MAV_CMD_NAV_TAKEOFF, *([math.nan] * 7))
-    else:
-        sim.receive(mav.MAVLink_param_set_message(1, 1, b"GUID_OPTIONS", 8.0, 6).pack(gcs))
-        cmd(mav.MAV_CMD_DO_SET_MODE, 1, 4)
-        cmd(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)
-        cmd(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 2.5)
+    client_takeoff(autopilot, sim, gcs, cmd)
     run(6.0)
     hover_param = sim.params["MPC_THR_HOVER" if autopilot == "px4" else "MOT_THST_HOVER"]
     trim = hover_param

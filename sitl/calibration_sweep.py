@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from sitl.calibration import DATA_DIR
+from sitl.calibration import DATA_DIR, client_takeoff
 
 SWEEP_RECORDINGS = {"px4": "px4-1.18-sih-sweep.json.gz", "ardupilot": "arducopter-4.7dev-sweep.json.gz"}
 FREQS_HZ = (0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0)
@@ -166,15 +166,7 @@ def fly_sweep(autopilot: str, seed: int = 0, events: list[dict] | None = None,
     cmd(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 20000)
     while "lpn" not in st and sim.t_s < 120.0:     # an autopilot whose EKF has no origin yet
         run(0.1, False)
-    if autopilot == "px4":
-        cmd(mav.MAV_CMD_DO_SET_MODE, 1, 4, 3)
-        cmd(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)
-        cmd(mav.MAV_CMD_NAV_TAKEOFF, *([math.nan] * 7))
-    else:
-        sim.receive(mav.MAVLink_param_set_message(1, 1, b"GUID_OPTIONS", 8.0, 6).pack(gcs))
-        cmd(mav.MAV_CMD_DO_SET_MODE, 1, 4)
-        cmd(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)
-        cmd(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 2.5)
+    client_takeoff(autopilot, sim, gcs, cmd)
     run(6.0, False)
     hover = sim.params["MPC_THR_HOVER" if autopilot == "px4" else "MOT_THST_HOVER"]
     for _ in range(150):
