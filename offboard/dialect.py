@@ -7,6 +7,9 @@ PX4's `px4_custom_mode.h` and ArduCopter's `mode.h`).
 
 Generic mode names (what the runtime asks for):
   offboard     external body-rate + thrust setpoints are flown (PX4 OFFBOARD, ArduPilot GUIDED_NOGPS)
+  guided       external position / velocity targets (SET_POSITION_TARGET_LOCAL_NED) are flown
+               (PX4 OFFBOARD; ArduPilot GUIDED: GUIDED_NOGPS takes attitude targets only). The
+               baselines' servo mode; on ArduPilot the same mode as hold and takeoff
   hold         holds position with no pilot input (PX4 AUTO.LOITER, ArduPilot GUIDED, which
                holds its last position target when setpoints stop)
   brake        stop now and hold (ArduPilot BRAKE; PX4 has none: AUTO.LOITER)
@@ -165,9 +168,10 @@ class Dialect:
 
 PX4 = Dialect(
     name="px4", label="PX4", mav_autopilot=MAV_AUTOPILOT_PX4,
-    modes={"offboard": (6, 0), "hold": (4, 3), "brake": (4, 3), "loiter": (4, 3), "takeoff": (4, 3),
+    modes={"offboard": (6, 0), "guided": (6, 0), "hold": (4, 3), "brake": (4, 3), "loiter": (4, 3), "takeoff": (4, 3),
            "land": (4, 6), "rtl": (4, 5), "pilot": (3, 0)},
-    mode_names={"offboard": frozenset({"OFFBOARD"}), "hold": frozenset({"AUTO.LOITER"}),
+    mode_names={"offboard": frozenset({"OFFBOARD"}), "guided": frozenset({"OFFBOARD"}),
+                "hold": frozenset({"AUTO.LOITER"}),
                 "brake": frozenset({"AUTO.LOITER"}), "loiter": frozenset({"AUTO.LOITER"}),
                 "takeoff": frozenset({"AUTO.LOITER", "AUTO.TAKEOFF"}), "land": frozenset({"AUTO.LAND"}),
                 "rtl": frozenset({"AUTO.RTL"}), "pilot": frozenset({"POSCTL"})},
@@ -182,9 +186,10 @@ PX4 = Dialect(
 
 ARDUPILOT = Dialect(
     name="ardupilot", label="ArduPilot", mav_autopilot=MAV_AUTOPILOT_ARDUPILOTMEGA,
-    modes={"offboard": (20,), "hold": (4,), "brake": (17,), "loiter": (5,), "takeoff": (4,),
+    modes={"offboard": (20,), "guided": (4,), "hold": (4,), "brake": (17,), "loiter": (5,), "takeoff": (4,),
            "land": (9,), "rtl": (6,), "pilot": (2,)},
-    mode_names={"offboard": frozenset({"GUIDED_NOGPS"}), "hold": frozenset({"GUIDED"}),
+    mode_names={"offboard": frozenset({"GUIDED_NOGPS"}), "guided": frozenset({"GUIDED"}),
+                "hold": frozenset({"GUIDED"}),
                 "brake": frozenset({"BRAKE"}), "loiter": frozenset({"LOITER"}),
                 "takeoff": frozenset({"GUIDED"}), "land": frozenset({"LAND"}), "rtl": frozenset({"RTL"}),
                 "pilot": frozenset({"ALT_HOLD"})},

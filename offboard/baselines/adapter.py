@@ -16,7 +16,7 @@ from collections.abc import Sequence
 
 from offboard.baselines.ibvs import IbvsParams, KinematicIbvs, level_points_from_ned
 from offboard.baselines.pbvs import Pbvs, PbvsParams, PoseSolver, camera_in_pad
-from offboard.baselines.setpoints import PositionSetpoint, VelocitySetpoint
+from offboard.baselines.setpoints import Envelope, PositionSetpoint, VelocitySetpoint
 from offboard.control.features import desired_bearings_ned
 from offboard.frames import quat_to_rot
 from offboard.types import Observation, Quat, Vec3
@@ -68,6 +68,11 @@ class BaselineController:
                 raise ValueError("pbvs needs goal_m, model_points_m and solver")
             self.law = Pbvs(goal_m, model_points_m, solver, pbvs)
         self._hold_pos: Vec3 | None = None
+
+    @property
+    def envelope(self) -> Envelope:
+        """The limits every setpoint of this law must respect (the runtime clamps to them)."""
+        return self.law.p.envelope
 
     def reset(self, obs: Observation | None = None) -> None:
         self._hold_pos = None

@@ -103,3 +103,15 @@ def position_target_fields(sp: VelocitySetpoint | PositionSetpoint) -> dict[str,
         if sp.yaw_rad is not None:
             f["yaw"] = float(sp.yaw_rad)
     return f
+
+
+def finite_target_fields(sp: object) -> dict[str, float | int] | None:
+    """position_target_fields(sp) when sp is a VelocitySetpoint / PositionSetpoint whose every
+    field is finite; None otherwise (what a link refuses to send)."""
+    if not isinstance(sp, (VelocitySetpoint, PositionSetpoint)):
+        return None
+    try:
+        f = position_target_fields(sp)
+    except (TypeError, ValueError):
+        return None
+    return f if all(isinstance(v, (int, float)) and math.isfinite(v) for v in f.values()) else None

@@ -20,11 +20,13 @@ from offboard.link.results import Result
 from offboard.types import Command, Observation, TruthSample
 
 if TYPE_CHECKING:
+    from offboard.baselines.setpoints import PositionSetpoint, VelocitySetpoint
     from offboard.dialect import Dialect
 
 # generic mode -> what it means (offboard/dialect.py maps each to every autopilot's own mode)
 GENERIC_MODES = {
     "offboard": "external rate setpoints are flown (PX4 OFFBOARD, ArduPilot GUIDED_NOGPS)",
+    "guided": "external position / velocity targets are flown (PX4 OFFBOARD, ArduPilot GUIDED)",
     "hold": "the autopilot holds position with no pilot (PX4 AUTO.LOITER, ArduPilot GUIDED)",
     "brake": "stop now and hold (ArduPilot BRAKE; PX4 AUTO.LOITER)",
     "loiter": "the pilot-stick position hold (PX4 AUTO.LOITER, ArduPilot LOITER: descends without RC)",
@@ -145,6 +147,11 @@ class VehicleLink(Protocol):
     def send_setpoint(self, cmd: Command, now_s: float) -> bool:
         """Body rates (rad/s FRD) + normalised thrust, as this autopilot reads them. Returns
         False (and sends nothing) for a non-finite command."""
+
+    def send_position_target(self, sp: "VelocitySetpoint | PositionSetpoint", now_s: float) -> bool:
+        """A baseline's target (offboard.baselines.setpoints, already inside its envelope) as
+        SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_LOCAL_NED (position_target_fields). Returns
+        False (and sends nothing) for a non-finite one; counted like send_setpoint."""
 
     def set_mode(self, generic: str, now_s: float) -> Pending: ...
     def arm(self, arm: bool, now_s: float) -> Pending: ...

@@ -22,6 +22,7 @@ from typing import Callable
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from offboard.baselines.setpoints import PositionSetpoint, VelocitySetpoint, finite_target_fields
 from offboard.dialect import MAV_AUTOPILOT_INVALID
 from offboard.link import identity
 from offboard.link.assembly import SampleAssembler, euler_to_quat
@@ -189,6 +190,22 @@ class PymavlinkLink(identity.IdentityViews, MavlinkCommands, MavlinkReceiver):
         self.stats.setpoints_sent += 1
         return True
 
+    def send_position_target(self, sp: "VelocitySetpoint | PositionSetpoint", now_s: float) -> bool:
+        """SET_POSITION_TARGET_LOCAL_NED (MAV_FRAME_LOCAL_NED) from position_target_fields(sp):
+        a velocity + yaw-rate or a position (+ yaw) target, already inside its envelope. False,
+        and nothing sent, for a non-finite one (or anything that is not a setpoint)."""
+        self._now_s = now_s
+        f = finite_target_fields(sp)
+        if f is None:
+            self.stats.setpoints_refused += 1
+            return False
+        ts, tc = self._target()
+        self._send(self.mav.set_position_target_local_ned_encode(
+            self._boot_ms(now_s), ts, tc, f["coordinate_frame"], f["type_mask"], f["x"], f["y"], f["z"],
+            f["vx"], f["vy"], f["vz"], f["afx"], f["afy"], f["afz"], f["yaw"], f["yaw_rate"]))
+        self.stats.setpoints_sent += 1
+        return True
+
     # ---------------------------------------------------------------- periodic
     def service(self, now_s: float) -> None:
         """Heartbeat at 1 Hz, request timeouts, rate measurement. Never raises."""
@@ -278,3 +295,4 @@ class PymavlinkLink(identity.IdentityViews, MavlinkCommands, MavlinkReceiver):
             self.transport.close()
         except Exception:  # noqa: BLE001
             pass
+

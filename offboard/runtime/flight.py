@@ -64,18 +64,19 @@ def fly_lockstep(vehicle, cfg: Config, params: MissionParams, *, autopilot: str,
                  faults: list[FaultSpec] = (), recorder=None, goal_ned_m: Vec3 | None = None,
                  confirm_s: float = 3.0, linger_s: float = 3.0, max_time_s: float = 200.0,
                  progress: Callable[[float, Mission, Metrics], None] | None = None,
-                 on_wait: Callable[[str], None] | None = None) -> FlightResult:
+                 on_wait: Callable[[str], None] | None = None, law=None) -> FlightResult:
     """Fly one mission against an in-process vehicle in lockstep.
 
     bearings(truth) -> bearings from the TRUE pose (the simulated camera). The servo is
     completed once the error stayed under 5 cm for confirm_s (faults pending: never early).
     After the mission ends the sim runs linger_s more (link loss: longer) to see the vehicle's
-    own behaviour before judging the safe state."""
+    own behaviour before judging the safe state. law: None = the backstepping controller, or a
+    baseline (offboard.baselines.factory.make_baseline) flown through the same Mission."""
     from offboard.link.faults import WireFaults
 
     wire = WireFaults()
     link, vehicle_step = lockstep_link(vehicle, cfg, wire, recorder)
-    mission = Mission(cfg, link, params)
+    mission = Mission(cfg, link, params, law=law)
     mission.on_wait = on_wait
     injector = FaultInjector(faults, wire=wire, pilot_set_mode=vehicle.pilot_set_mode,
                              pilot_mode=PILOT_MODE.get(autopilot, "POSCTL"))
@@ -97,15 +98,16 @@ def fly_realtime(link: VehicleLink, cfg: Config, params: MissionParams, *, autop
                  faults: list[FaultSpec] = (), pilot_set_mode: Callable[[str], None] | None = None,
                  crashed: Callable[[], bool] = lambda: False,
                  truth_label: "str | Callable[[], str]" = "sim-truth",
-                 on_wait: Callable[[str], None] | None = None) -> FlightResult:
+                 on_wait: Callable[[str], None] | None = None, law=None) -> FlightResult:
     """Fly one mission in wall time. truth() -> (pos_ned_m, q_wxyz) of the vehicle (the sim's
     truth, or a stand-in such as the anchored camera position: say which with truth_label).
     Faults here: target-loss and pilot-takeover only (the wire-level ones need the lockstep
     transport). truth=None: the link's own `truth` (contract 4) when it has one.
-    on_wait(text): what the ready phase waits for, each time it changes (print it)."""
+    on_wait(text): what the ready phase waits for, each time it changes (print it). law: as
+    fly_lockstep's."""
     injector = FaultInjector(faults, wire=None, pilot_set_mode=pilot_set_mode,
                              pilot_mode=PILOT_MODE.get(autopilot or "px4", "POSCTL"))
-    mission = Mission(cfg, link, params)
+    mission = Mission(cfg, link, params, law=law)
     mission.on_wait = on_wait
     c = MonotonicClock() if clock is time.monotonic else as_clock(clock)
     runner = FlightRunner(mission, link, c, bearings=bearings, recorder=recorder, faults=injector, truth=truth,

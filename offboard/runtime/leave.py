@@ -79,7 +79,7 @@ class LeavePhases:
             self._finish(now_s, "aborted:link-lost", "link lost during hand-back; the autopilot's own failsafe takes over")
             return Tick()
         if self._sub == "":
-            self._hb_from_offboard = link.mode_is("offboard")
+            self._hb_from_offboard = link.mode_is(self.servo_mode)
             self._hb_seq, self._hb_i = self.handback_modes(), 0
             self._hb_accepted = False
             self._hb_step_since = None
@@ -87,8 +87,15 @@ class LeavePhases:
             o = self.last_obs
             d = o.pos_ned_m[2] if o is not None and o.pos_ned_m is not None else None
             self._hold_ref_d = d if d is not None and math.isfinite(d) else None
+            if self.law is not None and self._hb_from_offboard:
+                self._begin_handback_target(now_s)   # a law: hold position first (target_servo.py)
         seq = self._hb_seq
         late = now_s - self._entered_s > self.p.handback_timeout_s
+        if self._holding_target(now_s) and not late:
+            # the position-hold target first, while the vehicle flies our targets (ArduPilot:
+            # GUIDED is also the last hand-back mode, so it holds this target from here on)
+            self._sub = "sent"
+            return self._stream_hold(now_s)
         if link.mode_is(seq[-1]) or (late and link.mode_is("land")):
             self.handed_back_mode = link.mode_name
             self._finish(now_s, self._handback_outcome(), f"handed back in {link.mode_name}: {self._handback_reason}")
@@ -103,7 +110,7 @@ class LeavePhases:
                 self._hb_i += 1
                 self._hb_step_since = None
                 self._pending, self._pending_s = None, -math.inf
-        ours = ("offboard", "land") + seq
+        ours = (self.servo_mode, "land") + seq
         if self._sub != "" and self._hb_from_offboard and link.mode_name is not None \
                 and not any(link.mode_is(m) for m in ours):
             # it left offboard for a mode we did not ask for (pilot, autopilot failsafe): it is
@@ -115,7 +122,7 @@ class LeavePhases:
         # keep the stream alive while the vehicle still flies it (offboard), and no longer: a
         # hold mode that takes attitude targets (ArduPilot GUIDED) would fly our last one
         # for GUID_TIMEOUT instead of holding position
-        still_ours = link.mode_is("offboard") or link.mode_name is None
+        still_ours = link.mode_is(self.servo_mode) or link.mode_name is None
         tick = self._stream_hold(now_s) if still_ours and not self._hb_accepted else Tick()
         target = "land" if late and seq[-1] != "land" else seq[self._hb_i]  # hold refused: land is the last resort
         self._request(now_s, lambda: link.set_mode(target, now_s))
@@ -149,9 +156,9 @@ class LeavePhases:
             self._failsafe(now_s, "link-lost", "stop sending; autopilot failsafe", verdict.message)
             self._finish(now_s, "aborted:link-lost", verdict.message + "; stopped sending, the autopilot's own failsafe takes over")
             return Tick()
-        if not link.mode_is("offboard") and link.mode_name is not None:
+        if not link.mode_is(self.servo_mode) and link.mode_name is not None:
             self._reacquiring = False
-            msg = f"vehicle left offboard (now {link.mode_name}) while re-acquiring; stopped sending"
+            msg = f"vehicle left {self.servo_mode} (now {link.mode_name}) while re-acquiring; stopped sending"
             self._failsafe(now_s, "pilot-takeover", "stop sending", msg)
             self._finish(now_s, "aborted:pilot-takeover", msg)
             return Tick()

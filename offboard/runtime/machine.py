@@ -34,27 +34,31 @@ from offboard.link.base import Pending, VehicleLink
 from offboard.runtime.leave import LeavePhases
 from offboard.runtime.startup import StartPhases
 from offboard.runtime.state import MissionParams
-from offboard.runtime.state import STREAMING_STATES, Failsafe, Outcome, State, Tick, Transition
+from offboard.runtime.state import REPEAT_MAX_S, STREAMING_STATES, Failsafe, Outcome, State, Tick, Transition
+from offboard.runtime.target_servo import TargetServo
 from offboard.safety.envelope import clamp_to_envelope, level_hold_command
 from offboard.safety.watchdog import Watchdog
 from offboard.types import Command, Observation
 
 STATES = tuple(s.value for s in State)
-REPEAT_MAX_S = 0.05  # servo: longest a setpoint is repeated while no sample comes (s)
 EventSink = Callable[[str, object], None]
 
 
 __all__ = ["Mission", "MissionParams", "Failsafe", "Transition", "Tick", "State", "Outcome", "STATES"]
 
 
-class Mission(StartPhases, LeavePhases):
-    """Drive one flight. Read `state`, `outcome`, `failsafes`, `transitions` from outside."""
+class Mission(StartPhases, LeavePhases, TargetServo):
+    """Drive one flight. Read `state`, `outcome`, `failsafes`, `transitions` from outside.
+    law: None = the backstepping Controller (rates, "offboard"); a BaselineController flies its
+    targets in "guided" (target_servo.py), same phases and safety rules."""
 
     def __init__(self, cfg: Config, link: VehicleLink, params: MissionParams = MissionParams(),
-                 on_event: EventSink | None = None):
+                 on_event: EventSink | None = None, law=None):
         self.cfg = cfg
         self.link = link
         self.p = params
+        self.law = law
+        self.servo_mode = "offboard" if law is None else "guided"   # the generic mode the servo flies in
         self.on_event = on_event             # ('tr', Transition) / ('fs', Failsafe) as they happen
         self.on_wait: Callable[[str], None] | None = None  # 'waiting for ...' (ready phase)
         self.state: State = State.CONNECT
@@ -105,6 +109,11 @@ class Mission(StartPhases, LeavePhases):
     @property
     def finished(self) -> bool:
         return self.state == State.DONE
+
+    @property
+    def controller_name(self) -> str:
+        """Which law flies: 'backstepping' | 'ibvs' | 'pbvs'."""
+        return "backstepping" if self.law is None else str(self.law.kind)
 
     @property
     def streaming(self) -> bool:
@@ -267,6 +276,8 @@ class Mission(StartPhases, LeavePhases):
         return Tick()
 
     def _stream_hold(self, now_s: float) -> Tick:
+        if self.law is not None:
+            return self._target_hold(now_s)
         return Tick(self._send(now_s, self._hold_cmd(now_s), self.last_obs))
 
     def _prestream(self, now_s: float) -> Tick:
@@ -283,7 +294,7 @@ class Mission(StartPhases, LeavePhases):
             self._finish(now_s, f"aborted:{verdict.problem}", verdict.message)
             return tick
         if (pend is None or pend.ok) and now_s - self._entered_s >= self.p.prestream_s:
-            self._go(now_s, State.ENGAGE, f"streamed {self.p.prestream_s:g} s of hover setpoints")
+            self._go(now_s, State.ENGAGE, f"streamed {self.p.prestream_s:g} s of {'hover' if self.law is None else 'hold'} setpoints")
         return tick
 
     def _engage(self, now_s: float) -> Tick:
@@ -291,7 +302,7 @@ class Mission(StartPhases, LeavePhases):
             return self._reacquire(now_s)
         tick = self._stream_hold(now_s)
         link = self.link
-        if link.mode_is("offboard"):
+        if link.mode_is(self.servo_mode):
             self._engage_servo(now_s, f"vehicle in {link.mode_name}")
             return tick
         verdict = self.watchdog.check(now_s)
@@ -306,7 +317,7 @@ class Mission(StartPhases, LeavePhases):
             self._handback_reason, self._handback_kind = f"offboard refused: {msg}", "offboard-rejected"
             self._go(now_s, State.HANDBACK, "offboard refused")
             return tick
-        self._request(now_s, lambda: link.set_mode("offboard", now_s))
+        self._request(now_s, lambda: link.set_mode(self.servo_mode, now_s))
         return tick
 
     def _engage_servo(self, now_s: float, reason: str) -> None:
@@ -314,9 +325,12 @@ class Mission(StartPhases, LeavePhases):
         rate setpoint = measured), the watchdog armed. The first one builds the controller; a
         re-engagement after a target-lost hold resets the same one (its thrust estimate, learned
         while servoing, carries over; the runner logs the reset for replay)."""
-        if self.controller is None or self.first_engaged_s is None:
-            self.controller = Controller(self.cfg, self.hover_norm)
-        self.controller.reset(self.last_obs)
+        if self.law is not None:
+            self._engage_law()
+        else:
+            if self.controller is None or self.first_engaged_s is None:
+                self.controller = Controller(self.cfg, self.hover_norm)
+            self.controller.reset(self.last_obs)
         self.engaged_s = now_s
         if self.first_engaged_s is None:
             self.first_engaged_s = now_s
@@ -332,11 +346,11 @@ class Mission(StartPhases, LeavePhases):
             self._failsafe(now_s, "link-lost", "stop sending; autopilot failsafe", verdict.message)
             self._finish(now_s, "aborted:link-lost", verdict.message + "; stopped sending, the autopilot's own failsafe takes over")
             return Tick()
-        if not link.mode_is("offboard") and link.mode_name is not None:
+        if not link.mode_is(self.servo_mode) and link.mode_name is not None:
             # the pilot (or the autopilot) took the vehicle: stop at once, never fight the mode
             if self.controller is not None:
                 self.controller.state.engaged = False
-            msg = f"vehicle left offboard (now {link.mode_name}); stopped sending"
+            msg = f"vehicle left {self.servo_mode} (now {link.mode_name}); stopped sending"
             self._failsafe(now_s, "pilot-takeover", "stop sending", msg)
             self._finish(now_s, "aborted:pilot-takeover", msg)
             return Tick()
@@ -353,6 +367,8 @@ class Mission(StartPhases, LeavePhases):
             self._handback_kind = "done"
             self._go(now_s, State.HANDBACK, self._handback_reason)
             return self._handback(now_s)
+        if self.law is not None:
+            return self._servo_target(now_s)
         o = self.last_obs
         fresh = o is not None and self.last_obs_s == now_s
         if fresh and o.bearings_frd is not None and self.controller is not None:

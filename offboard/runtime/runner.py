@@ -389,5 +389,6 @@ class FlightRunner:
         s["log_dir"] = str(path) if path is not None else None
         s["signal"] = self.signal_name
         s["reacquires"] = getattr(m, "reacquires", 0)   # re-engagements after a target-lost hold
+        s["controller"] = getattr(m, "controller_name", "backstepping")   # which law flew
         s["warnings"] = list(self.warnings) + [str(w) for w in (getattr(link, "warnings", None) or [])]
         return FlightResult(outcome, m.message, s, safe, m)

@@ -29,6 +29,7 @@ class State(StrEnum):
     DONE = "done"
 
 
+REPEAT_MAX_S = 0.05  # servo: longest a setpoint is repeated while no sample comes (s)
 STREAMING_STATES = frozenset({State.PRESTREAM, State.ENGAGE, State.SERVO, State.HANDBACK})
 
 

@@ -51,3 +51,62 @@ def test_ardupilot_handback_modes_hold_without_rc_and_loiter_would_not():
     for generic in d.ARDUPILOT.handback_modes(False):
         for mode in d.ARDUPILOT.mode_names[generic]:
             assert mode not in ArduPilotAutopilot.PILOT_THROTTLE_MODES
+
+
+
+def _airborne(name: str):
+    """A SITL vehicle of `name` hovering 3 m up after its own takeoff, and its encoder."""
+    sim = SimVehicle(name, boot_position_delay_s=0.0, params={"MIS_TAKEOFF_ALT": 3.0} if name == "px4" else None)
+    enc = mav.MAVLink(None, 255, 190)
+    nan = float("nan")
+
+    def cmd(command, *p):
+        sim.receive(mav.MAVLink_command_long_message(1, 1, command, 0, *p, *[0.0] * (7 - len(p))).pack(enc))
+    sim.advance(0.3)
+    cmd(mav.MAV_CMD_DO_SET_MODE, 1, 4, 3) if name == "px4" else cmd(mav.MAV_CMD_DO_SET_MODE, 1, 4)
+    cmd(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    if name == "px4":
+        cmd(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, nan, nan, nan, nan)
+    else:
+        cmd(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 3.0)
+    for _ in range(200):
+        sim.advance(0.05)
+        if any("takeoff complete" in e for _, e in sim.events):
+            break
+    sim.advance(0.5)
+    return sim, enc, cmd
+
+
+@pytest.mark.parametrize("dia, name", PAIRS)
+def test_generic_guided_is_where_the_sitl_flies_position_targets(dia, name):
+    """"guided" (the baselines' servo mode) lands in a mode whose SET_POSITION_TARGET_LOCAL_NED
+    the SITL flies: a velocity target sent there moves the vehicle that way; ArduPilot's
+    attitude-target mode (generic offboard) ignores the same target."""
+    from offboard.baselines.setpoints import VelocitySetpoint, position_target_fields
+
+    f = position_target_fields(VelocitySetpoint(0.0, (1.0, 0.0, 0.0), 0.0))
+
+    def fly(generic):
+        sim, enc, cmd = _airborne(name)
+
+        def target():
+            sim.receive(mav.MAVLink_set_position_target_local_ned_message(
+                sim._ms(), 1, 1, f["coordinate_frame"], f["type_mask"], f["x"], f["y"], f["z"], f["vx"], f["vy"],
+                f["vz"], f["afx"], f["afy"], f["afz"], f["yaw"], f["yaw_rate"]).pack(enc))
+        for _ in range(24 if name == "px4" else 0):   # PX4 wants the offboard signal before OFFBOARD
+            target()
+            sim.advance(0.05)
+        cmd(mav.MAV_CMD_DO_SET_MODE, *dia.set_mode_params(generic))
+        sim.advance(0.05)
+        mode, n0 = sim.mode_name, sim.truth.pos_ned_m[0]
+        for _ in range(40):
+            target()
+            sim.advance(0.05)
+        return mode, sim.truth.pos_ned_m[0] - n0
+
+    mode, moved = fly("guided")
+    assert dia.mode_is("guided", mode), mode
+    assert moved > 0.5, moved                # 2 s at up to 1 m/s north
+    if name == "ardupilot":
+        mode, moved = fly("offboard")
+        assert mode == "GUIDED_NOGPS" and abs(moved) < 0.2, (mode, moved)

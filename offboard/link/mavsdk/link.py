@@ -25,6 +25,7 @@ from offboard.link.mavsdk.convert import rate_command_deg_s, to_mavsdk_url
 from offboard.link.mavsdk.extras import Extras
 from offboard.link.mavsdk.plugins import attach, load_mavsdk, real_plugin_classes
 from offboard.link.mavsdk.raw import RawBridge
+from offboard.link.mavsdk.targets import position_target_message
 from offboard.link.mavsdk.telemetry import TelemetryCache
 from offboard.link.mavsdk.worker import ParamWorker
 from offboard.link.requests import Requests
@@ -159,6 +160,20 @@ class MavsdkLink(identity.IdentityViews):
             return False
         self._setpoint_set = True
         self._last_sp_s = now_s
+        self.stats.setpoints_sent += 1
+        return True
+
+    def send_position_target(self, sp, now_s: float) -> bool:
+        """SET_POSITION_TARGET_LOCAL_NED via MavlinkDirect (targets.py); False: not finite / no vehicle."""
+        try:
+            msg = position_target_message(self._plugin_classes(), self.info, sp, int(now_s * 1000.0))
+            if msg is None or self._system is None:
+                self.stats.setpoints_refused += 1
+                return False
+            self._plugins["direct"].send_message(msg)
+        except Exception:  # noqa: BLE001 - per tick, never raise
+            self.stats.setpoints_refused += 1
+            return False
         self.stats.setpoints_sent += 1
         return True
 
