@@ -11,6 +11,7 @@ pure (no cv2, no config import: cfg is read, never loaded).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
@@ -43,7 +44,12 @@ def make_baseline(kind: str, cfg: "Config", *, solver: PoseSolver | None = None,
                                                    else cfg.target.points_m)]
     goal = tuple(float(c) for c in cfg.desired.position_m)
     if kind == "ibvs":
-        pts = desired_points_for(model, goal, taught)
+        try:
+            pts = desired_points_for(model, goal, taught)
+        except ZeroDivisionError:
+            pts = [(math.nan, math.nan)]
+        if not all(math.isfinite(c) for pt in pts for c in pt):
+            raise ValueError("the goal sees the pad at or above the camera's horizon: no IBVS features there")
         return BaselineController("ibvs", desired_points=pts, ibvs=IbvsParams(depth_est_m=ibvs_depth_m(cfg, depth_factor)))
     if solver is None:
         raise ValueError("pbvs needs a PnP solver (offboard.vision.pnp.pad_pose)")

@@ -302,10 +302,11 @@ def print_summary(s: dict, stream=None) -> None:
     except ImportError:  # an older runtime
         outcome_text = lambda d: str(d.get("outcome"))  # noqa: E731
     pr(f"outcome: {outcome_text(s)}" + (f"  ({s['message']})" if s.get("message") else "")
-       + (f"  [judged by {s['position_source']}]" if s.get("position_source") else ""))
+       + (f"  [judged by {s['position_source']}]" if s.get("position_source") else "")
+       + (f"  [controller {s['controller']}]" if s.get("controller") not in (None, "backstepping") else ""))
     pr(f"  final error {fmt(s['final_error_m'], ' m')}, settle time {fmt(s['settle_time_s'], ' s')}, "
        f"peak tilt {fmt(s['peak_tilt_deg'], ' deg')}, min altitude {fmt(s['min_altitude_m'], ' m')}")
-    pr(f"  setpoints {s['setpoints_sent']} at {fmt(s['setpoint_rate_hz'], ' Hz')}, "
+    pr(f"  {'targets' if s.get('controller') not in (None, 'backstepping') else 'setpoints'} {s['setpoints_sent']} at {fmt(s['setpoint_rate_hz'], ' Hz')}, "
        f"sim {fmt(s['sim_time_s'], ' s')}, wall {fmt(s['wall_time_s'], ' s')}, "
        f"hover thrust {fmt(s.get('hover_thrust_norm'))} ({s.get('hover_source')})")
     for f in s.get("failsafes", []):

@@ -68,9 +68,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "--takeoff), write the [desired] fragment here; no servo")
     p.add_argument("--teach-window", type=float, default=1.0, metavar="S",
                    help="--teach: average this many seconds of samples (default 1)")
+    from offboard.commands.law import add_controller_argument
     from offboard.commands.reacquire import add_reacquire_arguments
     from offboard.vision.rendered import add_images_arguments
 
+    add_controller_argument(p)
     add_reacquire_arguments(p)
     add_images_arguments(p)
     p.add_argument("--anchor-tau", type=float, default=30.0, metavar="S",
@@ -89,9 +91,11 @@ def _check_args(args) -> None:
         raise ConfigError("--camera images renders from the SITL's ground truth: --pose-source must be truth")
     if args.teach and not 0 < args.teach_window <= 10.0:
         raise ConfigError("--teach-window must be within (0, 10] s")
+    from offboard.commands.law import check_controller_args
     from offboard.commands.reacquire import reacquire_params
     from offboard.vision.rendered import images_options
 
+    check_controller_args(args)
     reacquire_params(args)   # bad values: exit 2 before anything connects
     if args.camera == "images":
         images_options(args)
@@ -115,6 +119,15 @@ def _link_options(cls, **wanted) -> dict:
             raise ConfigError(f"{flag} is not supported by the {cls.__name__} of this build")
         out[key] = value
     return out
+
+
+def _link_class(args):
+    """The link class --link names (imported, not opened)."""
+    if args.link == "mavsdk":
+        from offboard.link.mavsdk_link import MavsdkLink
+        return MavsdkLink
+    from offboard.link.pymavlink_link import PymavlinkLink
+    return PymavlinkLink
 
 
 def _open_link(args, vel_max_age_s: float):
@@ -167,10 +180,13 @@ def _identify(link, timeout_s: float, url: str) -> str:
 
 
 def run(args) -> int:
+    from offboard.commands.law import build_law, check_link
+
     _check_args(args)
     out = cs.human_stream(args)
     # the link's own staleness rule needs the config's telemetry timeout: defaults first
     base = load_config(args.config, autopilot=None if args.autopilot == "auto" else args.autopilot)
+    check_link(build_law(args, base), _link_class(args))  # a baseline that cannot run: exit 2, nothing opened
     link = _open_link(args, base.safety.telemetry_timeout_s)
     try:
         return _fly(args, link, out)
@@ -209,8 +225,11 @@ def _fly(args, link, out) -> int:
     cfg = load_config(args.config, autopilot=autopilot)
     print(f"offboard fly: {autopilot} (system {link.info.system_id}) on {args.connect}: its preset, "
           f"then {args.config or 'no --config'}", file=sys.stderr)
+    from offboard.commands.law import build_law, is_baseline
+
+    law = build_law(args, cfg)   # the identified autopilot's preset under --config
     report = check_gains(cfg)
-    if not report.ok:
+    if not report.ok and not is_baseline(args):   # the gains are the backstepping law's
         print(report.text(), file=sys.stderr)
         print(f"offboard fly: the config does not pass the gain checker; refusing to fly ({PX4_LOOP_DELAY_NOTE})",
               file=sys.stderr)
@@ -227,7 +246,8 @@ def _fly(args, link, out) -> int:
             return cs.EXIT_INPUT
     cs.check_not_stopped("before the flight")  # from here on the runner's handlers hand back
     rec = cs.open_recorder(args, cfg, {"command": "fly", "connect": args.connect, "autopilot": autopilot,
-                                       "target_ned_m": list(target), "pose_source": args.pose_source})
+                                       "target_ned_m": list(target), "pose_source": args.pose_source,
+                                       "controller": args.controller})
     if rec is not None and hasattr(link, "on_rx"):
         link.on_rx, link.on_tx = rec.mavlink_in, rec.mavlink_out
     camera = CameraPose(link, points, cfg.camera.fov_deg, cfg.camera.mount_rpy_deg, source=args.pose_source,
@@ -256,6 +276,8 @@ def _fly(args, link, out) -> int:
         shown["key"] = key
 
     extra = {"on_wait": on_wait} if "on_wait" in inspect.signature(fly_realtime).parameters else {}
+    if law is not None:
+        extra["law"] = law
     result = fly_realtime(link, cfg, params, autopilot=autopilot, bearings=bearings, truth=truth,
                           truth_label=label, recorder=rec, **extra, goal_ned_m=goal, link_name=args.link, progress=progress,
                           max_time_s=args.duration + args.ready_timeout + (args.takeoff is not None) * 90.0 + 30.0)

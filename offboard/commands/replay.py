@@ -69,6 +69,11 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("--camera virtual and --features are exclusive: choose one source of image features")
     target = args.target_ned
     source = open_log(args.log)  # LogError: missing, empty, a folder without a log, unknown (exit 2)
+    flown = (source.meta or {}).get("controller")
+    if flown not in (None, "backstepping"):   # a baseline's flight: no backstepping command to reproduce
+        raise ConfigError(f"this log was flown by the {flown} baseline (--controller {flown}); replay recomputes "
+                          f"the backstepping law's commands, so there is nothing in it to reproduce (its "
+                          f"position / velocity targets are in the log's mavlink.tlog)")
     cfg = resolve_config(source, args.config)
     features = None
     if args.camera == "virtual":

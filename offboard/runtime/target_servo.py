@@ -138,10 +138,14 @@ class TargetServo:
         self._hb_target_since = now_s
 
     def _holding_target(self, now_s: float) -> bool:
-        """Hand-back of a law: is the hold target still to be streamed before the modes (the
-        vehicle flies our targets and HANDBACK_TARGET_S has not passed)?"""
+        """Hand-back of a law: is the hold target still to be streamed before the modes? While
+        the vehicle flies our targets, for HANDBACK_TARGET_S and until its HEARTBEAT was heard
+        since the hold began (a silent link: the mode we see is stale, and ArduPilot's
+        "already in GUIDED" would claim a hand-back nobody confirmed; the link timeout ends it)."""
         if self.law is None or self._hb_target_since is None:
             return False
         if not (self.link.mode_is(self.servo_mode) or self.link.mode_name is None):
             return False
-        return now_s - self._hb_target_since < HANDBACK_TARGET_S
+        hb = getattr(self.link, "last_heartbeat_s", None)
+        heard = hb is not None and hb >= self._hb_target_since
+        return now_s - self._hb_target_since < HANDBACK_TARGET_S or not heard

@@ -23,12 +23,14 @@ or --calibration's camera) -> detect -> bearings (latency compensated) -> law ->
 from __future__ import annotations
 
 import argparse
+import inspect
 import sys
 
 from offboard.commands import common as cs
 from offboard.config import load_config
 from offboard.errors import ConfigError
 from offboard.runtime.flight import fly_lockstep, parse_fault
+from offboard.commands.law import add_controller_argument, build_law, check_controller_args, is_baseline
 from offboard.commands.reacquire import add_reacquire_arguments, reacquire_params
 from offboard.runtime.machine import MissionParams
 from sitl.harness.commands.ports import check_layout, port_number
@@ -65,6 +67,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="points: the target points projected from the true pose (default, fast); images: "
                         "render -> detect -> bearings on every frame")
     add_reacquire_arguments(p)
+    add_controller_argument(p)
     p.add_argument("--teach", metavar="OUT.toml",
                    help="teach by showing: take off to --start, hover, record the bearings seen there with "
                         "the attitude of that moment and write the [desired] fragment; no servo")
@@ -151,8 +154,17 @@ def run(args) -> int:
     if not -0.5 < args.hover_error < 0.5:
         raise ConfigError("--hover-error must be within (-0.5, 0.5)")
     faults = [parse_fault(f) for f in args.fault]
-    if refuse_bad_gains(cfg, args.force):
+    check_controller_args(args)
+    law = build_law(args, cfg)   # None: backstepping (whose gains the checker judges; a baseline has none)
+    if law is None and refuse_bad_gains(cfg, args.force):
         return cs.EXIT_INPUT
+    if law is not None and args.link == "inprocess" and args.camera == "images":
+        from sitl.harness.render_loop import fly_lockstep_camera
+
+        if "law" not in inspect.signature(fly_lockstep_camera).parameters:
+            raise ConfigError(f"--camera images in lockstep flies the backstepping law only in this build: "
+                              f"--controller {args.controller} flies with --camera points, or over a socket "
+                              f"(--link pymavlink --camera images)")
     memory = args.link == "mavsdk" and args.mavsdk_transport == "memory"
     if args.signing_key and (args.link == "inprocess" or memory):
         raise ConfigError("--signing-key signs what goes over a socket: use it with --link pymavlink "
@@ -172,7 +184,8 @@ def run(args) -> int:
                            teach_s=args.teach_window if args.teach else None)
     cameras = camera_factory(args, cfg, SimCamera)
     meta = {"command": "sim", "autopilot": args.autopilot, "link": args.link, "start": [n, e, d],
-            "seed": args.seed, "hover_error": args.hover_error, "faults": args.fault, "camera": args.camera}
+            "seed": args.seed, "hover_error": args.hover_error, "faults": args.fault, "camera": args.camera,
+            "controller": args.controller}
     out = cs.human_stream(args)
     rec = cs.open_recorder(args, cfg, meta)
     progress = cs.Progress(stream=out)
@@ -182,22 +195,24 @@ def run(args) -> int:
         if args.camera == "points":
             cam = cameras(lambda: vehicle.truth)
             result = fly_lockstep(vehicle, cfg, params, autopilot=args.autopilot,
-                                  bearings=lambda tr: cam(tr), faults=faults,
+                                  bearings=lambda tr: cam(tr), faults=faults, law=law,
                                   recorder=rec, progress=progress, max_time_s=args.duration + 120.0)
         else:  # the pipeline needs the observation (telemetry attitude and times), not the truth
             from sitl.harness.render_loop import fly_lockstep_camera
 
             cam = cameras(lambda: vehicle.truth)
+            extra = {"law": law} if law is not None else {}
             result = fly_lockstep_camera(vehicle, cfg, params, autopilot=args.autopilot, bearings=cam, faults=faults,
-                                         recorder=rec, progress=progress, max_time_s=args.duration + 120.0)
+                                         recorder=rec, progress=progress, max_time_s=args.duration + 120.0, **extra)
     else:
         from sitl.harness.commands import sim_realtime
 
         if memory:
             vehicle = SimVehicle(args.autopilot, seed=args.seed, start_pos_ned_m=start, hover_error=args.hover_error, **boot_kwargs(args))
-            result = sim_realtime.run_mavsdk_memory(args, cfg, params, cameras, faults, rec, progress, vehicle)
+            result = sim_realtime.run_mavsdk_memory(args, cfg, params, cameras, faults, rec, progress, vehicle, law=law)
         else:
-            result = sim_realtime.run_realtime(args, cfg, params, cameras, faults, rec, progress, start, serve, key)
+            result = sim_realtime.run_realtime(args, cfg, params, cameras, faults, rec, progress, start, serve, key,
+                                               law=law)
     progress.done()
     s = result.summary
     s["camera"] = args.camera

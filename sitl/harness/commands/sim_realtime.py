@@ -10,8 +10,10 @@ import time
 from offboard.runtime.flight import fly_realtime
 
 
-def run_realtime(args, cfg, params, cameras, faults, rec, progress, start, serve, key: bytes | None = None):
-    """Our link or MAVSDK over loopback to the SITL's socket server; key: MAVLink signing on both ends.
+def run_realtime(args, cfg, params, cameras, faults, rec, progress, start, serve, key: bytes | None = None,
+                 law=None):
+    """Our link or MAVSDK over loopback to the SITL's socket server; key: MAVLink signing on both
+    ends; law: a baseline (None: the backstepping controller).
     cameras(truth) -> the bearing source (sim.camera_factory), rendered from the truth under the lock."""
     from offboard.link.pymavlink_link import PymavlinkLink
     from offboard.commands.common import open_link_transport
@@ -59,7 +61,7 @@ def run_realtime(args, cfg, params, cameras, faults, rec, progress, start, serve
         t0 = time.monotonic()
         result = fly_realtime(link, cfg, params, autopilot=ap, bearings=bearings, truth=truth, recorder=rec,
                               link_name=args.link, progress=progress, faults=faults, pilot_set_mode=pilot,
-                              crashed=crashed, max_time_s=args.duration + 60.0, linger_s=2.0)
+                              crashed=crashed, max_time_s=args.duration + 60.0, linger_s=2.0, law=law)
         result.summary["sim_time_s"] = round(sim.t_s, 3)
         result.summary["wall_time_s"] = round(time.monotonic() - t0, 3)
         link.close()
@@ -68,7 +70,7 @@ def run_realtime(args, cfg, params, cameras, faults, rec, progress, start, serve
         server.stop()
 
 
-def run_mavsdk_memory(args, cfg, params, cameras, faults, rec, progress, sim):
+def run_mavsdk_memory(args, cfg, params, cameras, faults, rec, progress, sim, law=None):
     """--link mavsdk --mavsdk-transport memory: MAVSDK (raw connection) against the SITL in
     this process over a PacedTransport, in real time. The vehicle is advanced on this thread
     (inside the link's poll / wait), so truth, pilot and crash checks need no lock."""
@@ -84,7 +86,7 @@ def run_mavsdk_memory(args, cfg, params, cameras, faults, rec, progress, sim):
                               truth=lambda: (sim.truth.pos_ned_m, sim.truth.q_wxyz), recorder=rec,
                               link_name="mavsdk", progress=progress, faults=faults,
                               pilot_set_mode=sim.pilot_set_mode, crashed=lambda: bool(sim.crashed),
-                              max_time_s=args.duration + 60.0, linger_s=2.0)
+                              max_time_s=args.duration + 60.0, linger_s=2.0, law=law)
         result.summary["sim_time_s"] = round(sim.t_s, 3)
         result.summary["wall_time_s"] = round(time.monotonic() - t0, 3)
         result.summary["mavsdk_transport"] = "memory"
