@@ -24,7 +24,8 @@ from offboard.types import Observation, Quat, Vec3
 KINDS = ("ibvs", "pbvs")
 
 
-def _ned(bearings_frd: Sequence[Vec3], q: Quat) -> list[Vec3]:
+def frd_to_ned(bearings_frd: Sequence[Vec3], q: Quat) -> list[Vec3]:
+    """Body-frame (FRD) bearings rotated into NED by the attitude q (w, x, y, z)."""
     R = quat_to_rot(q)
     return [(R[0] * b[0] + R[1] * b[1] + R[2] * b[2], R[3] * b[0] + R[4] * b[1] + R[5] * b[2],
              R[6] * b[0] + R[7] * b[1] + R[8] * b[2]) for b in bearings_frd]
@@ -34,7 +35,7 @@ def desired_points_for(model_points_m: Sequence[Vec3], desired_pos_m: Vec3,
                        taught: tuple[Sequence[Vec3], Quat] | None = None, yaw_rad: float = 0.0) -> list[tuple[float, float]]:
     """IBVS s*: level-camera points of the pad from the desired position (metric) or of the
     bearings recorded at the goal with their attitude (taught)."""
-    ned = _ned(*taught) if taught is not None else list(desired_bearings_ned(model_points_m, desired_pos_m))
+    ned = frd_to_ned(*taught) if taught is not None else list(desired_bearings_ned(model_points_m, desired_pos_m))
     return level_points_from_ned(ned, yaw_rad)
 
 

@@ -11,13 +11,13 @@ pure (no cv2, no config import: cfg is read, never loaded).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
-from offboard.baselines.adapter import KINDS, BaselineController, desired_points_for, pbvs_goal_for
+from offboard.baselines.adapter import KINDS, BaselineController, desired_points_for, frd_to_ned, pbvs_goal_for
 from offboard.baselines.ibvs import IbvsParams
 from offboard.baselines.pbvs import PoseSolver
+from offboard.control.features import desired_bearings_ned
 from offboard.types import Quat, Vec3
 
 if TYPE_CHECKING:
@@ -44,12 +44,10 @@ def make_baseline(kind: str, cfg: "Config", *, solver: PoseSolver | None = None,
                                                    else cfg.target.points_m)]
     goal = tuple(float(c) for c in cfg.desired.position_m)
     if kind == "ibvs":
-        try:
-            pts = desired_points_for(model, goal, taught)
-        except ZeroDivisionError:
-            pts = [(math.nan, math.nan)]
-        if not all(math.isfinite(c) for pt in pts for c in pt):
+        ned = frd_to_ned(*taught) if taught is not None else list(desired_bearings_ned(model, goal))
+        if not all(b[2] > 1e-3 for b in ned):   # level-camera points need the pad below the horizon
             raise ValueError("the goal sees the pad at or above the camera's horizon: no IBVS features there")
+        pts = desired_points_for(model, goal, taught)
         return BaselineController("ibvs", desired_points=pts, ibvs=IbvsParams(depth_est_m=ibvs_depth_m(cfg, depth_factor)))
     if solver is None:
         raise ValueError("pbvs needs a PnP solver (offboard.vision.pnp.pad_pose)")
