@@ -62,7 +62,7 @@ class TargetServo:
             out = clamp_position(sp, o.pos_ned_m, self.envelope) if o is not None and o.pos_ned_m is not None else None
         else:
             out = None
-        if out is not None and out != sp:
+        if out is not None and _moved(out, sp):
             self.envelope_clamps += 1
         return out
 
@@ -149,3 +149,10 @@ class TargetServo:
         hb = getattr(self.link, "last_heartbeat_s", None)
         heard = hb is not None and hb >= self._hb_target_since
         return now_s - self._hb_target_since < HANDBACK_TARGET_S or not heard
+
+
+def _moved(a: Target, b: Target) -> bool:
+    """Did the clamp change the target (beyond rounding: a position is rebuilt about the estimate)?"""
+    va = a.vel_ned_m_s + (a.yaw_rate_rad_s,) if isinstance(a, VelocitySetpoint) else a.pos_ned_m
+    vb = b.vel_ned_m_s + (b.yaw_rate_rad_s,) if isinstance(b, VelocitySetpoint) else b.pos_ned_m
+    return any(abs(x - y) > 1e-9 for x, y in zip(va, vb))

@@ -156,7 +156,8 @@ def test_failsafes_with_a_baseline(fault, outcome):
 
 
 class NanEveryOther:
-    """A real baseline whose every other step answers NaN (a law gone wrong)."""
+    """A real baseline whose every other step answers NaN and every fourth one ten times too
+    fast (a law gone wrong)."""
 
     def __init__(self, law):
         self.law, self.kind, self.n = law, law.kind, 0
@@ -169,15 +170,20 @@ class NanEveryOther:
     def step(self, obs):
         self.n += 1
         sp = self.law.step(obs)
-        return VelocitySetpoint(obs.t_s, (math.nan, 0.0, 0.0), 0.0) if self.n % 2 else sp
+        if self.n % 2:
+            return VelocitySetpoint(obs.t_s, (math.nan, 0.0, 0.0), 0.0)
+        if sp is not None and self.n % 4 == 0:
+            return VelocitySetpoint(sp.t_s, tuple(10.0 * c for c in sp.vel_ned_m_s), 10.0 * sp.yaw_rate_rad_s)
+        return sp
 
     def hold(self, obs):
         return self.law.hold(obs)
 
 
-def test_non_finite_law_output_never_reaches_the_wire():
+def test_non_finite_or_too_fast_law_output_never_reaches_the_wire():
     law = NanEveryOther(law_for("ibvs", CFGS["px4"]))
     v, r = fly("px4", "ibvs", law=law)
     assert law.n > 100 and r.mission.targets_refused >= law.n // 2 - 1
-    assert v.targets and not v.bad                       # every target on the wire is finite
+    assert v.targets and not v.bad                       # every target on the wire is finite, inside the envelope
+    assert r.mission.envelope_clamps > 0
     assert r.outcome == "converged", r.summary["message"]   # the hold went instead: still flies
