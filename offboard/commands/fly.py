@@ -12,7 +12,9 @@ truth (HIL_STATE_QUATERNION / SIM_STATE, link.truth) -> detect -> bearings -> la
 that sends no truth is refused (exit 2). --teach OUT.toml teaches by showing instead of
 servoing: after the ready phase (and --takeoff) the bearings seen with the attitude of that
 moment become the [desired] fragment; nothing is sent. SIGTERM and SIGHUP hand back like
-Ctrl-C (the runner's handlers).
+Ctrl-C (the runner's handlers). --controller ibvs|pbvs flies a baseline instead of the
+backstepping law through the same mission, failsafes, link and log (offboard/commands/law.py):
+position / velocity targets in PX4 OFFBOARD / ArduPilot GUIDED, handed back holding position.
 Exit status as in offboard/cli.py: 3 when no autopilot answers or it refuses.
 """
 

@@ -12,7 +12,9 @@ connection over our transports, so its flight log holds the MAVLink traffic.
 
 Gains that `offboard check-gains` rejects are refused (exit 2, with the checker's lines) unless
 --force. `--json -` writes the summary to stdout (the human-readable lines then go to stderr).
-Ports are checked before anything binds (sitl/harness/commands/ports.py).
+Ports are checked before anything binds (sitl/harness/commands/ports.py). --controller ibvs|pbvs
+flies a baseline through the same runtime (offboard/commands/law.py); its gains are not the
+checker's subject, and lockstep --camera images flies it only where the render loop takes a law.
 
 --camera points (default) projects the target points from the true pose (fast); --camera
 images runs the whole camera pipeline on every frame: render (from the true pose, 640x480 90 deg
