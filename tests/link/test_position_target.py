@@ -166,3 +166,29 @@ def test_real_mavsdk_delivers_the_target_the_sitl_decodes(autopilot):
         assert link.stats.setpoints_refused == 0
     finally:
         link.close()
+
+
+@pytest.mark.realtime
+@pytest.mark.slow
+def test_sim_ibvs_through_mavsdk_converges(tmp_path):
+    """The whole loop through MAVSDK (raw connection over UDP loopback to the SITL server, PX4):
+    OFFBOARD by DO_SET_MODE (not Offboard.start: nothing of ours is in the Offboard plugin), the
+    targets over MavlinkDirect, handed back to AUTO.LOITER holding. ~20 s of wall clock."""
+    pytest.importorskip("mavsdk")
+    import json
+    import socket
+
+    from offboard.cli import main
+
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    out = tmp_path / "m.json"
+    rc = main(["sim", "--link", "mavsdk", "--controller", "ibvs", "--port", str(port), "--duration", "20",
+               "--json", str(out), "--no-log"])
+    r = json.loads(out.read_text())
+    print({k: r[k] for k in ("outcome", "final_error_m", "settle_time_s", "setpoint_rate_hz", "wall_time_s")})
+    assert rc == 0 and r["outcome"] == "converged" and r["controller"] == "ibvs", r["message"]
+    assert r["link"] == "mavsdk" and r["final_error_m"] < 0.05 and r["setpoints_refused"] == 0
+    assert r["handback_mode"] == "AUTO.LOITER" and r["handback_hold_ok"] is True
