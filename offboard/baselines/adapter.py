@@ -16,7 +16,7 @@ from collections.abc import Sequence
 
 from offboard.baselines.ibvs import IbvsParams, KinematicIbvs, level_points_from_ned
 from offboard.baselines.pbvs import Pbvs, PbvsParams, PoseSolver, camera_in_pad
-from offboard.baselines.setpoints import PositionSetpoint, VelocitySetpoint
+from offboard.baselines.setpoints import Envelope, PositionSetpoint, VelocitySetpoint
 from offboard.control.features import desired_bearings_ned
 from offboard.frames import quat_to_rot
 from offboard.types import Observation, Quat, Vec3
@@ -24,7 +24,8 @@ from offboard.types import Observation, Quat, Vec3
 KINDS = ("ibvs", "pbvs")
 
 
-def _ned(bearings_frd: Sequence[Vec3], q: Quat) -> list[Vec3]:
+def frd_to_ned(bearings_frd: Sequence[Vec3], q: Quat) -> list[Vec3]:
+    """Body-frame (FRD) bearings rotated into NED by the attitude q (w, x, y, z)."""
     R = quat_to_rot(q)
     return [(R[0] * b[0] + R[1] * b[1] + R[2] * b[2], R[3] * b[0] + R[4] * b[1] + R[5] * b[2],
              R[6] * b[0] + R[7] * b[1] + R[8] * b[2]) for b in bearings_frd]
@@ -34,7 +35,7 @@ def desired_points_for(model_points_m: Sequence[Vec3], desired_pos_m: Vec3,
                        taught: tuple[Sequence[Vec3], Quat] | None = None, yaw_rad: float = 0.0) -> list[tuple[float, float]]:
     """IBVS s*: level-camera points of the pad from the desired position (metric) or of the
     bearings recorded at the goal with their attitude (taught)."""
-    ned = _ned(*taught) if taught is not None else list(desired_bearings_ned(model_points_m, desired_pos_m))
+    ned = frd_to_ned(*taught) if taught is not None else list(desired_bearings_ned(model_points_m, desired_pos_m))
     return level_points_from_ned(ned, yaw_rad)
 
 
@@ -68,6 +69,11 @@ class BaselineController:
                 raise ValueError("pbvs needs goal_m, model_points_m and solver")
             self.law = Pbvs(goal_m, model_points_m, solver, pbvs)
         self._hold_pos: Vec3 | None = None
+
+    @property
+    def envelope(self) -> Envelope:
+        """The limits every setpoint of this law must respect (the runtime clamps to them)."""
+        return self.law.p.envelope
 
     def reset(self, obs: Observation | None = None) -> None:
         self._hold_pos = None
