@@ -2,22 +2,26 @@
 
 `fly_on_images(cfg, autopilot, ...)` flies one mission on the in-process SITL with the
 camera pipeline (offboard.vision.pipeline.ImageBearings) fed by `RenderedFrames` (30 Hz,
-100 ms latency by default) rendering from the vehicle's true pose. The servo completes once
-the TRUE camera position stayed within 5 cm of the goal for confirm_s. For tests, benches and
-as the pattern `sim --camera images` wires.
+100 ms latency by default) rendering from the vehicle's true pose, flown by the one flight
+runner (offboard.runtime.runner.FlightRunner, lockstep). The servo completes once the TRUE
+camera position stayed within 5 cm of the goal for confirm_s. `fly_lockstep_camera` is the
+same runner for `sim --camera images`. For tests, benches and as the pattern to copy.
 """
 
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass, field
+from typing import Callable
 
 from offboard.config import Config
-from offboard.link.pymavlink_link import PymavlinkLink
-from offboard.link.transport import MemoryTransport
-from offboard.runtime.loop import Driver, run_lockstep
+from offboard.link.faults import WireFaults
+from offboard.runtime.clock import SimClock
+from offboard.runtime.faults import FaultInjector
+from offboard.runtime.flight import PILOT_MODE, lockstep_link
 from offboard.runtime.machine import Mission, MissionParams
+from offboard.runtime.report import FlightResult
+from offboard.runtime.runner import FlightRunner
 from offboard.vision.camera import CameraModel, default_camera
 from offboard.vision.detect import MarkerTarget
 from offboard.vision.pipeline import ImageBearings
@@ -26,7 +30,7 @@ from offboard.vision.rendered import target_for  # noqa: F401 - historic path
 from sitl.server import SimVehicle
 
 STANDARD_START = (1.5, -1.0, -3.0)
-TOL_M = 0.05
+TAIL_S = 0.5   # fly_on_images: sim time flown after the mission ended (s)
 
 
 def rendered_camera(cfg: Config, truth, *, camera: CameraModel | None = None, target: MarkerTarget | None = None,
@@ -67,85 +71,82 @@ class ImageFlight:
 def fly_on_images(cfg: Config, autopilot: str, start=STANDARD_START, *, camera: CameraModel | None = None,
                   target: MarkerTarget | None = None, options: RenderOptions = RenderOptions(),
                   rate_hz: float = 30.0, latency_s: float = 0.1, corner_noise_px: float = 0.0,
-                  compensate: bool = True, translate: bool = True, duration_s: float = 30.0, confirm_s: float = 2.0, seed: int = 0,
-                  camera_stop_at_s: float | None = None, extra_markers: tuple = (),
+                  compensate: bool = True, translate: bool = True, duration_s: float = 30.0, confirm_s: float = 2.0,
+                  seed: int = 0, camera_stop_at_s: float | None = None, extra_markers: tuple = (),
                   **vehicle_overrides) -> ImageFlight:
     """Take off at (N, E) to -D, servo on rendered images for up to duration_s, hand back.
-    camera_stop_at_s: the camera stops delivering this long after servo engagement."""
+
+    The one flight runner (FlightRunner.run_lockstep) flies it; the servo completes once the
+    TRUE error stayed under 5 cm for confirm_s (s). camera_stop_at_s: the camera stops
+    delivering this long after servo engagement (s); the servo then never completes early, the
+    flight ends in the target-lost hold. The run ends TAIL_S after the mission, or at
+    duration_s + 40 s of sim time (then the runner hands back first)."""
     goal = tuple(float(c) for c in cfg.desired.position_m)
     v = SimVehicle(autopilot, seed=seed, start_pos_ned_m=(start[0], start[1], 0.0), **vehicle_overrides)
     bearings = rendered_camera(cfg, lambda: v.truth, camera=camera, target=target, options=options, rate_hz=rate_hz,
                                latency_s=latency_s, extra_markers=extra_markers, seed=seed,
                                corner_noise_px=corner_noise_px, compensate=compensate, translate=translate)
     frames = bearings.frames
-    transport = MemoryTransport(v.receive)
-    link = PymavlinkLink(transport, vel_max_age_s=cfg.safety.telemetry_timeout_s)
-    mission = Mission(cfg, link, MissionParams(takeoff_alt_m=-start[2], servo_duration_s=duration_s))
-    driver = Driver(mission, link, bearings)
-    st = {"eng": None, "below": None, "err": None, "min": math.inf, "done": None, "next_trace": 0.0}
+    # the run ends 0.5 s after the mission: these flights judge the servo, not the hold after it
+    params = MissionParams(takeoff_alt_m=-start[2], servo_duration_s=duration_s, handback_watch_s=TAIL_S)
+    runner, vehicle_step = lockstep_camera_runner(
+        v, cfg, params, autopilot=autopilot, bearings=bearings, goal_ned_m=goal,
+        confirm_s=math.inf if camera_stop_at_s is not None else confirm_s, linger_s=TAIL_S)
+    mission = runner.mission
+    st = {"eng": None, "min": math.inf, "next_trace": 0.0}
     trace: list = []
 
-    def after_tick(t: float) -> bool:
+    def on_tick(t: float, _tick, _obs) -> None:
+        """After each mission step, before the runner judges it: the camera stop and the
+        10 Hz trace of the true error while in servo."""
         if mission.engaged_s is not None and st["eng"] is None:
             st["eng"] = t
             if camera_stop_at_s is not None:
                 frames.stop_at_s = t + camera_stop_at_s
         if mission.state == "servo":
-            tr = v.truth
-            e = math.dist(tr.pos_ned_m, goal)
-            st["err"], st["min"] = e, min(st["min"], e)
+            e = math.dist(v.truth.pos_ned_m, goal)
+            st["min"] = min(st["min"], e)
             if t >= st["next_trace"]:
                 trace.append((round(t - st["eng"], 2), round(e, 4), mission.last_obs is not None
                               and mission.last_obs.bearings_frd is not None))
                 st["next_trace"] = t + 0.1
-            if e < TOL_M:
-                st["below"] = t if st["below"] is None else st["below"]
-                if t - st["below"] >= confirm_s and camera_stop_at_s is None:
-                    mission.complete()
-            else:
-                st["below"] = None
-        if v.crashed:
-            return True
-        if mission.finished:
-            st["done"] = t if st["done"] is None else st["done"]
-            return t - st["done"] >= 0.5
-        return False
 
-    wall0 = time.perf_counter()
-    run_lockstep(v, transport.feed, driver, cfg.control.rate_hz, duration_s + 40.0, after_tick)
-    wall = time.perf_counter() - wall0
-    if not mission.finished:
-        mission.stop("time-limit")
-    outcome = "crashed" if v.crashed else (mission.outcome or "aborted:time-limit")
-    if outcome == "done":
-        outcome = "converged" if st["err"] is not None and st["err"] < TOL_M else "timeout"
-    return ImageFlight(outcome, mission.message, st["err"], st["min"], v.t_s, wall, frames.rendered,
-                       bearings.frames_used, bearings.frames_lost, bearings.ticks_coasted,
-                       [(round(f.t_s, 2), f.kind, f.message) for f in mission.failsafes], trace)
+    runner.driver.on_tick = on_tick
+    res = runner.run_lockstep(vehicle_step, cfg.control.rate_hz, duration_s + 40.0)
+    return ImageFlight(res.outcome, mission.message, runner.metrics.final_error_m, st["min"], v.t_s,
+                       res.summary["wall_time_s"], frames.rendered, bearings.frames_used, bearings.frames_lost,
+                       bearings.ticks_coasted, [(round(f.t_s, 2), f.kind, f.message) for f in mission.failsafes],
+                       trace)
+
+
+def lockstep_camera_runner(vehicle, cfg: Config, params: MissionParams, *, autopilot: str, bearings,
+                           faults=(), recorder=None, **runner_kw) -> "tuple[FlightRunner, Callable[[float], float]]":
+    """The runner offboard.runtime.flight.fly_lockstep builds (link on the wire-fault filter,
+    fault injector, truth, crash and mode from `vehicle`) for a camera called with each
+    Observation. Returns (runner, vehicle_step) for runner.run_lockstep(vehicle_step, rate_hz,
+    max_time_s). runner_kw: FlightRunner options (confirm_s, linger_s, goal_ned_m, progress)."""
+    wire = WireFaults()
+    link, vehicle_step = lockstep_link(vehicle, cfg, wire, recorder)
+    mission = Mission(cfg, link, params)
+    injector = FaultInjector(list(faults), wire=wire, pilot_set_mode=vehicle.pilot_set_mode,
+                             pilot_mode=PILOT_MODE.get(autopilot, "POSCTL"))
+    runner = FlightRunner(mission, link, SimClock(vehicle.t_s), bearings=bearings, recorder=recorder,
+                          faults=injector, truth=lambda: vehicle.truth,
+                          crashed=lambda: bool(getattr(vehicle, "crashed", False)),
+                          vehicle_mode=lambda: getattr(vehicle, "mode_name", None),
+                          sim_time=lambda: vehicle.t_s, link_name="inprocess", autopilot=autopilot, **runner_kw)
+    return runner, vehicle_step
 
 
 def fly_lockstep_camera(vehicle, cfg: Config, params: MissionParams, *, autopilot: str, bearings,
                         faults=(), recorder=None, progress=None, max_time_s: float = 200.0,
-                        confirm_s: float = 3.0, linger_s: float = 3.0, on_wait=None):
+                        confirm_s: float = 3.0, linger_s: float = 3.0, on_wait=None) -> FlightResult:
     """offboard.runtime.flight.fly_lockstep for a camera that is called with each Observation
     (the camera pipeline, `offboard.vision.rendered.rendered_camera`: it needs the telemetry's
     attitude and times), where fly_lockstep hands its camera the vehicle's truth. The same
     runner, link, wire filter and fault injector; returns the FlightResult."""
-    from offboard.link.faults import WireFaults
-    from offboard.runtime.clock import SimClock
-    from offboard.runtime.faults import FaultInjector
-    from offboard.runtime.flight import PILOT_MODE, lockstep_link
-    from offboard.runtime.runner import FlightRunner
-
-    wire = WireFaults()
-    link, vehicle_step = lockstep_link(vehicle, cfg, wire, recorder)
-    mission = Mission(cfg, link, params)
-    mission.on_wait = on_wait
-    injector = FaultInjector(list(faults), wire=wire, pilot_set_mode=vehicle.pilot_set_mode,
-                             pilot_mode=PILOT_MODE.get(autopilot, "POSCTL"))
-    runner = FlightRunner(mission, link, SimClock(vehicle.t_s), bearings=bearings, recorder=recorder,
-                          faults=injector, truth=lambda: vehicle.truth, confirm_s=confirm_s, linger_s=linger_s,
-                          progress=progress, crashed=lambda: bool(getattr(vehicle, "crashed", False)),
-                          vehicle_mode=lambda: getattr(vehicle, "mode_name", None),
-                          sim_time=lambda: vehicle.t_s, link_name="inprocess", autopilot=autopilot)
+    runner, vehicle_step = lockstep_camera_runner(vehicle, cfg, params, autopilot=autopilot, bearings=bearings,
+                                                  faults=faults, recorder=recorder, progress=progress,
+                                                  confirm_s=confirm_s, linger_s=linger_s)
+    runner.mission.on_wait = on_wait
     return runner.run_lockstep(vehicle_step, cfg.control.rate_hz, max_time_s)
