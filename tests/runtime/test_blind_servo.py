@@ -12,21 +12,39 @@ from offboard.frames import quat_to_euler
 pytestmark = pytest.mark.lockstep
 
 
+def _sent_while_blind(rows: list) -> "tuple[list, list]":
+    """(the last command sent before the target loss, [(command, the observation it was sent
+    on)] for every command sent while it lasted). 'When sent' is the log's line order: a
+    command's own t is the sample it was computed for, so a repeated command keeps an old t
+    and would fall outside a window chosen by t (the bug this test guards against)."""
+    fi = [i for i, r in enumerate(rows) if r[0] == "fi"]
+    assert [rows[i][3] for i in fi] == ["start", "end"], [rows[i] for i in fi]
+    before, sent, obs = None, [], None
+    for i, r in enumerate(rows[:fi[1]]):
+        if r[0] == "o":
+            obs = r
+        elif r[0] == "c":
+            if i < fi[0]:
+                before = r
+            else:
+                sent.append((r, obs))
+    return before, sent
+
+
 def test_commands_while_blind_level_the_vehicle(tmp_path):
     log = tmp_path / "log"
     # 0.4 s: shorter than the 0.5 s target timeout, so the servo rides it through
     assert main(["sim", "--fault", "target-loss@1:0.4", "--log", str(log), "--json", str(tmp_path / "s.json")]) == 0
     assert json.loads((tmp_path / "s.json").read_text())["outcome"] == "converged"
     rows = [json.loads(line) for line in (log / "flight.jsonl").read_text().splitlines()]
-    start, end = [r[1] for r in rows if r[0] == "fi"]
-    att = {r[1]: quat_to_euler(r[2]) for r in rows if r[0] == "o"}
-    blind = [r for r in rows if r[0] == "c" and start + 0.05 <= r[1] <= end]
-    assert len(blind) > 20
-    for r in blind:
-        roll, pitch, _ = att[r[1]]
-        p, q, _ = r[2]
+    before, blind = _sent_while_blind(rows)
+    assert len(blind) > 20 and all(o[5] is None for _, o in blind)  # ~0.4 s at 100 Hz, none saw the target
+    for c, o in blind:
+        # not the last servo command repeated: the old code kept flying it for the whole loss
+        assert (c[2], c[3]) != (before[2], before[3]), (c, before)
+        roll, pitch, _ = quat_to_euler(o[2])
+        p, q, _ = c[2]
         # a level hold drives each tilt back toward zero: the rate has the opposite sign (or ~0)
-        assert p * roll <= 1e-3 and q * pitch <= 1e-3, (r, roll, pitch)
-    peak_blind = max(max(abs(att[r[1]][0]), abs(att[r[1]][1])) for r in blind)
-    at_start = max(abs(a) for a in att[min(att, key=lambda t: abs(t - start))][:2])
-    assert peak_blind <= at_start + math.radians(3.0)
+        assert p * roll <= 1e-3 and q * pitch <= 1e-3, (c, math.degrees(roll), math.degrees(pitch))
+    tilt = [max(abs(a) for a in quat_to_euler(o[2])[:2]) for _, o in blind]
+    assert max(tilt) <= tilt[0] + math.radians(3.0)
