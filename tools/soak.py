@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import socket
 import sys
 import time
 import tracemalloc
@@ -27,6 +26,7 @@ from offboard.link.pymavlink_link import PymavlinkLink  # noqa: E402
 from offboard.link.transport import open_transport  # noqa: E402
 from offboard.runtime.flight import fly_realtime  # noqa: E402
 from offboard.runtime.machine import MissionParams  # noqa: E402
+from sitl.harness.loopback import free_port  # noqa: E402
 
 
 def rss_mb() -> float:
@@ -77,14 +77,6 @@ class Probe:
         return ok
 
 
-def free_udp_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--minutes", type=float, default=10.0)
@@ -106,7 +98,7 @@ def main(argv=None) -> int:
     params = MissionParams(takeoff_alt_m=3.0, servo_duration_s=servo_s)
     cam = SimCamera(cfg.target.points_m, cfg.camera.mount_rpy_deg, cfg.camera.fov_deg, cfg.camera.noise_rad,
                     seed=args.seed)
-    port = free_udp_port()
+    port = free_port()
     # UDP for both autopilots (the loss model is per datagram)
     server = serve(args.autopilot, port=port, seed=args.seed, start_pos_ned_m=(1.5, -1.0, 0.0), transport="udp")
     sim = server.sim

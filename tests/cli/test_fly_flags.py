@@ -3,21 +3,13 @@ by its HEARTBEAT, a wrong --autopilot or --target-system refused before anything
 
 from __future__ import annotations
 
-import socket
 
 import pytest
 
 from offboard.cli import main
+from sitl.harness.loopback import free_port
 
 pytestmark = pytest.mark.realtime
-
-
-def free_port(kind=socket.SOCK_DGRAM) -> int:
-    s = socket.socket(socket.AF_INET, kind)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 @pytest.fixture

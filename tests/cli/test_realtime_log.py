@@ -11,16 +11,9 @@ import socket
 import pytest
 
 from offboard.cli import main
+from sitl.harness.loopback import free_port
 
 pytestmark = pytest.mark.realtime
-
-
-def free_port(kind=socket.SOCK_DGRAM) -> int:
-    s = socket.socket(socket.AF_INET, kind)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 def test_realtime_sim_log_plots_on_the_vehicle_clock(tmp_path, capsys):

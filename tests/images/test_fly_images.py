@@ -6,27 +6,19 @@ when the autopilot sends no truth."""
 from __future__ import annotations
 
 import json
-import socket
 
 import pytest
 
 from offboard.cli import main
+from sitl.harness.loopback import free_port
 
 pytestmark = [pytest.mark.realtime]
-
-
-def free_udp_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 def test_fly_on_rendered_images_from_the_sitls_truth_converges(tmp_path):
     from sitl.server import serve
 
-    port = free_udp_port()
+    port = free_port()
     server = serve("px4", port=port, start_pos_ned_m=(1.5, -1.0, 0.0))
     try:
         out = tmp_path / "fly.json"
@@ -44,7 +36,7 @@ def test_fly_on_rendered_images_from_the_sitls_truth_converges(tmp_path):
 def test_fly_images_refuses_an_autopilot_without_ground_truth(tmp_path, capsys):
     from sitl.server import serve
 
-    port = free_udp_port()
+    port = free_port()
     server = serve("px4", port=port)
     with server.lock:  # a real PX4: HIL_STATE_QUATERNION is not a stream it serves
         server.sim.ap.STREAMS = frozenset(server.sim.ap.STREAMS) - {"HIL_STATE_QUATERNION"}
@@ -67,7 +59,7 @@ def test_fly_teach_records_the_hover_and_sends_no_setpoint(tmp_path):
 
     from sitl.server import serve
 
-    port = free_udp_port()
+    port = free_port()
     server = serve("px4", port=port, start_pos_ned_m=(1.2, 0.6, 0.0))
     try:
         out, frag = tmp_path / "fly.json", tmp_path / "taught.toml"

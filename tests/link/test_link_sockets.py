@@ -3,30 +3,22 @@ ArduPilot layout: TCP). Needs no mavsdk. Bounded: each stops after a few seconds
 
 from __future__ import annotations
 
-import socket
 import time
 
 import pytest
 
 from offboard.link.pymavlink_link import PymavlinkLink
 from offboard.link.transport import open_transport
+from sitl.harness.loopback import free_port
 
 pytestmark = pytest.mark.realtime
-
-
-def _free(kind) -> int:
-    s = socket.socket(socket.AF_INET, kind)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
 def test_identifies_streams_and_answers_over_loopback(autopilot):
     from sitl.server import serve
 
-    port = _free(socket.SOCK_DGRAM if autopilot == "px4" else socket.SOCK_STREAM)
+    port = free_port("udp" if autopilot == "px4" else "tcp")
     # the ArduPilot EKF's boot wait (40 s) is not the subject: position from the start
     server = serve(autopilot, port=port, **({"boot_position_delay_s": 0.0} if autopilot == "ardupilot" else {}))
     url = f"udpin:127.0.0.1:{port}" if autopilot == "px4" else f"tcp:127.0.0.1:{port}"

@@ -24,6 +24,7 @@ from offboard.link.mavsdk_link import MavsdkLink, PacketSplitter, mav_result, ra
 from offboard.link.transport import MemoryTransport, PacedTransport
 from offboard.types import Command
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
+from sitl.harness.loopback import free_port
 
 NS = types.SimpleNamespace
 
@@ -356,7 +357,7 @@ def test_raw_mode_socket_transport_is_read_on_a_thread():
     a.bind(("127.0.0.1", 0))
     from offboard.link.transport import UdpTransport
 
-    tr = UdpTransport("127.0.0.1", _free(socket.SOCK_DGRAM), listen=True)
+    tr = UdpTransport("127.0.0.1", free_port("udp"), listen=True)
     link, rx, _ = make_raw_link(tr)
     assert link.raw.threaded and link.raw.thread is None   # started by the first poll / service
     link.poll(0.0)
@@ -446,14 +447,6 @@ def test_real_mavsdk_raw_connection_identifies_the_sitl_vehicle_and_records_both
 
 
 # ---------------------------------------------------------------- closed loop, real time
-def _free(kind) -> int:
-    s = socket.socket(socket.AF_INET, kind)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
-
-
 def _tlog_types(path) -> Counter:
     """Message types in a .tlog, read back with pymavlink's own tlog reader."""
     from pymavlink import mavutil
@@ -479,7 +472,7 @@ def test_sim_through_mavsdk_converges(autopilot, transport, tmp_path, capfd):
     pytest.importorskip("mavsdk")
     from offboard.cli import main
 
-    port = _free(socket.SOCK_DGRAM if autopilot == "px4" else socket.SOCK_STREAM)
+    port = free_port("udp" if autopilot == "px4" else "tcp")
     out = tmp_path / "m.json"
     rc = main(["sim", "--log", str(tmp_path / "log"), "--link", "mavsdk", "--autopilot", autopilot,
                "--port", str(port), "--mavsdk-transport", transport, "--duration", "20", "--json", str(out),

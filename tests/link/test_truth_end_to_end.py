@@ -12,6 +12,7 @@ import sys
 
 import pytest
 
+from sitl.harness.loopback import free_port
 from tests.link.helpers import drop_messages, make, run, until
 
 # 1e-7 deg of latitude is 1.11 cm (of longitude at 47 deg: 0.75 cm), alt 1 mm: the integer
@@ -183,28 +184,6 @@ def test_ardupilot_raw_imu_reaches_observations_and_the_thrust_estimator():
     assert len(sig2) > 300 and sig2[-1] >= sig2[0] * 0.999, (sig2[0], sig2[-1])
 
 
-def _free_udp_pair() -> int:
-    """A UDP port P with P + 40 free too (`offboard sitl --port P` sends from P + 40)."""
-    import socket
-
-    for _ in range(50):
-        a = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        a.bind(("127.0.0.1", 0))
-        p = a.getsockname()[1]
-        b = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        try:
-            if p + 40 > 65535:
-                continue
-            b.bind(("127.0.0.1", p + 40))
-            return p
-        except OSError:
-            continue
-        finally:
-            a.close()
-            b.close()
-    raise RuntimeError("no free UDP port pair on 127.0.0.1")
-
-
 @pytest.mark.realtime
 def test_fly_against_offboard_sitl_is_judged_by_sim_truth(tmp_path):
     """Issue 9: `offboard fly` against `offboard sitl` (a separate process, PX4 over UDP
@@ -213,7 +192,7 @@ def test_fly_against_offboard_sitl_is_judged_by_sim_truth(tmp_path):
 
     from offboard.cli import main
 
-    port = _free_udp_pair()
+    port = free_port("udp")  # and port + 40 (sitl sends from it)
     sitl = subprocess.Popen([sys.executable, "-c", "import sys; from offboard.cli import main; sys.exit(main(sys.argv[1:]))",
                              "sitl", "--autopilot", "px4", "--port", str(port), "--duration", "60"],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)

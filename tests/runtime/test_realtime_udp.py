@@ -3,28 +3,20 @@
 from __future__ import annotations
 
 import json
-import socket
 
 import pytest
 
 from offboard.cli import main
+from sitl.harness.loopback import free_port
 
 pytestmark = [pytest.mark.slow, pytest.mark.realtime]
-
-
-def free_port(kind=socket.SOCK_DGRAM) -> int:
-    s = socket.socket(socket.AF_INET, kind)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 @pytest.mark.parametrize("autopilot", ["px4"])
 def test_sim_over_udp_or_tcp_converges(autopilot, tmp_path):
     """pymavlink over loopback (PX4 UDP), the flavour's preset (sim loads it). ArduPilot over
     TCP: test_fly_ardupilot_started_at_boot_waits_then_converges (its SITL boots for 40 s)."""
-    port = free_port(socket.SOCK_DGRAM if autopilot == "px4" else socket.SOCK_STREAM)
+    port = free_port("udp" if autopilot == "px4" else "tcp")
     out = tmp_path / "rt.json"
     # --duration caps the servo: it settles in ~9 s, then 3 s under 5 cm end it
     rc = main(["sim", "--no-log", "--link", "udp", "--autopilot", autopilot, "--port", str(port),
@@ -86,7 +78,7 @@ def test_fly_ardupilot_started_at_boot_waits_then_converges(tmp_path):
     real EKF), pre-arm failing meanwhile; the ready phase waits, then it takes off and servos."""
     from sitl.server import serve
 
-    port = free_port(socket.SOCK_STREAM)
+    port = free_port("tcp")
     server = serve("ardupilot", port=port, start_pos_ned_m=(1.5, -1.0, 0.0), boot_position_delay_s=6.0)
     try:
         out = tmp_path / "fly.json"

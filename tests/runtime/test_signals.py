@@ -6,22 +6,15 @@ from __future__ import annotations
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
 
 import pytest
 
+from sitl.harness.loopback import free_port
+
 pytestmark = pytest.mark.realtime
-
-
-def _free_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 def _servo_started(log) -> bool:
@@ -34,7 +27,7 @@ def _servo_started(log) -> bool:
 
 def test_sigterm_then_sighup_hand_back_to_hold(tmp_path):
     log, out = tmp_path / "log", tmp_path / "out.json"
-    cmd = [sys.executable, "-m", "offboard.cli", "sim", "--link", "udp", "--port", str(_free_port()),
+    cmd = [sys.executable, "-m", "offboard.cli", "sim", "--link", "udp", "--port", str(free_port()),
            "--duration", "60", "--log", str(log), "--json", str(out)]
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=tmp_path)
     try:

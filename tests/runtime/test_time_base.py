@@ -4,13 +4,13 @@ events written as they happen, and a real-time flight's log checked record by re
 from __future__ import annotations
 
 import json
-import socket
 
 import pytest
 
 from offboard.logs import format as fmt
 from offboard.logs.recorder import FlightRecorder, new_log_dir
 from offboard.runtime.clock import MonotonicClock, SimClock, as_clock
+from sitl.harness.loopback import free_port
 
 
 @pytest.mark.unit
@@ -58,14 +58,6 @@ def test_version_1_record_lengths_still_accepted():
     assert fmt.decode_observation(old + [3.5]).t_host_s == 3.5
 
 
-def _free_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
-
-
 @pytest.mark.realtime
 def test_realtime_log_is_on_one_clock(tmp_path):
     """`sim --link udp` (real time, pymavlink over loopback, the SITL's server), with a
@@ -76,7 +68,7 @@ def test_realtime_log_is_on_one_clock(tmp_path):
 
     log = tmp_path / "log"
     out = tmp_path / "rt.json"
-    rc = main(["sim", "--link", "udp", "--port", str(_free_port()), "--duration", "4", "--log", str(log),
+    rc = main(["sim", "--link", "udp", "--port", str(free_port()), "--duration", "4", "--log", str(log),
                "--fault", "target-loss@1", "--json", str(out)])
     s = json.loads(out.read_text())
     assert s["log_dir"] == str(log)

@@ -367,14 +367,10 @@ def test_px4_reported_position_wanders_like_sih_in_loiter():
 
 def test_sitl_command_runs_and_stops_by_itself(capsys):
     import argparse
-    import socket
-
     from sitl.harness.commands import sitl as command
+    from sitl.harness.loopback import free_port
 
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
+    port = free_port("tcp")
     p = argparse.ArgumentParser()
     command.add_arguments(p)
     args = p.parse_args(["--autopilot", "ardupilot", "--port", str(port), "--duration", "0.5"])

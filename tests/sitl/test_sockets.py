@@ -7,31 +7,15 @@ everywhere). Real time: a few seconds each.
 from __future__ import annotations
 
 import math
-import socket
 import time
 
 import pytest
 from pymavlink import mavutil
 
 from sitl.server import SimVehicle, TcpServer, UdpServer
+from sitl.harness.loopback import free_port
 
 pytestmark = [pytest.mark.slow, pytest.mark.realtime]
-
-
-def _free_udp() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    p = s.getsockname()[1]
-    s.close()
-    return p
-
-
-def _free_tcp() -> int:
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    p = s.getsockname()[1]
-    s.close()
-    return p
 
 
 def _ack(m, command: int, timeout: float = 3.0) -> int | None:
@@ -86,7 +70,7 @@ def _fly_rates_and_check(sim: SimVehicle, send, hover: float, up: float, down: f
 
 
 def test_pymavlink_px4_udp():
-    port = _free_udp()
+    port = free_port("udp")
     srv = UdpServer(SimVehicle("px4", seed=1), local_port=0, remote_port=port).start()
     m = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255, source_component=190)
     try:
@@ -109,7 +93,7 @@ def test_pymavlink_px4_udp():
 
 
 def test_pymavlink_ardupilot_tcp():
-    port = _free_tcp()
+    port = free_port("tcp")
     srv = TcpServer(SimVehicle("ardupilot", seed=1, boot_position_delay_s=0.0), port=port).start()
     m = mavutil.mavlink_connection(f"tcp:127.0.0.1:{port}", source_system=255, source_component=190)
     try:
@@ -131,7 +115,7 @@ def test_pymavlink_ardupilot_tcp():
 
 
 def test_udp_stub_holds_telemetry_rates_at_250hz():
-    port = _free_udp()
+    port = free_port("udp")
     srv = UdpServer(SimVehicle("px4", seed=1), local_port=0, remote_port=port).start()
     m = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255, source_component=190)
     try:
@@ -211,7 +195,7 @@ def _mavsdk_fly(url: str, srv, autopilot: str) -> None:
 
 
 def test_mavsdk_px4_udp():
-    port = _free_udp()
+    port = free_port("udp")
     srv = UdpServer(SimVehicle("px4", seed=2), local_port=0, remote_port=port).start()
     try:
         _mavsdk_fly(f"udpin://127.0.0.1:{port}", srv, "px4")
@@ -220,7 +204,7 @@ def test_mavsdk_px4_udp():
 
 
 def test_mavsdk_ardupilot_tcp():
-    port = _free_tcp()
+    port = free_port("tcp")
     srv = TcpServer(SimVehicle("ardupilot", seed=2, boot_position_delay_s=0.0), port=port).start()
     try:
         _mavsdk_fly(f"tcpout://127.0.0.1:{port}", srv, "ardupilot")
@@ -232,7 +216,7 @@ def test_signed_udp_link_with_pymavlink_setup_signing():
     """serve(signing_key=...): a pymavlink client with the key gets ACKs; one without gets none."""
     from sitl.server import serve
     key = bytes(range(1, 33))
-    port = _free_udp()
+    port = free_port("udp")
     srv = serve("px4", port=port, signing_key=key)
     m = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255, source_component=190)
     try:
