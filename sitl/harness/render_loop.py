@@ -26,7 +26,6 @@ from offboard.vision.camera import CameraModel, default_camera
 from offboard.vision.detect import MarkerTarget
 from offboard.vision.pipeline import ImageBearings
 from offboard.vision.render import RenderOptions
-from offboard.vision.rendered import target_for  # noqa: F401 - historic path
 from sitl.server import SimVehicle
 
 STANDARD_START = (1.5, -1.0, -3.0)
@@ -54,6 +53,11 @@ def rendered_camera(cfg: Config, truth, *, camera: CameraModel | None = None, ta
 
 @dataclass
 class ImageFlight:
+    """One fly_on_images flight. outcome: the runner's verdict ('converged' | 'timeout' |
+    'crashed' | 'hold:<kind>' | 'aborted:<reason>'); errors: |true position - goal| (m, NED)
+    in servo, final and smallest; times in s (sim: vehicle time at the end); frame counts of
+    the camera pipeline; failsafes: (s since engagement, kind, message)."""
+
     outcome: str
     message: str
     final_error_m: float | None

@@ -67,7 +67,7 @@ def test_teach_by_showing_then_the_controller_returns_there():
     from offboard.vision.detect import TargetLocator
     from offboard.vision.teach import teach
     from offboard.vision.render import target_renderer
-    from sitl.harness.render_loop import target_for
+    from offboard.vision.rendered import target_for
 
     cfg = load_config(autopilot="ardupilot")
     shown, q = (0.2, -0.1, -2.1), euler_to_quat(math.radians(4), math.radians(-3), math.radians(25))
