@@ -124,14 +124,17 @@ def fly_on_images(cfg: Config, autopilot: str, start=STANDARD_START, *, camera: 
 
 
 def lockstep_camera_runner(vehicle, cfg: Config, params: MissionParams, *, autopilot: str, bearings,
-                           faults=(), recorder=None, **runner_kw) -> "tuple[FlightRunner, Callable[[float], float]]":
+                           faults=(), recorder=None, law=None,
+                           **runner_kw) -> "tuple[FlightRunner, Callable[[float], float]]":
     """The runner offboard.runtime.flight.fly_lockstep builds (link on the wire-fault filter,
     fault injector, truth, crash and mode from `vehicle`) for a camera called with each
     Observation. Returns (runner, vehicle_step) for runner.run_lockstep(vehicle_step, rate_hz,
-    max_time_s). runner_kw: FlightRunner options (confirm_s, linger_s, goal_ned_m, progress)."""
+    max_time_s). law: a baseline controller for Mission(law=...), None: the backstepping law.
+    runner_kw: FlightRunner options (confirm_s, linger_s, goal_ned_m, progress)."""
     wire = WireFaults()
     link, vehicle_step = lockstep_link(vehicle, cfg, wire, recorder)
-    mission = Mission(cfg, link, params)
+    # law=None calls Mission exactly as before the baseline servo (Mission(law=...)) existed
+    mission = Mission(cfg, link, params, **({"law": law} if law is not None else {}))
     injector = FaultInjector(list(faults), wire=wire, pilot_set_mode=vehicle.pilot_set_mode,
                              pilot_mode=PILOT_MODE.get(autopilot, "POSCTL"))
     runner = FlightRunner(mission, link, SimClock(vehicle.t_s), bearings=bearings, recorder=recorder,
@@ -144,13 +147,14 @@ def lockstep_camera_runner(vehicle, cfg: Config, params: MissionParams, *, autop
 
 def fly_lockstep_camera(vehicle, cfg: Config, params: MissionParams, *, autopilot: str, bearings,
                         faults=(), recorder=None, progress=None, max_time_s: float = 200.0,
-                        confirm_s: float = 3.0, linger_s: float = 3.0, on_wait=None) -> FlightResult:
+                        confirm_s: float = 3.0, linger_s: float = 3.0, on_wait=None, law=None) -> FlightResult:
     """offboard.runtime.flight.fly_lockstep for a camera that is called with each Observation
     (the camera pipeline, `offboard.vision.rendered.rendered_camera`: it needs the telemetry's
     attitude and times), where fly_lockstep hands its camera the vehicle's truth. The same
-    runner, link, wire filter and fault injector; returns the FlightResult."""
+    runner, link, wire filter and fault injector; returns the FlightResult. law: as
+    fly_lockstep's (a baseline controller; None: the backstepping law)."""
     runner, vehicle_step = lockstep_camera_runner(vehicle, cfg, params, autopilot=autopilot, bearings=bearings,
-                                                  faults=faults, recorder=recorder, progress=progress,
+                                                  faults=faults, recorder=recorder, law=law, progress=progress,
                                                   confirm_s=confirm_s, linger_s=linger_s)
     runner.mission.on_wait = on_wait
     return runner.run_lockstep(vehicle_step, cfg.control.rate_hz, max_time_s)
