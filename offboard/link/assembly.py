@@ -23,15 +23,6 @@ REBOOT_JUMP_S = 5.0
 ACCEL_MAX_M_S2 = 16 * 9.80665  # an IMU's usual full scale: anything beyond is not a reading
 
 
-def euler_to_quat(roll: float, pitch: float, yaw: float) -> Quat:
-    """ZYX Euler angles (rad) -> (w, x, y, z), body FRD -> NED."""
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
-
-
 def _finite(vals) -> bool:
     try:
         return all(math.isfinite(v) for v in vals)

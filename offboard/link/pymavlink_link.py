@@ -25,7 +25,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from offboard.baselines.setpoints import PositionSetpoint, VelocitySetpoint, finite_target_fields
 from offboard.dialect import MAV_AUTOPILOT_INVALID
 from offboard.link import identity
-from offboard.link.assembly import SampleAssembler, euler_to_quat
+from offboard.frames import euler_to_quat
+from offboard.link.assembly import SampleAssembler
 from offboard.link.base import LinkStats
 from offboard.link.params import ParamSet, ParamStore, PrepareOffboard
 from offboard.link.pymavlink_rx import MavlinkReceiver

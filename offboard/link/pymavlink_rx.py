@@ -7,7 +7,7 @@ from __future__ import annotations
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from offboard.link import identity
-from offboard.link.assembly import euler_to_quat
+from offboard.frames import euler_to_quat
 from offboard.link.truth import MSG_GPS_GLOBAL_ORIGIN, MSG_HIL_STATE_QUATERNION, MSG_SIM_STATE
 from offboard.types import Observation
 

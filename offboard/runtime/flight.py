@@ -14,6 +14,7 @@ import time
 from typing import Callable
 
 from offboard.config import Config
+from offboard.dialect import DIALECTS
 from offboard.link.base import VehicleLink
 from offboard.runtime.clock import MonotonicClock, SimClock, as_clock
 from offboard.runtime.faults import FAULT_OUTCOMES, FaultInjector, FaultSpec, parse_fault
@@ -25,8 +26,8 @@ from offboard.types import Observation, Quat, Vec3
 __all__ = ["fly_lockstep", "fly_realtime", "parse_fault", "FaultSpec", "FAULT_OUTCOMES", "FlightResult",
            "Metrics", "SETTLE_TOL_M", "tilt_deg", "PILOT_MODE"]
 
-# which pilot mode a takeover switches to, per autopilot (vehicle-side names)
-PILOT_MODE = {"px4": "POSCTL", "ardupilot": "ALT_HOLD"}
+# which mode a pilot takeover switches to, per autopilot (vehicle-side names): the dialect's
+PILOT_MODE = {d.name: min(d.mode_names[d.pilot_mode]) for d in DIALECTS.values()}
 
 
 def lockstep_link(vehicle, cfg: Config, wire, recorder=None):
