@@ -180,13 +180,9 @@ def console_main() -> int:
     # Python has put the default handlers back, would otherwise kill the process and lose rc
     import signal
 
-    for name in ("SIGTERM", "SIGHUP"):
-        sig = getattr(signal, name, None)
-        if sig is not None:
-            try:
-                signal.signal(sig, signal.SIG_IGN)
-            except (ValueError, OSError):
-                pass
+    from offboard.runtime import signals
+
+    signals.install(("SIGTERM", "SIGHUP"), signal.SIG_IGN)
     return rc
 
 

@@ -71,27 +71,15 @@ class StopSignals:
             raise KeyboardInterrupt
 
     def install(self) -> "StopSignals":
-        import signal
-        import threading
+        from offboard.runtime import signals
 
-        if threading.current_thread() is threading.main_thread():
-            for name in self.NAMES:
-                sig = getattr(signal, name, None)
-                if sig is not None:
-                    try:
-                        self._old[sig] = signal.signal(sig, self._on)
-                    except (ValueError, OSError):
-                        pass
+        self._old.update(signals.install(self.NAMES, self._on))
         return self
 
     def restore(self) -> None:
-        import signal
+        from offboard.runtime import signals
 
-        for sig, handler in self._old.items():
-            try:
-                signal.signal(sig, handler)
-            except (ValueError, OSError, TypeError):
-                pass
+        signals.restore(self._old)
         self._old.clear()
 
 

@@ -20,10 +20,10 @@ from __future__ import annotations
 
 import math
 import signal
-import threading
 import time
 from typing import Callable
 
+from offboard.runtime import signals
 from offboard.runtime.clock import Clock, SimClock, as_clock
 from offboard.runtime.driver import BearingSource, Driver
 from offboard.runtime.faults import FaultInjector
@@ -332,25 +332,11 @@ class FlightRunner:
             raise KeyboardInterrupt  # the third: the user insists
 
     def _install_signals(self) -> dict:
-        if threading.current_thread() is not threading.main_thread():
-            return {}
-        old = {}
-        for name in STOP_SIGNALS:
-            sig = getattr(signal, name, None)
-            if sig is not None:
-                try:
-                    old[sig] = signal.signal(sig, self._on_signal)
-                except (ValueError, OSError):
-                    pass
-        return old
+        return signals.install(STOP_SIGNALS, self._on_signal)
 
     @staticmethod
     def _restore_signals(old: dict) -> None:
-        for sig, h in old.items():
-            try:
-                signal.signal(sig, h)
-            except (ValueError, OSError, TypeError):
-                pass
+        signals.restore(old)
 
     # ------------------------------------------------------------------ the verdict
     def _result(self, wall_s: float) -> FlightResult:
