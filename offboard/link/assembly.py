@@ -17,7 +17,7 @@ import math
 
 from offboard.link.base import LinkStats
 from offboard.safety.watchdog import observation_problem
-from offboard.types import Observation, Quat, Vec3
+from offboard.types import Observation, Vec3
 
 REBOOT_JUMP_S = 5.0
 ACCEL_MAX_M_S2 = 16 * 9.80665  # an IMU's usual full scale: anything beyond is not a reading

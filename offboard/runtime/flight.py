@@ -73,21 +73,35 @@ def fly_lockstep(vehicle, cfg: Config, params: MissionParams, *, autopilot: str,
     After the mission ends the sim runs linger_s more (link loss: longer) to see the vehicle's
     own behaviour before judging the safe state. law: None = the backstepping controller, or a
     baseline (offboard.baselines.factory.make_baseline) flown through the same Mission."""
+    runner, vehicle_step = lockstep_runner(vehicle, cfg, params, autopilot=autopilot,
+                                           bearings=lambda obs: bearings(vehicle.truth), faults=faults,
+                                           recorder=recorder, law=law, goal_ned_m=goal_ned_m, confirm_s=confirm_s,
+                                           linger_s=linger_s, progress=progress)
+    runner.mission.on_wait = on_wait
+    return runner.run_lockstep(vehicle_step, cfg.control.rate_hz, max_time_s)
+
+
+def lockstep_runner(vehicle, cfg: Config, params: MissionParams, *, autopilot: str,
+                    bearings: Callable[[Observation], "tuple[Vec3, ...] | None"], faults=(), recorder=None,
+                    law=None, **runner_kw) -> "tuple[FlightRunner, Callable[[float], float]]":
+    """The lockstep runner for an in-process vehicle: the link on the wire-fault filter, the
+    fault injector (pilot takeover through the vehicle), truth, crash and mode from `vehicle`.
+    bearings(obs): the camera, called with each Observation. law: as fly_lockstep's.
+    runner_kw: FlightRunner options (goal_ned_m, confirm_s, linger_s, progress, ...).
+    Returns (runner, vehicle_step) for runner.run_lockstep(vehicle_step, rate_hz, max_time_s)."""
     from offboard.link.faults import WireFaults
 
     wire = WireFaults()
     link, vehicle_step = lockstep_link(vehicle, cfg, wire, recorder)
     mission = Mission(cfg, link, params, law=law)
-    mission.on_wait = on_wait
-    injector = FaultInjector(faults, wire=wire, pilot_set_mode=vehicle.pilot_set_mode,
+    injector = FaultInjector(list(faults), wire=wire, pilot_set_mode=vehicle.pilot_set_mode,
                              pilot_mode=PILOT_MODE.get(autopilot, "POSCTL"))
-    runner = FlightRunner(mission, link, SimClock(vehicle.t_s), bearings=lambda obs: bearings(vehicle.truth),
-                          recorder=recorder, faults=injector, truth=lambda: vehicle.truth, goal_ned_m=goal_ned_m,
-                          confirm_s=confirm_s, linger_s=linger_s, progress=progress,
+    runner = FlightRunner(mission, link, SimClock(vehicle.t_s), bearings=bearings, recorder=recorder,
+                          faults=injector, truth=lambda: vehicle.truth,
                           crashed=lambda: bool(getattr(vehicle, "crashed", False)),
                           vehicle_mode=lambda: getattr(vehicle, "mode_name", None),
-                          sim_time=lambda: vehicle.t_s, link_name="inprocess", autopilot=autopilot)
-    return runner.run_lockstep(vehicle_step, cfg.control.rate_hz, max_time_s)
+                          sim_time=lambda: vehicle.t_s, link_name="inprocess", autopilot=autopilot, **runner_kw)
+    return runner, vehicle_step
 
 
 def fly_realtime(link: VehicleLink, cfg: Config, params: MissionParams, *, autopilot: str | None,

@@ -15,11 +15,8 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 from offboard.config import Config
-from offboard.link.faults import WireFaults
-from offboard.runtime.clock import SimClock
-from offboard.runtime.faults import FaultInjector
-from offboard.runtime.flight import PILOT_MODE, lockstep_link
-from offboard.runtime.machine import Mission, MissionParams
+from offboard.runtime.flight import lockstep_runner
+from offboard.runtime.machine import MissionParams
 from offboard.runtime.report import FlightResult
 from offboard.runtime.runner import FlightRunner
 from offboard.vision.camera import CameraModel, default_camera
@@ -126,23 +123,9 @@ def fly_on_images(cfg: Config, autopilot: str, start=STANDARD_START, *, camera: 
 def lockstep_camera_runner(vehicle, cfg: Config, params: MissionParams, *, autopilot: str, bearings,
                            faults=(), recorder=None, law=None,
                            **runner_kw) -> "tuple[FlightRunner, Callable[[float], float]]":
-    """The runner offboard.runtime.flight.fly_lockstep builds (link on the wire-fault filter,
-    fault injector, truth, crash and mode from `vehicle`) for a camera called with each
-    Observation. Returns (runner, vehicle_step) for runner.run_lockstep(vehicle_step, rate_hz,
-    max_time_s). law: a baseline controller for Mission(law=...), None: the backstepping law.
-    runner_kw: FlightRunner options (confirm_s, linger_s, goal_ned_m, progress)."""
-    wire = WireFaults()
-    link, vehicle_step = lockstep_link(vehicle, cfg, wire, recorder)
-    # law=None calls Mission exactly as before the baseline servo (Mission(law=...)) existed
-    mission = Mission(cfg, link, params, **({"law": law} if law is not None else {}))
-    injector = FaultInjector(list(faults), wire=wire, pilot_set_mode=vehicle.pilot_set_mode,
-                             pilot_mode=PILOT_MODE.get(autopilot, "POSCTL"))
-    runner = FlightRunner(mission, link, SimClock(vehicle.t_s), bearings=bearings, recorder=recorder,
-                          faults=injector, truth=lambda: vehicle.truth,
-                          crashed=lambda: bool(getattr(vehicle, "crashed", False)),
-                          vehicle_mode=lambda: getattr(vehicle, "mode_name", None),
-                          sim_time=lambda: vehicle.t_s, link_name="inprocess", autopilot=autopilot, **runner_kw)
-    return runner, vehicle_step
+    """offboard.runtime.flight.lockstep_runner (kept under this name for the callers here)."""
+    return lockstep_runner(vehicle, cfg, params, autopilot=autopilot, bearings=bearings, faults=faults,
+                           recorder=recorder, law=law, **runner_kw)
 
 
 def fly_lockstep_camera(vehicle, cfg: Config, params: MissionParams, *, autopilot: str, bearings,
