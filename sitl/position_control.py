@@ -66,6 +66,19 @@ ARDUPILOT_CASCADE = CascadeGains(1.0, 1.0, 2.0, 1.0, 0.5, 5.0, 1.0, math.radians
 ACC_FILTER_HZ = 5.0     # low-pass on the measured acceleration feeding the D term (PSC_VELXY_FLTD)
 
 
+def estimated_state(v: Vehicle, est_error_ned_m: tuple[float, float, float] | list[float]
+                    ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """(position m, velocity m/s), NED: the autopilot's own estimate, exactly what its
+    LOCAL_POSITION_NED streams (sitl/messages.py `Telemetry._est`, `local_position`): the true
+    position plus the estimate error (the autopilot's `wander`), and the body's velocity (this
+    SITL's velocity estimate has no error). External setpoints are flown on it, as PX4's and
+    ArduPilot's position controllers run on their EKF's output, never on the true state; the
+    clients' laws read the same numbers."""
+    x = v.body.x
+    return ((x[0] + est_error_ned_m[0], x[1] + est_error_ned_m[1], x[2] + est_error_ned_m[2]),
+            (x[3], x[4], x[5]))
+
+
 class PositionController:
     """The autopilot's own cascade: position P -> velocity PI -> acceleration -> tilt + collective.
 
@@ -154,12 +167,10 @@ class PositionController:
         PositionControl structure: per axis v_sp = kp (p_sp - p) + v_ff (either term may be
         absent; both absent: v_sp = 0), limited to g.vmax_*; velocity PID -> acceleration;
         thrust vector tilted at most g.tilt_max_rad. NED, m, m/s, rad.
-        p is the autopilot's estimate (truth + est_error_ned_m, what its telemetry reports):
+        p and v are the autopilot's estimate (`estimated_state`: what its telemetry reports):
         external setpoints are in the estimate's frame, so the vehicle settles where its
         estimate equals the setpoint, as a real one does."""
-        x = self.v.body.x
-        pos = (x[0] + est_error_ned_m[0], x[1] + est_error_ned_m[1], x[2] + est_error_ned_m[2])
-        vel = (x[3], x[4], x[5])
+        pos, vel = estimated_state(self.v, est_error_ned_m)
         vs = [0.0, 0.0, 0.0]
         for i in range(3):
             k = g.kp_xy if i < 2 else g.kp_z
