@@ -1,4 +1,5 @@
-"""The Monte-Carlo campaign: N seeded scenarios, each flown by every controller on the
+"""The Monte-Carlo campaign: N seeded scenarios, each flown by every controller through the
+product's runtime (campaign_flight: Mission + FlightRunner over the pymavlink link) on the
 in-process SITL in lockstep, in parallel on local processes (concurrent.futures) or on a Dask
 cluster (dask.distributed, `--dask tcp://host:port`), with progress and an ETA.
 

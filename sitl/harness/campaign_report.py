@@ -103,7 +103,7 @@ def markdown(rows: Sequence[dict], controllers: Sequence[str] = CONTROLLERS, tit
     """The report as Markdown: overall, per goal statement, per perturbation, wins."""
     lines = [f"## {title}", "",
              "| controller | goal | flights | success | settle p50 / p90 (s) | final error p50 / p90 (m) | "
-             "peak tilt p90 / max (deg) | crashes | autopilot failsafes | holds (target / telemetry) |",
+             "peak tilt p90 / max (deg) | crashes | autopilot failsafes | failsafes: target lost / telemetry stale |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     for c in controllers:
         for g in (*GOALS, "all"):

@@ -1,5 +1,5 @@
-"""The campaign on the in-process SITL: every law converges on the default scenario with a
-perfect camera; scenarios are a function of (seed, index) only; the same rows whatever the
+"""The campaign through the product's runtime on the in-process SITL: every law converges on
+the default scenario with a perfect camera; scenarios are a function of (seed, index) only; the same rows whatever the
 worker count or a Dask cluster; the report and the command."""
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ def test_every_law_converges_on_the_default_scenario(autopilot, controller):
     assert r["success"], r
     assert r["final_error_m"] < SUCCESS_TOL_M / 2 and r["settle_s"] < 10.0
     assert r["holds_target"] == 0 and r["holds_stale"] == 0 and r["autopilot_failsafes"] == 0
+    assert r["mission"] == "done" and r["servo_s"] >= 19.9     # the product's servo ran its whole time
 
 
 @pytest.mark.unit
@@ -50,6 +51,8 @@ def test_same_rows_whatever_the_worker_count():
     assert len(one) == SHORT.runs * len(CONTROLLERS)
     assert json.dumps(one, sort_keys=True) == json.dumps(two, sort_keys=True)
     assert [r["controller"] for r in one[:3]] == list(CONTROLLERS)
+    assert not [r["outcome"] for r in one if r["outcome"].startswith("error")]
+    assert all(r["engaged"] for r in one)
 
 
 @pytest.mark.realtime
@@ -60,6 +63,7 @@ def test_dask_local_cluster_gives_the_same_rows():
         rows = run_dask(SHORT, cl.scheduler_address, progress=None)
     ref = [r for i in range(SHORT.runs) for r in fly_index(SHORT, i)]
     assert json.dumps(rows, sort_keys=True) == json.dumps(ref, sort_keys=True)
+    assert all(r["engaged"] for r in rows)
 
 
 @pytest.mark.unit
@@ -109,7 +113,7 @@ def test_campaign_command_writes_table_plot_and_json(tmp_path):
     assert (out / "campaign.png").stat().st_size > 1000
     assert "| ibvs |" in (out / "campaign.md").read_text()
     data = json.loads((tmp_path / "c.json").read_text())
-    assert len(data["rows"]) == 1 and data["rows"][0]["controller"] == "ibvs"
+    assert len(data["rows"]) == 1 and data["rows"][0]["controller"] == "ibvs" and data["rows"][0]["engaged"]
 
 
 @pytest.mark.unit

@@ -1,5 +1,5 @@
 """`offboard campaign`: the Monte-Carlo side-by-side of the backstepping law, kinematic IBVS and
-PBVS on the in-process SITL (sitl.harness.campaign). Writes campaign.md (tables), campaign.png
+PBVS, each flown through the product's runtime on the in-process SITL (sitl.harness.campaign). Writes campaign.md (tables), campaign.png
 (success rate and settle time vs each perturbation) and, with --json, every flight's row.
 
     offboard campaign [--config F] [--runs N] [--workers K] [--json PATH] [--dask tcp://HOST:PORT]
@@ -61,8 +61,9 @@ def run(args: argparse.Namespace) -> int:
     title = (f"Campaign: {args.runs} scenarios x {len(ctrls)} controllers, seed {args.seed}, "
              f"{'/'.join(aps)}, {args.servo:g} s servo")
     md = markdown(rows, ctrls, title)
-    md += f"\n`offboard campaign --runs {args.runs} --seed {args.seed} --autopilot {args.autopilot}` " \
-          f"took {wall:.0f} s of wall time ({'dask' if args.dask else f'{args.workers} workers'}).\n"
+    how = "--dask ADDRESS" if args.dask else f"--workers {args.workers}"
+    md += f"\n`offboard campaign --runs {args.runs} --seed {args.seed} --autopilot {args.autopilot} {how}` " \
+          f"took {wall:.0f} s of wall time.\n"
     with open(os.path.join(args.out, "campaign.md"), "w") as f:
         f.write(md)
     plot(rows, os.path.join(args.out, "campaign.png"), ctrls)
