@@ -129,7 +129,8 @@ def row(scn: Scenario, controller: str, s: dict, sim, veh: DelayedVehicle, track
     else:
         outcome = "not-converged"
     return {
-        "index": scn.index, "controller": controller, "goal": scn.goal, "autopilot": scn.autopilot,
+        "index": scn.index, "controller": controller, "flown_by": s.get("controller"), "goal": scn.goal,
+        "autopilot": scn.autopilot,
         "success": ok, "crashed": crashed, "engaged": engaged,
         "final_error_m": round(err, 4) if err is not None and math.isfinite(err) else None,
         "settle_s": round(track["last_bad"], 3) if ok else None,

@@ -29,6 +29,7 @@ def test_every_law_converges_on_the_default_scenario(autopilot, controller):
     assert r["final_error_m"] < SUCCESS_TOL_M / 2 and r["settle_s"] < 10.0
     assert r["holds_target"] == 0 and r["holds_stale"] == 0 and r["autopilot_failsafes"] == 0
     assert r["mission"] == "done" and r["servo_s"] >= 19.9     # the product's servo ran its whole time
+    assert r["flown_by"] == controller                          # the runtime says which law flew
 
 
 @pytest.mark.unit
