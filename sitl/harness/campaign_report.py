@@ -16,6 +16,11 @@ from collections.abc import Sequence
 from sitl.harness.campaign_scenario import CONTROLLERS, GOALS, PERTURBATIONS
 
 BINS = 3
+SUCCESS_TEXT = ("Every flight through the product's runtime (takeoff, prestream, engage, servo, hand-back, "
+                "its failsafes); judged by SITL truth. Success: the servo ran its whole time (no failsafe cut "
+                "it short), no crash, true final error < 0.10 m. *Whole servos*: the flights no failsafe "
+                "ended early (a telemetry gap longer than safety.telemetry_timeout_s ends the servo in the "
+                "designed hold, whatever the law).")
 WIN_POINTS = 10.0
 MIN_BIN = 5
 
@@ -33,8 +38,10 @@ def summarise(rows: Sequence[dict]) -> dict:
     """Figures of a group of rows (one controller, possibly one goal / bin)."""
     n = len(rows)
     ok = [r for r in rows if r.get("success")]
+    full = [r for r in rows if r.get("mission", "done") == "done" and r.get("engaged", True) and not r.get("crashed")]
     return {
         "n": n, "success_rate": (len(ok) / n) if n else None,
+        "n_full": len(full), "success_full_rate": (len(ok) / len(full)) if full else None,
         "settle_p50_s": pct([r.get("settle_s") for r in ok], 50), "settle_p90_s": pct([r.get("settle_s") for r in ok], 90),
         "final_error_p50_m": pct([r.get("final_error_m") for r in rows], 50),
         "final_error_p90_m": pct([r.get("final_error_m") for r in rows], 90),
@@ -101,17 +108,20 @@ def _f(v, fmt: str = "{:.2f}") -> str:
 
 def markdown(rows: Sequence[dict], controllers: Sequence[str] = CONTROLLERS, title: str = "Campaign") -> str:
     """The report as Markdown: overall, per goal statement, per perturbation, wins."""
-    lines = [f"## {title}", "",
-             "| controller | goal | flights | success | settle p50 / p90 (s) | final error p50 / p90 (m) | "
-             "peak tilt p90 / max (deg) | crashes | autopilot failsafes | failsafes: target lost / telemetry stale |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = [f"## {title}", "", SUCCESS_TEXT, "",
+             "| controller | goal | flights | success | success of whole servos | settle p50 / p90 (s) | "
+             "final error p50 / p90 (m) | peak tilt p90 / max (deg) | crashes | autopilot failsafes | "
+             "failsafes: target lost / telemetry stale |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for c in controllers:
         for g in (*GOALS, "all"):
             grp = [r for r in rows if r["controller"] == c and (g == "all" or r["goal"] == g)]
             if not grp:
                 continue
             s = summarise(grp)
+            full = s["success_full_rate"]
             lines.append(f"| {c} | {g} | {s['n']} | {_f(100 * s['success_rate'], '{:.0f}%')} | "
+                         f"{_f(None if full is None else 100 * full, '{:.0f}%')} of {s['n_full']} | "
                          f"{_f(s['settle_p50_s'])} / {_f(s['settle_p90_s'])} | "
                          f"{_f(s['final_error_p50_m'], '{:.3f}')} / {_f(s['final_error_p90_m'], '{:.3f}')} | "
                          f"{_f(s['peak_tilt_p90_deg'], '{:.1f}')} / {_f(s['peak_tilt_max_deg'], '{:.1f}')} | "

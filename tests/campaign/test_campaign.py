@@ -115,6 +115,9 @@ def test_campaign_command_writes_table_plot_and_json(tmp_path):
     assert "| ibvs |" in (out / "campaign.md").read_text()
     data = json.loads((tmp_path / "c.json").read_text())
     assert len(data["rows"]) == 1 and data["rows"][0]["controller"] == "ibvs" and data["rows"][0]["engaged"]
+    again = tmp_path / "again"     # the report again from the saved rows, nothing flown
+    assert campaign.run(p.parse_args(["--from-json", str(tmp_path / "c.json"), "--out", str(again)])) == 0
+    assert (again / "campaign.md").read_text() == (out / "campaign.md").read_text()
 
 
 @pytest.mark.unit

@@ -29,6 +29,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--controllers", default="backstepping,ibvs,pbvs", help="comma-separated subset")
     p.add_argument("--servo", type=float, default=20.0, metavar="S", help="servo time per flight (s, default 20)")
     p.add_argument("--out", default="campaign-report", metavar="DIR", help="where campaign.md / campaign.png go")
+    p.add_argument("--from-json", metavar="PATH",
+                   help="fly nothing: write the report of the rows a previous --json saved")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -49,19 +51,27 @@ def run(args: argparse.Namespace) -> int:
         load_config(args.config, autopilot=ap)          # a bad config fails here (exit 2), not in a worker
     st = CampaignSettings(args.runs, args.seed, aps, ctrls, args.servo, args.config)
     t0 = time.perf_counter()
-    if args.dask:
+    if args.from_json:
+        rows, st, wall, how = saved_rows(args.from_json)
+        args.runs, args.seed, args.servo = st.runs, st.seed, st.servo_s
+        args.autopilot = "both" if len(st.autopilots) > 1 else st.autopilots[0]
+        aps, ctrls = st.autopilots, st.controllers
+    elif args.dask:
         try:
             rows = run_dask(st, args.dask)
         except ImportError as exc:
             raise ConfigError(str(exc)) from exc
     else:
         rows = run_local(st, args.workers)
-    wall = time.perf_counter() - t0
+    if not args.from_json:
+        wall = round(time.perf_counter() - t0, 1)   # as the --json keeps it: the same footer from it
+        how = "--dask ADDRESS" if args.dask else f"--workers {args.workers}"
+        if args.config:
+            how += f" --config {args.config}"
     os.makedirs(args.out, exist_ok=True)
     title = (f"Campaign: {args.runs} scenarios x {len(ctrls)} controllers, seed {args.seed}, "
              f"{'/'.join(aps)}, {args.servo:g} s servo")
     md = markdown(rows, ctrls, title)
-    how = "--dask ADDRESS" if args.dask else f"--workers {args.workers}"
     md += f"\n`offboard campaign --runs {args.runs} --seed {args.seed} --autopilot {args.autopilot} {how}` " \
           f"took {wall:.0f} s of wall time.\n"
     with open(os.path.join(args.out, "campaign.md"), "w") as f:
@@ -69,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
     plot(rows, os.path.join(args.out, "campaign.png"), ctrls)
     if args.json:
         text = json.dumps({"settings": vars(st) | {"autopilots": list(aps), "controllers": list(ctrls)},
-                           "wall_s": round(wall, 1), "rows": rows}, indent=1)
+                           "wall_s": wall, "how": how, "rows": rows}, indent=1)
         if args.json == "-":
             print(text)
         else:
@@ -79,6 +89,22 @@ def run(args: argparse.Namespace) -> int:
     print(md, file=out)
     print(f"campaign: wrote {args.out}/campaign.md and campaign.png", file=out)
     return 0
+
+
+def saved_rows(path: str):
+    """(rows, settings, wall_s, how) of a campaign's --json file; ConfigError when unreadable."""
+    from offboard.errors import ConfigError
+    from sitl.harness.campaign import CampaignSettings
+
+    try:
+        with open(path) as f:
+            data = json.load(f)
+        st = data["settings"]
+        settings = CampaignSettings(st["runs"], st["seed"], tuple(st["autopilots"]), tuple(st["controllers"]),
+                                    st["servo_s"], st.get("config"))
+        return data["rows"], settings, float(data.get("wall_s", 0.0)), data.get("how", "")
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ConfigError(f"--from-json {path}: not a campaign's --json ({type(exc).__name__}: {exc})") from exc
 
 
 def main(argv: list[str] | None = None) -> int:
