@@ -5,6 +5,7 @@ worker count or a Dask cluster; the report and the command."""
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import io
 import json
 
@@ -129,3 +130,17 @@ def test_campaign_command_refuses_unknown_controllers():
     campaign.add_arguments(p)
     with pytest.raises(ConfigError):
         campaign.run(p.parse_args(["--controllers", "lqr"]))
+
+
+@pytest.mark.lockstep
+def test_dropouts_meet_the_products_telemetry_rule():
+    """A drop-out shorter than safety.telemetry_timeout_s is ridden through; a longer one ends
+    the servo in the runtime's telemetry-stale hold, whatever the law (the campaign's
+    perturbation reaches the product, not a loop of its own)."""
+    short = dataclasses.replace(nominal(), dropout_per_s=2.0, dropout_len_s=0.1)
+    r = fly(short, "backstepping", servo_s=4.0)
+    assert r["dropouts"] >= 2 and r["mission"] == "done" and r["holds_stale"] == 0
+    long = dataclasses.replace(short, dropout_len_s=0.5)
+    r = fly(long, "ibvs", servo_s=4.0)
+    assert r["dropouts"] >= 1 and r["mission"] == "hold:telemetry-stale" and r["holds_stale"] == 1
+    assert not r["success"] and r["servo_s"] < 4.0
