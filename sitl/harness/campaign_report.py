@@ -85,20 +85,29 @@ def by_perturbation(rows: Sequence[dict], controllers: Sequence[str] = CONTROLLE
 
 
 def wins(per: dict, baselines: Sequence[str] = ("ibvs", "pbvs"), ref: str = "backstepping") -> list[str]:
-    """Sentences naming every bin where a baseline's success rate beats the reference's."""
+    """Sentences naming where each of `baselines` beats `ref` on success rate (by WIN_POINTS,
+    MIN_BIN flights each): one sentence for a perturbation where it wins in every bin, else
+    one per bin it wins."""
     out = []
     for key, d in per.items():
         label, unit = PERTURBATIONS[key]
-        for i, b in enumerate(d["bins"]):
-            r = b.get(ref)
-            for c in baselines:
-                s = b.get(c)
+        for c in baselines:
+            won = []
+            for i, b in enumerate(d["bins"]):
+                r, s = b.get(ref), b.get(c)
                 if not r or not s or r["n"] < MIN_BIN or s["n"] < MIN_BIN:
                     continue
                 if (s["success_rate"] - r["success_rate"]) * 100.0 >= WIN_POINTS:
-                    lo, hi = d["edges"][i], d["edges"][i + 1]
-                    out.append(f"{c} beats {ref} at {label} {lo:.3g}..{hi:.3g} {unit}: success "
-                               f"{100 * s['success_rate']:.0f}% vs {100 * r['success_rate']:.0f}% (n={s['n']})")
+                    won.append((i, s, r))
+            if won and len(won) == len(d["bins"]):
+                rates = ", ".join(f"{100 * s['success_rate']:.0f}% vs {100 * r['success_rate']:.0f}%" for _, s, r in won)
+                out.append(f"{c} beats {ref} at {label} in every tertile "
+                           f"({d['edges'][0]:.3g}..{d['edges'][-1]:.3g} {unit}): success {rates}")
+                continue
+            for i, s, r in won:
+                lo, hi = d["edges"][i], d["edges"][i + 1]
+                out.append(f"{c} beats {ref} at {label} {lo:.3g}..{hi:.3g} {unit}: success "
+                           f"{100 * s['success_rate']:.0f}% vs {100 * r['success_rate']:.0f}% (n={s['n']})")
     return out
 
 
@@ -135,9 +144,15 @@ def markdown(rows: Sequence[dict], controllers: Sequence[str] = CONTROLLERS, tit
             cells = " | ".join(_f(None if b[c]["success_rate"] is None else 100 * b[c]["success_rate"], "{:.0f}%")
                                for c in controllers)
             lines.append(f"| {label} ({unit}) | {d['edges'][i]:.3g}..{d['edges'][i + 1]:.3g} | {cells} |")
-    w = wins(per, [c for c in controllers if c != "backstepping"])
+    base = [c for c in controllers if c != "backstepping"]
+    none = "- nowhere by >= 10 points of success rate in any tertile"
+    w = wins(per, base)
     lines += ["", "### Where a baseline beats the backstepping law", ""]
-    lines += [f"- {x}" for x in w] if w else ["- nowhere by >= 10 points of success rate in any tertile"]
+    lines += [f"- {x}" for x in w] if w else [none]
+    if "backstepping" in controllers and base:
+        back = [x for c in base for x in wins(per, ("backstepping",), c)]
+        lines += ["", "### Where the backstepping law beats a baseline", ""]
+        lines += [f"- {x}" for x in back] if back else [none]
     return "\n".join(lines) + "\n"
 
 

@@ -75,9 +75,9 @@ def test_progress_shows_done_total_and_eta():
     assert "5/20 runs" in s.getvalue() and "ETA 30 s" in s.getvalue()
 
 
-def _rows():
+def _rows(n: int = 12):
     rows = []
-    for i in range(12):
+    for i in range(n):
         scn = sample(0, i).to_dict()
         for c in CONTROLLERS:
             ok = c != "backstepping" or scn["latency_s"] < 0.04
@@ -100,6 +100,14 @@ def test_report_figures_and_wins():
     assert any(x.startswith("ibvs beats backstepping at telemetry latency") for x in w)
     md = markdown(rows)
     assert "| ibvs | all | 12 | 100% |" in md and "telemetry latency" in md
+    assert md.split("### Where the backstepping law beats a baseline")[1].strip().startswith("- nowhere")
+    rows = _rows(18)
+    for r in rows:                     # ibvs now fails everywhere: backstepping wins in every tertile
+        if r["controller"] == "ibvs":
+            r["success"] = False
+    back = wins(by_perturbation(rows), ("backstepping",), "ibvs")
+    assert back and all(x.startswith("backstepping beats ibvs at ") for x in back)
+    assert any(" in every tertile " in x for x in back)
 
 
 @pytest.mark.lockstep
