@@ -16,6 +16,11 @@ from collections.abc import Sequence
 from sitl.harness.campaign_scenario import CONTROLLERS, GOALS, PERTURBATIONS
 
 BINS = 3
+SUCCESS_TEXT = ("Every flight through the product's runtime (takeoff, prestream, engage, servo, hand-back, "
+                "its failsafes); judged by SITL truth. Success: the servo ran its whole time (no failsafe cut "
+                "it short), no crash, true final error < 0.10 m. *Whole servos*: the flights no failsafe "
+                "ended early (a telemetry gap longer than safety.telemetry_timeout_s ends the servo in the "
+                "designed hold, whatever the law).")
 WIN_POINTS = 10.0
 MIN_BIN = 5
 
@@ -33,8 +38,10 @@ def summarise(rows: Sequence[dict]) -> dict:
     """Figures of a group of rows (one controller, possibly one goal / bin)."""
     n = len(rows)
     ok = [r for r in rows if r.get("success")]
+    full = [r for r in rows if r.get("mission", "done") == "done" and r.get("engaged", True) and not r.get("crashed")]
     return {
         "n": n, "success_rate": (len(ok) / n) if n else None,
+        "n_full": len(full), "success_full_rate": (len(ok) / len(full)) if full else None,
         "settle_p50_s": pct([r.get("settle_s") for r in ok], 50), "settle_p90_s": pct([r.get("settle_s") for r in ok], 90),
         "final_error_p50_m": pct([r.get("final_error_m") for r in rows], 50),
         "final_error_p90_m": pct([r.get("final_error_m") for r in rows], 90),
@@ -78,20 +85,29 @@ def by_perturbation(rows: Sequence[dict], controllers: Sequence[str] = CONTROLLE
 
 
 def wins(per: dict, baselines: Sequence[str] = ("ibvs", "pbvs"), ref: str = "backstepping") -> list[str]:
-    """Sentences naming every bin where a baseline's success rate beats the reference's."""
+    """Sentences naming where each of `baselines` beats `ref` on success rate (by WIN_POINTS,
+    MIN_BIN flights each): one sentence for a perturbation where it wins in every bin, else
+    one per bin it wins."""
     out = []
     for key, d in per.items():
         label, unit = PERTURBATIONS[key]
-        for i, b in enumerate(d["bins"]):
-            r = b.get(ref)
-            for c in baselines:
-                s = b.get(c)
+        for c in baselines:
+            won = []
+            for i, b in enumerate(d["bins"]):
+                r, s = b.get(ref), b.get(c)
                 if not r or not s or r["n"] < MIN_BIN or s["n"] < MIN_BIN:
                     continue
                 if (s["success_rate"] - r["success_rate"]) * 100.0 >= WIN_POINTS:
-                    lo, hi = d["edges"][i], d["edges"][i + 1]
-                    out.append(f"{c} beats {ref} at {label} {lo:.3g}..{hi:.3g} {unit}: success "
-                               f"{100 * s['success_rate']:.0f}% vs {100 * r['success_rate']:.0f}% (n={s['n']})")
+                    won.append((i, s, r))
+            if won and len(won) == len(d["bins"]):
+                rates = ", ".join(f"{100 * s['success_rate']:.0f}% vs {100 * r['success_rate']:.0f}%" for _, s, r in won)
+                out.append(f"{c} beats {ref} at {label} in every tertile "
+                           f"({d['edges'][0]:.3g}..{d['edges'][-1]:.3g} {unit}): success {rates}")
+                continue
+            for i, s, r in won:
+                lo, hi = d["edges"][i], d["edges"][i + 1]
+                out.append(f"{c} beats {ref} at {label} {lo:.3g}..{hi:.3g} {unit}: success "
+                           f"{100 * s['success_rate']:.0f}% vs {100 * r['success_rate']:.0f}% (n={s['n']})")
     return out
 
 
@@ -101,17 +117,20 @@ def _f(v, fmt: str = "{:.2f}") -> str:
 
 def markdown(rows: Sequence[dict], controllers: Sequence[str] = CONTROLLERS, title: str = "Campaign") -> str:
     """The report as Markdown: overall, per goal statement, per perturbation, wins."""
-    lines = [f"## {title}", "",
-             "| controller | goal | flights | success | settle p50 / p90 (s) | final error p50 / p90 (m) | "
-             "peak tilt p90 / max (deg) | crashes | autopilot failsafes | holds (target / telemetry) |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = [f"## {title}", "", SUCCESS_TEXT, "",
+             "| controller | goal | flights | success | success of whole servos | settle p50 / p90 (s) | "
+             "final error p50 / p90 (m) | peak tilt p90 / max (deg) | crashes | autopilot failsafes | "
+             "failsafes: target lost / telemetry stale |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for c in controllers:
         for g in (*GOALS, "all"):
             grp = [r for r in rows if r["controller"] == c and (g == "all" or r["goal"] == g)]
             if not grp:
                 continue
             s = summarise(grp)
+            full = s["success_full_rate"]
             lines.append(f"| {c} | {g} | {s['n']} | {_f(100 * s['success_rate'], '{:.0f}%')} | "
+                         f"{_f(None if full is None else 100 * full, '{:.0f}%')} of {s['n_full']} | "
                          f"{_f(s['settle_p50_s'])} / {_f(s['settle_p90_s'])} | "
                          f"{_f(s['final_error_p50_m'], '{:.3f}')} / {_f(s['final_error_p90_m'], '{:.3f}')} | "
                          f"{_f(s['peak_tilt_p90_deg'], '{:.1f}')} / {_f(s['peak_tilt_max_deg'], '{:.1f}')} | "
@@ -125,9 +144,15 @@ def markdown(rows: Sequence[dict], controllers: Sequence[str] = CONTROLLERS, tit
             cells = " | ".join(_f(None if b[c]["success_rate"] is None else 100 * b[c]["success_rate"], "{:.0f}%")
                                for c in controllers)
             lines.append(f"| {label} ({unit}) | {d['edges'][i]:.3g}..{d['edges'][i + 1]:.3g} | {cells} |")
-    w = wins(per, [c for c in controllers if c != "backstepping"])
+    base = [c for c in controllers if c != "backstepping"]
+    none = "- nowhere by >= 10 points of success rate in any tertile"
+    w = wins(per, base)
     lines += ["", "### Where a baseline beats the backstepping law", ""]
-    lines += [f"- {x}" for x in w] if w else ["- nowhere by >= 10 points of success rate in any tertile"]
+    lines += [f"- {x}" for x in w] if w else [none]
+    if "backstepping" in controllers and base:
+        back = [x for c in base for x in wins(per, ("backstepping",), c)]
+        lines += ["", "### Where the backstepping law beats a baseline", ""]
+        lines += [f"- {x}" for x in back] if back else [none]
     return "\n".join(lines) + "\n"
 
 

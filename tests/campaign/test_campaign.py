@@ -1,10 +1,11 @@
-"""The campaign on the in-process SITL: every law converges on the default scenario with a
-perfect camera; scenarios are a function of (seed, index) only; the same rows whatever the
+"""The campaign through the product's runtime on the in-process SITL: every law converges on
+the default scenario with a perfect camera; scenarios are a function of (seed, index) only; the same rows whatever the
 worker count or a Dask cluster; the report and the command."""
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import io
 import json
 
@@ -28,6 +29,8 @@ def test_every_law_converges_on_the_default_scenario(autopilot, controller):
     assert r["success"], r
     assert r["final_error_m"] < SUCCESS_TOL_M / 2 and r["settle_s"] < 10.0
     assert r["holds_target"] == 0 and r["holds_stale"] == 0 and r["autopilot_failsafes"] == 0
+    assert r["mission"] == "done" and r["servo_s"] >= 19.9     # the product's servo ran its whole time
+    assert r["flown_by"] == controller                          # the runtime says which law flew
 
 
 @pytest.mark.unit
@@ -50,6 +53,8 @@ def test_same_rows_whatever_the_worker_count():
     assert len(one) == SHORT.runs * len(CONTROLLERS)
     assert json.dumps(one, sort_keys=True) == json.dumps(two, sort_keys=True)
     assert [r["controller"] for r in one[:3]] == list(CONTROLLERS)
+    assert not [r["outcome"] for r in one if r["outcome"].startswith("error")]
+    assert all(r["engaged"] for r in one)
 
 
 @pytest.mark.realtime
@@ -60,6 +65,7 @@ def test_dask_local_cluster_gives_the_same_rows():
         rows = run_dask(SHORT, cl.scheduler_address, progress=None)
     ref = [r for i in range(SHORT.runs) for r in fly_index(SHORT, i)]
     assert json.dumps(rows, sort_keys=True) == json.dumps(ref, sort_keys=True)
+    assert all(r["engaged"] for r in rows)
 
 
 @pytest.mark.unit
@@ -69,9 +75,9 @@ def test_progress_shows_done_total_and_eta():
     assert "5/20 runs" in s.getvalue() and "ETA 30 s" in s.getvalue()
 
 
-def _rows():
+def _rows(n: int = 12):
     rows = []
-    for i in range(12):
+    for i in range(n):
         scn = sample(0, i).to_dict()
         for c in CONTROLLERS:
             ok = c != "backstepping" or scn["latency_s"] < 0.04
@@ -94,6 +100,14 @@ def test_report_figures_and_wins():
     assert any(x.startswith("ibvs beats backstepping at telemetry latency") for x in w)
     md = markdown(rows)
     assert "| ibvs | all | 12 | 100% |" in md and "telemetry latency" in md
+    assert md.split("### Where the backstepping law beats a baseline")[1].strip().startswith("- nowhere")
+    rows = _rows(18)
+    for r in rows:                     # ibvs now fails everywhere: backstepping wins in every tertile
+        if r["controller"] == "ibvs":
+            r["success"] = False
+    back = wins(by_perturbation(rows), ("backstepping",), "ibvs")
+    assert back and all(x.startswith("backstepping beats ibvs at ") for x in back)
+    assert any(" in every tertile " in x for x in back)
 
 
 @pytest.mark.lockstep
@@ -109,7 +123,10 @@ def test_campaign_command_writes_table_plot_and_json(tmp_path):
     assert (out / "campaign.png").stat().st_size > 1000
     assert "| ibvs |" in (out / "campaign.md").read_text()
     data = json.loads((tmp_path / "c.json").read_text())
-    assert len(data["rows"]) == 1 and data["rows"][0]["controller"] == "ibvs"
+    assert len(data["rows"]) == 1 and data["rows"][0]["controller"] == "ibvs" and data["rows"][0]["engaged"]
+    again = tmp_path / "again"     # the report again from the saved rows, nothing flown
+    assert campaign.run(p.parse_args(["--from-json", str(tmp_path / "c.json"), "--out", str(again)])) == 0
+    assert (again / "campaign.md").read_text() == (out / "campaign.md").read_text()
 
 
 @pytest.mark.unit
@@ -121,3 +138,17 @@ def test_campaign_command_refuses_unknown_controllers():
     campaign.add_arguments(p)
     with pytest.raises(ConfigError):
         campaign.run(p.parse_args(["--controllers", "lqr"]))
+
+
+@pytest.mark.lockstep
+def test_dropouts_meet_the_products_telemetry_rule():
+    """A drop-out shorter than safety.telemetry_timeout_s is ridden through; a longer one ends
+    the servo in the runtime's telemetry-stale hold, whatever the law (the campaign's
+    perturbation reaches the product, not a loop of its own)."""
+    short = dataclasses.replace(nominal(), dropout_per_s=2.0, dropout_len_s=0.1)
+    r = fly(short, "backstepping", servo_s=4.0)
+    assert r["dropouts"] >= 2 and r["mission"] == "done" and r["holds_stale"] == 0
+    long = dataclasses.replace(short, dropout_len_s=0.5)
+    r = fly(long, "ibvs", servo_s=4.0)
+    assert r["dropouts"] >= 1 and r["mission"] == "hold:telemetry-stale" and r["holds_stale"] == 1
+    assert not r["success"] and r["servo_s"] < 4.0
