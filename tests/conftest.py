@@ -11,13 +11,22 @@ runs everything; `-m` selects exactly what its expression says (pytest's own rul
 left out behind it).
 
 `slow` (any tier) marks the long campaigns (many flights asserting one claim): the quickest
-developer loop is `python -m pytest -m "not realtime and not slow"` (add `-n 2` with
-pytest-xdist, in the test extra).
+developer loop is `python -m pytest -m "not realtime and not slow"`.
+
+Parallel by default (pytest-xdist, in the test extra): a run of the whole tree (no paths given:
+the README's `python -m pytest`, any `-m` tier) without -n gets one worker per core plus one (the real-time tests mostly sleep on the wall clock), scheduled `--dist loadgroup`.
+The real-time tests are dealt, in collection order, to REALTIME_GROUPS xdist groups: each group
+runs on one worker, one test after the other, so at most REALTIME_GROUPS wall-clock tests run at
+once, beside the lockstep ones. A module whose tests share one flight (a cache or a
+module-scoped fixture) keeps them on one worker with its own `xdist_group` mark. Serial: `-n 0`
+(or `-p no:xdist`); named files or tests, `-s`, `--pdb`, `--trace` and `--collect-only` stay
+serial by themselves (`-n N` makes them parallel).
 """
 
 from __future__ import annotations
 
 import inspect
+import os
 import sys
 from pathlib import Path
 
@@ -28,6 +37,7 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 TIERS = ("unit", "lockstep", "realtime")
+REALTIME_GROUPS = 2   # wall-clock tests at once under xdist (each group: one worker, serially)
 REALTIME_MODULES = {"socket", "threading", "time", "selectors", "asyncio"}
 REALTIME_HINTS = ("import socket", "socket.", "serve(", "UdpServer", "TcpServer", "time.sleep",
                   "threading", "MavsdkLink", "PacedTransport", "fly_realtime", "run_realtime",
@@ -70,12 +80,39 @@ def tier_of(item, cache: dict) -> str:
     return "unit" if rel is not None and rel.parts[:2] == ("tests", "unit") else "lockstep"
 
 
+@pytest.hookimpl(tryfirst=True)  # before xdist's own: it turns numprocesses into workers
+def pytest_cmdline_main(config) -> None:
+    """The whole tree and no -n: one xdist worker per core plus one, `--dist loadgroup` (module
+    docstring). Left alone: xdist absent or disabled (-p no:xdist), inside a worker, named paths
+    (a file or a test: worker start-up would cost more than it saves), any -n/--dist/--tx the
+    user chose, and the runs that need one process (-s output, --pdb, --trace, --collect-only)."""
+    opt = config.option
+    if not hasattr(opt, "numprocesses") or hasattr(config, "workerinput"):
+        return
+    if config.args_source is not pytest.Config.ArgsSource.TESTPATHS:
+        return
+    if opt.numprocesses is not None or opt.dist != "no" or getattr(opt, "tx", None):
+        return
+    if (opt.capture == "no" or getattr(opt, "usepdb", False) or getattr(opt, "trace", False)
+            or opt.collectonly):
+        return
+    opt.numprocesses = (os.cpu_count() or 1) + 1
+    opt.dist = "loadgroup"
+
+
 @pytest.hookimpl(tryfirst=True)  # before -m deselects by marker
 def pytest_collection_modifyitems(config, items) -> None:
     cache: dict = {}
+    realtime = 0
     for item in items:
         if not any(item.get_closest_marker(t) for t in TIERS):
             item.add_marker(getattr(pytest.mark, tier_of(item, cache)))
+        if item.get_closest_marker("realtime"):
+            if item.get_closest_marker("xdist_group"):  # it would escape the at-most-N rule
+                raise pytest.UsageError(f"{item.nodeid}: a realtime test gets its xdist group from tests/conftest.py")
+            # every worker collects the same items in the same order: the same groups
+            item.add_marker(pytest.mark.xdist_group(f"realtime-{realtime % REALTIME_GROUPS}"))
+            realtime += 1
 
 
 @pytest.fixture(scope="session")

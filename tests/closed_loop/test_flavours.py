@@ -13,7 +13,8 @@ FLAVOURS = ("px4", "ardupilot")
 STARTS = [STANDARD_START] + GRID_STARTS
 
 
-pytestmark = pytest.mark.lockstep
+# one worker for the module: its flights are cached and shared (test_settle_table reads all 78)
+pytestmark = [pytest.mark.lockstep, pytest.mark.xdist_group("flavours")]
 
 HOVER_ERRORS = (-0.10, 0.0, 0.10)
 # The ArduPilot flavour boots like the real one (no position for 40 s of sim time); the boot is

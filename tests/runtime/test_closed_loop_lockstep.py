@@ -71,6 +71,7 @@ def fault_free_flight(autopilot):
     return fly(autopilot)
 
 
+@pytest.mark.xdist_group("fault-free-flights")  # one worker: the flights are shared (cache above)
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
 def test_converges_inprocess(autopilot):
     v, r = fault_free_flight(autopilot)
@@ -172,6 +173,7 @@ def test_fault_run_exit_status_reflects_safe_state(tmp_path):
     assert math.isfinite(s["min_altitude_m"]) and s["min_altitude_m"] > 1.0
 
 
+@pytest.mark.xdist_group("fault-free-flights")
 @pytest.mark.parametrize("autopilot, changed", [("px4", {"COM_OF_LOSS_T": 1.0}),
                                                 ("ardupilot", {"GUID_TIMEOUT": 3.0, "GUID_OPTIONS": 0.0})])
 def test_parameters_changed_for_offboard_are_restored_at_hand_back(autopilot, changed):
