@@ -85,15 +85,13 @@ class RigidBody:
         return (bx, by, bz - thrust_n / m)
 
     # --- integration -------------------------------------------------------------------
-    def _deriv(self, s: list[float], u: float, tx: float, ty: float, tz: float,
-               fn: float, fe: float, fd: float) -> list[float]:
-        w, qx, qy, qz = s[6], s[7], s[8], s[9]
-        p, q, r = s[10], s[11], s[12]
-        um = u / self._m
-        # thrust acts along body -z: NED accel = -u/m * R e3 + g e3 + f_ext/m
+    def _rates_of(self, w: float, qx: float, qy: float, qz: float, p: float, q: float, r: float,
+                  um: float, tx: float, ty: float, tz: float, fn: float, fe: float,
+                  fd: float) -> tuple[float, ...]:
+        """d/dt of (velocity NED, quaternion, body rates) at one state: eqs. 1-4, thrust acts
+        along body -z: NED accel = -u/m * R e3 + g e3 + f_ext/m."""
         ix, iy, iz = self._ix, self._iy, self._iz
-        return [
-            s[3], s[4], s[5],
+        return (
             -um * 2.0 * (qx * qz + w * qy) + fn,
             -um * 2.0 * (qy * qz - w * qx) + fe,
             -um * (1.0 - 2.0 * (qx * qx + qy * qy)) + self._g + fd,
@@ -104,27 +102,49 @@ class RigidBody:
             (tx - (q * iz * r - r * iy * q)) / ix,
             (ty - (r * ix * p - p * iz * r)) / iy,
             (tz - (p * iy * q - q * ix * p)) / iz,
-        ]
+        )
 
     def step(self, dt_s: float, thrust_n: float, torque_frd_nm: Vec3,
              force_ext_ned_n: Vec3 = (0.0, 0.0, 0.0)) -> None:
-        """Advance dt_s with inputs held constant (RK4), then renormalise the quaternion."""
+        """Advance dt_s with inputs held constant (RK4), then renormalise the quaternion.
+
+        Unrolled over the state (no per-stage lists): the same operations in the same order as
+        the textbook RK4 over the 13-vector (x + h k elementwise, x + dt/6 (k1 + 2 (k2 + k3) + k4)),
+        so bit-identical to it, at about half the cost (it runs at 1 kHz)."""
         tx, ty, tz = torque_frd_nm
         m = self._m
         fn, fe, fd = force_ext_ned_n[0] / m, force_ext_ned_n[1] / m, force_ext_ned_n[2] / m
-        x = self.x
-        d = self._deriv
+        um = thrust_n / m
+        f = self._rates_of
         h = 0.5 * dt_s
-        k1 = d(x, thrust_n, tx, ty, tz, fn, fe, fd)
-        k2 = d([a + h * b for a, b in zip(x, k1)], thrust_n, tx, ty, tz, fn, fe, fd)
-        k3 = d([a + h * b for a, b in zip(x, k2)], thrust_n, tx, ty, tz, fn, fe, fd)
-        k4 = d([a + dt_s * b for a, b in zip(x, k3)], thrust_n, tx, ty, tz, fn, fe, fd)
+        pn, pe, pd, vn, ve, vd, w, qx, qy, qz, p, q, r = self.x
+        # k1 at x; k2 at x + h k1; k3 at x + h k2; k4 at x + dt k3 (position rates: the velocities)
+        a1 = f(w, qx, qy, qz, p, q, r, um, tx, ty, tz, fn, fe, fd)
+        vn2, ve2, vd2 = vn + h * a1[0], ve + h * a1[1], vd + h * a1[2]
+        a2 = f(w + h * a1[3], qx + h * a1[4], qy + h * a1[5], qz + h * a1[6],
+               p + h * a1[7], q + h * a1[8], r + h * a1[9], um, tx, ty, tz, fn, fe, fd)
+        vn3, ve3, vd3 = vn + h * a2[0], ve + h * a2[1], vd + h * a2[2]
+        a3 = f(w + h * a2[3], qx + h * a2[4], qy + h * a2[5], qz + h * a2[6],
+               p + h * a2[7], q + h * a2[8], r + h * a2[9], um, tx, ty, tz, fn, fe, fd)
+        vn4, ve4, vd4 = vn + dt_s * a3[0], ve + dt_s * a3[1], vd + dt_s * a3[2]
+        a4 = f(w + dt_s * a3[3], qx + dt_s * a3[4], qy + dt_s * a3[5], qz + dt_s * a3[6],
+               p + dt_s * a3[7], q + dt_s * a3[8], r + dt_s * a3[9], um, tx, ty, tz, fn, fe, fd)
         s6 = dt_s / 6.0
-        nx = [a + s6 * (b1 + 2.0 * (b2 + b3) + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
-        n = math.sqrt(nx[6] * nx[6] + nx[7] * nx[7] + nx[8] * nx[8] + nx[9] * nx[9])
-        nx[6] /= n
-        nx[7] /= n
-        nx[8] /= n
-        nx[9] /= n
-        self.x = nx
+        nw = w + s6 * (a1[3] + 2.0 * (a2[3] + a3[3]) + a4[3])
+        nqx = qx + s6 * (a1[4] + 2.0 * (a2[4] + a3[4]) + a4[4])
+        nqy = qy + s6 * (a1[5] + 2.0 * (a2[5] + a3[5]) + a4[5])
+        nqz = qz + s6 * (a1[6] + 2.0 * (a2[6] + a3[6]) + a4[6])
+        n = math.sqrt(nw * nw + nqx * nqx + nqy * nqy + nqz * nqz)
+        self.x = [
+            pn + s6 * (vn + 2.0 * (vn2 + vn3) + vn4),
+            pe + s6 * (ve + 2.0 * (ve2 + ve3) + ve4),
+            pd + s6 * (vd + 2.0 * (vd2 + vd3) + vd4),
+            vn + s6 * (a1[0] + 2.0 * (a2[0] + a3[0]) + a4[0]),
+            ve + s6 * (a1[1] + 2.0 * (a2[1] + a3[1]) + a4[1]),
+            vd + s6 * (a1[2] + 2.0 * (a2[2] + a3[2]) + a4[2]),
+            nw / n, nqx / n, nqy / n, nqz / n,
+            p + s6 * (a1[7] + 2.0 * (a2[7] + a3[7]) + a4[7]),
+            q + s6 * (a1[8] + 2.0 * (a2[8] + a3[8]) + a4[8]),
+            r + s6 * (a1[9] + 2.0 * (a2[9] + a3[9]) + a4[9]),
+        ]
         self.t_s += dt_s

@@ -7,6 +7,7 @@ is judged by sim-truth. Decoding of hand-built messages: test_truth_imu.py."""
 from __future__ import annotations
 
 import math
+import signal
 import subprocess
 import sys
 
@@ -224,13 +225,16 @@ def test_fly_against_offboard_sitl_is_judged_by_sim_truth(tmp_path):
         rc = main(["fly", "--connect", f"udpin:127.0.0.1:{port}", "--autopilot", "px4", "--no-log", "--takeoff", "3",
                    "--camera", "virtual", "--target-ned", "0,0,0", "--duration", "20", "--json", str(out)])
     finally:
-        sitl.terminate()
+        # Ctrl-C, as its help says ("0: until Ctrl-C"): `offboard sitl` notes a SIGTERM but only
+        # stops at the end of --duration, which made this test wait 10 s for its kill
+        sitl.send_signal(signal.SIGINT)
         try:
-            sitl.wait(timeout=10)
+            sitl_rc = sitl.wait(timeout=10)
         except subprocess.TimeoutExpired:
             sitl.kill()
-            sitl.wait()
+            sitl_rc = sitl.wait()
         sitl.stdout.close()
+    assert sitl_rc == 0, f"offboard sitl did not stop on Ctrl-C (exit {sitl_rc})"
     s = json.loads(out.read_text())
     print({k: s.get(k) for k in ("outcome", "position_source", "final_error_m", "estimate_error_m", "wall_time_s")})
     assert s["position_source"] == "sim-truth", s
