@@ -85,66 +85,91 @@ class RigidBody:
         return (bx, by, bz - thrust_n / m)
 
     # --- integration -------------------------------------------------------------------
-    def _rates_of(self, w: float, qx: float, qy: float, qz: float, p: float, q: float, r: float,
-                  um: float, tx: float, ty: float, tz: float, fn: float, fe: float,
-                  fd: float) -> tuple[float, ...]:
-        """d/dt of (velocity NED, quaternion, body rates) at one state: eqs. 1-4, thrust acts
-        along body -z: NED accel = -u/m * R e3 + g e3 + f_ext/m."""
-        ix, iy, iz = self._ix, self._iy, self._iz
-        return (
-            -um * 2.0 * (qx * qz + w * qy) + fn,
-            -um * 2.0 * (qy * qz - w * qx) + fe,
-            -um * (1.0 - 2.0 * (qx * qx + qy * qy)) + self._g + fd,
-            0.5 * (-qx * p - qy * q - qz * r),
-            0.5 * (w * p + qy * r - qz * q),
-            0.5 * (w * q + qz * p - qx * r),
-            0.5 * (w * r + qx * q - qy * p),
-            (tx - (q * iz * r - r * iy * q)) / ix,
-            (ty - (r * ix * p - p * iz * r)) / iy,
-            (tz - (p * iy * q - q * ix * p)) / iz,
-        )
-
     def step(self, dt_s: float, thrust_n: float, torque_frd_nm: Vec3,
              force_ext_ned_n: Vec3 = (0.0, 0.0, 0.0)) -> None:
         """Advance dt_s with inputs held constant (RK4), then renormalise the quaternion.
 
-        Unrolled over the state (no per-stage lists): the same operations in the same order as
-        the textbook RK4 over the 13-vector (x + h k elementwise, x + dt/6 (k1 + 2 (k2 + k3) + k4)),
-        so bit-identical to it, at about half the cost (it runs at 1 kHz)."""
+        The derivative (eqs. 1-4; thrust along body -z: NED accel = -u/m R e3 + g e3 + f_ext/m;
+        quaternion rate 0.5 q * (0, w); Euler's equations for the rates) is written out for each
+        of the four stages in plain locals: the same operations in the same order as the
+        textbook RK4 over the 13-vector (x + h k elementwise, x + dt/6 (k1 + 2 (k2 + k3) + k4)),
+        so bit-identical to it, at ~0.6x its cost with lists (it runs at 1 kHz)."""
         tx, ty, tz = torque_frd_nm
         m = self._m
         fn, fe, fd = force_ext_ned_n[0] / m, force_ext_ned_n[1] / m, force_ext_ned_n[2] / m
         um = thrust_n / m
-        f = self._rates_of
+        ix, iy, iz, g = self._ix, self._iy, self._iz, self._g
         h = 0.5 * dt_s
         pn, pe, pd, vn, ve, vd, w, qx, qy, qz, p, q, r = self.x
-        # k1 at x; k2 at x + h k1; k3 at x + h k2; k4 at x + dt k3 (position rates: the velocities)
-        a1 = f(w, qx, qy, qz, p, q, r, um, tx, ty, tz, fn, fe, fd)
-        vn2, ve2, vd2 = vn + h * a1[0], ve + h * a1[1], vd + h * a1[2]
-        a2 = f(w + h * a1[3], qx + h * a1[4], qy + h * a1[5], qz + h * a1[6],
-               p + h * a1[7], q + h * a1[8], r + h * a1[9], um, tx, ty, tz, fn, fe, fd)
-        vn3, ve3, vd3 = vn + h * a2[0], ve + h * a2[1], vd + h * a2[2]
-        a3 = f(w + h * a2[3], qx + h * a2[4], qy + h * a2[5], qz + h * a2[6],
-               p + h * a2[7], q + h * a2[8], r + h * a2[9], um, tx, ty, tz, fn, fe, fd)
-        vn4, ve4, vd4 = vn + dt_s * a3[0], ve + dt_s * a3[1], vd + dt_s * a3[2]
-        a4 = f(w + dt_s * a3[3], qx + dt_s * a3[4], qy + dt_s * a3[5], qz + dt_s * a3[6],
-               p + dt_s * a3[7], q + dt_s * a3[8], r + dt_s * a3[9], um, tx, ty, tz, fn, fe, fd)
+        # k1 at x
+        an1 = -um * 2.0 * (qx * qz + w * qy) + fn
+        ae1 = -um * 2.0 * (qy * qz - w * qx) + fe
+        ad1 = -um * (1.0 - 2.0 * (qx * qx + qy * qy)) + g + fd
+        dw1 = 0.5 * (-qx * p - qy * q - qz * r)
+        dx1 = 0.5 * (w * p + qy * r - qz * q)
+        dy1 = 0.5 * (w * q + qz * p - qx * r)
+        dz1 = 0.5 * (w * r + qx * q - qy * p)
+        dp1 = (tx - (q * iz * r - r * iy * q)) / ix
+        dq1 = (ty - (r * ix * p - p * iz * r)) / iy
+        dr1 = (tz - (p * iy * q - q * ix * p)) / iz
+        # k2 at x + h k1
+        w2, x2, y2, z2 = w + h * dw1, qx + h * dx1, qy + h * dy1, qz + h * dz1
+        p2, q2, r2 = p + h * dp1, q + h * dq1, r + h * dr1
+        vn2, ve2, vd2 = vn + h * an1, ve + h * ae1, vd + h * ad1
+        an2 = -um * 2.0 * (x2 * z2 + w2 * y2) + fn
+        ae2 = -um * 2.0 * (y2 * z2 - w2 * x2) + fe
+        ad2 = -um * (1.0 - 2.0 * (x2 * x2 + y2 * y2)) + g + fd
+        dw2 = 0.5 * (-x2 * p2 - y2 * q2 - z2 * r2)
+        dx2 = 0.5 * (w2 * p2 + y2 * r2 - z2 * q2)
+        dy2 = 0.5 * (w2 * q2 + z2 * p2 - x2 * r2)
+        dz2 = 0.5 * (w2 * r2 + x2 * q2 - y2 * p2)
+        dp2 = (tx - (q2 * iz * r2 - r2 * iy * q2)) / ix
+        dq2 = (ty - (r2 * ix * p2 - p2 * iz * r2)) / iy
+        dr2 = (tz - (p2 * iy * q2 - q2 * ix * p2)) / iz
+        # k3 at x + h k2
+        w3, x3, y3, z3 = w + h * dw2, qx + h * dx2, qy + h * dy2, qz + h * dz2
+        p3, q3, r3 = p + h * dp2, q + h * dq2, r + h * dr2
+        vn3, ve3, vd3 = vn + h * an2, ve + h * ae2, vd + h * ad2
+        an3 = -um * 2.0 * (x3 * z3 + w3 * y3) + fn
+        ae3 = -um * 2.0 * (y3 * z3 - w3 * x3) + fe
+        ad3 = -um * (1.0 - 2.0 * (x3 * x3 + y3 * y3)) + g + fd
+        dw3 = 0.5 * (-x3 * p3 - y3 * q3 - z3 * r3)
+        dx3 = 0.5 * (w3 * p3 + y3 * r3 - z3 * q3)
+        dy3 = 0.5 * (w3 * q3 + z3 * p3 - x3 * r3)
+        dz3 = 0.5 * (w3 * r3 + x3 * q3 - y3 * p3)
+        dp3 = (tx - (q3 * iz * r3 - r3 * iy * q3)) / ix
+        dq3 = (ty - (r3 * ix * p3 - p3 * iz * r3)) / iy
+        dr3 = (tz - (p3 * iy * q3 - q3 * ix * p3)) / iz
+        # k4 at x + dt k3
+        w4, x4, y4, z4 = w + dt_s * dw3, qx + dt_s * dx3, qy + dt_s * dy3, qz + dt_s * dz3
+        p4, q4, r4 = p + dt_s * dp3, q + dt_s * dq3, r + dt_s * dr3
+        vn4, ve4, vd4 = vn + dt_s * an3, ve + dt_s * ae3, vd + dt_s * ad3
+        an4 = -um * 2.0 * (x4 * z4 + w4 * y4) + fn
+        ae4 = -um * 2.0 * (y4 * z4 - w4 * x4) + fe
+        ad4 = -um * (1.0 - 2.0 * (x4 * x4 + y4 * y4)) + g + fd
+        dw4 = 0.5 * (-x4 * p4 - y4 * q4 - z4 * r4)
+        dx4 = 0.5 * (w4 * p4 + y4 * r4 - z4 * q4)
+        dy4 = 0.5 * (w4 * q4 + z4 * p4 - x4 * r4)
+        dz4 = 0.5 * (w4 * r4 + x4 * q4 - y4 * p4)
+        dp4 = (tx - (q4 * iz * r4 - r4 * iy * q4)) / ix
+        dq4 = (ty - (r4 * ix * p4 - p4 * iz * r4)) / iy
+        dr4 = (tz - (p4 * iy * q4 - q4 * ix * p4)) / iz
         s6 = dt_s / 6.0
-        nw = w + s6 * (a1[3] + 2.0 * (a2[3] + a3[3]) + a4[3])
-        nqx = qx + s6 * (a1[4] + 2.0 * (a2[4] + a3[4]) + a4[4])
-        nqy = qy + s6 * (a1[5] + 2.0 * (a2[5] + a3[5]) + a4[5])
-        nqz = qz + s6 * (a1[6] + 2.0 * (a2[6] + a3[6]) + a4[6])
+        nw = w + s6 * (dw1 + 2.0 * (dw2 + dw3) + dw4)
+        nqx = qx + s6 * (dx1 + 2.0 * (dx2 + dx3) + dx4)
+        nqy = qy + s6 * (dy1 + 2.0 * (dy2 + dy3) + dy4)
+        nqz = qz + s6 * (dz1 + 2.0 * (dz2 + dz3) + dz4)
         n = math.sqrt(nw * nw + nqx * nqx + nqy * nqy + nqz * nqz)
         self.x = [
             pn + s6 * (vn + 2.0 * (vn2 + vn3) + vn4),
             pe + s6 * (ve + 2.0 * (ve2 + ve3) + ve4),
             pd + s6 * (vd + 2.0 * (vd2 + vd3) + vd4),
-            vn + s6 * (a1[0] + 2.0 * (a2[0] + a3[0]) + a4[0]),
-            ve + s6 * (a1[1] + 2.0 * (a2[1] + a3[1]) + a4[1]),
-            vd + s6 * (a1[2] + 2.0 * (a2[2] + a3[2]) + a4[2]),
+            vn + s6 * (an1 + 2.0 * (an2 + an3) + an4),
+            ve + s6 * (ae1 + 2.0 * (ae2 + ae3) + ae4),
+            vd + s6 * (ad1 + 2.0 * (ad2 + ad3) + ad4),
             nw / n, nqx / n, nqy / n, nqz / n,
-            p + s6 * (a1[7] + 2.0 * (a2[7] + a3[7]) + a4[7]),
-            q + s6 * (a1[8] + 2.0 * (a2[8] + a3[8]) + a4[8]),
-            r + s6 * (a1[9] + 2.0 * (a2[9] + a3[9]) + a4[9]),
+            p + s6 * (dp1 + 2.0 * (dp2 + dp3) + dp4),
+            q + s6 * (dq1 + 2.0 * (dq2 + dq3) + dq4),
+            r + s6 * (dr1 + 2.0 * (dr2 + dr3) + dr4),
         ]
         self.t_s += dt_s

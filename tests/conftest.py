@@ -82,22 +82,38 @@ def tier_of(item, cache: dict) -> str:
 
 @pytest.hookimpl(tryfirst=True)  # before xdist's own: it turns numprocesses into workers
 def pytest_cmdline_main(config) -> None:
-    """The whole tree and no -n: one xdist worker per core plus one, `--dist loadgroup` (module
-    docstring). Left alone: xdist absent or disabled (-p no:xdist), inside a worker, named paths
-    (a file or a test: worker start-up would cost more than it saves), any -n/--dist/--tx the
-    user chose, and the runs that need one process (-s output, --pdb, --trace, --collect-only)."""
+    """The whole tree and no -n: one xdist worker per core plus one; any -n without --dist:
+    `--dist loadgroup` (module docstring). Left alone: xdist absent or disabled (-p no:xdist),
+    inside a worker, a --dist or --tx the user chose, and for the default worker count named
+    paths (a file or a test: worker start-up would cost more than it saves) and the runs that
+    need one process (-s output, --pdb, --trace, --collect-only)."""
     opt = config.option
     if not hasattr(opt, "numprocesses") or hasattr(config, "workerinput"):
         return
-    if config.args_source is not pytest.Config.ArgsSource.TESTPATHS:
+    if opt.dist != "no" or getattr(opt, "tx", None):
         return
-    if opt.numprocesses is not None or opt.dist != "no" or getattr(opt, "tx", None):
-        return
-    if (opt.capture == "no" or getattr(opt, "usepdb", False) or getattr(opt, "trace", False)
-            or opt.collectonly):
-        return
-    opt.numprocesses = (os.cpu_count() or 1) + 1
-    opt.dist = "loadgroup"
+    if opt.numprocesses is None:
+        if config.args_source is not pytest.Config.ArgsSource.TESTPATHS:
+            return
+        if (opt.capture == "no" or getattr(opt, "usepdb", False) or getattr(opt, "trace", False)
+                or opt.collectonly):
+            return
+        opt.numprocesses = (os.cpu_count() or 1) + 1
+    if opt.numprocesses:
+        opt.dist = "loadgroup"
+
+
+@pytest.hookimpl(optionalhook=True)  # an xdist hook: unknown when xdist is absent or disabled
+def pytest_configure_node(node) -> None:
+    """xdist (controller): tell each worker the distribution mode; a worker re-parses the
+    command line only, where the default chosen above is not."""
+    node.workerinput["offboard_dist"] = node.config.option.dist
+
+
+def pytest_configure(config) -> None:
+    # an xdist worker reports group names (xdist_group) only when it knows the run is loadgroup
+    if getattr(config, "workerinput", {}).get("offboard_dist") == "loadgroup":
+        config.option.loadgroup = True
 
 
 @pytest.hookimpl(tryfirst=True)  # before -m deselects by marker
