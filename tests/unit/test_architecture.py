@@ -18,6 +18,7 @@ Nothing imports tools/.
 from __future__ import annotations
 
 import ast
+import functools
 import subprocess
 import sys
 import textwrap
@@ -193,27 +194,32 @@ def violations(graph: dict[str, set[str]], layers=LAYERS, first_party: tuple[str
     return out
 
 
-GRAPH = import_graph(ROOT, ("offboard", "sitl"))
+@functools.cache
+def graph() -> dict[str, set[str]]:
+    """The project's import graph, parsed once, when a test first needs it (not at collection:
+    each xdist worker collects)."""
+    return import_graph(ROOT, ("offboard", "sitl"))
 
 
 def test_every_module_is_in_a_layer_and_the_graph_is_real():
-    assert len(GRAPH) > 40
-    assert "offboard.control.backstepping" in GRAPH and "sitl.harness.testing" in GRAPH
-    assert [n for n in GRAPH if layer_of(n) is None] == []
+    g = graph()
+    assert len(g) > 40
+    assert "offboard.control.backstepping" in g and "sitl.harness.testing" in g
+    assert [n for n in g if layer_of(n) is None] == []
 
 
 
 
 @pytest.mark.parametrize("layer", [layer.name for layer in LAYERS])
 def test_layer_imports_only_what_it_may_transitively(layer):
-    bad = violations(GRAPH, only=layer)
+    bad = violations(graph(), only=layer)
     assert not bad, "forbidden imports:\n" + "\n".join(bad)
 
 
 def test_importing_the_core_loads_nothing_else():
     """The same rule seen by the interpreter: after numpy and the pure stdlib, importing every
     core module adds only core modules to sys.modules (no config, tomllib, clock or sockets)."""
-    core = sorted(n for n in GRAPH if layer_of(n) is not None and layer_of(n).name == "core")
+    core = sorted(n for n in graph() if layer_of(n) is not None and layer_of(n).name == "core")
     code = textwrap.dedent(f"""
         import sys, importlib
         for m in {list(PURE_EXTERNAL)!r}:
