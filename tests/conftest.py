@@ -14,7 +14,9 @@ left out behind it).
 developer loop is `python -m pytest -m "not realtime and not slow"`.
 
 Parallel by default (pytest-xdist, in the test extra): a run of the whole tree (no paths given:
-the README's `python -m pytest`, any `-m` tier) without -n gets one worker per core plus one (the real-time tests mostly sleep on the wall clock), scheduled `--dist loadgroup`.
+the README's `python -m pytest`, any `-m` tier) without -n gets one worker per core, plus one
+unless `-m` says "not realtime" (the real-time tests mostly sleep on the wall clock), scheduled
+`--dist loadgroup`.
 The real-time tests are dealt, in collection order, to REALTIME_GROUPS xdist groups: each group
 runs on one worker, one test after the other, so at most REALTIME_GROUPS wall-clock tests run at
 once, beside the lockstep ones. A module whose tests share one flight (a cache or a
@@ -82,11 +84,11 @@ def tier_of(item, cache: dict) -> str:
 
 @pytest.hookimpl(tryfirst=True)  # before xdist's own: it turns numprocesses into workers
 def pytest_cmdline_main(config) -> None:
-    """The whole tree and no -n: one xdist worker per core plus one; any -n without --dist:
-    `--dist loadgroup` (module docstring). Left alone: xdist absent or disabled (-p no:xdist),
-    inside a worker, a --dist or --tx the user chose, and for the default worker count named
-    paths (a file or a test: worker start-up would cost more than it saves) and the runs that
-    need one process (-s output, --pdb, --trace, --collect-only)."""
+    """The whole tree and no -n: one xdist worker per core (+1 while realtime tests may run);
+    any -n without --dist: `--dist loadgroup` (module docstring). Left alone: xdist absent or
+    disabled (-p no:xdist), inside a worker, a --dist or --tx the user chose, and for the
+    default worker count named paths (a file or a test: worker start-up would cost more than
+    it saves) and the runs that need one process (-s output, --pdb, --trace, --collect-only)."""
     opt = config.option
     if not hasattr(opt, "numprocesses") or hasattr(config, "workerinput"):
         return
@@ -98,7 +100,9 @@ def pytest_cmdline_main(config) -> None:
         if (opt.capture == "no" or getattr(opt, "usepdb", False) or getattr(opt, "trace", False)
                 or opt.collectonly):
             return
-        opt.numprocesses = (os.cpu_count() or 1) + 1
+        # one worker per core, plus one while wall-clock tests may run (they mostly sleep)
+        no_realtime = "not realtime" in (opt.markexpr or "")
+        opt.numprocesses = (os.cpu_count() or 1) + (0 if no_realtime else 1)
     if opt.numprocesses:
         opt.dist = "loadgroup"
 
@@ -125,7 +129,8 @@ def pytest_collection_modifyitems(config, items) -> None:
             item.add_marker(getattr(pytest.mark, tier_of(item, cache)))
         if item.get_closest_marker("realtime"):
             if item.get_closest_marker("xdist_group"):  # it would escape the at-most-N rule
-                raise pytest.UsageError(f"{item.nodeid}: a realtime test gets its xdist group from tests/conftest.py")
+                raise pytest.UsageError(
+                    f"{item.nodeid}: a realtime test gets its xdist group from tests/conftest.py")
             # every worker collects the same items in the same order: the same groups
             item.add_marker(pytest.mark.xdist_group(f"realtime-{realtime % REALTIME_GROUPS}"))
             realtime += 1
