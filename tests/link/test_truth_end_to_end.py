@@ -7,6 +7,7 @@ is judged by sim-truth. Decoding of hand-built messages: test_truth_imu.py."""
 from __future__ import annotations
 
 import math
+import signal
 import subprocess
 import sys
 
@@ -203,7 +204,10 @@ def test_fly_against_offboard_sitl_is_judged_by_sim_truth(tmp_path):
         rc = main(["fly", "--connect", f"udpin:127.0.0.1:{port}", "--autopilot", "px4", "--no-log", "--takeoff", "3",
                    "--camera", "virtual", "--target-ned", "0,0,0", "--duration", "20", "--json", str(out)])
     finally:
-        sitl.terminate()
+        # Ctrl-C, as its help says ("0: until Ctrl-C"): `offboard sitl` notes a SIGTERM but only
+        # stops at the end of --duration, which made every run wait 10 s for the kill (not this
+        # test's subject: a stop that takes longer still ends in the kill)
+        sitl.send_signal(signal.SIGINT)
         try:
             sitl.wait(timeout=10)
         except subprocess.TimeoutExpired:
