@@ -43,8 +43,9 @@ class MissionResult:
 
 
 def fly_mission(cfg: Config, autopilot: str, start: Vec3 = STANDARD_START, duration_s: float = 30.0,
-                seed: int = 0, hover_error: float = 0.0, **vehicle_overrides) -> MissionResult:
-    """Take off from (N, E) on the ground to -D, servo for up to duration_s, hand back."""
+                seed: int = 0, hover_error: float = 0.0, watch_s: float = 3.0, **vehicle_overrides) -> MissionResult:
+    """Take off from (N, E) on the ground to -D, servo for up to duration_s, hand back, then
+    watch the vehicle watch_s more (the hand-back's hold; 0 when a test is not about it)."""
     from offboard.runtime.flight import fly_lockstep
     from offboard.runtime.machine import MissionParams
 
@@ -57,9 +58,10 @@ def fly_mission(cfg: Config, autopilot: str, start: Vec3 = STANDARD_START, durat
         if mission.state == "servo":
             last["pos"] = v.truth.pos_ned_m
 
-    r = fly_lockstep(v, cfg, MissionParams(takeoff_alt_m=-start[2], servo_duration_s=duration_s),
+    r = fly_lockstep(v, cfg, MissionParams(takeoff_alt_m=-start[2], servo_duration_s=duration_s,
+                                           handback_watch_s=watch_s),
                      autopilot=autopilot, bearings=lambda tr: cam.observe(tr.pos_ned_m, tr.q_wxyz),
-                     max_time_s=duration_s + 60.0, progress=progress)
+                     max_time_s=duration_s + 60.0, progress=progress, linger_s=watch_s)
     return MissionResult(r.summary, last["pos"], tuple(cfg.desired.position_m))
 
 

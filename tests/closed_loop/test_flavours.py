@@ -40,9 +40,10 @@ FAST_STARTS = [STANDARD_START, GRID_STARTS[9], GRID_STARTS[6], GRID_STARTS[7]]
 
 @functools.cache
 def _fly(autopilot: str, hover_error: float, start) -> object:
-    """One mission, flown once per module run and shared by every test that needs it."""
+    """One mission, flown once per module run and shared by every test that needs it. The
+    hand-back is not these tests' subject (tests/runtime watch it): no watch after it."""
     return fly_mission(load_config(autopilot=autopilot), autopilot, start, hover_error=hover_error,
-                       **BOOT[autopilot])
+                       watch_s=0.0, **BOOT[autopilot])
 
 
 def _grid(autopilot: str, hover_error: float, starts=STARTS) -> list:
@@ -113,13 +114,13 @@ def _direct_implementation():
 
 def test_direct_implementation_drifts_up_on_ardupilot_as_recorded():
     # recorded: lateral error 3 cm within 10 s, height drifting metres above the goal
-    res = fly_mission(_direct_implementation(), "ardupilot", duration_s=40.0, **BOOT["ardupilot"])
+    res = fly_mission(_direct_implementation(), "ardupilot", duration_s=40.0, watch_s=0.0, **BOOT["ardupilot"])
     assert res.above_goal_m > 1.0
     assert res.summary["outcome"] != "converged"
 
 
 def test_direct_implementation_does_not_settle_on_px4():
     # recorded: lateral oscillation through PX4's slower loop, height drifting up as well
-    res = fly_mission(_direct_implementation(), "px4", duration_s=40.0)
+    res = fly_mission(_direct_implementation(), "px4", duration_s=40.0, watch_s=0.0)
     assert res.summary["outcome"] != "converged"
     assert res.above_goal_m > 0.2

@@ -17,7 +17,8 @@ from offboard.vision.rendered import ImagesOptions, rendered_camera
 from sitl.harness.render_loop import fly_lockstep_camera
 from sitl.server import SimVehicle
 
-pytestmark = pytest.mark.lockstep
+# one worker for the module: its flights are module fixtures / cached, shared by its tests
+pytestmark = [pytest.mark.lockstep, pytest.mark.xdist_group("images-reacquire")]
 EDGE_START = (2.5, 1.8, -2.5)   # the target centre 10 px from the image corner at 2.5 m
 
 

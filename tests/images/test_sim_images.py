@@ -9,7 +9,8 @@ import pytest
 
 from offboard.cli import main
 
-pytestmark = pytest.mark.lockstep
+# one worker for the module: its flights are module fixtures / cached, shared by its tests
+pytestmark = [pytest.mark.lockstep, pytest.mark.xdist_group("sim-images")]
 
 
 @pytest.fixture(scope="module", params=["px4", "ardupilot"])

@@ -15,7 +15,8 @@ from offboard.vision.rendered import ImagesOptions, rendered_camera
 from sitl.harness.render_loop import fly_lockstep_camera
 from sitl.server import SimVehicle
 
-pytestmark = pytest.mark.lockstep
+# one worker for the module: its flights are module fixtures / cached, shared by its tests
+pytestmark = [pytest.mark.lockstep, pytest.mark.xdist_group("images-teach")]
 SHOWN = (0.4, -0.3, -2.5)
 
 

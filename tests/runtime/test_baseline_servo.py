@@ -21,7 +21,8 @@ from offboard.vision.pnp import pad_pose
 from sitl.camera import SimCamera
 from sitl.server import SimVehicle
 
-pytestmark = pytest.mark.lockstep
+# one worker for the module: its flights are module fixtures / cached, shared by its tests
+pytestmark = [pytest.mark.lockstep, pytest.mark.xdist_group("baseline-servo")]
 CFGS = {ap: load_config(None, autopilot=ap) for ap in ("px4", "ardupilot")}
 HOLD_MODE = {"px4": "AUTO.LOITER", "ardupilot": "GUIDED"}   # the dialect's "hold" without RC
 

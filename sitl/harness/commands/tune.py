@@ -85,7 +85,9 @@ def fly_one(cfg: Config, autopilot: str, start, duration: float, seed: int) -> d
     from sitl.harness.missions import fly_mission
 
     boot = BOOT_POSITION_DELAY_S if autopilot == "ardupilot" else None
-    return fly_mission(cfg, autopilot, start, duration_s=duration, seed=seed, boot_position_delay_s=boot).summary
+    # a candidate is scored on its servo; watching the hand-back after it would only cost time
+    return fly_mission(cfg, autopilot, start, duration_s=duration, seed=seed, watch_s=0.0,
+                       boot_position_delay_s=boot).summary
 
 
 def run(args: argparse.Namespace) -> int:
