@@ -14,8 +14,9 @@ left out behind it).
 developer loop is `python -m pytest -m "not realtime and not slow"`.
 
 Parallel by default (pytest-xdist, in the test extra): a run of the whole tree (no paths given:
-the README's `python -m pytest`, any `-m` tier) without -n gets one worker per core, plus one
-unless `-m` says "not realtime" (the real-time tests mostly sleep on the wall clock), scheduled
+the README's `python -m pytest`, any `-m` tier) without -n gets one worker per core, plus
+REALTIME_GROUPS - 1 unless `-m` says "not realtime" (the real-time tests mostly sleep on the wall
+clock: three of them use about half a core), scheduled
 `--dist loadgroup`.
 The real-time tests are dealt, in collection order, to REALTIME_GROUPS xdist groups: each group
 runs on one worker, one test after the other, so at most REALTIME_GROUPS wall-clock tests run at
@@ -39,7 +40,7 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 TIERS = ("unit", "lockstep", "realtime")
-REALTIME_GROUPS = 2   # wall-clock tests at once under xdist (each group: one worker, serially)
+REALTIME_GROUPS = 3   # wall-clock tests at once under xdist (each group: one worker, serially)
 REALTIME_MODULES = {"socket", "threading", "time", "selectors", "asyncio"}
 REALTIME_HINTS = ("import socket", "socket.", "serve(", "UdpServer", "TcpServer", "time.sleep",
                   "threading", "MavsdkLink", "PacedTransport", "fly_realtime", "run_realtime",
@@ -84,7 +85,7 @@ def tier_of(item, cache: dict) -> str:
 
 @pytest.hookimpl(tryfirst=True)  # before xdist's own: it turns numprocesses into workers
 def pytest_cmdline_main(config) -> None:
-    """The whole tree and no -n: one xdist worker per core (+1 while realtime tests may run);
+    """The whole tree and no -n: one xdist worker per core (+REALTIME_GROUPS - 1 while realtime tests may run);
     any -n without --dist: `--dist loadgroup` (module docstring). Left alone: xdist absent or
     disabled (-p no:xdist), inside a worker, a --dist or --tx the user chose, and for the
     default worker count named paths (a file or a test: worker start-up would cost more than
@@ -100,9 +101,9 @@ def pytest_cmdline_main(config) -> None:
         if (opt.capture == "no" or getattr(opt, "usepdb", False) or getattr(opt, "trace", False)
                 or opt.collectonly):
             return
-        # one worker per core, plus one while wall-clock tests may run (they mostly sleep)
+        # one worker per core, plus REALTIME_GROUPS - 1 while wall-clock tests may run (they mostly sleep)
         no_realtime = "not realtime" in (opt.markexpr or "")
-        opt.numprocesses = (os.cpu_count() or 1) + (0 if no_realtime else 1)
+        opt.numprocesses = (os.cpu_count() or 1) + (0 if no_realtime else REALTIME_GROUPS - 1)
     if opt.numprocesses:
         opt.dist = "loadgroup"
 
