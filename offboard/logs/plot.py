@@ -29,6 +29,7 @@ def series_from_own_log(log) -> FlightSeries:
     cfg = log.config or {}
     if meta.get("target_ned_m") is not None:
         s.target_ned_m = tuple(meta["target_ned_m"])
+    s.controller = meta.get("controller")
     s.desired_rel_m = tuple(cfg.get("desired", {}).get("position_m", (0.0, 0.0, -2.0)))
     s.mount_rpy_deg = tuple(cfg.get("camera", {}).get("mount_rpy_deg", (0.0, 0.0, 0.0)))
     s.legacy_clocks = int((log.header or {}).get("version", 1)) < 2  # v1 mixed clocks in tr/fs
@@ -58,6 +59,8 @@ def plot_log(log_path: str | Path, out_png: str | Path, config_path: str | None 
             series.notes.append(f"a .{src.kind} log has no image features: the commands drawn are the law's "
                                 "level holds; give --target-ned N,E,D to replay it through a virtual camera")
     title = f"{Path(log_path).name} ({src.kind})"
+    if getattr(series, "controller", None) not in (None, "backstepping"):
+        title += f" [controller {series.controller}]"
     err = getattr(src, "error", None)
     if err is not None:
         title += f" - log {'cut' if isinstance(err, LogTruncated) else 'damaged'} at byte {err.offset}"
@@ -145,6 +148,11 @@ def plot_series(series: FlightSeries | None, out_png: str | Path, title: str = "
                           label=f"|δ{i + 1}|")
         ax_d.semilogy(*_gapped(s.st_t, [L if L > 1e-12 else 1e-12 for L in s.L]), color="k", lw=1.4, label="L")
         ax_d.legend(loc="lower left", ncol=5, fontsize=8)
+    elif s.controller in ("ibvs", "pbvs"):
+        # a baseline has no backstepping errors; what it sent is in the log folder's tlog
+        ax_d.text(0.5, 0.5, f"{s.controller} flew: no backstepping errors or rate setpoints; its\n"
+                  "SET_POSITION_TARGET_LOCAL_NED targets are in mavlink.tlog",
+                  transform=ax_d.transAxes, ha="center", va="center")
     else:
         ax_d.text(0.5, 0.5, "no controller status in this log", transform=ax_d.transAxes, ha="center")
     ax_d.set_ylabel("errors, L")
@@ -155,9 +163,10 @@ def plot_series(series: FlightSeries | None, out_png: str | Path, title: str = "
         t = [s.obs_t[i] for i in have_pos]
         if s.target_ned_m is not None:
             ref = [s.target_ned_m[k] + (s.desired_rel_m or (0, 0, 0))[k] for k in range(3)]
-            lab, ylab = ("N err", "E err", "D err"), "pos. error (m)"
+            lab, ylab = ("N err", "E err", "D err"), "pos. error, estimate (m)"
         else:
-            ref, lab, ylab = [0.0, 0.0, 0.0], ("N", "E", "D"), "position NED (m)"
+            # what the autopilot's telemetry said (its EKF), not the truth a flight is judged by
+            ref, lab, ylab = [0.0, 0.0, 0.0], ("N", "E", "D"), "position NED, estimate (m)"
         for k in range(3):
             ax_p.plot(t, [s.pos[i][k] - ref[k] for i in have_pos], color=colors[k], lw=1, label=lab[k])
         ax_p.axhline(0.0, color="0.7", lw=0.6)

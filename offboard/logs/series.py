@@ -36,6 +36,7 @@ class FlightSeries:
     target_ned_m: tuple | None = None
     desired_rel_m: tuple | None = None
     mount_rpy_deg: tuple = (0.0, 0.0, 0.0)
+    controller: str | None = None                  # the law that flew (log meta): backstepping | ibvs | pbvs
     title: str = ""
 
     def add_obs(self, o: Observation) -> None:

@@ -5,19 +5,11 @@ log refuses clearly; what a baseline cannot fly is refused before anything conne
 from __future__ import annotations
 
 import json
-import socket
 
 import pytest
 
 from offboard.cli import main
-
-
-def _free_udp_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
+from sitl.harness.loopback import free_port
 
 
 def _header_meta(log_dir) -> dict:
@@ -32,7 +24,7 @@ def test_fly_ibvs_against_the_loopback_sitl_converges_and_its_log_says_so(tmp_pa
     """`offboard fly --controller ibvs` over UDP on 127.0.0.1 to the SITL server (PX4), wall clock."""
     from sitl.server import serve
 
-    port = _free_udp_port()
+    port = free_port("udp")
     server = serve("px4", port=port, start_pos_ned_m=(0.8, -0.5, 0.0))
     out, log = tmp_path / "fly.json", tmp_path / "log"
     try:
@@ -64,6 +56,13 @@ def test_sim_pbvs_log_names_it_and_replay_refuses_it(tmp_path, capsys):
     assert main(["replay", str(log), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert "flown by the pbvs baseline" in err and "mismatch" not in err
+    # the plot says which law flew, and why it has no backstepping errors to draw
+    from offboard.logs.plot import series_from_own_log
+    from offboard.logs.sources import open_log
+
+    assert series_from_own_log(open_log(log)).controller == "pbvs"
+    png = tmp_path / "p.png"
+    assert main(["plot", str(log), "-o", str(png)]) == 0 and png.stat().st_size > 10_000
 
 
 @pytest.mark.lockstep
