@@ -72,6 +72,16 @@ def test_sim_json_names_the_default_controller(tmp_path):
     assert json.loads(out.read_text())["controller"] == "backstepping"
 
 
+@pytest.mark.lockstep
+def test_sim_ibvs_on_rendered_images_converges_by_truth(tmp_path):
+    """The camera source is whatever the command has: a baseline on the image pipeline too."""
+    out = tmp_path / "sim.json"
+    assert main(["sim", "--controller", "ibvs", "--camera", "images", "--no-log", "--json", str(out)]) == 0
+    s = json.loads(out.read_text())
+    assert s["controller"] == "ibvs" and s["outcome"] == "converged" and s["position_source"] == "sim-truth"
+    assert s["final_error_m"] < 0.05 and s["handback_hold_ok"] is True
+
+
 @pytest.mark.unit
 @pytest.mark.parametrize("argv, why", [
     (["sim", "--controller", "ibvs", "--teach", "x.toml", "--no-log"], "--teach records the goal"),
