@@ -147,3 +147,28 @@ def test_a_bad_signing_key_file_is_named(tmp_path, capsys):
     bad.write_text("not a key")
     assert main(["sitl", "--signing-key", str(bad), "--duration", "0.1"]) == 2
     assert "bad" in capsys.readouterr().err
+
+
+@pytest.mark.realtime
+def test_sitl_stops_on_sigterm_well_before_its_duration():
+    """A service manager's SIGTERM stops `offboard sitl` (it used to run on to --duration)."""
+    import signal
+    import subprocess
+    import sys
+
+    from sitl.harness.loopback import free_port
+
+    port = free_port("udp")
+    code = "import sys; from offboard.cli import console_main; sys.exit(console_main())"
+    p = subprocess.Popen([sys.executable, "-c", code, "sitl", "--autopilot", "px4", "--port", str(port),
+                          "--duration", "60"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        banner = p.stdout.readline()           # printed once the server is up
+        assert banner.startswith("sitl px4: sending from UDP"), banner
+        p.send_signal(signal.SIGTERM)
+        out, err = p.communicate(timeout=30)   # raises (fails) if it ran on towards the 60 s
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 130, err            # the exit table's "interrupted (Ctrl-C, SIGTERM, SIGHUP)"
+    assert "sitl: stopped" in out and "SIGTERM received: stopped" in err

@@ -65,9 +65,13 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(f"sitl {args.autopilot}: sending from UDP 127.0.0.1:{srv.local_port} to "
               f"{srv.remote[0]}:{srv.remote[1]} (clients: udpin:127.0.0.1:{srv.remote[1]})", flush=True)
+    from offboard.commands.common import STOP
+
     t0 = time.monotonic()
     try:
-        while args.duration <= 0 or time.monotonic() - t0 < args.duration:
+        # SIGTERM / SIGHUP are noted by the executable (STOP), not fatal: look at them here, or
+        # a service manager's stop would wait for --duration (forever by default)
+        while (args.duration <= 0 or time.monotonic() - t0 < args.duration) and not STOP.requested:
             time.sleep(0.2)
     except KeyboardInterrupt:
         pass
