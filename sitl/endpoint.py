@@ -88,6 +88,9 @@ class MavEndpoint:
         if msg is None:
             return
         self.out += msg.pack(self._mav)
+        # pack() leaves the sequence alone (pymavlink's send() steps it): step it as an
+        # autopilot does, so a receiver can count lost packets from the gaps
+        self._mav.seq = (self._mav.seq + 1) % 256
         self.tx_count += 1
 
     def flush_outbox(self) -> None:

@@ -377,3 +377,16 @@ def test_sitl_command_runs_and_stops_by_itself(capsys):
     assert command.run(args) == 0
     out = capsys.readouterr().out
     assert f"tcp:127.0.0.1:{port}" in out and "stopped" in out
+
+
+def test_packet_sequence_numbers_step_by_one_as_an_autopilots_do():
+    """MAVLink's seq counts every packet a component sends (a receiver finds lost ones from
+    the gaps); the SITL's stayed 0."""
+    dec = mav.MAVLink(None)
+    dec.robust_parsing = True
+    seqs = []
+    v = SimVehicle("px4")
+    for _ in range(100):
+        seqs += [m.get_seq() for m in dec.parse_buffer(v.advance(0.01)) or [] if m.get_msgId() >= 0]
+    assert len(seqs) > 300
+    assert all((b - a) % 256 == 1 for a, b in zip(seqs, seqs[1:]))
