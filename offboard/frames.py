@@ -50,6 +50,15 @@ def rot_to_quat(R: Mat3) -> Quat:
     return q
 
 
+def mat_vec(R: Mat3, v: Vec3) -> Vec3:
+    """R v (R row-major, as quat_to_rot gives it): a body-frame vector in NED."""
+    return (
+        R[0] * v[0] + R[1] * v[1] + R[2] * v[2],
+        R[3] * v[0] + R[4] * v[1] + R[5] * v[2],
+        R[6] * v[0] + R[7] * v[1] + R[8] * v[2],
+    )
+
+
 def mat_t_vec(R: Mat3, v: Vec3) -> Vec3:
     """R^T v."""
     return (

@@ -18,7 +18,7 @@ from offboard.baselines.ibvs import IbvsParams, KinematicIbvs, level_points_from
 from offboard.baselines.pbvs import Pbvs, PbvsParams, PoseSolver, camera_in_pad
 from offboard.baselines.setpoints import Envelope, PositionSetpoint, VelocitySetpoint
 from offboard.control.features import desired_bearings_ned
-from offboard.frames import quat_to_rot
+from offboard.frames import mat_vec, quat_to_rot
 from offboard.types import Observation, Quat, Vec3
 
 KINDS = ("ibvs", "pbvs")
@@ -27,8 +27,7 @@ KINDS = ("ibvs", "pbvs")
 def frd_to_ned(bearings_frd: Sequence[Vec3], q: Quat) -> list[Vec3]:
     """Body-frame (FRD) bearings rotated into NED by the attitude q (w, x, y, z)."""
     R = quat_to_rot(q)
-    return [(R[0] * b[0] + R[1] * b[1] + R[2] * b[2], R[3] * b[0] + R[4] * b[1] + R[5] * b[2],
-             R[6] * b[0] + R[7] * b[1] + R[8] * b[2]) for b in bearings_frd]
+    return [mat_vec(R, b) for b in bearings_frd]
 
 
 def desired_points_for(model_points_m: Sequence[Vec3], desired_pos_m: Vec3,

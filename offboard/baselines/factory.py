@@ -14,8 +14,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
-from offboard.baselines.adapter import KINDS, BaselineController, desired_points_for, frd_to_ned, pbvs_goal_for
-from offboard.baselines.ibvs import IbvsParams
+from offboard.baselines.adapter import KINDS, BaselineController, frd_to_ned, pbvs_goal_for
+from offboard.baselines.ibvs import IbvsParams, level_points_from_ned
 from offboard.baselines.pbvs import PoseSolver
 from offboard.control.features import desired_bearings_ned
 from offboard.types import Quat, Vec3
@@ -47,7 +47,7 @@ def make_baseline(kind: str, cfg: "Config", *, solver: PoseSolver | None = None,
         ned = frd_to_ned(*taught) if taught is not None else list(desired_bearings_ned(model, goal))
         if not all(b[2] > 1e-3 for b in ned):   # level-camera points need the pad below the horizon
             raise ValueError("the goal sees the pad at or above the camera's horizon: no IBVS features there")
-        pts = desired_points_for(model, goal, taught)
+        pts = level_points_from_ned(ned, 0.0)   # what desired_points_for makes, from the bearings in hand
         return BaselineController("ibvs", desired_points=pts, ibvs=IbvsParams(depth_est_m=ibvs_depth_m(cfg, depth_factor)))
     if solver is None:
         raise ValueError("pbvs needs a PnP solver (offboard.vision.pnp.pad_pose)")

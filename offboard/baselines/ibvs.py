@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from offboard.baselines.setpoints import Envelope, VelocitySetpoint, clamp_velocity
-from offboard.frames import quat_to_euler, quat_to_rot
+from offboard.frames import mat_vec, quat_to_euler, quat_to_rot
 from offboard.types import Observation, Vec3
 
 
@@ -49,8 +49,7 @@ def level_image_points(bearings_frd: Sequence[Vec3], q_wxyz: tuple) -> list[tupl
     c, s = math.cos(yaw), math.sin(yaw)
     out = []
     for b in bearings_frd:
-        n = (R[0] * b[0] + R[1] * b[1] + R[2] * b[2], R[3] * b[0] + R[4] * b[1] + R[5] * b[2],
-             R[6] * b[0] + R[7] * b[1] + R[8] * b[2])
+        n = mat_vec(R, b)
         lx, ly, lz = c * n[0] + s * n[1], -s * n[0] + c * n[1], n[2]   # Rz(yaw)^T n
         if lz < 1e-3:
             return None

@@ -65,13 +65,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--ready-timeout", type=float, default=90.0, metavar="S",
                    help="wait this long for the vehicle to be ready: EKF origin and position, GPS, "
                         "pre-arm (s, default 90; ArduCopter's EKF needs ~40 s after boot)")
-    p.add_argument("--teach", metavar="OUT.toml",
-                   help="teach by showing: record the bearings at the pose after the ready phase (and "
-                        "--takeoff), write the [desired] fragment here; no servo")
-    p.add_argument("--teach-window", type=float, default=1.0, metavar="S",
-                   help="--teach: average this many seconds of samples (default 1)")
     from offboard.commands.law import add_controller_argument
     from offboard.commands.reacquire import add_reacquire_arguments
+    from offboard.commands.teach import add_teach_arguments
+
+    add_teach_arguments(p, "at the pose after the ready phase (and --takeoff)")
     from offboard.vision.rendered import add_images_arguments
 
     add_controller_argument(p)
@@ -91,12 +89,12 @@ def _check_args(args) -> None:
         raise ConfigError(f"--camera {args.camera} needs --target-ned N,E,D")
     if args.camera == "images" and args.pose_source not in (None, "truth"):
         raise ConfigError("--camera images renders from the SITL's ground truth: --pose-source must be truth")
-    if args.teach and not 0 < args.teach_window <= 10.0:
-        raise ConfigError("--teach-window must be within (0, 10] s")
     from offboard.commands.law import check_controller_args
     from offboard.commands.reacquire import reacquire_params
+    from offboard.commands.teach import teach_params
     from offboard.vision.rendered import images_options
 
+    teach_params(args)
     check_controller_args(args)
     reacquire_params(args)   # bad values: exit 2 before anything connects
     if args.camera == "images":
@@ -123,15 +121,6 @@ def _link_options(cls, **wanted) -> dict:
     return out
 
 
-def _link_class(args):
-    """The link class --link names (imported, not opened)."""
-    if args.link == "mavsdk":
-        from offboard.link.mavsdk_link import MavsdkLink
-        return MavsdkLink
-    from offboard.link.pymavlink_link import PymavlinkLink
-    return PymavlinkLink
-
-
 def _open_link(args, vel_max_age_s: float):
     key = None
     if args.signing_key:
@@ -156,9 +145,8 @@ def _open_link(args, vel_max_age_s: float):
 
         conn = cs.open_link_transport(args.connect)
     opts = _link_options(Link, signing_key=(key, "--signing-key"))
-    if args.target_system is not None and "expected_sysid" in inspect.signature(Link).parameters:
+    if args.target_system is not None:
         opts["expected_sysid"] = args.target_system  # the link refuses every other system
-    # (a link without the option: _fly checks the identified system id itself)
     # not forced on the link: the HEARTBEAT names the autopilot and _fly checks --autopilot against it
     return Link(conn, vel_max_age_s=vel_max_age_s, **opts)
 
@@ -182,13 +170,13 @@ def _identify(link, timeout_s: float, url: str) -> str:
 
 
 def run(args) -> int:
-    from offboard.commands.law import build_law, check_link
+    from offboard.commands.law import build_law
 
     _check_args(args)
     out = cs.human_stream(args)
     # the link's own staleness rule needs the config's telemetry timeout: defaults first
     base = load_config(args.config, autopilot=None if args.autopilot == "auto" else args.autopilot)
-    check_link(build_law(args, base), _link_class(args))  # a baseline that cannot run: exit 2, nothing opened
+    build_law(args, base)  # a baseline that cannot run: exit 2, nothing opened
     link = _open_link(args, base.safety.telemetry_timeout_s)
     try:
         return _fly(args, link, out)
@@ -258,11 +246,12 @@ def _fly(args, link, out) -> int:
     if images is not None:
         bearings, truth, label = images, (lambda: link.truth), "sim-truth"
     from offboard.commands.reacquire import reacquire_params
+    from offboard.commands.teach import teach_params
     from offboard.runtime.machine import MissionParams
 
     params = MissionParams(takeoff_alt_m=args.takeoff, servo_duration_s=args.duration,
                            connect_timeout_s=args.connect_timeout, ready_timeout_s=args.ready_timeout,
-                           teach_s=args.teach_window if args.teach else None, **reacquire_params(args))
+                           **teach_params(args), **reacquire_params(args))
     progress = cs.Progress(stream=out)
     shown = {"key": None}
 
@@ -277,11 +266,8 @@ def _fly(args, link, out) -> int:
             print(f"offboard fly: {text}", file=sys.stderr)
         shown["key"] = key
 
-    extra = {"on_wait": on_wait} if "on_wait" in inspect.signature(fly_realtime).parameters else {}
-    if law is not None:
-        extra["law"] = law
     result = fly_realtime(link, cfg, params, autopilot=autopilot, bearings=bearings, truth=truth,
-                          truth_label=label, recorder=rec, **extra, goal_ned_m=goal, link_name=args.link, progress=progress,
+                          truth_label=label, recorder=rec, on_wait=on_wait, law=law, goal_ned_m=goal, link_name=args.link, progress=progress,
                           max_time_s=args.duration + args.ready_timeout + (args.takeoff is not None) * 90.0 + 30.0)
     progress.done()
     s = result.summary

@@ -61,11 +61,3 @@ def build_law(args, cfg):
     except (ValueError, ZeroDivisionError) as exc:
         raise ConfigError(f"--controller {c}: {exc}") from None
 
-
-def check_link(law, link) -> None:
-    """A baseline needs a link (object or class) that sends position targets
-    (VehicleLink.send_position_target)."""
-    if law is not None and not callable(getattr(link, "send_position_target", None)):
-        name = link.__name__ if isinstance(link, type) else type(link).__name__
-        raise ConfigError(f"--controller {law.kind} sends position / velocity targets, which the "
-                          f"{name} of this build cannot send; use --link pymavlink")

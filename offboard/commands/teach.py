@@ -22,6 +22,25 @@ from pathlib import Path
 HELP = "store the bearings seen at the current pose as the desired ones (TOML fragment)"
 
 
+def add_teach_arguments(p: argparse.ArgumentParser, where: str) -> None:
+    """--teach OUT.toml / --teach-window S on a flight command (fly, sim); `where` says where
+    that command teaches (after which phase, at which pose)."""
+    p.add_argument("--teach", metavar="OUT.toml",
+                   help=f"teach by showing: {where}, record the bearings seen there with the attitude of that "
+                        "moment and write the [desired] fragment here; no servo")
+    p.add_argument("--teach-window", type=float, default=1.0, metavar="S",
+                   help="--teach: average this many seconds of samples (default 1)")
+
+
+def teach_params(args) -> dict:
+    """MissionParams keyword arguments of --teach / --teach-window (ConfigError on a bad window)."""
+    from offboard.errors import ConfigError
+
+    if args.teach and not 0 < args.teach_window <= 10.0:
+        raise ConfigError("--teach-window must be within (0, 10] s")
+    return {"teach_s": args.teach_window if args.teach else None}
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     from offboard.vision.settings import add_vision_arguments
 

@@ -146,22 +146,33 @@ class LeavePhases:
         self._go(now_s, State.ENGAGE, f"target lost: level hold, re-acquire within {w:g} s")
         return self._stream_hold(now_s)
 
-    def _reacquire(self, now_s: float) -> Tick:
-        """Re-engage once the target is seen acquire_samples times in a row; hand back
-        (hold:target-lost) when the window ends; the other safety rules as in the servo."""
+    def _lost_or_taken(self, now_s: float, verdict, during: str = "") -> Tick | None:
+        """The two rules that end a servo at once, in the servo and while re-acquiring: the link
+        is lost (nothing we send arrives; the autopilot's offboard-loss failsafe takes over), or
+        the vehicle left the servo mode (the pilot or the autopilot took it: never fight the
+        mode). Both stop sending and finish; None when neither holds."""
         link = self.link
-        verdict = self.watchdog.check(now_s)
         if verdict.problem == "link-lost":
-            self._reacquiring = False
             self._failsafe(now_s, "link-lost", "stop sending; autopilot failsafe", verdict.message)
             self._finish(now_s, "aborted:link-lost", verdict.message + "; stopped sending, the autopilot's own failsafe takes over")
             return Tick()
         if not link.mode_is(self.servo_mode) and link.mode_name is not None:
-            self._reacquiring = False
-            msg = f"vehicle left {self.servo_mode} (now {link.mode_name}) while re-acquiring; stopped sending"
+            if self.controller is not None:
+                self.controller.state.engaged = False
+            msg = f"vehicle left {self.servo_mode} (now {link.mode_name}){during}; stopped sending"
             self._failsafe(now_s, "pilot-takeover", "stop sending", msg)
             self._finish(now_s, "aborted:pilot-takeover", msg)
             return Tick()
+        return None
+
+    def _reacquire(self, now_s: float) -> Tick:
+        """Re-engage once the target is seen acquire_samples times in a row; hand back
+        (hold:target-lost) when the window ends; the other safety rules as in the servo."""
+        verdict = self.watchdog.check(now_s)
+        ended = self._lost_or_taken(now_s, verdict, " while re-acquiring")
+        if ended is not None:
+            self._reacquiring = False
+            return ended
         o = self.last_obs
         if o is not None and self.last_obs_s == now_s:
             self._seen = self._seen + 1 if o.bearings_frd is not None else 0

@@ -339,21 +339,10 @@ class Mission(StartPhases, LeavePhases, TargetServo):
         self._go(now_s, State.SERVO, reason)
 
     def _servo(self, now_s: float) -> Tick:
-        link = self.link
         verdict = self.watchdog.check(now_s)
-        if verdict.problem == "link-lost":
-            # nothing we send arrives; the autopilot's offboard-loss failsafe takes over
-            self._failsafe(now_s, "link-lost", "stop sending; autopilot failsafe", verdict.message)
-            self._finish(now_s, "aborted:link-lost", verdict.message + "; stopped sending, the autopilot's own failsafe takes over")
-            return Tick()
-        if not link.mode_is(self.servo_mode) and link.mode_name is not None:
-            # the pilot (or the autopilot) took the vehicle: stop at once, never fight the mode
-            if self.controller is not None:
-                self.controller.state.engaged = False
-            msg = f"vehicle left {self.servo_mode} (now {link.mode_name}); stopped sending"
-            self._failsafe(now_s, "pilot-takeover", "stop sending", msg)
-            self._finish(now_s, "aborted:pilot-takeover", msg)
-            return Tick()
+        ended = self._lost_or_taken(now_s, verdict)
+        if ended is not None:
+            return ended
         if verdict.problem == "target-lost" and self.reacquires < getattr(self.p, "reacquire_max", 0):
             return self._lose_target(now_s, verdict.message)
         if verdict.problem is not None:

@@ -101,10 +101,9 @@ def fly(scn: Scenario, controller: str, cfg: Config | None = None, servo_s: floa
             track["last_bad"] = now - track["t0"]
 
     params = MissionParams(takeoff_alt_m=scn.start_height_m, servo_duration_s=servo_s, handback_watch_s=0.0)
-    kw = {} if law is None else {"law": law}
     r = fly_lockstep(veh, lcfg, params, autopilot=scn.autopilot, bearings=lambda _tr: camera.observe(*veh.seen_pose()),
                      goal_ned_m=goal, confirm_s=math.inf, linger_s=0.0, max_time_s=servo_s + 90.0,
-                     progress=progress, **kw)
+                     progress=progress, law=law)
     return row(scn, controller, r.summary, sim, veh, track)
 
 

@@ -41,7 +41,6 @@ class DelayedVehicle:
         t = sim.t_s
         tr = sim.truth
         self._poses: deque[tuple[float, Vec3, Quat]] = deque([(t, tr.pos_ned_m, tr.q_wxyz)])
-        self._whole = bool(getattr(type(sim), "EMITS_WHOLE_PACKETS", False))
 
     # --- the vehicle's interface, passed through -----------------------------------------
     @property

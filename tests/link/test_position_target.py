@@ -176,14 +176,11 @@ def test_sim_ibvs_through_mavsdk_converges(tmp_path):
     targets over MavlinkDirect, handed back to AUTO.LOITER holding. ~20 s of wall clock."""
     pytest.importorskip("mavsdk")
     import json
-    import socket
 
     from offboard.cli import main
+    from sitl.harness.loopback import free_port
 
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
+    port = free_port("udp")
     out = tmp_path / "m.json"
     rc = main(["sim", "--link", "mavsdk", "--controller", "ibvs", "--port", str(port), "--duration", "20",
                "--json", str(out), "--no-log"])

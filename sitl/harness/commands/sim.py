@@ -14,7 +14,7 @@ Gains that `offboard check-gains` rejects are refused (exit 2, with the checker'
 --force. `--json -` writes the summary to stdout (the human-readable lines then go to stderr).
 Ports are checked before anything binds (sitl/harness/commands/ports.py). --controller ibvs|pbvs
 flies a baseline through the same runtime (offboard/commands/law.py); its gains are not the
-checker's subject, and lockstep --camera images flies it only where the render loop takes a law.
+checker's subject; it flies with either camera, in lockstep or over a socket.
 
 --camera points (default) projects the target points from the true pose (fast); --camera
 images runs the whole camera pipeline on every frame: render (from the true pose, 640x480 90 deg
@@ -25,15 +25,15 @@ or --calibration's camera) -> detect -> bearings (latency compensated) -> law ->
 from __future__ import annotations
 
 import argparse
-import inspect
 import sys
 
 from offboard.commands import common as cs
 from offboard.config import load_config
 from offboard.errors import ConfigError
 from offboard.runtime.flight import fly_lockstep, parse_fault
-from offboard.commands.law import add_controller_argument, build_law, check_controller_args, is_baseline
+from offboard.commands.law import add_controller_argument, build_law, check_controller_args
 from offboard.commands.reacquire import add_reacquire_arguments, reacquire_params
+from offboard.commands.teach import add_teach_arguments, teach_params
 from offboard.runtime.machine import MissionParams
 from sitl.harness.commands.ports import check_layout, port_number
 from sitl.harness.commands.signing import add_signing_argument, load_signing_key
@@ -70,11 +70,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "render -> detect -> bearings on every frame")
     add_reacquire_arguments(p)
     add_controller_argument(p)
-    p.add_argument("--teach", metavar="OUT.toml",
-                   help="teach by showing: take off to --start, hover, record the bearings seen there with "
-                        "the attitude of that moment and write the [desired] fragment; no servo")
-    p.add_argument("--teach-window", type=float, default=1.0, metavar="S",
-                   help="--teach: average this many seconds of samples (default 1)")
+    add_teach_arguments(p, "take off to --start and hover")
     from offboard.vision.rendered import add_images_arguments
 
     add_images_arguments(p)
@@ -160,13 +156,6 @@ def run(args) -> int:
     law = build_law(args, cfg)   # None: backstepping (whose gains the checker judges; a baseline has none)
     if law is None and refuse_bad_gains(cfg, args.force):
         return cs.EXIT_INPUT
-    if law is not None and args.link == "inprocess" and args.camera == "images":
-        from sitl.harness.render_loop import fly_lockstep_camera
-
-        if "law" not in inspect.signature(fly_lockstep_camera).parameters:
-            raise ConfigError(f"--camera images in lockstep flies the backstepping law only in this build: "
-                              f"--controller {args.controller} flies with --camera points, or over a socket "
-                              f"(--link pymavlink --camera images)")
     memory = args.link == "mavsdk" and args.mavsdk_transport == "memory"
     if args.signing_key and (args.link == "inprocess" or memory):
         raise ConfigError("--signing-key signs what goes over a socket: use it with --link pymavlink "
@@ -180,10 +169,8 @@ def run(args) -> int:
     except ImportError as exc:
         print(f"offboard sim: the built-in SITL is not available ({exc})", file=sys.stderr)
         return cs.EXIT_INPUT
-    if args.teach and not 0 < args.teach_window <= 10.0:
-        raise ConfigError("--teach-window must be within (0, 10] s")
     params = MissionParams(takeoff_alt_m=-d, servo_duration_s=args.duration, **reacquire_params(args),
-                           teach_s=args.teach_window if args.teach else None)
+                           **teach_params(args))
     cameras = camera_factory(args, cfg, SimCamera)
     meta = {"command": "sim", "autopilot": args.autopilot, "link": args.link, "start": [n, e, d],
             "seed": args.seed, "hover_error": args.hover_error, "faults": args.fault, "camera": args.camera,
@@ -203,9 +190,8 @@ def run(args) -> int:
             from sitl.harness.render_loop import fly_lockstep_camera
 
             cam = cameras(lambda: vehicle.truth)
-            extra = {"law": law} if law is not None else {}
             result = fly_lockstep_camera(vehicle, cfg, params, autopilot=args.autopilot, bearings=cam, faults=faults,
-                                         recorder=rec, progress=progress, max_time_s=args.duration + 120.0, **extra)
+                                         recorder=rec, progress=progress, max_time_s=args.duration + 120.0, law=law)
     else:
         from sitl.harness.commands import sim_realtime
 
