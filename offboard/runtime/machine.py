@@ -370,6 +370,7 @@ class Mission(StartPhases, LeavePhases, TargetServo):
             # last body rates instead kept rolling at up to the rate limit (2 rad/s for 0.5 s is
             # 57 deg): the soft tilt limit only acts inside the law.
             hold = level_hold_command(o, self.controller.estimator.hover_norm, self.cfg.limits)
+            self._servo_cmd_s = now_s   # a tick without a sample repeats this hold, not the hover stream
             return Tick(self._send(now_s, hold, o))
         # no new sample this tick: repeat the last setpoint so the stream stays continuous, for
         # a few control periods at most (telemetry slower than the loop); then level

@@ -9,7 +9,6 @@ import pytest
 from offboard.cli import main
 from offboard.frames import quat_to_euler
 
-pytestmark = pytest.mark.lockstep
 
 
 def _sent_while_blind(rows: list) -> "tuple[list, list]":
@@ -31,10 +30,21 @@ def _sent_while_blind(rows: list) -> "tuple[list, list]":
     return before, sent
 
 
-def test_commands_while_blind_level_the_vehicle(tmp_path):
+@pytest.mark.parametrize("link", [
+    pytest.param("inprocess", marks=pytest.mark.lockstep),
+    # real time: ticks come with and without a new sample (the runner steps on arrival and on
+    # its schedule), so the no-sample ticks of the blind window are exercised too
+    pytest.param("pymavlink", marks=pytest.mark.realtime),
+])
+def test_commands_while_blind_level_the_vehicle(tmp_path, link):
     log = tmp_path / "log"
     # 0.4 s: shorter than the 0.5 s target timeout, so the servo rides it through
-    assert main(["sim", "--fault", "target-loss@1:0.4", "--log", str(log), "--json", str(tmp_path / "s.json")]) == 0
+    argv = ["sim", "--link", link, "--fault", "target-loss@1:0.4", "--log", str(log), "--json", str(tmp_path / "s.json")]
+    if link != "inprocess":
+        from sitl.harness.loopback import free_port
+
+        argv += ["--port", str(free_port("udp"))]
+    assert main(argv) == 0
     assert json.loads((tmp_path / "s.json").read_text())["outcome"] == "converged"
     rows = [json.loads(line) for line in (log / "flight.jsonl").read_text().splitlines()]
     before, blind = _sent_while_blind(rows)
@@ -48,3 +58,7 @@ def test_commands_while_blind_level_the_vehicle(tmp_path):
         assert p * roll <= 1e-3 and q * pitch <= 1e-3, (c, math.degrees(roll), math.degrees(pitch))
     tilt = [max(abs(a) for a in quat_to_euler(o[2])[:2]) for _, o in blind]
     assert max(tilt) <= tilt[0] + math.radians(3.0)
+    # one hold, not two taking turns: a tick without a new sample repeats the level hold
+    # instead of the pre-servo hover stream (its height hold about the takeoff's height)
+    thrust = [c[3] for c, _ in blind]
+    assert max(thrust) - min(thrust) < 0.01, sorted(set(round(t, 3) for t in thrust))
