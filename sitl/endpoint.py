@@ -26,6 +26,7 @@ from sitl.messages import Telemetry
 from sitl.options import SimOptions
 from sitl.protocol import MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_FAILED, finite
 from sitl.streams import StreamScheduler
+from sitl.wire import Spec, frame, object_args, spec
 
 KNOWN = ("HEARTBEAT", "ATTITUDE", "ATTITUDE_QUATERNION", "HIGHRES_IMU", "LOCAL_POSITION_NED",
          "ODOMETRY", "SYS_STATUS", "EXTENDED_SYS_STATE", "GLOBAL_POSITION_INT", "HOME_POSITION",
@@ -71,6 +72,10 @@ class MavEndpoint:
             self._mav.signing.sign_outgoing = True
             self._mav.signing.timestamp = int((time.time() - SIGNING_EPOCH_UNIX_S) * 1e5)
         self._rx = _decoder(self._key)
+        # unsigned output is framed by sitl.wire (same bytes as pymavlink's pack, ~4x less CPU);
+        # signed output stays with pymavlink (signature, timestamp, incompat flag)
+        self._fast = self._key is None
+        self._sysid = ap.sysid
         self.out = bytearray()
         self.rx_count = 0
         self.rx_dropped = 0
@@ -85,12 +90,29 @@ class MavEndpoint:
 
     # --- output -----------------------------------------------------------------------------
     def emit(self, msg: Any) -> None:
+        """Encode a pymavlink message object (None: nothing to send)."""
         if msg is None:
+            return
+        if self._fast:
+            s = spec(type(msg))
+            self.emit_fields(s, object_args(msg, s))
             return
         self.out += msg.pack(self._mav)
         # pack() leaves the sequence alone (pymavlink's send() steps it): step it as an
         # autopilot does, so a receiver can count lost packets from the gaps
         self._mav.seq = (self._mav.seq + 1) % 256
+        self.tx_count += 1
+
+    def emit_fields(self, s: Spec, fields: Any) -> None:
+        """Encode a message from its constructor arguments. Hot path (every telemetry message):
+        must stay byte-identical to `emit(s.cls(*fields))`, i.e. pymavlink's pack + seq step."""
+        if not self._fast:
+            self.emit(s.cls(*fields))
+            return
+        mav = self._mav
+        seq = mav.seq
+        self.out += frame(s, s.payload(*fields), seq, self._sysid, 1)
+        mav.seq = (seq + 1) % 256
         self.tx_count += 1
 
     def flush_outbox(self) -> None:
@@ -101,8 +123,14 @@ class MavEndpoint:
 
     def send_due(self, t_us: int) -> None:
         build = self.telemetry.build
+        fast = self.telemetry.fields
         for name in self.streams.due(t_us):
-            if name.startswith("FOREIGN_"):
+            entry = fast.get(name)
+            if entry is not None:       # built as arguments, encoded without a pymavlink object
+                f = entry[0](t_us)
+                if f is not None:
+                    self.emit_fields(entry[1], f)
+            elif name.startswith("FOREIGN_"):
                 self.out += self.foreign.pack(name, t_us)
             else:
                 self.emit(build(name, t_us))

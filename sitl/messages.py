@@ -20,8 +20,25 @@ from offboard.frames import mat_t_vec, quat_to_euler, quat_to_rot
 from sitl.geodesy import amsl_m, ned_to_latlon_e7
 from sitl.ground_truth import G0_M_S2, GroundTruth
 from sitl.vehicle import Vehicle
+from sitl.wire import Spec, spec
 
 NAN21 = [math.nan] * 21
+Fields = tuple[Any, ...]     # a message's constructor arguments, in its constructor's order
+
+
+def _message(cls: type) -> Callable[[Callable[[Any, int], Fields | None]], Callable[[Any, int], Any]]:
+    """Decorate a fields builder (self, t_us) -> constructor arguments of `cls` or None: the
+    method becomes the message builder (returns `cls(*fields)` or None) and keeps the fields
+    builder and the class's wire Spec for the endpoint's fast path (sitl.wire), which encodes
+    the same arguments without building the pymavlink object."""
+    def deco(fields: Callable[[Any, int], Fields | None]) -> Callable[[Any, int], Any]:
+        def build(self: Any, t_us: int) -> Any:
+            f = fields(self, t_us)
+            return None if f is None else cls(*f)
+        build.__name__, build.__doc__ = fields.__name__, fields.__doc__
+        build.fields, build.spec = fields, spec(cls)      # type: ignore[attr-defined]
+        return build
+    return deco
 
 
 def _mg_cast(a_m_s2: float) -> int:
@@ -60,6 +77,12 @@ class Telemetry:
         self.builders.update({"HIL_STATE_QUATERNION": truth.hil_state_quaternion,
                               "SIM_STATE": truth.sim_state, "GPS_GLOBAL_ORIGIN": self.gps_global_origin})
         self._truth = truth
+        # name -> (fields builder, wire Spec) for the builders above that have one (not truth's)
+        self.fields: dict[str, tuple[Callable[[int], Fields | None], Spec]] = {}
+        for name, b in self.builders.items():
+            fn = getattr(getattr(b, "__func__", None), "fields", None)
+            if fn is not None:
+                self.fields[name] = (fn.__get__(self), b.__func__.spec)
 
     def build(self, name: str, t_us: int) -> Any:
         """The message `name` now, or None when the autopilot would not send it yet."""
@@ -88,45 +111,51 @@ class Telemetry:
         return (x[0] + w[0], x[1] + w[1], x[2] + w[2])
 
     # --- builders ---------------------------------------------------------------------------
-    def heartbeat(self, t_us: int) -> Any:
+    @_message(mavlink.MAVLink_heartbeat_message)
+    def heartbeat(self, t_us: int) -> Fields | None:
         ap = self.ap
         status = mavlink.MAV_STATE_ACTIVE if ap.armed else mavlink.MAV_STATE_STANDBY
         if self.vehicle.crashed:
             status = mavlink.MAV_STATE_CRITICAL
-        return mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_QUADROTOR, ap.MAV_AUTOPILOT,
-                                                 ap.base_mode(), ap.custom_mode(), status, 3)
+        return (mavlink.MAV_TYPE_QUADROTOR, ap.MAV_AUTOPILOT,
+                ap.base_mode(), ap.custom_mode(), status, 3)
 
-    def attitude(self, t_us: int) -> Any:
+    @_message(mavlink.MAVLink_attitude_message)
+    def attitude(self, t_us: int) -> Fields | None:
         x = self.vehicle.body.x
         roll, pitch, yaw = quat_to_euler((x[6], x[7], x[8], x[9]))
         p, q, r = self._gyro()
-        return mavlink.MAVLink_attitude_message(self._ms(t_us), roll, pitch, yaw, p, q, r)
+        return (self._ms(t_us), roll, pitch, yaw, p, q, r)
 
-    def attitude_quaternion(self, t_us: int) -> Any:
+    @_message(mavlink.MAVLink_attitude_quaternion_message)
+    def attitude_quaternion(self, t_us: int) -> Fields | None:
         x = self.vehicle.body.x
         p, q, r = self._gyro()
-        return mavlink.MAVLink_attitude_quaternion_message(self._ms(t_us), x[6], x[7], x[8], x[9], p, q, r,
-                                                           (0.0, 0.0, 0.0, 0.0))
+        return (self._ms(t_us), x[6], x[7], x[8], x[9], p, q, r,
+                (0.0, 0.0, 0.0, 0.0))
 
-    def highres_imu(self, t_us: int) -> Any:
+    @_message(mavlink.MAVLink_highres_imu_message)
+    def highres_imu(self, t_us: int) -> Fields | None:
         f = self.vehicle.last_specific_force_frd
         sd = self._acc_sd
         g = self._noise.gauss
         p, q, r = self._gyro()
         alt = amsl_m(self.vehicle.body.x[2])
-        return mavlink.MAVLink_highres_imu_message(
+        return (
             t_us, f[0] + g(0.0, sd[0]), f[1] + g(0.0, sd[1]), f[2] + g(0.0, sd[2]), p, q, r,
             0.21, 0.01, 0.42, 1013.25 * (1.0 - 2.25577e-5 * alt) ** 5.25588, 0.0, alt, 20.0,
             0x1FFF, 0)
 
-    def local_position(self, t_us: int) -> Any:
+    @_message(mavlink.MAVLink_local_position_ned_message)
+    def local_position(self, t_us: int) -> Fields | None:
         if not self._has_position():
             return None
         x = self.vehicle.body.x
         pn, pe, pd = self._est()
-        return mavlink.MAVLink_local_position_ned_message(self._ms(t_us), pn, pe, pd, x[3], x[4], x[5])
+        return (self._ms(t_us), pn, pe, pd, x[3], x[4], x[5])
 
-    def odometry(self, t_us: int) -> Any:
+    @_message(mavlink.MAVLink_odometry_message)
+    def odometry(self, t_us: int) -> Fields | None:
         if not self._has_position():
             return None
         x = self.vehicle.body.x
@@ -135,34 +164,37 @@ class Telemetry:
         # velocity in the child frame (body FRD): R^T v
         bx, by, bz = mat_t_vec(quat_to_rot(q_wxyz), (x[3], x[4], x[5]))
         p, q, r = self._gyro()
-        return mavlink.MAVLink_odometry_message(
+        return (
             t_us, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_FRD, pn, pe, pd,
             q_wxyz, bx, by, bz, p, q, r, NAN21, NAN21, 0, mavlink.MAV_ESTIMATOR_TYPE_NAIVE, 100)
 
-    def sys_status(self, t_us: int) -> Any:
+    @_message(mavlink.MAVLink_sys_status_message)
+    def sys_status(self, t_us: int) -> Fields | None:
         """Sensors present/enabled/healthy; GPS healthy once it has a fix, PREARM_CHECK once the
         pre-arm checks pass (what ground stations show as "ready to arm")."""
         ap, s = self.ap, 0x0020_FC2F
         health = s if ap.ready.gps_fix(ap.t_s) else s & ~SENSOR_GPS
         if ap.ready.prearm(ap.t_s):
             health |= PREARM_CHECK
-        return mavlink.MAVLink_sys_status_message(s | PREARM_CHECK, s | PREARM_CHECK, health, 250, 16200,
-                                                  1000, 90, 0, 0, 0, 0, 0, 0)
+        return (s | PREARM_CHECK, s | PREARM_CHECK, health, 250, 16200,
+                1000, 90, 0, 0, 0, 0, 0, 0)
 
-    def gps_raw_int(self, t_us: int) -> Any:
+    @_message(mavlink.MAVLink_gps_raw_int_message)
+    def gps_raw_int(self, t_us: int) -> Fields | None:
         """The GPS receiver: no fix (fix_type 1, 0 satellites) until it has one, then 3D (3)."""
         ap = self.ap
         if not ap.ready.gps_fix(ap.t_s):
-            return mavlink.MAVLink_gps_raw_int_message(t_us, 1, 0, 0, 0, 65535, 65535, 65535, 65535, 0)
+            return (t_us, 1, 0, 0, 0, 65535, 65535, 65535, 65535, 0)
         x = self.vehicle.body.x
         pn, pe, pd = self._est()
         lat, lon = ned_to_latlon_e7(pn, pe)
         vel = math.hypot(x[3], x[4])
         cog = math.degrees(math.atan2(x[4], x[3])) % 360.0
-        return mavlink.MAVLink_gps_raw_int_message(t_us, 3, lat, lon, int(amsl_m(pd) * 1000), 70, 110,
-                                                   int(vel * 100), int(cog * 100) % 36000, 10)
+        return (t_us, 3, lat, lon, int(amsl_m(pd) * 1000), 70, 110,
+                int(vel * 100), int(cog * 100) % 36000, 10)
 
-    def ekf_status_report(self, t_us: int) -> Any:
+    @_message(mavlink.MAVLink_ekf_status_report_message)
+    def ekf_status_report(self, t_us: int) -> Fields | None:
         """ArduPilot's EKF flags: attitude and vertical only (constant-position mode) before it
         uses GPS, then horizontal velocity and relative/absolute position."""
         ap = self.ap
@@ -171,33 +203,36 @@ class Telemetry:
                 | EKF_PRED_H_REL | EKF_PRED_H_ABS
         else:
             flags = EKF_ATT | EKF_VEL_V | EKF_POS_V_ABS | EKF_CONST_POS
-        return mavlink.MAVLink_ekf_status_report_message(flags, 0.02, 0.01, 0.01, 0.01, 0.0, 0.0)
+        return (flags, 0.02, 0.01, 0.01, 0.01, 0.0, 0.0)
 
-    def rc_channels(self, t_us: int) -> Any:
+    @_message(mavlink.MAVLink_rc_channels_message)
+    def rc_channels(self, t_us: int) -> Fields | None:
         """RC input: 16 channels at mid stick (throttle too) with RSSI 255 when RC is present;
         chancount 0 and RSSI 0 when it is not."""
         if not self.ap.rc_present:
-            return mavlink.MAVLink_rc_channels_message(self._ms(t_us), 0, *([0] * 18), 0)
-        return mavlink.MAVLink_rc_channels_message(self._ms(t_us), 16, *([1500] * 16), 0, 0, 255)
+            return (self._ms(t_us), 0, *([0] * 18), 0)
+        return (self._ms(t_us), 16, *([1500] * 16), 0, 0, 255)
 
     def gps_global_origin(self, t_us: int) -> Any:
         """The EKF origin, once the autopilot has set it (with its first position)."""
         return self._truth.gps_global_origin(t_us) if self._has_position() else None
 
-    def raw_imu(self, t_us: int) -> Any:
+    @_message(mavlink.MAVLink_raw_imu_message)
+    def raw_imu(self, t_us: int) -> Fields | None:
         """ArduPilot RAW_IMU (GCS_Common send_raw_imu): accel * 1000 / GRAVITY_MSS (mG, FRD
         specific force), gyro * 1000 (mrad/s), C-cast to int16; mag in mgauss."""
         f, (p, q, r) = self._accel(), self._gyro()
         mg = _mg_cast
-        return mavlink.MAVLink_raw_imu_message(t_us, mg(f[0]), mg(f[1]), mg(f[2]), int(p * 1000),
-                                               int(q * 1000), int(r * 1000), 200, 10, 420, 0, 2500)
+        return (t_us, mg(f[0]), mg(f[1]), mg(f[2]), int(p * 1000),
+                int(q * 1000), int(r * 1000), 200, 10, 420, 0, 2500)
 
-    def scaled_imu(self, t_us: int) -> Any:
+    @_message(mavlink.MAVLink_scaled_imu_message)
+    def scaled_imu(self, t_us: int) -> Fields | None:
         """ArduPilot SCALED_IMU: the same units as RAW_IMU, stamped with time_boot_ms."""
         f, (p, q, r) = self._accel(), self._gyro()
         mg = _mg_cast
-        return mavlink.MAVLink_scaled_imu_message(self._ms(t_us), mg(f[0]), mg(f[1]), mg(f[2]), int(p * 1000),
-                                                  int(q * 1000), int(r * 1000), 200, 10, 420, 2500)
+        return (self._ms(t_us), mg(f[0]), mg(f[1]), mg(f[2]), int(p * 1000),
+                int(q * 1000), int(r * 1000), 200, 10, 420, 2500)
 
     def _accel(self) -> tuple[float, float, float]:
         """Specific force (m/s^2, FRD) as the accelerometer reads it."""
@@ -206,10 +241,12 @@ class Telemetry:
         g = self._noise.gauss
         return (f[0] + g(0.0, sd[0]), f[1] + g(0.0, sd[1]), f[2] + g(0.0, sd[2]))
 
-    def extended_sys_state(self, t_us: int) -> Any:
-        return mavlink.MAVLink_extended_sys_state_message(0, self.ap.landed_state)
+    @_message(mavlink.MAVLink_extended_sys_state_message)
+    def extended_sys_state(self, t_us: int) -> Fields | None:
+        return (0, self.ap.landed_state)
 
-    def global_position(self, t_us: int) -> Any:
+    @_message(mavlink.MAVLink_global_position_int_message)
+    def global_position(self, t_us: int) -> Fields | None:
         if not self._has_position():
             return None
         x = self.vehicle.body.x
@@ -217,25 +254,27 @@ class Telemetry:
         lat, lon = ned_to_latlon_e7(pn, pe)
         hdg = math.degrees(quat_to_euler((x[6], x[7], x[8], x[9]))[2])
         rel = self.ap.home_ned[2] - pd
-        return mavlink.MAVLink_global_position_int_message(
+        return (
             self._ms(t_us), lat, lon, int(amsl_m(pd) * 1000), int(rel * 1000),
             int(x[3] * 100), int(x[4] * 100), int(x[5] * 100), int((hdg % 360.0) * 100))
 
-    def home_position(self, t_us: int) -> Any:
+    @_message(mavlink.MAVLink_home_position_message)
+    def home_position(self, t_us: int) -> Fields | None:
         if not self._has_position():
             return None
         h = self.ap.home_ned
         lat, lon = ned_to_latlon_e7(h[0], h[1])
-        return mavlink.MAVLink_home_position_message(lat, lon, int(amsl_m(h[2]) * 1000),
-                                                     h[0], h[1], h[2], (1.0, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0,
-                                                     t_us)
+        return (lat, lon, int(amsl_m(h[2]) * 1000),
+                h[0], h[1], h[2], (1.0, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0, t_us)
 
-    def attitude_target(self, t_us: int) -> Any:
+    @_message(mavlink.MAVLink_attitude_target_message)
+    def attitude_target(self, t_us: int) -> Fields | None:
         v = self.vehicle
-        return mavlink.MAVLink_attitude_target_message(self._ms(t_us), 0 if v.attitude_mode else 128,
-                                                       v.q_target, *v.rate_ff, v.thrust_sp)
+        return (self._ms(t_us), 0 if v.attitude_mode else 128,
+                v.q_target, *v.rate_ff, v.thrust_sp)
 
-    def autopilot_version(self, t_us: int) -> Any:
+    @_message(mavlink.MAVLink_autopilot_version_message)
+    def autopilot_version(self, t_us: int) -> Fields | None:
         ap = self.ap
-        return mavlink.MAVLink_autopilot_version_message(ap.CAPABILITIES, ap.SW_VERSION, 0, 0, 0, [0] * 8,
-                                                         [0] * 8, [0] * 8, 0, 0, 1000 + self._seed)
+        return (ap.CAPABILITIES, ap.SW_VERSION, 0, 0, 0, [0] * 8,
+                [0] * 8, [0] * 8, 0, 0, 1000 + self._seed)
