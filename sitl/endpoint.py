@@ -26,7 +26,7 @@ from sitl.messages import Telemetry
 from sitl.options import SimOptions
 from sitl.protocol import MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_FAILED, finite
 from sitl.streams import StreamScheduler
-from sitl.wire import Spec, frame, object_args, spec
+from sitl.wire import Spec, frame, object_args, parse, spec
 
 KNOWN = ("HEARTBEAT", "ATTITUDE", "ATTITUDE_QUATERNION", "HIGHRES_IMU", "LOCAL_POSITION_NED",
          "ODOMETRY", "SYS_STATUS", "EXTENDED_SYS_STATE", "GLOBAL_POSITION_INT", "HOME_POSITION",
@@ -143,12 +143,17 @@ class MavEndpoint:
     # --- input ------------------------------------------------------------------------------
     def receive(self, data: bytes) -> None:
         """Parse and handle client bytes now; replies wait in the output until taken."""
-        try:
-            msgs = self._rx.parse_buffer(bytes(data))
-        except Exception:  # pymavlink raises on some malformed frames even when robust
-            self.rx_dropped += 1
-            self._rx = _decoder(self._key)
-            return
+        # whole valid unsigned frames with nothing pending in the parser: sitl.wire decodes them
+        # to the same objects without pymavlink's byte-at-a-time state machine; anything else
+        # (and all signed input) goes to pymavlink
+        msgs = parse(data) if self._fast and self._rx.buf_len() == 0 else None
+        if msgs is None:
+            try:
+                msgs = self._rx.parse_buffer(bytes(data))
+            except Exception:  # pymavlink raises on some malformed frames even when robust
+                self.rx_dropped += 1
+                self._rx = _decoder(self._key)
+                return
         if not msgs:
             return
         for m in msgs:

@@ -28,12 +28,14 @@ else:  # pragma: no cover - pymavlink's pure-Python fallback, same checksum
 # what follows the magic: len, incompat_flags 0, compat_flags 0, seq, sysid, compid, msgid (24 bit)
 _HEAD = struct.Struct("<BxxBBBHB")
 _CRC = struct.Struct("<H")
+_HEAD_IN = struct.Struct("<BBBBBBHB")    # len, incompat, compat, seq, sysid, compid, msgid
 
 
 class Spec:
     """One message class's encoding: payload(*constructor args) -> full (untruncated) payload."""
 
-    __slots__ = ("cls", "msgid", "id_lo", "id_hi", "extra", "payload", "fieldnames", "char_fields")
+    __slots__ = ("cls", "msgid", "id_lo", "id_hi", "extra", "payload", "fieldnames", "char_fields",
+                 "unpack", "size", "args")
 
     def __init__(self, cls: type) -> None:
         self.cls = cls
@@ -44,6 +46,8 @@ class Spec:
         types = dict(zip(cls.fieldnames, cls.fieldtypes))
         self.char_fields = frozenset(n for n, t in types.items() if t.startswith("char"))
         self.payload = _payload_function(cls, self.char_fields)
+        self.unpack, self.size = cls.unpacker.unpack, cls.unpacker.size
+        self.args = _args_function(cls, self.char_fields)
 
 
 def _payload_function(cls: type, char_fields: frozenset[str]) -> Callable[..., bytes]:
@@ -64,6 +68,27 @@ def _payload_function(cls: type, char_fields: frozenset[str]) -> Callable[..., b
     fn = scope["payload"]
     fn.__defaults__ = init_defaults          # the same extension-field defaults as __init__
     return fn
+
+
+def _args_function(cls: type, char_fields: frozenset[str]) -> Callable[[tuple[Any, ...]], tuple[Any, ...]]:
+    """Generate `def args(t): return (<constructor args>)` from the unpacked payload tuple `t`,
+    as MAVLink.decode rebuilds them: fields back in constructor order, arrays as lists (a
+    length-1 field as its value), char fields as bytes with the trailing NULs stripped."""
+    lens, order = cls.lengths, cls.orders
+    exprs = []
+    for i, name in enumerate(cls.fieldnames):
+        o = order[i]
+        n, tip = lens[o], sum(lens[:o])
+        if name in char_fields:
+            exprs.append(f't[{tip}].rstrip(b"\\x00")')
+        elif n == 1:
+            exprs.append(f"t[{tip}]")
+        else:
+            exprs.append(f"list(t[{tip}:{tip + n}])")
+    src = f"def args(t):\n    return ({', '.join(exprs)},)\n"
+    scope: dict[str, Any] = {}
+    exec(compile(src, f"<sitl.wire {cls.msgname} args>", "exec"), scope)
+    return scope["args"]
 
 
 _SPECS: dict[type, Spec] = {}
@@ -89,3 +114,47 @@ def object_args(msg: Any, s: Spec) -> list[Any]:
     """A built message's constructor arguments back (char fields: the raw bytes it was given)."""
     chars = s.char_fields
     return [getattr(msg, f"_{n}_raw" if n in chars else n) for n in s.fieldnames]
+
+
+def parse(data: bytes) -> list[Any] | None:
+    """Decode a buffer that is nothing but whole, unsigned, CRC-valid MAVLink 2 frames of known
+    ids (what a client sends in lockstep) into the objects pymavlink's parse_buffer returns for
+    it (same fields, header, _msgbuf, _crc); None for anything else (v1, signed, flags, bad
+    CRC, unknown id, a partial frame, garbage), which the caller then gives to pymavlink.
+    Hot path of the SITL's input: must stay equal to MAVLink.parse_buffer + decode."""
+    if mavlink.MAVLINK_IGNORE_CRC:
+        return None
+    data = bytes(data)
+    out = []
+    i, n = 0, len(data)
+    mmap = mavlink.mavlink_map
+    while i < n:
+        if data[i] != 0xFD or i + 12 > n:
+            return None
+        mlen, incompat, compat, seq, sysid, compid, id_lo, id_hi = _HEAD_IN.unpack_from(data, i + 1)
+        end = i + 12 + mlen
+        if incompat or end > n:
+            return None
+        msgid = id_lo | (id_hi << 16)
+        cls = mmap.get(msgid)
+        if cls is None:
+            return None
+        s = spec(cls)
+        crc = data[end - 2] | (data[end - 1] << 8)
+        if crc != _mcrf4xx(data[i + 1:end - 2] + s.extra):
+            return None
+        p = data[i + 10:end - 2]
+        if mlen < s.size:
+            p = p + bytes(s.size - mlen)
+        try:
+            m = cls(*s.args(s.unpack(p[:s.size])))
+        except Exception:       # pymavlink: "Unable to instantiate" (BAD_DATA): let it say so
+            return None
+        msgbuf = bytearray(data[i:end])
+        m._msgbuf = msgbuf
+        m._payload = msgbuf[6:-2]       # (sic) what pymavlink's decode stores
+        m._crc = crc
+        m._header = mavlink.MAVLink_header(msgid, incompat, compat, mlen, seq, sysid, compid)
+        out.append(m)
+        i = end
+    return out

@@ -99,9 +99,10 @@ def test_every_telemetry_builder_is_covered():
     assert {mav.mavlink_map[i] for i in MSG_ID.values()} <= set(SENT)     # every stream and request
 
 
-def _flight_bytes(autopilot: str, fast: bool) -> bytes:
+def _flight_bytes(autopilot: str, fast: bool) -> tuple[bytes, int, int]:
     """A lockstep boot, arm and setpoint stream with every stream of the flavour on (ArduPilot
-    starts with only the heartbeat), RC present; pymavlink encodes when fast is False."""
+    starts with only the heartbeat), RC present, setpoints whole, fragmented, after garbage; the
+    output bytes and the endpoint's counts. pymavlink encodes and decodes when fast is False."""
     from tests.sitl.helpers import Client
     sim = SimVehicle(autopilot, seed=3, boot_position_delay_s=0.5)
     sim.endpoint._fast = fast
@@ -117,14 +118,86 @@ def _flight_bytes(autopilot: str, fast: bool) -> bytes:
     c.send(mav.MAVLink_param_request_list_message(1, 1))
     c.send(mav.MAVLink_command_long_message(1, 1, mav.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0))
     sim.pilot_set_mode("POSCTL" if autopilot == "px4" else "LOITER")
-    for _ in range(100):
-        c.sp(thrust=0.6)
+    for k in range(100):
+        sp = mav.MAVLink_set_attitude_target_message(0, 1, 1, 128, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0,
+                                                     0.6).pack(c.enc)
+        if k % 10 == 3:           # fragmented: half now, half with the next frame
+            sim.receive(sp[:7])
+            sp = sp[7:] + mav.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3).pack(c.enc)
+        elif k % 10 == 5:         # garbage and a bad CRC before a good frame
+            sim.receive(b"\x00garbage\xfd\x01" + sp[:-1] + b"\x00")
+        elif k % 10 == 7:         # a foreign target and an unknown id
+            sp += mav.MAVLink_set_attitude_target_message(0, 9, 1, 128, [1, 0, 0, 0], 0, 0, 0, 0.9).pack(c.enc)
+            sp += bytes((0xFD, 1, 0, 0, 0, 255, 190, 0x39, 0x30, 0x00, 1, 0, 0))
+        sim.receive(sp)
         out += sim.advance(0.02)
-    return bytes(out)
+    return bytes(out), sim.endpoint.rx_count, sim.endpoint.rx_dropped
 
 
 @pytest.mark.lockstep
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
 def test_a_flight_encodes_the_same_bytes_as_pymavlink(autopilot):
     fast, slow = _flight_bytes(autopilot, True), _flight_bytes(autopilot, False)
-    assert len(fast) > 50_000 and fast == slow
+    assert len(fast[0]) > 50_000 and fast[2] > 0 and fast == slow
+
+
+# --- input: sitl.wire.parse against pymavlink's parse_buffer -------------------------------------
+RECEIVED = [mav.MAVLink_set_attitude_target_message, mav.MAVLink_set_position_target_local_ned_message,
+            mav.MAVLink_command_long_message, mav.MAVLink_command_int_message, mav.MAVLink_set_mode_message,
+            mav.MAVLink_param_request_list_message, mav.MAVLink_param_request_read_message,
+            mav.MAVLink_param_set_message, mav.MAVLink_heartbeat_message, mav.MAVLink_timesync_message,
+            mav.MAVLink_request_data_stream_message, mav.MAVLink_radio_status_message]
+
+
+def _pymavlink_parse(data: bytes) -> list:
+    rx = mav.MAVLink(None, srcSystem=0, srcComponent=0)
+    rx.robust_parsing = True
+    return rx.parse_buffer(data) or []
+
+
+def _same(a, b) -> bool:
+    """Equal as a handler sees them and as pymavlink stores them (NaN-safe: by repr)."""
+    def state(m):
+        raw = [getattr(m, f"_{n}_raw", None) for n in m.fieldnames]
+        return (type(m), vars(m.get_header()), bytes(m._msgbuf), bytes(m._payload), m._crc, m._signed,
+                m._link_id, repr([getattr(m, n) for n in m.fieldnames]), raw)
+    return state(a) == state(b)
+
+
+@st.composite
+def _frames(draw, classes=RECEIVED) -> bytes:
+    out = b""
+    for _ in range(draw(st.integers(1, 3))):
+        cls = draw(st.sampled_from(classes))
+        out += _pymavlink(cls, draw(_args(cls)), draw(st.integers(0, 255)), draw(st.integers(0, 255)),
+                          draw(st.integers(0, 255)))
+    return out
+
+
+@settings(max_examples=80, deadline=None)
+@given(data=_frames())
+def test_parse_of_whole_frames_equals_pymavlink(data):
+    got, want = wire.parse(data), _pymavlink_parse(data)
+    assert got is not None and len(got) == len(want) and all(_same(a, b) for a, b in zip(got, want))
+
+
+@settings(max_examples=80, deadline=None)
+@given(data=_frames(RECEIVED + SENT), cut=st.integers(0, 300), pos=st.integers(0, 300), byte=st.integers(0, 255))
+def test_parse_of_damaged_input_is_pymavlink_or_declined(data, cut, pos, byte):
+    """A cut, a changed byte: wire.parse declines (the endpoint hands it to pymavlink) or agrees."""
+    b = bytearray(data[:max(1, len(data) - cut % 40)] if cut % 3 == 0 else data)
+    b[pos % len(b)] = byte
+    got = wire.parse(bytes(b))
+    if got is not None:
+        want = _pymavlink_parse(bytes(b))
+        assert len(got) == len(want) and all(_same(x, y) for x, y in zip(got, want))
+
+
+def test_parse_declines_signed_v1_and_garbage():
+    enc = mav.MAVLink(None, 1, 1)
+    hb = mav.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3)
+    assert wire.parse(hb.pack(enc, force_mavlink1=True)) is None
+    assert wire.parse(b"\x00" + hb.pack(enc)) is None and wire.parse(hb.pack(enc)[:-1]) is None
+    enc.signing.secret_key, enc.signing.sign_outgoing = b"k" * 32, True
+    assert wire.parse(hb.pack(enc)) is None
+    assert wire.parse(b"") == []
