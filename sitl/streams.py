@@ -41,15 +41,23 @@ class StreamScheduler:
         self.next_any_us = min(self.next_us.values()) if self.next_us else NEVER_US
 
     def due(self, t_us: int) -> list[str]:
-        """Names of the streams due at t_us (us), their next due times advanced."""
+        """Names of the streams due at t_us (us), their next due times advanced.
+        Hot path (every due instant): one pass, no copy of the dict (only existing keys are
+        reassigned, so iterating is safe), the minimum taken along; same result and order as
+        advancing each due stream and then taking min() of all next due times."""
         out = []
-        for n, due in list(self.next_us.items()):
+        nxt = self.next_us
+        rates = self.rates_us
+        first = NEVER_US
+        for n, due in nxt.items():
             if t_us >= due:
-                iv = self.rates_us[n]
+                iv = rates[n]
                 nd = due + iv
                 if nd <= t_us:      # never burst to catch up
                     nd = t_us + iv
-                self.next_us[n] = nd
+                nxt[n] = due = nd
                 out.append(n)
-        self.next_any_us = min(self.next_us.values()) if self.next_us else NEVER_US
+            if due < first:
+                first = due
+        self.next_any_us = first
         return out

@@ -15,6 +15,7 @@ against pymavlink for every message the SITL sends, on random field values.
 from __future__ import annotations
 
 import struct
+from operator import attrgetter
 from typing import Any, Callable
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -35,7 +36,7 @@ class Spec:
     """One message class's encoding: payload(*constructor args) -> full (untruncated) payload."""
 
     __slots__ = ("cls", "msgid", "id_lo", "id_hi", "extra", "payload", "fieldnames", "char_fields",
-                 "unpack", "size", "args")
+                 "unpack", "size", "args", "getter")
 
     def __init__(self, cls: type) -> None:
         self.cls = cls
@@ -48,6 +49,10 @@ class Spec:
         self.payload = _payload_function(cls, self.char_fields)
         self.unpack, self.size = cls.unpacker.unpack, cls.unpacker.size
         self.args = _args_function(cls, self.char_fields)
+        # a built object's constructor arguments back (char fields: the raw bytes it was given)
+        attrs = [f"_{n}_raw" if n in self.char_fields else n for n in self.fieldnames]
+        get = attrgetter(*attrs)
+        self.getter = get if len(attrs) > 1 else (lambda m: (get(m),))   # always a tuple
 
 
 def _payload_function(cls: type, char_fields: frozenset[str]) -> Callable[..., bytes]:
@@ -110,10 +115,10 @@ def frame(s: Spec, payload: bytes, seq: int, sysid: int, compid: int) -> bytes:
     return b"\xfd" + m + _CRC.pack(_mcrf4xx(m + s.extra))
 
 
-def object_args(msg: Any, s: Spec) -> list[Any]:
-    """A built message's constructor arguments back (char fields: the raw bytes it was given)."""
-    chars = s.char_fields
-    return [getattr(msg, f"_{n}_raw" if n in chars else n) for n in s.fieldnames]
+def object_args(msg: Any, s: Spec) -> tuple[Any, ...]:
+    """A built message's constructor arguments back (char fields: the raw bytes it was given),
+    the attributes its pack() reads."""
+    return s.getter(msg)
 
 
 def parse(data: bytes) -> list[Any] | None:

@@ -201,3 +201,32 @@ def test_parse_declines_signed_v1_and_garbage():
     enc.signing.secret_key, enc.signing.sign_outgoing = b"k" * 32, True
     assert wire.parse(hb.pack(enc)) is None
     assert wire.parse(b"") == []
+
+
+def _value(rng, ftype: str, n: int):
+    base = ftype.split("[")[0]
+    if base == "char":
+        return bytes(rng.randrange(32, 127) for _ in range(rng.randrange(n + 1)))
+    if base in ("float", "double"):
+        one = lambda: rng.choice([0.0, rng.uniform(-1e3, 1e3), math.nan])     # noqa: E731
+    else:
+        signed, bits = _INT_BITS[base]
+        lo = -(1 << (bits - 1)) if signed else 0
+        one = lambda: rng.choice([0, rng.randrange(lo, lo + (1 << bits))])   # noqa: E731
+    return [one() for _ in range(n)] if n else one()
+
+
+def test_every_class_of_the_dialect_frames_and_parses_as_pymavlink():
+    """Cheap breadth beyond the classes the SITL uses today (parse takes any known id)."""
+    import random
+    rng = random.Random(13)
+    for cls in mav.mavlink_map.values():
+        lens = dict(zip(cls.ordered_fieldnames, cls.array_lengths))
+        for _ in range(3):
+            args = [_value(rng, t, lens[n]) for n, t in zip(cls.fieldnames, cls.fieldtypes)]
+            s = wire.spec(cls)
+            want = _pymavlink(cls, args, 200, 1, 1)
+            assert wire.frame(s, s.payload(*args), 200, 1, 1) == want, cls.msgname
+            assert wire.frame(s, s.payload(*wire.object_args(cls(*args), s)), 200, 1, 1) == want
+            got, ref = wire.parse(want), _pymavlink_parse(want)
+            assert got is not None and len(got) == 1 and _same(got[0], ref[0]), cls.msgname
