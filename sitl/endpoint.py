@@ -5,6 +5,8 @@ raised), routes each message to the autopilot (commands, parameters, setpoints, 
 handles it here (SET_MESSAGE_INTERVAL, REQUEST_MESSAGE), and encodes what the autopilot and the
 streams emit as MAVLink v2 from (sysid, compid 1). The flavour rules it applies come from the
 autopilot class (STREAMS, DEFAULT_RATES_US, INTERVAL_P3_MUST_BE_ZERO, mode_from_set_mode).
+Unsigned, the bytes are framed and whole valid input frames decoded by sitl.wire (pymavlink's
+bytes and objects, less CPU); with a signing key everything goes through pymavlink.
 
 Signing (MAVLink 2, pymavlink's implementation): given a key, every output is signed and every
 input must carry a valid signature with a fresh timestamp; anything else (unsigned, wrong key,

@@ -8,8 +8,12 @@ defaults, wire order `ordered_fieldnames`, `array_lengths`, char fields packed w
 MAVLink 2 encoder: magic 0xFD, payload length after trailing-zero truncation (at least one byte
 kept), incompat 0, compat 0, seq, sysid, compid, 24-bit msgid, payload, CRC-16/MCRF4XX over all
 of it but the magic, then the message's crc_extra. Signing is NOT handled: a signing encoder
-must use pymavlink's pack (sitl.endpoint does). tests/sitl/test_wire.py checks the bytes
-against pymavlink for every message the SITL sends, on random field values.
+must use pymavlink's pack (sitl.endpoint does).
+
+Input, the same way round: `parse` decodes a buffer of whole, unsigned, CRC-valid v2 frames to
+the objects MAVLink.decode builds, and declines (None) anything else for pymavlink to handle.
+tests/sitl/test_wire.py checks both against pymavlink for every message the SITL sends and
+receives (random field values) and every class of the dialect.
 """
 
 from __future__ import annotations
@@ -20,7 +24,7 @@ from typing import Any, Callable
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-if mavlink.mcrf4xx is not None:        # fastcrc's C CRC, what pymavlink itself uses
+if getattr(mavlink, "mcrf4xx", None) is not None:     # fastcrc's C CRC, what pymavlink uses
     _mcrf4xx: Callable[[bytes], int] = mavlink.mcrf4xx
 else:  # pragma: no cover - pymavlink's pure-Python fallback, same checksum
     def _mcrf4xx(data: bytes) -> int:
@@ -60,6 +64,9 @@ def _payload_function(cls: type, char_fields: frozenset[str]) -> Callable[..., b
     the argument expressions exactly those of the class's generated pack() (arrays indexed
     element by element, char arrays passed whole as the raw bytes the constructor took)."""
     names = list(cls.fieldnames)
+    code = cls.__init__.__code__
+    if code.co_varnames[1:code.co_argcount] != tuple(names):     # the constructor's order is ours
+        raise TypeError(f"{cls.__name__}: constructor arguments are not its fieldnames")
     init_defaults = cls.__init__.__defaults__ or ()
     args = []
     for name, alen in zip(cls.ordered_fieldnames, cls.array_lengths):
