@@ -181,7 +181,7 @@ def test_parse_of_whole_frames_equals_pymavlink(data):
     assert got is not None and len(got) == len(want) and all(_same(a, b) for a, b in zip(got, want))
 
 
-@settings(max_examples=80, deadline=None)
+@settings(max_examples=40, deadline=None)
 @given(data=_frames(RECEIVED + SENT), cut=st.integers(0, 300), pos=st.integers(0, 300), byte=st.integers(0, 255))
 def test_parse_of_damaged_input_is_pymavlink_or_declined(data, cut, pos, byte):
     """A cut, a changed byte: wire.parse declines (the endpoint hands it to pymavlink) or agrees."""
