@@ -5,6 +5,8 @@ raised), routes each message to the autopilot (commands, parameters, setpoints, 
 handles it here (SET_MESSAGE_INTERVAL, REQUEST_MESSAGE), and encodes what the autopilot and the
 streams emit as MAVLink v2 from (sysid, compid 1). The flavour rules it applies come from the
 autopilot class (STREAMS, DEFAULT_RATES_US, INTERVAL_P3_MUST_BE_ZERO, mode_from_set_mode).
+Unsigned, the bytes are framed and whole valid input frames decoded by sitl.wire (pymavlink's
+bytes and objects, less CPU); with a signing key everything goes through pymavlink.
 
 Signing (MAVLink 2, pymavlink's implementation): given a key, every output is signed and every
 input must carry a valid signature with a fresh timestamp; anything else (unsigned, wrong key,
@@ -26,6 +28,7 @@ from sitl.messages import Telemetry
 from sitl.options import SimOptions
 from sitl.protocol import MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_FAILED, finite
 from sitl.streams import StreamScheduler
+from sitl.wire import Spec, frame, object_args, parse, spec
 
 KNOWN = ("HEARTBEAT", "ATTITUDE", "ATTITUDE_QUATERNION", "HIGHRES_IMU", "LOCAL_POSITION_NED",
          "ODOMETRY", "SYS_STATUS", "EXTENDED_SYS_STATE", "GLOBAL_POSITION_INT", "HOME_POSITION",
@@ -71,6 +74,10 @@ class MavEndpoint:
             self._mav.signing.sign_outgoing = True
             self._mav.signing.timestamp = int((time.time() - SIGNING_EPOCH_UNIX_S) * 1e5)
         self._rx = _decoder(self._key)
+        # unsigned output is framed by sitl.wire (same bytes as pymavlink's pack, ~4x less CPU);
+        # signed output stays with pymavlink (signature, timestamp, incompat flag)
+        self._fast = self._key is None
+        self._sysid = ap.sysid
         self.out = bytearray()
         self.rx_count = 0
         self.rx_dropped = 0
@@ -85,12 +92,29 @@ class MavEndpoint:
 
     # --- output -----------------------------------------------------------------------------
     def emit(self, msg: Any) -> None:
+        """Encode a pymavlink message object (None: nothing to send)."""
         if msg is None:
+            return
+        if self._fast:
+            s = spec(type(msg))
+            self.emit_fields(s, object_args(msg, s))
             return
         self.out += msg.pack(self._mav)
         # pack() leaves the sequence alone (pymavlink's send() steps it): step it as an
         # autopilot does, so a receiver can count lost packets from the gaps
         self._mav.seq = (self._mav.seq + 1) % 256
+        self.tx_count += 1
+
+    def emit_fields(self, s: Spec, fields: Any) -> None:
+        """Encode a message from its constructor arguments. Hot path (every telemetry message):
+        must stay byte-identical to `emit(s.cls(*fields))`, i.e. pymavlink's pack + seq step."""
+        if not self._fast:
+            self.emit(s.cls(*fields))
+            return
+        mav = self._mav
+        seq = mav.seq
+        self.out += frame(s, s.payload(*fields), seq, self._sysid, 1)
+        mav.seq = (seq + 1) % 256
         self.tx_count += 1
 
     def flush_outbox(self) -> None:
@@ -101,8 +125,14 @@ class MavEndpoint:
 
     def send_due(self, t_us: int) -> None:
         build = self.telemetry.build
+        fast = self.telemetry.fields
         for name in self.streams.due(t_us):
-            if name.startswith("FOREIGN_"):
+            entry = fast.get(name)
+            if entry is not None:       # built as arguments, encoded without a pymavlink object
+                f = entry[0](t_us)
+                if f is not None:
+                    self.emit_fields(entry[1], f)
+            elif name.startswith("FOREIGN_"):
                 self.out += self.foreign.pack(name, t_us)
             else:
                 self.emit(build(name, t_us))
@@ -115,12 +145,17 @@ class MavEndpoint:
     # --- input ------------------------------------------------------------------------------
     def receive(self, data: bytes) -> None:
         """Parse and handle client bytes now; replies wait in the output until taken."""
-        try:
-            msgs = self._rx.parse_buffer(bytes(data))
-        except Exception:  # pymavlink raises on some malformed frames even when robust
-            self.rx_dropped += 1
-            self._rx = _decoder(self._key)
-            return
+        # whole valid unsigned frames with nothing pending in the parser: sitl.wire decodes them
+        # to the same objects without pymavlink's byte-at-a-time state machine; anything else
+        # (and all signed input) goes to pymavlink
+        msgs = parse(data) if self._fast and self._rx.buf_len() == 0 else None
+        if msgs is None:
+            try:
+                msgs = self._rx.parse_buffer(bytes(data))
+            except Exception:  # pymavlink raises on some malformed frames even when robust
+                self.rx_dropped += 1
+                self._rx = _decoder(self._key)
+                return
         if not msgs:
             return
         for m in msgs:
