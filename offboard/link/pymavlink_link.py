@@ -20,7 +20,6 @@ import select
 import time
 from typing import Callable
 
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from offboard.baselines.setpoints import PositionSetpoint, VelocitySetpoint, finite_target_fields
 from offboard.dialect import MAV_AUTOPILOT_INVALID
@@ -28,6 +27,7 @@ from offboard.link import identity
 from offboard.frames import euler_to_quat
 from offboard.link.assembly import SampleAssembler
 from offboard.link.base import LinkStats
+from offboard.link.fast_rx import FastMAVLink
 from offboard.link.params import ParamSet, ParamStore, PrepareOffboard
 from offboard.link.pymavlink_rx import MavlinkReceiver
 from offboard.link.pymavlink_tx import MavlinkCommands
@@ -67,7 +67,8 @@ class PymavlinkLink(identity.IdentityViews, MavlinkCommands, MavlinkReceiver):
                  on_rx: Callable[[float, bytes], None] | None = None,
                  on_tx: Callable[[float, bytes], None] | None = None):
         self.transport = transport
-        self.mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
+        # pymavlink's MAVLink with a faster parse_buffer of identical results (fast_rx.py)
+        self.mav = FastMAVLink(None, srcSystem=system_id, srcComponent=component_id)
         self.mav.robust_parsing = True
         self.signed = signing_key is not None
         if signing_key is not None:
