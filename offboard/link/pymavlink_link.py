@@ -23,7 +23,7 @@ from typing import Callable
 
 from offboard.baselines.setpoints import PositionSetpoint, VelocitySetpoint, finite_target_fields
 from offboard.dialect import MAV_AUTOPILOT_INVALID
-from offboard.link import identity
+from offboard.link import fast_tx, identity
 from offboard.frames import euler_to_quat
 from offboard.link.assembly import SampleAssembler
 from offboard.link.base import LinkStats
@@ -43,6 +43,11 @@ OUR_COMPONENT_ID = 191  # MAV_COMP_ID_ONBOARD_COMPUTER
 MAV_TYPE_ONBOARD_CONTROLLER = identity.MAV_TYPE_ONBOARD_CONTROLLER
 MAV_STATE_ACTIVE = 4
 TYPE_MASK_RATES_ONLY = 128  # ATTITUDE_IGNORE: body rates + thrust
+
+
+def _pack_message(mav, msg) -> bytes:
+    """A pymavlink message's frame (signed when mav signs)."""
+    return msg.pack(mav)
 
 
 class PymavlinkLink(identity.IdentityViews, MavlinkCommands, MavlinkReceiver):
@@ -146,8 +151,12 @@ class PymavlinkLink(identity.IdentityViews, MavlinkCommands, MavlinkReceiver):
 
     # ---------------------------------------------------------------- output
     def _send(self, msg) -> None:
+        self._send_frame(_pack_message, msg)
+
+    def _send_frame(self, pack: Callable[..., bytes], *args) -> None:
+        """Write pack(self.mav, *args) (one frame, bytes) and advance the sequence number."""
         try:
-            buf = msg.pack(self.mav)
+            buf = pack(self.mav, *args)
             self.mav.seq = (self.mav.seq + 1) % 256
         except Exception:  # noqa: BLE001 - e.g. a value out of a field's range: never raise per tick
             self.stats.setpoints_refused += 1
@@ -187,8 +196,9 @@ class PymavlinkLink(identity.IdentityViews, MavlinkCommands, MavlinkReceiver):
             self.stats.setpoints_refused += 1
             return False
         ts, tc = self._target()
-        self._send(self.mav.set_attitude_target_encode(self._boot_ms(now_s), ts, tc, TYPE_MASK_RATES_ONLY,
-                                                       (1.0, 0.0, 0.0, 0.0), float(wx), float(wy), float(wz), float(th)))
+        # per tick: fast_tx packs the bytes pymavlink's set_attitude_target_encode(...).pack would
+        self._send_frame(fast_tx.set_attitude_target, self._boot_ms(now_s), ts, tc, TYPE_MASK_RATES_ONLY,
+                         (1.0, 0.0, 0.0, 0.0), float(wx), float(wy), float(wz), float(th))
         self.stats.setpoints_sent += 1
         return True
 
@@ -202,9 +212,9 @@ class PymavlinkLink(identity.IdentityViews, MavlinkCommands, MavlinkReceiver):
             self.stats.setpoints_refused += 1
             return False
         ts, tc = self._target()
-        self._send(self.mav.set_position_target_local_ned_encode(
+        self._send_frame(fast_tx.set_position_target_local_ned,  # = pymavlink's encode + pack
             self._boot_ms(now_s), ts, tc, f["coordinate_frame"], f["type_mask"], f["x"], f["y"], f["z"],
-            f["vx"], f["vy"], f["vz"], f["afx"], f["afy"], f["afz"], f["yaw"], f["yaw_rate"]))
+            f["vx"], f["vy"], f["vz"], f["afx"], f["afy"], f["afz"], f["yaw"], f["yaw_rate"])
         self.stats.setpoints_sent += 1
         return True
 

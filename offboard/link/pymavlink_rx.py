@@ -29,22 +29,25 @@ class MavlinkReceiver:
     """Message handlers; _handle is called for every parsed message, inside poll's try."""
 
     def _handle(self, m, now_s: float) -> Observation | None:
-        mid = m.get_msgId()
+        # per message: the header's fields read directly (= get_msgId(), get_srcSystem(), ...)
+        h = m._header
+        mid = h.msgId
         if mid < 0:  # MAVLink_bad_data (a refused signature is counted in stats.unsigned)
             if "signature" not in str(getattr(m, "reason", "")):
                 self.stats.rx_bad += 1
             return None
-        src = (m.get_srcSystem(), m.get_srcComponent())
+        src = (h.srcSystem, h.srcComponent)
         if mid == HEARTBEAT_ID:
             return self._on_heartbeat(m, src, now_s)
         if not self.ident.is_own(*src):
             if self.info is not None and src[0] != self.info.system_id:
-                self.ident.foreign(src[0], src[1], m.get_type())
+                self.ident.foreign(src[0], src[1], m._type)
             return None  # someone else on the link (a GCS, another vehicle), or not identified yet
         self._last_rx_s = now_s
-        self.stats.rx_messages += 1
-        t = m.get_type()
-        self.stats.by_type[t] = self.stats.by_type.get(t, 0) + 1
+        stats = self.stats
+        stats.rx_messages += 1
+        t = m._type
+        stats.by_type[t] = stats.by_type.get(t, 0) + 1
         self._rate_window[mid] = self._rate_window.get(mid, 0) + 1
         if mid == ATT_QUAT_ID:
             self._last_quat_t = m.time_boot_ms * 1e-3
