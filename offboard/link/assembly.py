@@ -30,6 +30,17 @@ def _finite(vals) -> bool:
         return False
 
 
+_isfinite = math.isfinite
+
+
+def _finite1(x) -> bool:
+    """_finite((x,)) without the tuple and the generator (hot path: every attitude sample)."""
+    try:
+        return _isfinite(x)
+    except TypeError:
+        return False
+
+
 class SampleAssembler:
     """Pairs attitude, position/velocity and IMU on vehicle time; validates what it makes."""
 
@@ -50,6 +61,23 @@ class SampleAssembler:
 
     def on_posvel(self, t_s: float, vel_ned_m_s: Vec3, pos_ned_m: Vec3) -> bool:
         """A position/velocity estimate (LOCAL_POSITION_NED); False (counted) if not finite."""
+        if type(vel_ned_m_s) is tuple and type(pos_ned_m) is tuple and len(vel_ned_m_s) == 3 and len(pos_ned_m) == 3:
+            # hot path (every estimate), the 3-tuples the links pass: the same checks in the
+            # same order as the general case below, written out
+            vx, vy, vz = vel_ned_m_s
+            px, py, pz = pos_ned_m
+            fin = _isfinite
+            try:
+                ok = fin(t_s) and fin(vx) and fin(vy) and fin(vz) and fin(px) and fin(py) and fin(pz)
+            except TypeError:
+                ok = False
+            if not ok:
+                self.stats.samples_dropped += 1
+                self.last_drop_reason = "non-finite position/velocity"
+                return False
+            self.posvel = (float(t_s), (float(vx), float(vy), float(vz)), (float(px), float(py), float(pz)))
+            self._saw(t_s)
+            return True
         if not _finite((t_s, *vel_ned_m_s, *pos_ned_m)):
             self.stats.samples_dropped += 1
             self.last_drop_reason = "non-finite position/velocity"
@@ -60,6 +88,20 @@ class SampleAssembler:
 
     def on_imu(self, t_s: float, accel_frd_m_s2: Vec3) -> bool:
         """An IMU specific-force sample; False if not finite or beyond ACCEL_MAX_M_S2."""
+        if type(accel_frd_m_s2) is tuple and len(accel_frd_m_s2) == 3:
+            # hot path (every IMU sample): the general case below, written out for a 3-tuple
+            ax, ay, az = accel_frd_m_s2
+            fin = _isfinite
+            try:
+                ok = fin(t_s) and fin(ax) and fin(ay) and fin(az)
+            except TypeError:
+                ok = False
+            if not ok or abs(ax) > ACCEL_MAX_M_S2 or abs(ay) > ACCEL_MAX_M_S2 or abs(az) > ACCEL_MAX_M_S2:
+                self.last_drop_reason = "IMU sample out of range"
+                return False
+            self.imu = (float(t_s), (float(ax), float(ay), float(az)))
+            self.stats.imu_samples += 1
+            return True
         if not _finite((t_s, *accel_frd_m_s2)) or any(abs(a) > ACCEL_MAX_M_S2 for a in accel_frd_m_s2):
             self.last_drop_reason = "IMU sample out of range"
             return False
@@ -71,7 +113,7 @@ class SampleAssembler:
         """An attitude sample -> the Observation it completes, or None (no fresh estimate to
         pair with, a duplicate, or invalid: counted in stats.samples_dropped)."""
         v = self.posvel
-        if v is None or not _finite((t_s,)) or abs(t_s - v[0]) > self.vel_max_age_s:
+        if v is None or not _finite1(t_s) or abs(t_s - v[0]) > self.vel_max_age_s:
             return None
         last = self.last_sample_t
         if last is not None and last - REBOOT_JUMP_S < t_s <= last:
