@@ -45,7 +45,14 @@ class Driver:
                 except Exception:  # noqa: BLE001 - a camera fault is "target not seen"
                     b = None
                     self.bearing_errors += 1
-                o = dataclasses.replace(o, bearings_frd=b)
+                if type(o) is Observation:
+                    # hot path (every tick): what dataclasses.replace(o, bearings_frd=b) and
+                    # then, without a host time, replace(..., t_host_s=now_s) build, at once
+                    th = o.t_host_s
+                    o = Observation(o.t_s, o.q_wxyz, o.rate_frd_rad_s, o.vel_ned_m_s, b, o.pos_ned_m,
+                                    o.accel_frd_m_s2, now_s if th is None else th)
+                else:
+                    o = dataclasses.replace(o, bearings_frd=b)
             if o.t_host_s is None:  # every sample carries its arrival on the runner's clock
                 o = dataclasses.replace(o, t_host_s=now_s)
             self.pending_obs = o

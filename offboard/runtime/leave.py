@@ -58,6 +58,8 @@ class LeavePhases:
         frac = max(-HOLD_MAX_FRAC, min(HOLD_MAX_FRAC, corr / GRAVITY_M_S2))
         lim = self.cfg.limits
         th = min(max(cmd.thrust_norm * (1.0 + frac), lim.thrust_min_norm), lim.thrust_max_norm)
+        if type(cmd) is Command:  # every hold tick: dataclasses.replace(cmd, thrust_norm=th), built directly
+            return Command(cmd.t_s, cmd.rate_frd_rad_s, th)
         return dataclasses.replace(cmd, thrust_norm=th)
 
     _hold_ref_d: float | None = None

@@ -20,7 +20,12 @@ def tilt_deg(q: Quat) -> float:
     """Angle between body down and NED down (deg)."""
     w, x, y, z = q
     c = 1.0 - 2.0 * (x * x + y * y)
-    return math.degrees(math.acos(max(-1.0, min(1.0, c))))
+    # = max(-1.0, min(1.0, c)) without the two calls (hot path: twice a tick); NaN -> 1.0 as there
+    if not c < 1.0:
+        c = 1.0
+    elif not c > -1.0:
+        c = -1.0
+    return math.degrees(math.acos(c))
 
 
 @dataclass
@@ -38,14 +43,19 @@ class Metrics:
     servo_s: float = 0.0
 
     def update(self, rel_s: float, pos: Vec3, q: Quat | None, in_servo: bool) -> None:
+        # hot path (every tick, twice): the tilt once, max()/min() as comparisons (max(a, b)
+        # keeps a unless b > a; min(a, b) keeps a unless b < a: the same values, NaN included)
         e = math.dist(pos, self.goal_ned_m)
         self.error_m = e
-        if q is not None:
-            self.peak_tilt_deg = max(self.peak_tilt_deg, tilt_deg(q))
-        self.min_altitude_m = min(self.min_altitude_m, -pos[2])
+        tilt = tilt_deg(q) if q is not None else None
+        if tilt is not None and tilt > self.peak_tilt_deg:
+            self.peak_tilt_deg = tilt
+        h = -pos[2]
+        if h < self.min_altitude_m:
+            self.min_altitude_m = h
         if in_servo:
-            if q is not None:
-                self.peak_tilt_servo_deg = max(self.peak_tilt_servo_deg, tilt_deg(q))
+            if tilt is not None and tilt > self.peak_tilt_servo_deg:
+                self.peak_tilt_servo_deg = tilt
             self.servo_s = rel_s
             self.final_error_m = e
             if e >= SETTLE_TOL_M:

@@ -177,7 +177,7 @@ class FlightRunner:
                     self.recorder.controller_reset(ctl.state.t_s, ctl.estimator.seed_hover, None)
                 except Exception:  # noqa: BLE001 - logging must never stop the loop
                     pass
-        if self._takeover_seen is None and any(f.kind == "pilot-takeover" for f in m.failsafes):
+        if self._takeover_seen is None and m.failsafes and any(f.kind == "pilot-takeover" for f in m.failsafes):
             # from the tick that saw the switch on, nothing may be sent
             self._takeover_seen = (now_s, self.link.stats.setpoints_sent)
         if self.progress is not None:
@@ -254,6 +254,9 @@ class FlightRunner:
         dt = 1.0 / rate_hz
         self._t0 = clock.now()
         wall0 = time.perf_counter()
+        # hot loop (every tick): the clock's kind and the driver looked up once
+        sim = isinstance(clock, SimClock)
+        tick = self.driver.tick
         while True:
             now = clock.now()
             if now - self._t0 >= max_time_s and self._stop_requested_at is None:
@@ -262,15 +265,16 @@ class FlightRunner:
                 self._request_stop(now, "time-limit")  # hand back, never leave it in offboard
             try:
                 t = vehicle_step(dt)
-                if isinstance(clock, SimClock):
+                if sim:
                     clock.set(t)
                 now = clock.now()
-                self.driver.tick(now)
+                tick(now)
                 if self._after_tick(now):
                     break
             except KeyboardInterrupt:
                 self._request_stop(clock.now())
-            if self._stop_bound_hit(clock.now()):
+            # (no stop requested: never hit; a SimClock's reading has no side effect to keep)
+            if (not sim or self._stop_requested_at is not None) and self._stop_bound_hit(clock.now()):
                 break
         return self._result(time.perf_counter() - wall0)
 
