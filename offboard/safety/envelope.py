@@ -11,8 +11,17 @@ WIRE_MARGIN = 1e-6    # relative; > float32 rounding (6e-8) so limits hold after
 TILT_RATE_TOL = 1e-9  # rad/s: d(cos tilt)/dt below this past the tilt limit is rounding, not tilting
 
 
+_REAL = (int, float)
+_isfinite = math.isfinite
+
+
 def _finite(*xs: float) -> bool:
-    return all(isinstance(x, (int, float)) and math.isfinite(x) for x in xs)
+    # hot path (every setpoint): a plain loop, the same test as
+    # all(isinstance(x, (int, float)) and math.isfinite(x) for x in xs) without the generator
+    for x in xs:
+        if not (isinstance(x, _REAL) and _isfinite(x)):
+            return False
+    return True
 
 
 def level_hold_command(obs: Observation | None, hover_norm: float, limits) -> Command:
@@ -58,7 +67,9 @@ def clamp_to_envelope(cmd: Command, obs: Observation | None, limits, hover_norm:
     removed (same rule as the controller, applied again because this gate also guards
     hold commands and any future command source)."""
     try:
-        wx, wy, wz = (float(c) for c in cmd.rate_frd_rad_s)
+        # any failure here (not three components, not numbers) is the same verdict as below
+        c0, c1, c2 = cmd.rate_frd_rad_s
+        wx, wy, wz = float(c0), float(c1), float(c2)
         th = float(cmd.thrust_norm)
     except Exception:  # noqa: BLE001 - malformed command object
         return level_hold_command(obs, hover_norm, limits), True
