@@ -71,6 +71,13 @@ def law(gains: LawGains, R: Mat3, rate_frd: Vec3, vel_frd: Vec3, delta1: Vec3,
         u_n: float, udot_n_s: float) -> LawOutput:
     """One evaluation of the law. u_n must be > 0 (the thrust cannot be inverted at zero);
     the caller keeps it inside the thrust envelope."""
+    return LawOutput(*law_terms(gains, R, rate_frd, vel_frd, delta1, u_n, udot_n_s))
+
+
+def law_terms(gains: LawGains, R: Mat3, rate_frd: Vec3, vel_frd: Vec3, delta1: Vec3,
+              u_n: float, udot_n_s: float) -> tuple[float, float, float, Vec3, Vec3, Vec3, Vec3, float]:
+    """law() as a plain tuple in LawOutput's field order (w1, w2, v, delta1..delta4, L), for
+    the controller's step (hot path: no frozen dataclass to build); the same arithmetic."""
     m = gains.mass_kg
     k1, k2, k3, k4 = gains.k1, gains.k2, gains.k3, gains.k4
     g = gains.gravity_m_s2
@@ -101,8 +108,7 @@ def law(gains: LawGains, R: Mat3, rate_frd: Vec3, vel_frd: Vec3, delta1: Vec3,
     hz = gz
     L = 0.5 * (d1x * d1x + d1y * d1y + d1z * d1z + d2x * d2x + d2y * d2y + d2z * d2z
                + d3x * d3x + d3y * d3y + d3z * d3z + d4x * d4x + d4y * d4y + d4z * d4z)
-    return LawOutput(hy / u_n, -hx / u_n, -hz, delta1, (d2x, d2y, d2z), (d3x, d3y, d3z),
-                     (d4x, d4y, d4z), L)
+    return (hy / u_n, -hx / u_n, -hz, delta1, (d2x, d2y, d2z), (d3x, d3y, d3z), (d4x, d4y, d4z), L)
 
 
 def lyapunov_rate(gains: LawGains, Q, d1: Vec3, d2: Vec3, d3: Vec3, d4: Vec3) -> float:

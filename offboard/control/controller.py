@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from offboard.control.backstepping import LawGains, centroid_error, law
+from offboard.control.backstepping import LawGains, centroid_error, law_terms
 from offboard.control.estimator import ThrustEstimator
 from offboard.control.features import desired_bearings_ned
 from offboard.control.params import ControllerParams
@@ -143,8 +143,9 @@ class Controller:
         if obs.bearings_frd is None:
             return self.hold_command(obs, fault="target not seen")
         d1 = centroid_error(R, obs.bearings_frd, self.weights, self.sstar_ned, self.cond_ned)
-        out = law(self.gains, R, rate, vel_frd, d1, s.u_n, s.udot_n_s)
-        est.update_adaptive(dt, out.delta2[2] + out.delta3[2] + out.delta4[2], self.gains.k1)
+        # hot path (every servo tick): law_terms is law() without its LawOutput (same floats)
+        w1, w2, v, d1, d2, d3, d4, L = law_terms(self.gains, R, rate, vel_frd, d1, s.u_n, s.udot_n_s)
+        est.update_adaptive(dt, d2[2] + d3[2] + d4[2], self.gains.k1)
         w3 = -p.law.k_yaw_1_s * rate[2]
         sat = 0
         # the thrust model now: x = h + (u/m - g) / s
@@ -157,7 +158,7 @@ class Controller:
             u_min = 1e-3 * m * g  # the law divides by u
 
         # thrust: dynamic extension, clamped without wind-up
-        udot = s.udot_n_s + out.v * dt
+        udot = s.udot_n_s + v * dt
         if udot > lim.max_thrust_rate_n_s:
             udot, sat = lim.max_thrust_rate_n_s, sat | SAT_THRUST_RATE
         elif udot < -lim.max_thrust_rate_n_s:
@@ -174,10 +175,10 @@ class Controller:
         # rates
         if mp.rate_mapping == "lead":
             tau = mp.lead_s
-            wx, wy, wz = rate[0] + tau * out.w1, rate[1] + tau * out.w2, rate[2] + tau * w3
+            wx, wy, wz = rate[0] + tau * w1, rate[1] + tau * w2, rate[2] + tau * w3
         else:
             sp = s.rate_sp_frd_rad_s
-            wx, wy, wz = sp[0] + out.w1 * dt, sp[1] + out.w2 * dt, sp[2] + w3 * dt
+            wx, wy, wz = sp[0] + w1 * dt, sp[1] + w2 * dt, sp[2] + w3 * dt
         wx, wy, sat = self._tilt(R, wx, wy, sat)
         mr, my = self._rate_max, self._yaw_rate_max
         n2 = math.hypot(wx, wy)
@@ -203,8 +204,8 @@ class Controller:
             return self.hold_command(obs, fault="non-finite command")
         s.thrust_norm_sent = thrust_norm
         cmd = Command(obs.t_s, (wx, wy, wz), thrust_norm)
-        status = ControllerStatus(obs.t_s, out.delta1, out.delta2, out.delta3, out.delta4, out.L,
-                                  u, udot, (out.w1, out.w2, w3), out.v, hover, m * slope, sat,
+        status = ControllerStatus(obs.t_s, d1, d2, d3, d4, L,
+                                  u, udot, (w1, w2, w3), v, hover, m * slope, sat,
                                   {"hover_sigma": est.hover_sigma, "hover_adapt": est.h_adapt,
                                    "hover_bounds": est.p.hover_bounds})
         return cmd, status
