@@ -240,7 +240,7 @@ def test_truth_fast_path_equals_the_general_case(t, lat, lon, alt, vel, q, est):
 
 
 def _ref_clamp(cmd, obs, limits, hover_norm):
-    """clamp_to_envelope as it was (its helpers included)."""
+    """clamp_to_envelope as it was (its _finite included)."""
     from offboard.safety.envelope import TILT_RATE_TOL, WIRE_MARGIN, level_hold_command
 
     def fin(*xs):
