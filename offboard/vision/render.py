@@ -66,9 +66,18 @@ def ground_texture(half_size_m: float = 8.0, res_m: float = 0.005, seed: int = 0
     rng = np.random.default_rng(seed)
     coarse = cv2.resize(rng.random((64, 64), dtype=np.float32), (n, n), interpolation=cv2.INTER_CUBIC)
     mid = cv2.resize(rng.random((512, 512), dtype=np.float32), (n, n), interpolation=cv2.INTER_LINEAR)
-    t = 0.65 * coarse + 0.35 * mid
-    t = (t - t.min()) / max(1e-6, float(t.max() - t.min()))
-    img = (lo + (hi - lo) * t).astype(np.uint8)
+    # in place (float32 throughout, the same operations in the same order as
+    # `lo + (hi - lo) * ((0.65 * coarse + 0.35 * mid - min) / max(1e-6, max - min))`): no
+    # 40 MB temporaries, whose first touch was most of this function's time
+    t = np.multiply(coarse, 0.65, out=coarse)
+    t += np.multiply(mid, 0.35, out=mid)
+    t_min = t.min()
+    span = max(1e-6, float(t.max() - t_min))
+    t -= t_min
+    t /= span
+    t *= hi - lo
+    t += lo
+    img = t.astype(np.uint8)
     img.flags.writeable = False
     return img
 
@@ -138,31 +147,48 @@ class Renderer:
         self._xy = xy.reshape(h, w, 2).astype(np.float32)
         self._x, self._y = self._xy[:, :, 0].copy(), self._xy[:, :, 1].copy()
         self._A = texture.ne_to_texel() @ np.array([[1.0, 0, -self.target_ned_m[0]], [0, 1.0, -self.target_ned_m[1]], [0, 0, 1.0]])
+        # per-camera constants of render() (the hot path: once per frame), computed once:
+        # the same values the per-frame expressions gave
+        self._R_bc = camera.R_body_cam
+        self._offset = np.asarray(camera.offset_frd_m, dtype=float)
+        self._undistorted = not camera.dist_coeffs.any()
+        self._K_inv = np.linalg.inv(camera.camera_matrix)
+        self._corners_h = np.array([[0, 0, 1], [w - 1, 0, 1], [0, h - 1, 1], [w - 1, h - 1, 1]], dtype=float)
 
     def camera_pose(self, pos_ned_m, q_wxyz) -> tuple[np.ndarray, np.ndarray]:
         """(optical centre NED, camera -> NED rotation 3x3) for a body pose."""
         R_nb = np.array(quat_to_rot(tuple(q_wxyz)), dtype=float).reshape(3, 3)
-        C = np.asarray(pos_ned_m, dtype=float) + R_nb @ np.asarray(self.camera.offset_frd_m, dtype=float)
-        return C, R_nb @ self.camera.R_body_cam
+        C = np.asarray(pos_ned_m, dtype=float) + R_nb @ self._offset
+        return C, R_nb @ self._R_bc
 
     def texel_homography(self, pos_ned_m, q_wxyz) -> np.ndarray:
         """3x3: undistorted normalised image coordinates (x, y, 1) -> texture (col, row, 1)."""
-        C, M = self.camera_pose(pos_ned_m, q_wxyz)
+        return self._texel_homography(*self.camera_pose(pos_ned_m, q_wxyz))
+
+    def _texel_homography(self, C: np.ndarray, M: np.ndarray) -> np.ndarray:
         h = self.ground_d_m - C[2]
         H_ne = np.stack([C[0] * M[2] + h * M[0], C[1] * M[2] + h * M[1], M[2]])
         return self._A @ H_ne
 
     def render(self, pos_ned_m, q_wxyz, rate_frd_rad_s=(0.0, 0.0, 0.0)) -> np.ndarray:
         """A gray uint8 frame (height x width) seen from body pose (NED m, q FRD->NED)."""
-        H = self.texel_homography(pos_ned_m, q_wxyz)
+        # hot path (once per frame): the pose once, the per-camera constants of __init__;
+        # the frame must stay bit-identical to the straightforward per-frame computation
+        C, M_nc = self.camera_pose(pos_ned_m, q_wxyz)
         cam = self.camera
-        above = self.ground_d_m > self.camera_pose(pos_ned_m, q_wxyz)[0][2]
-        if not cam.dist_coeffs.any() and above:
+        above = self.ground_d_m > C[2]
+        if not above:
+            # the camera at or below the ground plane: no ray meets it, the whole frame is
+            # sky (what the remap below gives then, without sampling 300 k pixels for nothing)
+            tex = self.texture.image
+            img = np.full((cam.height_px, cam.width_px) + tex.shape[2:], self.sky_gray, dtype=tex.dtype)
+            return self._finish(img, rate_frd_rad_s)
+        H = self._texel_homography(C, M_nc)
+        if self._undistorted:
             # undistorted: one projective warp, pixel -> texel, when every ray meets the
             # ground (w is linear in x, y: its sign over the image is that of the corners)
-            M = H @ np.linalg.inv(cam.camera_matrix)
-            c = np.array([[0, 0, 1], [cam.width_px - 1, 0, 1], [0, cam.height_px - 1, 1],
-                          [cam.width_px - 1, cam.height_px - 1, 1]], dtype=float) @ M[2]
+            M = H @ self._K_inv
+            c = self._corners_h @ M[2]
             if np.all(c > 1e-6):
                 img = cv2.warpPerspective(self.texture.image, M, (cam.width_px, cam.height_px),
                                           flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REFLECT_101)
@@ -170,7 +196,7 @@ class Renderer:
         H = H.astype(np.float32)
         x, y = self._x, self._y
         wz = H[2, 0] * x + H[2, 1] * y + H[2, 2]
-        up = wz <= 1e-6 if above else np.ones_like(wz, bool)
+        up = wz <= 1e-6
         with np.errstate(divide="ignore", invalid="ignore"):
             inv = 1.0 / wz
             mx = (H[0, 0] * x + H[0, 1] * y + H[0, 2]) * inv
