@@ -32,7 +32,7 @@ import numpy as np
 from offboard.frames import quat_to_rot
 from offboard.vision.camera import CameraModel
 from offboard.vision.detect import MarkerTarget, TargetLocator, TargetView, tracking_roi
-from offboard.vision.teach import solve_position
+from offboard.vision.teach import solve_centre
 
 
 @dataclass(frozen=True)
@@ -74,6 +74,7 @@ class AttitudeHistory:
         self.span_s = span_s
         self._buf: deque = deque()
         self.offset_s: float | None = None
+        self._plain = True   # every velocity held is a tuple of Python floats (displacement's fast path)
 
     def add(self, obs) -> float | None:
         """Record an observation-like object (t_s, q_wxyz, optional t_host_s); returns its time
@@ -94,6 +95,8 @@ class AttitudeHistory:
                 return tt
         v = getattr(obs, "vel_ned_m_s", None)
         v = tuple(v) if v is not None and len(v) == 3 and all(math.isfinite(c) for c in v) else None
+        if v is not None and self._plain and not (type(v[0]) is float and type(v[1]) is float and type(v[2]) is float):
+            self._plain = False
         self._buf.append((tt, tuple(q), v))
         while len(self._buf) > 2 and self._buf[0][0] < tt - self.span_s:
             self._buf.popleft()
@@ -118,6 +121,9 @@ class AttitudeHistory:
     def displacement(self, t0_s: float, t1_s: float) -> np.ndarray | None:
         """NED displacement (m) from t0_s to t1_s: the velocity samples held until the next
         one, integrated; None when a sample in the span has no velocity."""
+        if self._plain:
+            d = self.displacement_ned(t0_s, t1_s)
+            return None if d is None else np.array(d)
         d = np.zeros(3)
         buf = self._buf
         if not buf or t1_s <= t0_s:
@@ -132,6 +138,36 @@ class AttitudeHistory:
                     return None
                 d += (b - a) * np.asarray(v)
         return d
+
+    def displacement_ned(self, t0_s: float, t1_s: float) -> tuple[float, float, float] | None:
+        """displacement() as a 3-tuple of floats, for velocities that are Python floats.
+        Hot path (every tick): the same operations in the same order as displacement's numpy
+        sum (0.0 + (b - a) * v per sample, oldest first), so the same floats; only the
+        samples up to the newest one at or before t0_s are skipped (they add nothing)."""
+        buf = self._buf
+        dn = de = dd = 0.0
+        if not buf or t1_s <= t0_s:
+            return dn, de, dd
+        seg = []
+        for item in reversed(buf):
+            seg.append(item)
+            if item[0] <= t0_s:
+                break
+        seg.reverse()
+        last = len(seg) - 1
+        for k, (t, _, v) in enumerate(seg):
+            t_next = seg[k + 1][0] if k < last else t1_s
+            a, b = max(t, t0_s), min(t_next, t1_s)
+            if k == 0 and t0_s < t:
+                a = t0_s  # before the oldest sample: hold it backwards (seg[0] is buf[0] then)
+            if b > a:
+                if v is None:
+                    return None
+                h = b - a
+                dn += h * v[0]
+                de += h * v[1]
+                dd += h * v[2]
+        return dn, de, dd
 
 
 def _rot(q) -> np.ndarray:
@@ -181,6 +217,7 @@ class ImageBearings:
         self.track = track
         self.translate = translate
         self._ranges: np.ndarray | None = None
+        self._points = np.asarray(self.target.points_m, dtype=float).reshape(-1, 3)
         self._roi = None
         self.full_searches = 0
 
@@ -213,12 +250,13 @@ class ImageBearings:
         else:
             ned = self._ned
             if self.translate and self._ranges is not None:
-                d = self.history.displacement(self._t_seen, now)
-                if d is not None and d.any():
-                    P = self._ranges[:, None] * ned - d
+                h = self.history
+                d = h.displacement_ned(self._t_seen, now) if h._plain else h.displacement(self._t_seen, now)
+                if d is not None and (d[0] or d[1] or d[2]):   # d.any()
+                    P = self._ranges[:, None] * ned - np.array(d)
                     ned = P / np.linalg.norm(P, axis=1, keepdims=True)
             b = ned @ _rot(obs.q_wxyz)  # rows: R^T p
-        return tuple((float(r[0]), float(r[1]), float(r[2])) for r in b)
+        return tuple(map(tuple, b.tolist()))   # Python floats, as float() of each element
 
     def _new_frame(self, frame: Frame) -> None:
         self._t_capture = frame.t_capture_s
@@ -237,8 +275,8 @@ class ImageBearings:
         self._ranges = None
         if self.translate and len(self.target.points_m) >= 2:
             try:  # ranges at capture from the target's geometry (least-squares camera position)
-                c, _ = solve_position(self.target.points_m, self._ned)
-                self._ranges = np.linalg.norm(np.asarray(self.target.points_m, dtype=float) - c, axis=1)
+                c = solve_centre(self._points, self._ned)   # solve_position's c, without its residual
+                self._ranges = np.linalg.norm(self._points - c, axis=1)
             except (ValueError, np.linalg.LinAlgError):
                 self._ranges = None
 

@@ -42,9 +42,9 @@ def inertial_bearings(bearings_frd: Sequence[Sequence[float]], q_wxyz: Sequence[
     return b @ R.T
 
 
-def solve_position(points_m: Sequence[Sequence[float]], bearings_ned: np.ndarray) -> tuple[np.ndarray, float]:
-    """Camera position (NED, relative to the target centre) that sees the target points along
-    bearings_ned, least squares; and the largest angular residual (rad)."""
+def solve_centre(points_m: Sequence[Sequence[float]], bearings_ned: np.ndarray) -> np.ndarray:
+    """solve_position's camera position alone (NED, m; ConfigError as there). The image
+    pipeline calls it once per frame for the ranges, which need no residual."""
     P = np.asarray(points_m, dtype=float).reshape(-1, 3)
     B = np.asarray(bearings_ned, dtype=float).reshape(-1, 3)
     if P.shape != B.shape or P.shape[0] < 2:
@@ -57,7 +57,15 @@ def solve_position(points_m: Sequence[Sequence[float]], bearings_ned: np.ndarray
         rhs += A @ p
     if np.linalg.cond(A_sum) > 1e10:
         raise ConfigError("the taught bearings are (nearly) parallel: the position is not determined")
-    c = np.linalg.solve(A_sum, rhs)
+    return np.linalg.solve(A_sum, rhs)
+
+
+def solve_position(points_m: Sequence[Sequence[float]], bearings_ned: np.ndarray) -> tuple[np.ndarray, float]:
+    """Camera position (NED, relative to the target centre) that sees the target points along
+    bearings_ned, least squares; and the largest angular residual (rad)."""
+    c = solve_centre(points_m, bearings_ned)
+    P = np.asarray(points_m, dtype=float).reshape(-1, 3)
+    B = np.asarray(bearings_ned, dtype=float).reshape(-1, 3)
     res = 0.0
     for p, b in zip(P, B):
         d = p - c
