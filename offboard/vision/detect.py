@@ -196,6 +196,7 @@ class TargetLocator:
         self._corners_ne = target.marker_corners_ne()
         self._points_ne = np.array([p[:2] for p in target.points_m], dtype=float)
         self._can_predict = target.partial == "homography" and target.planar
+        self._R_T = camera.R_body_cam.T   # the same (copied, then transposed) matrix per frame
 
     def locate(self, frame, roi=None) -> TargetView:
         """Detection (in roi only, when given) and the partial-visibility rule."""
@@ -212,7 +213,7 @@ class TargetLocator:
         if not seen:
             view.reason = "no target marker in view"
             return view
-        norm = {m: self.camera.normalized(markers[m]) for m in seen}
+        norm = self._normalized(markers, seen)
         n = len(self.target.ids)
         xy = np.full((n, 2), np.nan)
         measured = [False] * n
@@ -243,12 +244,23 @@ class TargetLocator:
                 return view
             xy[miss] = ph[:, :2] / ph[:, 2:3]
         v = np.concatenate([xy, np.ones((n, 1))], axis=1)
-        b = (v / np.linalg.norm(v, axis=1, keepdims=True)) @ self.camera.R_body_cam.T
+        b = (v / np.linalg.norm(v, axis=1, keepdims=True)) @ self._R_T
         if not np.all(np.isfinite(b)):
             view.reason = "non-finite bearings"
             return view
         view.bearings_frd = b
         return view
+
+    def _normalized(self, markers: dict, seen: list) -> dict:
+        """Marker id -> its corners' undistorted normalised coordinates (4x2). Hot path (every
+        frame): the seen markers' corners in one camera.normalized call, which treats every
+        point on its own (elementwise, or OpenCV's per-point undistortion): the same floats as
+        one call per marker."""
+        cs = [markers[m] for m in seen]
+        if len(cs) < 2 or not all(isinstance(c, np.ndarray) and c.shape == (4, 2) for c in cs):
+            return {m: self.camera.normalized(c) for m, c in zip(seen, cs)}
+        xy = self.camera.normalized(np.concatenate(cs))
+        return {m: xy[4 * k:4 * k + 4] for k, m in enumerate(seen)}
 
     def bearings(self, frame) -> tuple | None:
         """Body bearings as a tuple of 3-tuples (the law's input), or None when lost."""
