@@ -1,0 +1,142 @@
+"""The image pipeline's hand-optimised spots give the same floats and pixels as the
+straightforward code they replaced (kept here as the reference): the displacement since
+capture, the batched undistortion, the all-sky frame, the in-place ground texture."""
+
+import math
+from types import SimpleNamespace
+
+import cv2
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from offboard.frames import euler_to_quat
+from offboard.vision.camera import CameraModel, default_camera
+from offboard.vision.detect import MarkerTarget, TargetLocator
+from offboard.vision.pipeline import AttitudeHistory
+from offboard.vision.render import RenderOptions, ground_texture, target_renderer
+from offboard.vision.teach import solve_centre, solve_position
+
+pytestmark = pytest.mark.unit
+
+CAMERAS = {
+    "ideal": default_camera(),
+    "barrel": CameraModel(640, 480, ((300.0, 0, 318.0), (0, 301.0, 243.0), (0, 0, 1.0)), (-0.25, 0.07, 0.001, -0.0005, -0.008)),
+    "fisheye": CameraModel(640, 480, ((260.0, 0, 321.0), (0, 260.0, 239.0), (0, 0, 1.0)), (0.03, -0.01, 0.002, -0.0005), "fisheye"),
+}
+
+
+def _displacement_reference(buf, t0_s, t1_s):
+    """AttitudeHistory.displacement as it was: a numpy sum over every sample."""
+    d = np.zeros(3)
+    if not buf or t1_s <= t0_s:
+        return d
+    for k, (t, _, v) in enumerate(buf):
+        t_next = buf[k + 1][0] if k + 1 < len(buf) else t1_s
+        a, b = max(t, t0_s), min(t_next, t1_s)
+        if k == 0 and t0_s < t:
+            a = t0_s
+        if b > a:
+            if v is None:
+                return None
+            d += (b - a) * np.asarray(v)
+    return d
+
+
+finite = st.floats(-20.0, 20.0, allow_nan=False)
+
+
+@settings(max_examples=200, deadline=None)
+@given(steps=st.lists(st.tuples(st.floats(1e-4, 0.05), st.one_of(st.none(), st.tuples(finite, finite, finite)),
+                                st.booleans()), min_size=0, max_size=60),
+       t0=st.floats(-0.5, 3.0), span=st.floats(-0.1, 1.5))
+def test_displacement_fast_path_is_the_numpy_sum(steps, t0, span):
+    h = AttitudeHistory(span_s=1.0)
+    t = 0.0
+    for dt, v, host in steps:
+        t += dt
+        h.add(SimpleNamespace(t_s=t, q_wxyz=(1.0, 0.0, 0.0, 0.0), vel_ned_m_s=v, t_host_s=t + 0.01 if host else None))
+    t1 = t0 + span
+    want = _displacement_reference(h._buf, t0, t1)
+    got = h.displacement_ned(t0, t1)
+    assert h._plain
+    if want is None:
+        assert got is None and h.displacement(t0, t1) is None
+    else:
+        assert got == tuple(want.tolist())
+        assert h.displacement(t0, t1).tolist() == want.tolist()
+
+
+def test_displacement_of_non_float_velocities_takes_the_numpy_sum():
+    h = AttitudeHistory()
+    for k in range(5):
+        h.add(SimpleNamespace(t_s=0.1 * k, q_wxyz=(1.0, 0.0, 0.0, 0.0), vel_ned_m_s=np.float32([0.3, -0.1 * k, 0.7])))
+    assert not h._plain
+    assert h.displacement(0.05, 0.5).tolist() == _displacement_reference(h._buf, 0.05, 0.5).tolist()
+
+
+@pytest.mark.parametrize("name", CAMERAS)
+def test_batched_undistortion_is_per_marker_undistortion(name):
+    """from_markers undistorts every seen marker's corners in one call: the same floats as one
+    call per marker (OpenCV and the pinhole formula treat each point on its own)."""
+    cam = CAMERAS[name]
+    loc = TargetLocator(cam, MarkerTarget())
+    rng = np.random.default_rng(11)
+    for _ in range(50):
+        markers = {m: rng.uniform((0, 0), (640, 480), (4, 2)) for m in rng.choice(6, rng.integers(1, 5), replace=False)}
+        seen = sorted(markers)
+        got = loc._normalized(markers, seen)
+        for m in seen:
+            assert got[m].tolist() == cam.normalized(markers[m]).tolist()
+
+
+def test_solve_centre_is_solve_positions_position():
+    rng = np.random.default_rng(3)
+    pts = ((0.5, 0.5, 0.0), (0.5, -0.5, 0.0), (-0.5, -0.5, 0.0), (-0.5, 0.5, 0.0))
+    for _ in range(20):
+        c = rng.uniform(-2, 2, 3) - (0, 0, 3)
+        b = np.asarray(pts) - c + rng.normal(0, 0.01, (4, 3))
+        b /= np.linalg.norm(b, axis=1, keepdims=True)
+        assert solve_centre(pts, b).tolist() == solve_position(pts, b)[0].tolist()
+
+
+def _sampled_reference(r, pos, q):
+    """Renderer.render's remap path as it was for a camera below the ground: every pixel."""
+    H = r.texel_homography(pos, q).astype(np.float32)
+    x, y = r._x, r._y
+    wz = H[2, 0] * x + H[2, 1] * y + H[2, 2]
+    up = np.ones_like(wz, bool)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / wz
+        mx = (H[0, 0] * x + H[0, 1] * y + H[0, 2]) * inv
+        my = (H[1, 0] * x + H[1, 1] * y + H[1, 2]) * inv
+    mx[up] = -1e6
+    my[up] = -1e6
+    img = cv2.remap(r.texture.image, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT_101)
+    img[up] = r.sky_gray
+    return img
+
+
+@pytest.mark.parametrize("name", ["ideal", "barrel"])
+def test_a_camera_on_or_below_the_ground_renders_the_sky_frame_it_always_did(name):
+    big = CAMERAS[name]   # a quarter of the size: the same code, a sixteenth of the pixels
+    cam = CameraModel(160, 120, np.asarray(big.K) * ((0.25,), (0.25,), (1.0,)), big.dist, big.model)
+    r = target_renderer(cam, MarkerTarget(), options=RenderOptions(blur_px=0.6, exposure=1.2))
+    for pos, q in [((0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0)), ((1.5, -1.0, 0.0), euler_to_quat(0.02, -0.01, 1.0)),
+                   ((0.3, 0.2, 0.5), euler_to_quat(0.4, 0.1, -2.0)), ((0.0, 0.0, 1e-12), euler_to_quat(math.pi, 0, 0))]:
+        assert r.render(pos, q).tobytes() == r._finish(_sampled_reference(r, pos, q), (0.0, 0.0, 0.0)).tobytes()
+
+
+@pytest.mark.parametrize("args", [(1.0, 0.005, 0), (1.0, 0.005, 3), (0.5, 0.01, 7, 0, 255), (0.5, 0.005, 1, 100, 101)])
+def test_ground_texture_in_place_is_the_formula(args):
+    half, res, seed, *lohi = args
+    lo, hi = lohi or (70, 150)
+    n = int(round(2 * half / res))
+    rng = np.random.default_rng(seed)
+    coarse = cv2.resize(rng.random((64, 64), dtype=np.float32), (n, n), interpolation=cv2.INTER_CUBIC)
+    mid = cv2.resize(rng.random((512, 512), dtype=np.float32), (n, n), interpolation=cv2.INTER_LINEAR)
+    t = 0.65 * coarse + 0.35 * mid
+    t = (t - t.min()) / max(1e-6, float(t.max() - t.min()))
+    want = (lo + (hi - lo) * t).astype(np.uint8)
+    got = ground_texture.__wrapped__(*args)   # not through the cache: it keeps the flights' textures
+    assert got.dtype == want.dtype and got.tobytes() == want.tobytes()
