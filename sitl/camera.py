@@ -33,25 +33,30 @@ class SimCamera:
 
     def observe(self, pos_ned_m: Vec3, q_wxyz: Quat) -> tuple[Vec3, ...] | None:
         """Body-frame bearings of every target point, or None when any is out of view."""
-        R = quat_to_rot(q_wxyz)
+        # hot path (every tick of every points-camera flight): locals hoisted, the same float
+        # operations in the same order, the same RNG draws (three gauss per point, in order)
+        r0, r1, r2, r3, r4, r5, r6, r7, r8 = quat_to_rot(q_wxyz)
         ax, ay, az = self.axis_frd
+        pn, pe, pd = pos_ned_m[0], pos_ned_m[1], pos_ned_m[2]
+        cos_half_fov = self.cos_half_fov
         out = []
         sigma = self.noise_rad
+        sqrt = math.sqrt
         for P in self.points_ned_m:
-            dn, de, dd = P[0] - pos_ned_m[0], P[1] - pos_ned_m[1], P[2] - pos_ned_m[2]
-            bx = R[0] * dn + R[3] * de + R[6] * dd
-            by = R[1] * dn + R[4] * de + R[7] * dd
-            bz = R[2] * dn + R[5] * de + R[8] * dd
-            r = math.sqrt(bx * bx + by * by + bz * bz)
+            dn, de, dd = P[0] - pn, P[1] - pe, P[2] - pd
+            bx = r0 * dn + r3 * de + r6 * dd
+            by = r1 * dn + r4 * de + r7 * dd
+            bz = r2 * dn + r5 * de + r8 * dd
+            r = sqrt(bx * bx + by * by + bz * bz)
             if r < 1e-6:
                 return None
             bx, by, bz = bx / r, by / r, bz / r
-            if bx * ax + by * ay + bz * az < self.cos_half_fov:
+            if bx * ax + by * ay + bz * az < cos_half_fov:
                 return None
             if sigma > 0.0:
                 g = self._rng.gauss
                 bx, by, bz = bx + sigma * g(0, 1), by + sigma * g(0, 1), bz + sigma * g(0, 1)
-                n = math.sqrt(bx * bx + by * by + bz * bz)
+                n = sqrt(bx * bx + by * by + bz * bz)
                 bx, by, bz = bx / n, by / n, bz / n
             out.append((bx, by, bz))
         return tuple(out)

@@ -140,3 +140,48 @@ def test_ground_texture_in_place_is_the_formula(args):
     want = (lo + (hi - lo) * t).astype(np.uint8)
     got = ground_texture.__wrapped__(*args)   # not through the cache: it keeps the flights' textures
     assert got.dtype == want.dtype and got.tobytes() == want.tobytes()
+
+
+def _observe_reference(cam, pos_ned_m, q_wxyz):
+    """sitl.camera.SimCamera.observe as it was (attribute loads in the loop)."""
+    from offboard.frames import quat_to_rot
+
+    R = quat_to_rot(q_wxyz)
+    ax, ay, az = cam.axis_frd
+    out = []
+    sigma = cam.noise_rad
+    for P in cam.points_ned_m:
+        dn, de, dd = P[0] - pos_ned_m[0], P[1] - pos_ned_m[1], P[2] - pos_ned_m[2]
+        bx = R[0] * dn + R[3] * de + R[6] * dd
+        by = R[1] * dn + R[4] * de + R[7] * dd
+        bz = R[2] * dn + R[5] * de + R[8] * dd
+        r = math.sqrt(bx * bx + by * by + bz * bz)
+        if r < 1e-6:
+            return None
+        bx, by, bz = bx / r, by / r, bz / r
+        if bx * ax + by * ay + bz * az < cam.cos_half_fov:
+            return None
+        if sigma > 0.0:
+            g = cam._rng.gauss
+            bx, by, bz = bx + sigma * g(0, 1), by + sigma * g(0, 1), bz + sigma * g(0, 1)
+            n = math.sqrt(bx * bx + by * by + bz * bz)
+            bx, by, bz = bx / n, by / n, bz / n
+        out.append((bx, by, bz))
+    return tuple(out)
+
+
+@pytest.mark.parametrize("noise", [0.0, 0.003])
+def test_points_camera_observe_is_the_reference(noise):
+    """The same bearings and the same RNG stream (the next draw agrees too) on random poses,
+    in view, partly out of view and on the target."""
+    from sitl.camera import SimCamera
+
+    pts = ((0.5, 0.5, 0.0), (0.5, -0.5, 0.0), (-0.5, -0.5, 0.0), (-0.5, 0.5, 0.0))
+    fast, ref = (SimCamera(pts, (2.0, -3.0, 10.0), fov_deg=100.0, noise_rad=noise, seed=4) for _ in range(2))
+    rng = np.random.default_rng(5)
+    for _ in range(2000):
+        pos = tuple(rng.uniform((-3, -3, -4), (3, 3, 0.2)).tolist())
+        q = euler_to_quat(*rng.uniform(-0.6, 0.6, 3).tolist())
+        assert fast.observe(pos, q) == _observe_reference(ref, pos, q)
+    assert fast.observe((0.5, 0.5, 0.0), (1.0, 0.0, 0.0, 0.0)) is None is _observe_reference(ref, (0.5, 0.5, 0.0), (1.0, 0.0, 0.0, 0.0))
+    assert fast._rng.random() == ref._rng.random()
