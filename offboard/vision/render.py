@@ -142,10 +142,7 @@ class Renderer:
         self.sky_gray = int(sky_gray)
         self._rng = np.random.default_rng(options.seed)
         w, h = camera.width_px, camera.height_px
-        u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
-        xy = camera.normalized(np.stack([u.ravel(), v.ravel()], axis=1))
-        self._xy = xy.reshape(h, w, 2).astype(np.float32)
-        self._x, self._y = self._xy[:, :, 0].copy(), self._xy[:, :, 1].copy()
+        self._grid: tuple[np.ndarray, np.ndarray] | None = None   # see _pixel_grid
         self._A = texture.ne_to_texel() @ np.array([[1.0, 0, -self.target_ned_m[0]], [0, 1.0, -self.target_ned_m[1]], [0, 0, 1.0]])
         # per-camera constants of render() (the hot path: once per frame), computed once:
         # the same values the per-frame expressions gave
@@ -154,6 +151,25 @@ class Renderer:
         self._undistorted = not camera.dist_coeffs.any()
         self._K_inv = np.linalg.inv(camera.camera_matrix)
         self._corners_h = np.array([[0, 0, 1], [w - 1, 0, 1], [0, h - 1, 1], [w - 1, h - 1, 1]], dtype=float)
+
+    def _pixel_grid(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every pixel's undistorted normalised x and y (float32, HxW each): computed on the
+        first frame that needs them (one with distortion or the horizon in view; an ideal
+        camera above the ground never does), then kept."""
+        if self._grid is None:
+            w, h = self.camera.width_px, self.camera.height_px
+            u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+            xy = self.camera.normalized(np.stack([u.ravel(), v.ravel()], axis=1)).reshape(h, w, 2).astype(np.float32)
+            self._grid = (xy[:, :, 0].copy(), xy[:, :, 1].copy())
+        return self._grid
+
+    @property
+    def _x(self) -> np.ndarray:
+        return self._pixel_grid()[0]
+
+    @property
+    def _y(self) -> np.ndarray:
+        return self._pixel_grid()[1]
 
     def camera_pose(self, pos_ned_m, q_wxyz) -> tuple[np.ndarray, np.ndarray]:
         """(optical centre NED, camera -> NED rotation 3x3) for a body pose."""
@@ -194,7 +210,7 @@ class Renderer:
                                           flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REFLECT_101)
                 return self._finish(img, rate_frd_rad_s)
         H = H.astype(np.float32)
-        x, y = self._x, self._y
+        x, y = self._pixel_grid()
         wz = H[2, 0] * x + H[2, 1] * y + H[2, 2]
         up = wz <= 1e-6
         with np.errstate(divide="ignore", invalid="ignore"):
