@@ -249,12 +249,18 @@ class Renderer:
         drawn once, a random one at a random offset per frame (C-speed per frame)."""
         h, w = img.shape
         if getattr(self, "_noise_bank", None) is None:
-            bank = []
-            for _ in range(self._BANK):
-                n = np.rint(self._rng.standard_normal((h + self._PAD, w + self._PAD), dtype=np.float32)
-                            * np.float32(self.options.noise_gray))
-                bank.append((np.clip(n, 0, 255).astype(np.uint8), np.clip(-n, 0, 255).astype(np.uint8)))
-            self._noise_bank = bank
+            # the bank is a function of the generator's state, the frame size and sigma: a
+            # renderer starting from a state seen before (the same seed: every flight of a test
+            # module) takes the bank drawn then and the generator's state after those draws,
+            # so every later draw is the same too (30 ms per renderer at 640x480)
+            st = self._rng.bit_generator.state
+            if st.get("bit_generator") == "PCG64":
+                key = (st["state"]["state"], st["state"]["inc"], st["has_uint32"], st["uinteger"],
+                       h, w, float(self.options.noise_gray), self._BANK, self._PAD)
+                self._noise_bank, after = _noise_bank(key)
+                self._rng.bit_generator.state = after
+            else:
+                self._noise_bank = _draw_noise_bank(self._rng, h, w, self.options.noise_gray, self._BANK, self._PAD)
         pos, neg = self._noise_bank[int(self._rng.integers(self._BANK))]
         dy, dx = (int(v) for v in self._rng.integers(0, self._PAD, 2))
         return cv2.subtract(cv2.add(img, pos[dy:dy + h, dx:dx + w]), neg[dy:dy + h, dx:dx + w])
@@ -270,6 +276,31 @@ class Renderer:
     def true_pixels(self, points_ned_m, pos_ned_m, q_wxyz) -> tuple[np.ndarray, np.ndarray]:
         """Pixels (Nx2) of absolute NED points and the in-front mask."""
         return self.camera.project_body(self.true_bearings(points_ned_m, pos_ned_m, q_wxyz))
+
+
+def _draw_noise_bank(rng: np.random.Generator, h: int, w: int, sigma: float, count: int, pad: int) -> tuple:
+    """count pairs (positive part, negative part) of rounded Gaussian noise (sigma gray
+    levels), (h + pad) x (w + pad) uint8 each, drawn from rng in order; read-only."""
+    bank = []
+    for _ in range(count):
+        n = np.rint(rng.standard_normal((h + pad, w + pad), dtype=np.float32) * np.float32(sigma))
+        pair = (np.clip(n, 0, 255).astype(np.uint8), np.clip(-n, 0, 255).astype(np.uint8))
+        for a in pair:
+            a.flags.writeable = False
+        bank.append(pair)
+    return tuple(bank)
+
+
+@functools.lru_cache(maxsize=4)
+def _noise_bank(key: tuple) -> tuple:
+    """(bank, PCG64 state after drawing it) for a PCG64 state and the bank's size and sigma
+    (key: state, inc, has_uint32, uinteger, h, w, sigma, count, pad)."""
+    state, inc, has_uint32, uinteger, h, w, sigma, count, pad = key
+    rng = np.random.Generator(np.random.PCG64())
+    rng.bit_generator.state = {"bit_generator": "PCG64", "state": {"state": state, "inc": inc},
+                               "has_uint32": has_uint32, "uinteger": uinteger}
+    bank = _draw_noise_bank(rng, h, w, sigma, count, pad)
+    return bank, rng.bit_generator.state
 
 
 def _line_kernel(dx: float, dy: float) -> np.ndarray:

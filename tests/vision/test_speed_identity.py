@@ -185,3 +185,47 @@ def test_points_camera_observe_is_the_reference(noise):
         assert fast.observe(pos, q) == _observe_reference(ref, pos, q)
     assert fast.observe((0.5, 0.5, 0.0), (1.0, 0.0, 0.0, 0.0)) is None is _observe_reference(ref, (0.5, 0.5, 0.0), (1.0, 0.0, 0.0, 0.0))
     assert fast._rng.random() == ref._rng.random()
+
+
+def _noise_reference(seed, sigma, frames, bank_n=6, pad=37):
+    """Renderer._add_noise as it was: the bank drawn from a fresh generator, then per frame."""
+    rng = np.random.default_rng(seed)
+    out, bank = [], None
+    for img in frames:
+        h, w = img.shape
+        if bank is None:
+            bank = []
+            for _ in range(bank_n):
+                n = np.rint(rng.standard_normal((h + pad, w + pad), dtype=np.float32) * np.float32(sigma))
+                bank.append((np.clip(n, 0, 255).astype(np.uint8), np.clip(-n, 0, 255).astype(np.uint8)))
+        pos, neg = bank[int(rng.integers(bank_n))]
+        dy, dx = (int(v) for v in rng.integers(0, pad, 2))
+        out.append(cv2.subtract(cv2.add(img, pos[dy:dy + h, dx:dx + w]), neg[dy:dy + h, dx:dx + w]).tobytes())
+    return out
+
+
+def test_the_shared_noise_bank_gives_the_noise_of_a_fresh_draw():
+    """Renderers of the same seed share the bank drawn by the first: every frame's noise (and
+    the generator's later draws) are those the renderer would have drawn itself."""
+    from offboard.vision import render
+
+    cam = CameraModel.from_fov(96, 64, 90.0)
+    frames = [np.full((64, 96), g, np.uint8) for g in (0, 100, 250, 30, 128, 7, 200, 90)]
+    render._noise_bank.cache_clear()
+    for sigma, seed in [(4.0, 1), (4.0, 1), (2.5, 1), (4.0, 2), (4.0, 1)]:
+        r = target_renderer(cam, MarkerTarget(), options=RenderOptions(noise_gray=sigma, seed=seed))
+        assert [r._add_noise(f).tobytes() for f in frames] == _noise_reference(seed, sigma, frames)
+        ref_rng = np.random.default_rng(seed)
+        _noise_reference_rng(ref_rng, sigma, frames)
+        assert r._rng.random() == ref_rng.random()
+    assert render._noise_bank.cache_info().hits == 2
+
+
+def _noise_reference_rng(rng, sigma, frames, bank_n=6, pad=37):
+    """Advance rng by the draws of _noise_reference (the bank, then two per frame)."""
+    h, w = frames[0].shape
+    for _ in range(bank_n):
+        rng.standard_normal((h + pad, w + pad), dtype=np.float32)
+    for _ in frames:
+        rng.integers(bank_n)
+        rng.integers(0, pad, 2)
