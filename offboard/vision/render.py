@@ -157,10 +157,12 @@ class Renderer:
         first frame that needs them (one with distortion or the horizon in view; an ideal
         camera above the ground never does), then kept."""
         if self._grid is None:
-            w, h = self.camera.width_px, self.camera.height_px
-            u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
-            xy = self.camera.normalized(np.stack([u.ravel(), v.ravel()], axis=1)).reshape(h, w, 2).astype(np.float32)
-            self._grid = (xy[:, :, 0].copy(), xy[:, :, 1].copy())
+            cam = self.camera
+            try:   # shared by the renderers of one lens (a distorted 640x480 one: ~300 ms of undistortion)
+                lens = (cam.width_px, cam.height_px, cam.K, cam.dist, cam.model)
+                self._grid = _lens_grid(repr(lens), lens)   # repr: -0.0 and 0.0 are not the same lens here
+            except TypeError:   # an unhashable K or dist (lists)
+                self._grid = _pixel_grid(cam)
         return self._grid
 
     @property
@@ -276,6 +278,24 @@ class Renderer:
     def true_pixels(self, points_ned_m, pos_ned_m, q_wxyz) -> tuple[np.ndarray, np.ndarray]:
         """Pixels (Nx2) of absolute NED points and the in-front mask."""
         return self.camera.project_body(self.true_bearings(points_ned_m, pos_ned_m, q_wxyz))
+
+
+def _pixel_grid(cam: CameraModel) -> tuple[np.ndarray, np.ndarray]:
+    """Every pixel's undistorted normalised x and y (float32, HxW each, read-only)."""
+    w, h = cam.width_px, cam.height_px
+    u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+    xy = cam.normalized(np.stack([u.ravel(), v.ravel()], axis=1)).reshape(h, w, 2).astype(np.float32)
+    grid = (xy[:, :, 0].copy(), xy[:, :, 1].copy())
+    for a in grid:
+        a.flags.writeable = False
+    return grid
+
+
+@functools.lru_cache(maxsize=4)
+def _lens_grid(key: str, lens: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """_pixel_grid of a lens (width, height, K, dist, model; key: its repr): the mount does
+    not enter it."""
+    return _pixel_grid(CameraModel(*lens))
 
 
 def _draw_noise_bank(rng: np.random.Generator, h: int, w: int, sigma: float, count: int, pad: int) -> tuple:

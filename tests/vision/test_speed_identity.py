@@ -229,3 +229,19 @@ def _noise_reference_rng(rng, sigma, frames, bank_n=6, pad=37):
     for _ in frames:
         rng.integers(bank_n)
         rng.integers(0, pad, 2)
+
+
+@pytest.mark.parametrize("name", CAMERAS)
+def test_the_shared_pixel_grid_is_the_lens_own(name):
+    """Renderers of one lens (any mount) share the undistortion grid: that of the camera itself."""
+    from offboard.vision import render
+
+    big = CAMERAS[name]
+    K = tuple(map(tuple, (np.asarray(big.K) * ((0.25,), (0.25,), (1.0,))).tolist()))
+    lens = CameraModel(160, 120, K, big.dist, big.model)
+    own = render._pixel_grid(lens.with_mount((0.0, 0.0, 90.0)))
+    render._lens_grid.cache_clear()
+    for cam in (lens, lens.with_mount((0.0, 0.0, 90.0)), lens.with_mount((3.0, -2.0, 0.0))):
+        got = target_renderer(cam, MarkerTarget())._pixel_grid()
+        assert all(g.tobytes() == o.tobytes() and g.dtype == np.float32 for g, o in zip(got, own))
+    assert render._lens_grid.cache_info().hits == 2
