@@ -66,9 +66,18 @@ def ground_texture(half_size_m: float = 8.0, res_m: float = 0.005, seed: int = 0
     rng = np.random.default_rng(seed)
     coarse = cv2.resize(rng.random((64, 64), dtype=np.float32), (n, n), interpolation=cv2.INTER_CUBIC)
     mid = cv2.resize(rng.random((512, 512), dtype=np.float32), (n, n), interpolation=cv2.INTER_LINEAR)
-    t = 0.65 * coarse + 0.35 * mid
-    t = (t - t.min()) / max(1e-6, float(t.max() - t.min()))
-    img = (lo + (hi - lo) * t).astype(np.uint8)
+    # in place (float32 throughout, the same operations in the same order as
+    # `lo + (hi - lo) * ((0.65 * coarse + 0.35 * mid - min) / max(1e-6, max - min))`): no
+    # 40 MB temporaries, whose first touch was most of this function's time
+    t = np.multiply(coarse, 0.65, out=coarse)
+    t += np.multiply(mid, 0.35, out=mid)
+    t_min = t.min()
+    span = max(1e-6, float(t.max() - t_min))
+    t -= t_min
+    t /= span
+    t *= hi - lo
+    t += lo
+    img = t.astype(np.uint8)
     img.flags.writeable = False
     return img
 
@@ -133,44 +142,79 @@ class Renderer:
         self.sky_gray = int(sky_gray)
         self._rng = np.random.default_rng(options.seed)
         w, h = camera.width_px, camera.height_px
-        u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
-        xy = camera.normalized(np.stack([u.ravel(), v.ravel()], axis=1))
-        self._xy = xy.reshape(h, w, 2).astype(np.float32)
-        self._x, self._y = self._xy[:, :, 0].copy(), self._xy[:, :, 1].copy()
+        self._grid: tuple[np.ndarray, np.ndarray] | None = None   # see _pixel_grid
         self._A = texture.ne_to_texel() @ np.array([[1.0, 0, -self.target_ned_m[0]], [0, 1.0, -self.target_ned_m[1]], [0, 0, 1.0]])
+        # per-camera constants of render() (the hot path: once per frame), computed once:
+        # the same values the per-frame expressions gave
+        self._R_bc = camera.R_body_cam
+        self._offset = np.asarray(camera.offset_frd_m, dtype=float)
+        self._undistorted = not camera.dist_coeffs.any()
+        self._K_inv = np.linalg.inv(camera.camera_matrix)
+        self._corners_h = np.array([[0, 0, 1], [w - 1, 0, 1], [0, h - 1, 1], [w - 1, h - 1, 1]], dtype=float)
+
+    def _pixel_grid(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every pixel's undistorted normalised x and y (float32, HxW each): computed on the
+        first frame that needs them (one with distortion or the horizon in view; an ideal
+        camera above the ground never does), then kept."""
+        if self._grid is None:
+            cam = self.camera
+            try:   # shared by the renderers of one lens (a distorted 640x480 one: ~300 ms of undistortion)
+                lens = (cam.width_px, cam.height_px, cam.K, cam.dist, cam.model)
+                self._grid = _lens_grid(repr(lens), lens)   # repr: -0.0 and 0.0 are not the same lens here
+            except TypeError:   # an unhashable K or dist (lists)
+                self._grid = _pixel_grid(cam)
+        return self._grid
+
+    @property
+    def _x(self) -> np.ndarray:
+        return self._pixel_grid()[0]
+
+    @property
+    def _y(self) -> np.ndarray:
+        return self._pixel_grid()[1]
 
     def camera_pose(self, pos_ned_m, q_wxyz) -> tuple[np.ndarray, np.ndarray]:
         """(optical centre NED, camera -> NED rotation 3x3) for a body pose."""
         R_nb = np.array(quat_to_rot(tuple(q_wxyz)), dtype=float).reshape(3, 3)
-        C = np.asarray(pos_ned_m, dtype=float) + R_nb @ np.asarray(self.camera.offset_frd_m, dtype=float)
-        return C, R_nb @ self.camera.R_body_cam
+        C = np.asarray(pos_ned_m, dtype=float) + R_nb @ self._offset
+        return C, R_nb @ self._R_bc
 
     def texel_homography(self, pos_ned_m, q_wxyz) -> np.ndarray:
         """3x3: undistorted normalised image coordinates (x, y, 1) -> texture (col, row, 1)."""
-        C, M = self.camera_pose(pos_ned_m, q_wxyz)
+        return self._texel_homography(*self.camera_pose(pos_ned_m, q_wxyz))
+
+    def _texel_homography(self, C: np.ndarray, M: np.ndarray) -> np.ndarray:
         h = self.ground_d_m - C[2]
         H_ne = np.stack([C[0] * M[2] + h * M[0], C[1] * M[2] + h * M[1], M[2]])
         return self._A @ H_ne
 
     def render(self, pos_ned_m, q_wxyz, rate_frd_rad_s=(0.0, 0.0, 0.0)) -> np.ndarray:
         """A gray uint8 frame (height x width) seen from body pose (NED m, q FRD->NED)."""
-        H = self.texel_homography(pos_ned_m, q_wxyz)
+        # hot path (once per frame): the pose once, the per-camera constants of __init__;
+        # the frame must stay bit-identical to the straightforward per-frame computation
+        C, M_nc = self.camera_pose(pos_ned_m, q_wxyz)
         cam = self.camera
-        above = self.ground_d_m > self.camera_pose(pos_ned_m, q_wxyz)[0][2]
-        if not cam.dist_coeffs.any() and above:
+        above = self.ground_d_m > C[2]
+        if not above:
+            # the camera at or below the ground plane: no ray meets it, the whole frame is
+            # sky (what the remap below gives then, without sampling 300 k pixels for nothing)
+            tex = self.texture.image
+            img = np.full((cam.height_px, cam.width_px) + tex.shape[2:], self.sky_gray, dtype=tex.dtype)
+            return self._finish(img, rate_frd_rad_s)
+        H = self._texel_homography(C, M_nc)
+        if self._undistorted:
             # undistorted: one projective warp, pixel -> texel, when every ray meets the
             # ground (w is linear in x, y: its sign over the image is that of the corners)
-            M = H @ np.linalg.inv(cam.camera_matrix)
-            c = np.array([[0, 0, 1], [cam.width_px - 1, 0, 1], [0, cam.height_px - 1, 1],
-                          [cam.width_px - 1, cam.height_px - 1, 1]], dtype=float) @ M[2]
+            M = H @ self._K_inv
+            c = self._corners_h @ M[2]
             if np.all(c > 1e-6):
                 img = cv2.warpPerspective(self.texture.image, M, (cam.width_px, cam.height_px),
                                           flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REFLECT_101)
                 return self._finish(img, rate_frd_rad_s)
         H = H.astype(np.float32)
-        x, y = self._x, self._y
+        x, y = self._pixel_grid()
         wz = H[2, 0] * x + H[2, 1] * y + H[2, 2]
-        up = wz <= 1e-6 if above else np.ones_like(wz, bool)
+        up = wz <= 1e-6
         with np.errstate(divide="ignore", invalid="ignore"):
             inv = 1.0 / wz
             mx = (H[0, 0] * x + H[0, 1] * y + H[0, 2]) * inv
@@ -207,12 +251,18 @@ class Renderer:
         drawn once, a random one at a random offset per frame (C-speed per frame)."""
         h, w = img.shape
         if getattr(self, "_noise_bank", None) is None:
-            bank = []
-            for _ in range(self._BANK):
-                n = np.rint(self._rng.standard_normal((h + self._PAD, w + self._PAD), dtype=np.float32)
-                            * np.float32(self.options.noise_gray))
-                bank.append((np.clip(n, 0, 255).astype(np.uint8), np.clip(-n, 0, 255).astype(np.uint8)))
-            self._noise_bank = bank
+            # the bank is a function of the generator's state, the frame size and sigma: a
+            # renderer starting from a state seen before (the same seed: every flight of a test
+            # module) takes the bank drawn then and the generator's state after those draws,
+            # so every later draw is the same too (30 ms per renderer at 640x480)
+            st = self._rng.bit_generator.state
+            if st.get("bit_generator") == "PCG64":
+                key = (st["state"]["state"], st["state"]["inc"], st["has_uint32"], st["uinteger"],
+                       h, w, float(self.options.noise_gray), self._BANK, self._PAD)
+                self._noise_bank, after = _noise_bank(key)
+                self._rng.bit_generator.state = after
+            else:
+                self._noise_bank = _draw_noise_bank(self._rng, h, w, self.options.noise_gray, self._BANK, self._PAD)
         pos, neg = self._noise_bank[int(self._rng.integers(self._BANK))]
         dy, dx = (int(v) for v in self._rng.integers(0, self._PAD, 2))
         return cv2.subtract(cv2.add(img, pos[dy:dy + h, dx:dx + w]), neg[dy:dy + h, dx:dx + w])
@@ -228,6 +278,49 @@ class Renderer:
     def true_pixels(self, points_ned_m, pos_ned_m, q_wxyz) -> tuple[np.ndarray, np.ndarray]:
         """Pixels (Nx2) of absolute NED points and the in-front mask."""
         return self.camera.project_body(self.true_bearings(points_ned_m, pos_ned_m, q_wxyz))
+
+
+def _pixel_grid(cam: CameraModel) -> tuple[np.ndarray, np.ndarray]:
+    """Every pixel's undistorted normalised x and y (float32, HxW each, read-only)."""
+    w, h = cam.width_px, cam.height_px
+    u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+    xy = cam.normalized(np.stack([u.ravel(), v.ravel()], axis=1)).reshape(h, w, 2).astype(np.float32)
+    grid = (xy[:, :, 0].copy(), xy[:, :, 1].copy())
+    for a in grid:
+        a.flags.writeable = False
+    return grid
+
+
+@functools.lru_cache(maxsize=4)
+def _lens_grid(key: str, lens: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """_pixel_grid of a lens (width, height, K, dist, model; key: its repr): the mount does
+    not enter it."""
+    return _pixel_grid(CameraModel(*lens))
+
+
+def _draw_noise_bank(rng: np.random.Generator, h: int, w: int, sigma: float, count: int, pad: int) -> tuple:
+    """count pairs (positive part, negative part) of rounded Gaussian noise (sigma gray
+    levels), (h + pad) x (w + pad) uint8 each, drawn from rng in order; read-only."""
+    bank = []
+    for _ in range(count):
+        n = np.rint(rng.standard_normal((h + pad, w + pad), dtype=np.float32) * np.float32(sigma))
+        pair = (np.clip(n, 0, 255).astype(np.uint8), np.clip(-n, 0, 255).astype(np.uint8))
+        for a in pair:
+            a.flags.writeable = False
+        bank.append(pair)
+    return tuple(bank)
+
+
+@functools.lru_cache(maxsize=4)
+def _noise_bank(key: tuple) -> tuple:
+    """(bank, PCG64 state after drawing it) for a PCG64 state and the bank's size and sigma
+    (key: state, inc, has_uint32, uinteger, h, w, sigma, count, pad)."""
+    state, inc, has_uint32, uinteger, h, w, sigma, count, pad = key
+    rng = np.random.Generator(np.random.PCG64())
+    rng.bit_generator.state = {"bit_generator": "PCG64", "state": {"state": state, "inc": inc},
+                               "has_uint32": has_uint32, "uinteger": uinteger}
+    bank = _draw_noise_bank(rng, h, w, sigma, count, pad)
+    return bank, rng.bit_generator.state
 
 
 def _line_kernel(dx: float, dy: float) -> np.ndarray:
