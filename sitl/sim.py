@@ -158,12 +158,22 @@ class SimVehicle:
         ap = self.ap
         ep = self.endpoint
         streams = ep.streams
-        step = veh.step
+        step_n = veh.step_n
         nxt = streams.next_any_us
-        while self._t_us + PHYSICS_DT_US <= self._target_us:
-            step()
-            self._t_us += PHYSICS_DT_US
+        target = self._target_us
+        # Hot path: the physics steps between two events (autopilot tick, a stream due) run in
+        # one step_n call; identical to stepping once per ms and checking both events each
+        # time, as nothing else touches the vehicle in between (tests/sitl/test_lockstep.py).
+        while self._t_us + PHYSICS_DT_US <= target:
             t = self._t_us
+            ev = self._next_tick_us if self._next_tick_us < nxt else nxt
+            n = (target - t) // PHYSICS_DT_US
+            k = -((t - ev) // PHYSICS_DT_US)     # steps until t >= ev (ceil), at least 1
+            if k < n:
+                n = k if k > 1 else 1
+            step_n(n)
+            t += n * PHYSICS_DT_US
+            self._t_us = t
             if t >= self._next_tick_us:
                 self._next_tick_us += AP_TICK_US
                 ap.t_s = t * 1e-6

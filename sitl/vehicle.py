@@ -25,6 +25,7 @@ from dataclasses import dataclass, fields, replace
 
 from offboard.types import Quat, Vec3
 from sitl.dynamics import BodyParams, RigidBody
+from sitl.vehicle_steps import _qmul, _qnorm, run_steps
 
 PHYSICS_DT_S = 0.001
 
@@ -327,6 +328,11 @@ class Vehicle:
         else:
             self.on_ground = False
 
+    def step_n(self, n: int) -> None:
+        """n calls of `step` (n x PHYSICS_DT_S), bit-identical, at a fraction of the cost: the
+        lockstep hot path between two events of `SimVehicle.advance` (sitl/vehicle_steps.py)."""
+        run_steps(self, n, PHYSICS_DT_S)
+
     @property
     def last_specific_force_frd(self) -> Vec3:
         """What the accelerometer reads now (m/s^2, FRD): non-gravitational force / mass."""
@@ -375,14 +381,3 @@ class Vehicle:
     def landed(self) -> bool:
         return self.on_ground and self.thrust_n < self._weight_n
 
-
-def _qmul(a: Quat, b: Quat) -> Quat:
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
-
-
-def _qnorm(q: Quat) -> Quat:
-    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-    return (q[0] / n, q[1] / n, q[2] / n, q[3] / n)
