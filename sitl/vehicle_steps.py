@@ -87,6 +87,10 @@ def _airborne(v: "Vehicle", n: int, dt: float) -> int:
     a0, a1, a2 = v._amax
     am0, am1, am2 = v._alpha_m
     m0, m1, m2 = 0.3 * a0, 0.3 * a1, 0.3 * a2
+    # negated limits hoisted (negation is exact: the same values step() computes each time)
+    ns0, ns1, ns2 = -s0, -s1, -s2
+    nm0, nm1, nm2 = -m0, -m1, -m2
+    na0, na1, na2 = -a0, -a1, -a2
     ix, iy, iz = v._inertia
     alpha_t = v._alpha_t
     scale = v._thrust_scale_n
@@ -94,7 +98,7 @@ def _airborne(v: "Vehicle", n: int, dt: float) -> int:
     expo = p.thrust_exponent
     lim = p.max_tilt_error_rad
     lim2 = lim * lim
-    c = p.drag_n_per_m_s
+    nc = -p.drag_n_per_m_s         # step() computes -c * (..) as (-c) * (..)
     wn0, wn1, wn2 = v.wind_ned_m_s
     gu0, gu1, gu2 = v._gust
     ground = v.ground_d_m
@@ -133,18 +137,23 @@ def _airborne(v: "Vehicle", n: int, dt: float) -> int:
             tw, tx, ty, tz = v.q_target
         # input shaping (Vehicle.step)
         d = (sp0 - f0) * g0
-        f0 += d if -s0 <= d <= s0 else (s0 if d > 0 else -s0)
+        f0 += d if ns0 <= d <= s0 else (s0 if d > 0 else ns0)
         d = (sp1 - f1) * g1
-        f1 += d if -s1 <= d <= s1 else (s1 if d > 0 else -s1)
+        f1 += d if ns1 <= d <= s1 else (s1 if d > 0 else ns1)
         d = (sp2 - f2) * g2
-        f2 += d if -s2 <= d <= s2 else (s2 if d > 0 else -s2)
+        f2 += d if ns2 <= d <= s2 else (s2 if d > 0 else ns2)
         if att:
             if integ_t:
                 a, b, cc = f0 * 0.5 * dt, f1 * 0.5 * dt, f2 * 0.5 * dt
-                tw, tx, ty, tz = (tw - tx * a - ty * b - tz * cc, tx + tw * a + ty * cc - tz * b,
-                                  ty + tw * b + tz * a - tx * cc, tz + tw * cc + tx * b - ty * a)
-                nn = 1.0 / math.sqrt(tw * tw + tx * tx + ty * ty + tz * tz)
-                tw, tx, ty, tz = tw * nn, tx * nn, ty * nn, tz * nn
+                yw = tw - tx * a - ty * b - tz * cc
+                yx = tx + tw * a + ty * cc - tz * b
+                yy = ty + tw * b + tz * a - tx * cc
+                yz = tz + tw * cc + tx * b - ty * a
+                nn = 1.0 / math.sqrt(yw * yw + yx * yx + yy * yy + yz * yz)
+                tw = yw * nn
+                tx = yx * nn
+                ty = yy * nn
+                tz = yz * nn
             ew = w * tw + qx * tx + qy * ty + qz * tz
             ex = w * tx - qx * tw - qy * tz + qz * ty
             ey = w * ty + qx * tz - qy * tw - qz * tx
@@ -164,15 +173,15 @@ def _airborne(v: "Vehicle", n: int, dt: float) -> int:
         i0 = i0 + ki0 * e0 * dt
         i1 = i1 + ki1 * e1 * dt
         i2 = i2 + ki2 * e2 * dt
-        i0 = m0 if i0 > m0 else (-m0 if i0 < -m0 else i0)
-        i1 = m1 if i1 > m1 else (-m1 if i1 < -m1 else i1)
-        i2 = m2 if i2 > m2 else (-m2 if i2 < -m2 else i2)
+        i0 = m0 if i0 > m0 else (nm0 if i0 < nm0 else i0)
+        i1 = m1 if i1 > m1 else (nm1 if i1 < nm1 else i1)
+        i2 = m2 if i2 > m2 else (nm2 if i2 < nm2 else i2)
         u0 = kp0 * e0 + i0 - kd0 * (p_ - pr0) / dt
         u1 = kp1 * e1 + i1 - kd1 * (q_ - pr1) / dt
         u2 = kp2 * e2 + i2 - kd2 * (r_ - pr2) / dt
-        u0 = a0 if u0 > a0 else (-a0 if u0 < -a0 else u0)
-        u1 = a1 if u1 > a1 else (-a1 if u1 < -a1 else u1)
-        u2 = a2 if u2 > a2 else (-a2 if u2 < -a2 else u2)
+        u0 = a0 if u0 > a0 else (na0 if u0 < na0 else u0)
+        u1 = a1 if u1 > a1 else (na1 if u1 < na1 else u1)
+        u2 = a2 if u2 > a2 else (na2 if u2 < na2 else u2)
         c0_ += am0 * (u0 - c0_)
         c1_ += am1 * (u1 - c1_)
         c2_ += am2 * (u2 - c2_)
@@ -180,9 +189,9 @@ def _airborne(v: "Vehicle", n: int, dt: float) -> int:
         ts = ts + alpha_t * (thr - ts)
         thrust_n = scale * ts ** expo if ts > 0.0 else 0.0
         pr0, pr1, pr2 = p_, q_, r_
-        fxn = -c * (vn - wn0 - gu0)
-        fxe = -c * (ve - wn1 - gu1)
-        fxd = -c * (vd - wn2 - gu2)
+        fxn = nc * (vn - wn0 - gu0)
+        fxe = nc * (ve - wn1 - gu1)
+        fxd = nc * (vd - wn2 - gu2)
         # RigidBody.step(dt, thrust_n, (acc * inertia), f_ext)
         trx, try_, trz = c0_ * ix, c1_ * iy, c2_ * iz
         fn, fe, fd = fxn / bm, fxe / bm, fxd / bm
@@ -200,7 +209,10 @@ def _airborne(v: "Vehicle", n: int, dt: float) -> int:
         dp1 = (trx - (q_ * biz * r_ - r_ * biy * q_)) / bix
         dq1 = (try_ - (r_ * bix * p_ - p_ * biz * r_)) / biy
         dr1 = (trz - (p_ * biy * q_ - q_ * bix * p_)) / biz
-        w2, x2, y2, z2 = w + h * dw1, qx + h * dx1, qy + h * dy1, qz + h * dz1
+        w2 = w + h * dw1
+        x2 = qx + h * dx1
+        y2 = qy + h * dy1
+        z2 = qz + h * dz1
         p2, q2, r2 = p_ + h * dp1, q_ + h * dq1, r_ + h * dr1
         vn2, ve2, vd2 = vn + h * an1, ve + h * ae1, vd + h * ad1
         an2 = num2 * (x2 * z2 + w2 * y2) + fn
@@ -213,7 +225,10 @@ def _airborne(v: "Vehicle", n: int, dt: float) -> int:
         dp2 = (trx - (q2 * biz * r2 - r2 * biy * q2)) / bix
         dq2 = (try_ - (r2 * bix * p2 - p2 * biz * r2)) / biy
         dr2 = (trz - (p2 * biy * q2 - q2 * bix * p2)) / biz
-        w3, x3, y3, z3 = w + h * dw2, qx + h * dx2, qy + h * dy2, qz + h * dz2
+        w3 = w + h * dw2
+        x3 = qx + h * dx2
+        y3 = qy + h * dy2
+        z3 = qz + h * dz2
         p3, q3, r3 = p_ + h * dp2, q_ + h * dq2, r_ + h * dr2
         vn3, ve3, vd3 = vn + h * an2, ve + h * ae2, vd + h * ad2
         an3 = num2 * (x3 * z3 + w3 * y3) + fn
@@ -226,7 +241,10 @@ def _airborne(v: "Vehicle", n: int, dt: float) -> int:
         dp3 = (trx - (q3 * biz * r3 - r3 * biy * q3)) / bix
         dq3 = (try_ - (r3 * bix * p3 - p3 * biz * r3)) / biy
         dr3 = (trz - (p3 * biy * q3 - q3 * bix * p3)) / biz
-        w4, x4, y4, z4 = w + dt * dw3, qx + dt * dx3, qy + dt * dy3, qz + dt * dz3
+        w4 = w + dt * dw3
+        x4 = qx + dt * dx3
+        y4 = qy + dt * dy3
+        z4 = qz + dt * dz3
         p4, q4, r4 = p_ + dt * dp3, q_ + dt * dq3, r_ + dt * dr3
         vn4, ve4, vd4 = vn + dt * an3, ve + dt * ae3, vd + dt * ad3
         an4 = num2 * (x4 * z4 + w4 * y4) + fn
@@ -250,7 +268,10 @@ def _airborne(v: "Vehicle", n: int, dt: float) -> int:
         vn = vn + s6 * (an1 + 2.0 * (an2 + an3) + an4)
         ve = ve + s6 * (ae1 + 2.0 * (ae2 + ae3) + ae4)
         vd = vd + s6 * (ad1 + 2.0 * (ad2 + ad3) + ad4)
-        w, qx, qy, qz = nw / nq, nqx / nq, nqy / nq, nqz / nq
+        w = nw / nq
+        qx = nqx / nq
+        qy = nqy / nq
+        qz = nqz / nq
         p_ = p_ + s6 * (dp1 + 2.0 * (dp2 + dp3) + dp4)
         q_ = q_ + s6 * (dq1 + 2.0 * (dq2 + dq3) + dq4)
         r_ = r_ + s6 * (dr1 + 2.0 * (dr2 + dr3) + dr4)
