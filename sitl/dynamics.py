@@ -98,13 +98,16 @@ class RigidBody:
         m = self._m
         fn, fe, fd = force_ext_ned_n[0] / m, force_ext_ned_n[1] / m, force_ext_ned_n[2] / m
         um = thrust_n / m
+        # hoisted: -um * 2.0 * (..) parses as ((-um) * 2.0) * (..), the same rounding
+        num = -um
+        num2 = num * 2.0
         ix, iy, iz, g = self._ix, self._iy, self._iz, self._g
         h = 0.5 * dt_s
         pn, pe, pd, vn, ve, vd, w, qx, qy, qz, p, q, r = self.x
         # k1 at x
-        an1 = -um * 2.0 * (qx * qz + w * qy) + fn
-        ae1 = -um * 2.0 * (qy * qz - w * qx) + fe
-        ad1 = -um * (1.0 - 2.0 * (qx * qx + qy * qy)) + g + fd
+        an1 = num2 * (qx * qz + w * qy) + fn
+        ae1 = num2 * (qy * qz - w * qx) + fe
+        ad1 = num * (1.0 - 2.0 * (qx * qx + qy * qy)) + g + fd
         dw1 = 0.5 * (-qx * p - qy * q - qz * r)
         dx1 = 0.5 * (w * p + qy * r - qz * q)
         dy1 = 0.5 * (w * q + qz * p - qx * r)
@@ -113,12 +116,15 @@ class RigidBody:
         dq1 = (ty - (r * ix * p - p * iz * r)) / iy
         dr1 = (tz - (p * iy * q - q * ix * p)) / iz
         # k2 at x + h k1
-        w2, x2, y2, z2 = w + h * dw1, qx + h * dx1, qy + h * dy1, qz + h * dz1
+        w2 = w + h * dw1
+        x2 = qx + h * dx1
+        y2 = qy + h * dy1
+        z2 = qz + h * dz1
         p2, q2, r2 = p + h * dp1, q + h * dq1, r + h * dr1
         vn2, ve2, vd2 = vn + h * an1, ve + h * ae1, vd + h * ad1
-        an2 = -um * 2.0 * (x2 * z2 + w2 * y2) + fn
-        ae2 = -um * 2.0 * (y2 * z2 - w2 * x2) + fe
-        ad2 = -um * (1.0 - 2.0 * (x2 * x2 + y2 * y2)) + g + fd
+        an2 = num2 * (x2 * z2 + w2 * y2) + fn
+        ae2 = num2 * (y2 * z2 - w2 * x2) + fe
+        ad2 = num * (1.0 - 2.0 * (x2 * x2 + y2 * y2)) + g + fd
         dw2 = 0.5 * (-x2 * p2 - y2 * q2 - z2 * r2)
         dx2 = 0.5 * (w2 * p2 + y2 * r2 - z2 * q2)
         dy2 = 0.5 * (w2 * q2 + z2 * p2 - x2 * r2)
@@ -127,12 +133,15 @@ class RigidBody:
         dq2 = (ty - (r2 * ix * p2 - p2 * iz * r2)) / iy
         dr2 = (tz - (p2 * iy * q2 - q2 * ix * p2)) / iz
         # k3 at x + h k2
-        w3, x3, y3, z3 = w + h * dw2, qx + h * dx2, qy + h * dy2, qz + h * dz2
+        w3 = w + h * dw2
+        x3 = qx + h * dx2
+        y3 = qy + h * dy2
+        z3 = qz + h * dz2
         p3, q3, r3 = p + h * dp2, q + h * dq2, r + h * dr2
         vn3, ve3, vd3 = vn + h * an2, ve + h * ae2, vd + h * ad2
-        an3 = -um * 2.0 * (x3 * z3 + w3 * y3) + fn
-        ae3 = -um * 2.0 * (y3 * z3 - w3 * x3) + fe
-        ad3 = -um * (1.0 - 2.0 * (x3 * x3 + y3 * y3)) + g + fd
+        an3 = num2 * (x3 * z3 + w3 * y3) + fn
+        ae3 = num2 * (y3 * z3 - w3 * x3) + fe
+        ad3 = num * (1.0 - 2.0 * (x3 * x3 + y3 * y3)) + g + fd
         dw3 = 0.5 * (-x3 * p3 - y3 * q3 - z3 * r3)
         dx3 = 0.5 * (w3 * p3 + y3 * r3 - z3 * q3)
         dy3 = 0.5 * (w3 * q3 + z3 * p3 - x3 * r3)
@@ -141,12 +150,15 @@ class RigidBody:
         dq3 = (ty - (r3 * ix * p3 - p3 * iz * r3)) / iy
         dr3 = (tz - (p3 * iy * q3 - q3 * ix * p3)) / iz
         # k4 at x + dt k3
-        w4, x4, y4, z4 = w + dt_s * dw3, qx + dt_s * dx3, qy + dt_s * dy3, qz + dt_s * dz3
+        w4 = w + dt_s * dw3
+        x4 = qx + dt_s * dx3
+        y4 = qy + dt_s * dy3
+        z4 = qz + dt_s * dz3
         p4, q4, r4 = p + dt_s * dp3, q + dt_s * dq3, r + dt_s * dr3
         vn4, ve4, vd4 = vn + dt_s * an3, ve + dt_s * ae3, vd + dt_s * ad3
-        an4 = -um * 2.0 * (x4 * z4 + w4 * y4) + fn
-        ae4 = -um * 2.0 * (y4 * z4 - w4 * x4) + fe
-        ad4 = -um * (1.0 - 2.0 * (x4 * x4 + y4 * y4)) + g + fd
+        an4 = num2 * (x4 * z4 + w4 * y4) + fn
+        ae4 = num2 * (y4 * z4 - w4 * x4) + fe
+        ad4 = num * (1.0 - 2.0 * (x4 * x4 + y4 * y4)) + g + fd
         dw4 = 0.5 * (-x4 * p4 - y4 * q4 - z4 * r4)
         dx4 = 0.5 * (w4 * p4 + y4 * r4 - z4 * q4)
         dy4 = 0.5 * (w4 * q4 + z4 * p4 - x4 * r4)
