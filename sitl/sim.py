@@ -89,8 +89,9 @@ class SimVehicle:
 
     @property
     def truth(self) -> Truth:
-        b = self.vehicle.body
-        return Truth(b.pos_ned_m, b.vel_ned_m_s, b.q_wxyz, b.rate_frd_rad_s)
+        # read per control tick (twice or more): the body's views built from x directly
+        x = self.vehicle.body.x
+        return Truth((x[0], x[1], x[2]), (x[3], x[4], x[5]), (x[6], x[7], x[8], x[9]), (x[10], x[11], x[12]))
 
     @property
     def crashed(self) -> bool:
