@@ -106,6 +106,7 @@ def _airborne(v: "Vehicle", n: int, dt: float) -> int:
     bix, biy, biz, g = body._ix, body._iy, body._iz, body._g
     h = 0.5 * dt
     s6 = dt / 6.0
+    sqrt = math.sqrt
     # inner-loop state
     f0, f1, f2 = v.rate_ff
     sp0, sp1, sp2 = v.rate_sp
@@ -149,7 +150,7 @@ def _airborne(v: "Vehicle", n: int, dt: float) -> int:
                 yx = tx + tw * a + ty * cc - tz * b
                 yy = ty + tw * b + tz * a - tx * cc
                 yz = tz + tw * cc + tx * b - ty * a
-                nn = 1.0 / math.sqrt(yw * yw + yx * yx + yy * yy + yz * yz)
+                nn = 1.0 / sqrt(yw * yw + yx * yx + yy * yy + yz * yz)
                 tw = yw * nn
                 tx = yx * nn
                 ty = yy * nn
@@ -162,7 +163,7 @@ def _airborne(v: "Vehicle", n: int, dt: float) -> int:
             ex, ey, ez = k * ex, k * ey, k * ez
             en2 = ex * ex + ey * ey + ez * ez
             if en2 > lim2 and integ_t:
-                k = lim / math.sqrt(en2)
+                k = lim / sqrt(en2)
                 ex, ey, ez = ex * k, ey * k, ez * k
                 tw, tx, ty, tz = _qmul((w, qx, qy, qz), _qnorm((1.0, ex * 0.5, ey * 0.5, ez * 0.5)))
             u0, u1, u2 = f0 + ka0 * ex, f1 + ka1 * ey, f2 + ka2 * ez
@@ -261,7 +262,7 @@ def _airborne(v: "Vehicle", n: int, dt: float) -> int:
         nqx = qx + s6 * (dx1 + 2.0 * (dx2 + dx3) + dx4)
         nqy = qy + s6 * (dy1 + 2.0 * (dy2 + dy3) + dy4)
         nqz = qz + s6 * (dz1 + 2.0 * (dz2 + dz3) + dz4)
-        nq = math.sqrt(nw * nw + nqx * nqx + nqy * nqy + nqz * nqz)
+        nq = sqrt(nw * nw + nqx * nqx + nqy * nqy + nqz * nqz)
         pn = pn + s6 * (vn + 2.0 * (vn2 + vn3) + vn4)
         pe = pe + s6 * (ve + 2.0 * (ve2 + ve3) + ve4)
         pd = pd + s6 * (vd + 2.0 * (vd2 + vd3) + vd4)
