@@ -93,7 +93,8 @@ class RigidBody:
         quaternion rate 0.5 q * (0, w); Euler's equations for the rates) is written out for each
         of the four stages in plain locals: the same operations in the same order as the
         textbook RK4 over the 13-vector (x + h k elementwise, x + dt/6 (k1 + 2 (k2 + k3) + k4)),
-        so bit-identical to it, at ~0.6x its cost with lists (it runs at 1 kHz)."""
+        so bit-identical to it, at ~0.6x its cost with lists (it runs at 1 kHz). The vehicle's
+        hot path sitl/vehicle_steps.py has a copy inline: change both."""
         tx, ty, tz = torque_frd_nm
         m = self._m
         fn, fe, fd = force_ext_ned_n[0] / m, force_ext_ned_n[1] / m, force_ext_ned_n[2] / m

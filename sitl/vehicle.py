@@ -220,7 +220,8 @@ class Vehicle:
         """Advance PHYSICS_DT_S: inner loop, motors, environment, RK4, ground contact.
 
         Unrolled per axis on purpose: this runs at 1 kHz and its overhead sets the lockstep
-        speed (the RK4 body alone is ~8 us)."""
+        speed. sitl/vehicle_steps.py repeats this step (and RigidBody.step) for `step_n`, the
+        lockstep hot path: change both (tests/sitl/test_vehicle_speed_identity.py)."""
         dt = PHYSICS_DT_S
         if self._delay_q:
             t = self.t_s + 1e-9
