@@ -38,21 +38,21 @@ _DECODERS: dict[int, Decoder | None] = {}
 
 def _fields_plan(cls) -> list[str]:
     """Python expressions (over the unpacked tuple t) for the constructor's arguments, exactly
-    as pymavlink's decode orders them, slices arrays and strips strings."""
+    as pymavlink's decode orders them, slices arrays and strips strings (pymavlink's no-array
+    shortcut t[order] is this loop's t[tip] when every length is 1)."""
     t0 = cls.unpacker.unpack(bytes(cls.unpacker.size))
-    order_map, len_map = cls.orders, cls.lengths
-    exprs: list[tuple[str, object]] = []
-    if sum(len_map) == len(len_map):  # no arrays
-        exprs = [(f"t[{order_map[i]}]", t0[order_map[i]]) for i in range(len(t0))]
-    else:
-        for order in order_map:
-            n = len_map[order]
-            tip = sum(len_map[:order])
-            if n == 1 or isinstance(t0[tip], bytes):
-                exprs.append((f"t[{tip}]", t0[tip]))
-            else:
-                exprs.append((f"list(t[{tip}:{tip + n}])", None))
-    return [e + ".rstrip(b'\\x00')" if isinstance(v, bytes) else e for e, v in exprs]
+    len_map = cls.lengths
+    exprs: list[str] = []
+    for order in cls.orders:
+        n = len_map[order]
+        tip = sum(len_map[:order])
+        if isinstance(t0[tip], bytes):
+            exprs.append(f"t[{tip}].rstrip(b'\\x00')")
+        elif n == 1:
+            exprs.append(f"t[{tip}]")
+        else:
+            exprs.append(f"list(t[{tip}:{tip + n}])")
+    return exprs
 
 
 def _plain_init(cls, nargs: int) -> dict | None:
@@ -95,12 +95,11 @@ def _make_decoder(cls) -> Decoder:
             # MAVLink_header.__init__'s keys, in its order
             "    h.__dict__ = {'mlen': mlen, 'seq': seq, 'srcSystem': sysid, 'srcComponent': compid,",
             f"                  'msgId': {cls.id}, 'incompat_flags': 0, 'compat_flags': compat}}"]
-    crc = "crc"
     if plain is None:  # the class's own constructor, then what decode sets after it
         # a value its __init__ cannot take: None, and pymavlink's decode says why (BAD_DATA)
         body = ["    try:", f"        m = C({', '.join(args)})", "    except Exception:", "        return None",
                 "    m._signed = False", "    m._msgbuf = mb", "    m._payload = mb[6:-2]",
-                f"    m._crc = {crc}", "    m._header = h", "    return m"]
+                "    m._crc = crc", "    m._header = h", "    return m"]
     else:
         items = []
         for k, v in plain.items():
@@ -113,7 +112,7 @@ def _make_decoder(cls) -> Decoder:
             elif k == "_msgbuf":
                 items.append("'_msgbuf': mb")
             elif k == "_crc":
-                items.append(f"'_crc': {crc}")
+                items.append("'_crc': crc")
             elif k == "_signed":
                 items.append("'_signed': False")
             else:  # shared constants (_fieldnames, _type, _link_id None, _instances, ...)

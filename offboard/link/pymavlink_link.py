@@ -20,7 +20,6 @@ import select
 import time
 from typing import Callable
 
-
 from offboard.baselines.setpoints import PositionSetpoint, VelocitySetpoint, finite_target_fields
 from offboard.dialect import MAV_AUTOPILOT_INVALID
 from offboard.link import fast_tx, identity
