@@ -39,22 +39,19 @@ _HEAD_IN = struct.Struct("<BBBBBBHB")    # len, incompat, compat, seq, sysid, co
 class Spec:
     """One message class's encoding: payload(*constructor args) -> full (untruncated) payload."""
 
-    __slots__ = ("cls", "msgid", "id_lo", "id_hi", "extra", "payload", "fieldnames", "char_fields",
-                 "unpack", "size", "args", "getter")
+    __slots__ = ("cls", "id_lo", "id_hi", "extra", "payload", "unpack", "size", "args", "getter")
 
     def __init__(self, cls: type) -> None:
         self.cls = cls
-        self.msgid = cls.id
         self.id_lo, self.id_hi = cls.id & 0xFFFF, cls.id >> 16
         self.extra = bytes((cls.crc_extra,))
-        self.fieldnames = list(cls.fieldnames)
         types = dict(zip(cls.fieldnames, cls.fieldtypes))
-        self.char_fields = frozenset(n for n, t in types.items() if t.startswith("char"))
-        self.payload = _payload_function(cls, self.char_fields)
+        char_fields = frozenset(n for n, t in types.items() if t.startswith("char"))
+        self.payload = _payload_function(cls, char_fields)
         self.unpack, self.size = cls.unpacker.unpack, cls.unpacker.size
-        self.args = _args_function(cls, self.char_fields)
+        self.args = _args_function(cls, char_fields)
         # a built object's constructor arguments back (char fields: the raw bytes it was given)
-        attrs = [f"_{n}_raw" if n in self.char_fields else n for n in self.fieldnames]
+        attrs = [f"_{n}_raw" if n in char_fields else n for n in cls.fieldnames]
         get = attrgetter(*attrs)
         self.getter = get if len(attrs) > 1 else (lambda m: (get(m),))   # always a tuple
 
