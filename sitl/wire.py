@@ -1,14 +1,15 @@
 """Fast MAVLink 2 framing of the SITL's outbound messages, byte for byte pymavlink's pack().
 
-Hot path: the suite's SITL emits ~1.85 M messages, and pymavlink spends ~4 us on each building
-a MAVLink_message, a MAVLink_header and a bytearray per pack(). Here each message class gets, once,
-a payload function generated from the class's own metadata (constructor field order and
-defaults, wire order `ordered_fieldnames`, `array_lengths`, char fields packed whole, its
-`unpacker` struct), and `frame` lays out what MAVLink_message._pack lays out for an UNSIGNED
-MAVLink 2 encoder: magic 0xFD, payload length after trailing-zero truncation (at least one byte
-kept), incompat 0, compat 0, seq, sysid, compid, 24-bit msgid, payload, CRC-16/MCRF4XX over all
-of it but the magic, then the message's crc_extra. Signing is NOT handled: a signing encoder
-must use pymavlink's pack (sitl.endpoint does).
+Hot path: every message the SITL emits; pymavlink spends ~4 us on each building a
+MAVLink_message, a MAVLink_header and a bytearray per pack() (4.3 us, against 0.9 us here: CPU
+time per message re-encoding the telemetry of the default PX4 lockstep mission). Here each
+message class gets, once, a payload function generated from the class's own metadata
+(constructor field order and defaults, wire order `ordered_fieldnames`, `array_lengths`, char
+fields packed whole, its `unpacker` struct), and `frame` lays out what MAVLink_message._pack
+lays out for an UNSIGNED MAVLink 2 encoder: magic 0xFD, payload length after trailing-zero
+truncation (at least one byte kept), incompat 0, compat 0, seq, sysid, compid, 24-bit msgid,
+payload, CRC-16/MCRF4XX over all of it but the magic, then the message's crc_extra. Signing is NOT
+handled: a signing encoder must use pymavlink's pack (sitl.endpoint does).
 
 Input, the same way round: `parse` decodes a buffer of whole, unsigned, CRC-valid v2 frames to
 the objects MAVLink.decode builds, and declines (None) anything else for pymavlink to handle.
