@@ -1,14 +1,15 @@
 """Fast MAVLink 2 framing of the SITL's outbound messages, byte for byte pymavlink's pack().
 
-Hot path: the suite's SITL emits ~1.85 M messages, and pymavlink spends ~4 us on each building
-a MAVLink_message, a MAVLink_header and a bytearray per pack(). Here each message class gets, once,
-a payload function generated from the class's own metadata (constructor field order and
-defaults, wire order `ordered_fieldnames`, `array_lengths`, char fields packed whole, its
-`unpacker` struct), and `frame` lays out what MAVLink_message._pack lays out for an UNSIGNED
-MAVLink 2 encoder: magic 0xFD, payload length after trailing-zero truncation (at least one byte
-kept), incompat 0, compat 0, seq, sysid, compid, 24-bit msgid, payload, CRC-16/MCRF4XX over all
-of it but the magic, then the message's crc_extra. Signing is NOT handled: a signing encoder
-must use pymavlink's pack (sitl.endpoint does).
+Hot path: every message the SITL emits; pymavlink spends ~4 us on each building a
+MAVLink_message, a MAVLink_header and a bytearray per pack() (4.3 us, against 0.9 us here: CPU
+time per message re-encoding the telemetry of the default PX4 lockstep mission). Here each
+message class gets, once, a payload function generated from the class's own metadata
+(constructor field order and defaults, wire order `ordered_fieldnames`, `array_lengths`, char
+fields packed whole, its `unpacker` struct), and `frame` lays out what MAVLink_message._pack
+lays out for an UNSIGNED MAVLink 2 encoder: magic 0xFD, payload length after trailing-zero
+truncation (at least one byte kept), incompat 0, compat 0, seq, sysid, compid, 24-bit msgid,
+payload, CRC-16/MCRF4XX over all of it but the magic, then the message's crc_extra. Signing is NOT
+handled: a signing encoder must use pymavlink's pack (sitl.endpoint does).
 
 Input, the same way round: `parse` decodes a buffer of whole, unsigned, CRC-valid v2 frames to
 the objects MAVLink.decode builds, and declines (None) anything else for pymavlink to handle.
@@ -39,22 +40,19 @@ _HEAD_IN = struct.Struct("<BBBBBBHB")    # len, incompat, compat, seq, sysid, co
 class Spec:
     """One message class's encoding: payload(*constructor args) -> full (untruncated) payload."""
 
-    __slots__ = ("cls", "msgid", "id_lo", "id_hi", "extra", "payload", "fieldnames", "char_fields",
-                 "unpack", "size", "args", "getter")
+    __slots__ = ("cls", "id_lo", "id_hi", "extra", "payload", "unpack", "size", "args", "getter")
 
     def __init__(self, cls: type) -> None:
         self.cls = cls
-        self.msgid = cls.id
         self.id_lo, self.id_hi = cls.id & 0xFFFF, cls.id >> 16
         self.extra = bytes((cls.crc_extra,))
-        self.fieldnames = list(cls.fieldnames)
         types = dict(zip(cls.fieldnames, cls.fieldtypes))
-        self.char_fields = frozenset(n for n, t in types.items() if t.startswith("char"))
-        self.payload = _payload_function(cls, self.char_fields)
+        char_fields = frozenset(n for n, t in types.items() if t.startswith("char"))
+        self.payload = _payload_function(cls, char_fields)
         self.unpack, self.size = cls.unpacker.unpack, cls.unpacker.size
-        self.args = _args_function(cls, self.char_fields)
+        self.args = _args_function(cls, char_fields)
         # a built object's constructor arguments back (char fields: the raw bytes it was given)
-        attrs = [f"_{n}_raw" if n in self.char_fields else n for n in self.fieldnames]
+        attrs = [f"_{n}_raw" if n in char_fields else n for n in cls.fieldnames]
         get = attrgetter(*attrs)
         self.getter = get if len(attrs) > 1 else (lambda m: (get(m),))   # always a tuple
 
