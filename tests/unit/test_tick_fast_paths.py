@@ -14,7 +14,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from offboard.config import load_config
-from offboard.control.backstepping import LawGains, law, law_terms
+from offboard.control.backstepping import LawGains, LawOutput, law, law_terms
 from offboard.link.assembly import SampleAssembler
 from offboard.link.base import LinkStats
 from offboard.link.truth import TruthTracker
@@ -95,6 +95,42 @@ def ref_metrics_update(m: Metrics, rel_s, pos, q, in_servo) -> None:
             m.below_since_s = None
         elif m.below_since_s is None:
             m.below_since_s = rel_s
+
+
+def ref_law(gains, R, rate_frd, vel_frd, delta1, u_n, udot_n_s):
+    """backstepping.law as it was (before law_terms)."""
+    m = gains.mass_kg
+    k1, k2, k3, k4 = gains.k1, gains.k2, gains.k3, gains.k4
+    g = gains.gravity_m_s2
+    c3 = m / (k1 * k1 * k2)
+    c4 = m * m / (k1 * k1 * k2 * (k1 * k2 + k3))
+    wx, wy, wz = rate_frd
+    d1x, d1y, d1z = delta1
+    mk = m / k1
+    d2x, d2y, d2z = mk * vel_frd[0] - d1x, mk * vel_frd[1] - d1y, mk * vel_frd[2] - d1z
+    # F = -u e3 + m g R^T e3 ; R^T e3 is the third row of R
+    mg = m * g
+    fx = mg * R[6]
+    fy = mg * R[7]
+    fz = mg * R[8] - u_n
+    d3x, d3y, d3z = c3 * fx + d2x, c3 * fy + d2y, c3 * fz + d2z
+    # Fdot + Omega x F = -udot e3 - u (Omega x e3),  Omega x e3 = (wy, -wx, 0)
+    d4x = -c4 * u_n * wy + d3x
+    d4y = c4 * u_n * wx + d3y
+    d4z = -c4 * udot_n_s + d3z
+    a = k1 * k2 / m
+    b = (k1 * k2 + k3 + k4) / m
+    # G_des = (Omega x d3 - a d3 - b d4) / c4 ;  h = G_des + udot (Omega x e3)
+    gx = (wy * d3z - wz * d3y - a * d3x - b * d4x) / c4
+    gy = (wz * d3x - wx * d3z - a * d3y - b * d4y) / c4
+    gz = (wx * d3y - wy * d3x - a * d3z - b * d4z) / c4
+    hx = gx + udot_n_s * wy
+    hy = gy - udot_n_s * wx
+    hz = gz
+    L = 0.5 * (d1x * d1x + d1y * d1y + d1z * d1z + d2x * d2x + d2y * d2y + d2z * d2z
+               + d3x * d3x + d3y * d3y + d3z * d3z + d4x * d4x + d4y * d4y + d4z * d4z)
+    return LawOutput(hy / u_n, -hx / u_n, -hz, delta1, (d2x, d2y, d2z), (d3x, d3y, d3z),
+                     (d4x, d4y, d4z), L)
 
 
 # ------------------------------------------------------------------ strategies
@@ -328,6 +364,8 @@ def test_law_terms_are_law_field_for_field(q, rate, vel, d1, u, ud):
     R = quat_to_rot(q)
     out = law(g, R, rate, vel, d1, u, ud)
     assert law_terms(g, R, rate, vel, d1, u, ud) == tuple(getattr(out, f.name) for f in dataclasses.fields(out))
+    # law() is now built from law_terms(): the arithmetic itself against the law as it was
+    assert repr(out) == repr(ref_law(g, R, rate, vel, d1, u, ud))
 
 
 def test_the_all_well_verdict_is_shared_and_frozen():
