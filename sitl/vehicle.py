@@ -23,9 +23,10 @@ import math
 import random
 from dataclasses import dataclass, fields, replace
 
+from offboard.frames import quat_mul, quat_normalize
 from offboard.types import Quat, Vec3
 from sitl.dynamics import BodyParams, RigidBody
-from sitl.vehicle_steps import _qmul, _qnorm, run_steps
+from sitl.vehicle_steps import run_steps
 
 PHYSICS_DT_S = 0.001
 
@@ -270,7 +271,7 @@ class Vehicle:
                     # ArduPilot-like: the integrated target may not run away from the vehicle
                     k = lim / math.sqrt(en2)
                     ex, ey, ez = ex * k, ey * k, ez * k
-                    self.q_target = _qmul((w, qx, qy, qz), _qnorm((1.0, ex * 0.5, ey * 0.5, ez * 0.5)))
+                    self.q_target = quat_mul((w, qx, qy, qz), quat_normalize((1.0, ex * 0.5, ey * 0.5, ez * 0.5)))
                 ka = self._katt
                 c0, c1, c2 = f0 + ka[0] * ex, f1 + ka[1] * ey, f2 + ka[2] * ez
             else:

@@ -16,24 +16,12 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
-from offboard.types import Quat
+from offboard.frames import quat_mul, quat_normalize
 
 if TYPE_CHECKING:
     from sitl.vehicle import Vehicle
 
 _INF = math.inf
-
-
-def _qmul(a: Quat, b: Quat) -> Quat:
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
-
-
-def _qnorm(q: Quat) -> Quat:
-    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-    return (q[0] / n, q[1] / n, q[2] / n, q[3] / n)
 
 
 def run_steps(v: "Vehicle", n: int, dt: float) -> None:
@@ -165,7 +153,7 @@ def _airborne(v: "Vehicle", n: int, dt: float) -> int:
             if en2 > lim2 and integ_t:
                 k = lim / sqrt(en2)
                 ex, ey, ez = ex * k, ey * k, ez * k
-                tw, tx, ty, tz = _qmul((w, qx, qy, qz), _qnorm((1.0, ex * 0.5, ey * 0.5, ez * 0.5)))
+                tw, tx, ty, tz = quat_mul((w, qx, qy, qz), quat_normalize((1.0, ex * 0.5, ey * 0.5, ez * 0.5)))
             u0, u1, u2 = f0 + ka0 * ex, f1 + ka1 * ey, f2 + ka2 * ez
         else:
             u0, u1, u2 = f0, f1, f2
