@@ -165,14 +165,6 @@ class Renderer:
                 self._grid = _pixel_grid(cam)
         return self._grid
 
-    @property
-    def _x(self) -> np.ndarray:
-        return self._pixel_grid()[0]
-
-    @property
-    def _y(self) -> np.ndarray:
-        return self._pixel_grid()[1]
-
     def camera_pose(self, pos_ned_m, q_wxyz) -> tuple[np.ndarray, np.ndarray]:
         """(optical centre NED, camera -> NED rotation 3x3) for a body pose."""
         R_nb = np.array(quat_to_rot(tuple(q_wxyz)), dtype=float).reshape(3, 3)

@@ -103,7 +103,7 @@ def test_solve_centre_is_solve_positions_position():
 def _sampled_reference(r, pos, q):
     """Renderer.render's remap path as it was for a camera below the ground: every pixel."""
     H = r.texel_homography(pos, q).astype(np.float32)
-    x, y = r._x, r._y
+    x, y = r._pixel_grid()
     wz = H[2, 0] * x + H[2, 1] * y + H[2, 2]
     up = np.ones_like(wz, bool)
     with np.errstate(divide="ignore", invalid="ignore"):
