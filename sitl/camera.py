@@ -42,6 +42,7 @@ class SimCamera:
         out = []
         sigma = self.noise_rad
         sqrt = math.sqrt
+        g = self._rng.gauss
         for P in self.points_ned_m:
             dn, de, dd = P[0] - pn, P[1] - pe, P[2] - pd
             bx = r0 * dn + r3 * de + r6 * dd
@@ -54,7 +55,6 @@ class SimCamera:
             if bx * ax + by * ay + bz * az < cos_half_fov:
                 return None
             if sigma > 0.0:
-                g = self._rng.gauss
                 bx, by, bz = bx + sigma * g(0, 1), by + sigma * g(0, 1), bz + sigma * g(0, 1)
                 n = sqrt(bx * bx + by * by + bz * bz)
                 bx, by, bz = bx / n, by / n, bz / n
