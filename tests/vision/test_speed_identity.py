@@ -90,13 +90,38 @@ def test_batched_undistortion_is_per_marker_undistortion(name):
             assert got[m].tolist() == cam.normalized(markers[m]).tolist()
 
 
+def _solve_position_reference(points_m, bearings_ned):
+    """offboard.vision.teach.solve_position as it was, before solve_centre was split out of it
+    (what the pipeline called per frame for the ranges)."""
+    P = np.asarray(points_m, dtype=float).reshape(-1, 3)
+    B = np.asarray(bearings_ned, dtype=float).reshape(-1, 3)
+    A_sum = np.zeros((3, 3))
+    rhs = np.zeros(3)
+    for p, b in zip(P, B):
+        A = np.eye(3) - np.outer(b, b)
+        A_sum += A
+        rhs += A @ p
+    c = np.linalg.solve(A_sum, rhs)
+    res = 0.0
+    for p, b in zip(P, B):
+        d = p - c
+        res = max(res, math.atan2(float(np.linalg.norm(np.cross(d, b))), float(d @ b)))
+    return c, res
+
+
 def test_solve_centre_is_solve_positions_position():
+    """solve_centre (the pipeline's per-frame ranges, on the target's points as an array) and
+    solve_position give the position (and residual) of the code before the split."""
     rng = np.random.default_rng(3)
     pts = ((0.5, 0.5, 0.0), (0.5, -0.5, 0.0), (-0.5, -0.5, 0.0), (-0.5, 0.5, 0.0))
     for _ in range(20):
         c = rng.uniform(-2, 2, 3) - (0, 0, 3)
         b = np.asarray(pts) - c + rng.normal(0, 0.01, (4, 3))
         b /= np.linalg.norm(b, axis=1, keepdims=True)
+        want_c, want_res = _solve_position_reference(pts, b)
+        assert solve_centre(np.asarray(pts), b).tolist() == want_c.tolist()
+        got_c, got_res = solve_position(pts, b)
+        assert got_c.tolist() == want_c.tolist() and got_res == want_res
         assert solve_centre(pts, b).tolist() == solve_position(pts, b)[0].tolist()
 
 
