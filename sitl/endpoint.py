@@ -74,7 +74,8 @@ class MavEndpoint:
             self._mav.signing.sign_outgoing = True
             self._mav.signing.timestamp = int((time.time() - SIGNING_EPOCH_UNIX_S) * 1e5)
         self._rx = _decoder(self._key)
-        # unsigned output is framed by sitl.wire (same bytes as pymavlink's pack, ~4x less CPU);
+        # unsigned output is framed by sitl.wire (same bytes as pymavlink's pack, less CPU:
+        # tools/bench_codec.py);
         # signed output stays with pymavlink (signature, timestamp, incompat flag)
         self._fast = self._key is None
         self._sysid = ap.sysid

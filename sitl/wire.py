@@ -1,8 +1,8 @@
 """Fast MAVLink 2 framing of the SITL's outbound messages, byte for byte pymavlink's pack().
 
-Hot path: every message the SITL emits; pymavlink spends ~4 us on each building a
-MAVLink_message, a MAVLink_header and a bytearray per pack() (4.3 us, against 0.9 us here: CPU
-time per message re-encoding the telemetry of the default PX4 lockstep mission). Here each
+Hot path: every message the SITL emits; pymavlink builds a MAVLink_message, a MAVLink_header
+and a bytearray per pack() (the SITL's advance with and without these packers:
+`python tools/bench_codec.py`). Here each
 message class gets, once, a payload function generated from the class's own metadata
 (constructor field order and defaults, wire order `ordered_fieldnames`, `array_lengths`, char
 fields packed whole, its `unpacker` struct), and `frame` lays out what MAVLink_message._pack

@@ -10,9 +10,8 @@ Every other frame (MAVLink 1, signed, bad flags, bad CRC, unknown id) goes to py
 decode, and garbage between frames becomes the same MAVLink_bad_data; the parser's counters
 (total_packets_received, total_bytes_received, total_receive_errors) and buffer state end the
 same. With a signing key (or a callback, or robust parsing off) it is pymavlink unchanged.
-About 2.7x less CPU per message than pymavlink (8.2 -> 3.1 us: CPU time per message parsing the
-downlink chunks of the default PX4 lockstep mission); tests/link/test_fast_rx.py checks the
-equality on random input.
+About 0.4x pymavlink's CPU per message on the downlink of the default PX4 lockstep mission
+(`python tools/bench_codec.py`); tests/link/test_fast_rx.py checks the equality on random input.
 """
 
 from __future__ import annotations
