@@ -20,13 +20,14 @@ import select
 import time
 from typing import Callable
 
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
 from offboard.baselines.setpoints import PositionSetpoint, VelocitySetpoint, finite_target_fields
 from offboard.dialect import MAV_AUTOPILOT_INVALID
-from offboard.link import fast_tx, identity
+from offboard.link import identity
 from offboard.frames import euler_to_quat
 from offboard.link.assembly import SampleAssembler
 from offboard.link.base import LinkStats
-from offboard.link.fast_rx import FastMAVLink
 from offboard.link.params import ParamSet, ParamStore, PrepareOffboard
 from offboard.link.pymavlink_rx import MavlinkReceiver
 from offboard.link.pymavlink_tx import MavlinkCommands
@@ -42,11 +43,6 @@ OUR_COMPONENT_ID = 191  # MAV_COMP_ID_ONBOARD_COMPUTER
 MAV_TYPE_ONBOARD_CONTROLLER = identity.MAV_TYPE_ONBOARD_CONTROLLER
 MAV_STATE_ACTIVE = 4
 TYPE_MASK_RATES_ONLY = 128  # ATTITUDE_IGNORE: body rates + thrust
-
-
-def _pack_message(mav, msg) -> bytes:
-    """A pymavlink message's frame (signed when mav signs)."""
-    return msg.pack(mav)
 
 
 class PymavlinkLink(identity.IdentityViews, MavlinkCommands, MavlinkReceiver):
@@ -71,8 +67,7 @@ class PymavlinkLink(identity.IdentityViews, MavlinkCommands, MavlinkReceiver):
                  on_rx: Callable[[float, bytes], None] | None = None,
                  on_tx: Callable[[float, bytes], None] | None = None):
         self.transport = transport
-        # pymavlink's MAVLink with a faster parse_buffer of identical results (fast_rx.py)
-        self.mav = FastMAVLink(None, srcSystem=system_id, srcComponent=component_id)
+        self.mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
         self.mav.robust_parsing = True
         self.signed = signing_key is not None
         if signing_key is not None:
@@ -105,6 +100,7 @@ class PymavlinkLink(identity.IdentityViews, MavlinkCommands, MavlinkReceiver):
         self._rate_window: dict[int, int] = {}
         self._rates_hz: dict[int, float] = {}
         self._rate_check_s: float | None = None
+        self.stopped_streams: list[int] = []        # message ids stop_stream stopped, until restored
         self._now_s = 0.0
 
     # ---------------------------------------------------------------- state views
@@ -150,12 +146,10 @@ class PymavlinkLink(identity.IdentityViews, MavlinkCommands, MavlinkReceiver):
 
     # ---------------------------------------------------------------- output
     def _send(self, msg) -> None:
-        self._send_frame(_pack_message, msg)
-
-    def _send_frame(self, pack: Callable[..., bytes], *args) -> None:
-        """Write pack(self.mav, *args) (one frame, bytes) and advance the sequence number."""
+        """Write one pymavlink message (signed when signing is set up) and step the sequence
+        number (pack() leaves it; pymavlink's send() steps it the same way)."""
         try:
-            buf = pack(self.mav, *args)
+            buf = msg.pack(self.mav)
             self.mav.seq = (self.mav.seq + 1) % 256
         except Exception:  # noqa: BLE001 - e.g. a value out of a field's range: never raise per tick
             self.stats.setpoints_refused += 1
@@ -195,9 +189,9 @@ class PymavlinkLink(identity.IdentityViews, MavlinkCommands, MavlinkReceiver):
             self.stats.setpoints_refused += 1
             return False
         ts, tc = self._target()
-        # per tick: fast_tx packs the bytes pymavlink's set_attitude_target_encode(...).pack would
-        self._send_frame(fast_tx.set_attitude_target, self._boot_ms(now_s), ts, tc, TYPE_MASK_RATES_ONLY,
-                         (1.0, 0.0, 0.0, 0.0), float(wx), float(wy), float(wz), float(th))
+        self._send(self.mav.set_attitude_target_encode(self._boot_ms(now_s), ts, tc, TYPE_MASK_RATES_ONLY,
+                                                       (1.0, 0.0, 0.0, 0.0), float(wx), float(wy), float(wz),
+                                                       float(th)))
         self.stats.setpoints_sent += 1
         return True
 
@@ -211,9 +205,9 @@ class PymavlinkLink(identity.IdentityViews, MavlinkCommands, MavlinkReceiver):
             self.stats.setpoints_refused += 1
             return False
         ts, tc = self._target()
-        self._send_frame(fast_tx.set_position_target_local_ned,  # = pymavlink's encode + pack
+        self._send(self.mav.set_position_target_local_ned_encode(
             self._boot_ms(now_s), ts, tc, f["coordinate_frame"], f["type_mask"], f["x"], f["y"], f["z"],
-            f["vx"], f["vy"], f["vz"], f["afx"], f["afy"], f["afz"], f["yaw"], f["yaw_rate"])
+            f["vx"], f["vy"], f["vz"], f["afx"], f["afy"], f["afz"], f["yaw"], f["yaw_rate"]))
         self.stats.setpoints_sent += 1
         return True
 
@@ -302,6 +296,8 @@ class PymavlinkLink(identity.IdentityViews, MavlinkCommands, MavlinkReceiver):
             time.sleep(min(max(timeout_s, 0.0), 0.001))
 
     def close(self) -> None:
+        """Give back the streams we stopped (their default rates), then close the transport."""
+        self.restore_streams(self._now_s)
         try:
             self.transport.close()
         except Exception:  # noqa: BLE001

@@ -56,7 +56,10 @@ class MavlinkReceiver:
         if mid == ATTITUDE_ID:
             t_s = m.time_boot_ms * 1e-3
             if self._last_quat_t is not None and abs(t_s - self._last_quat_t) < 0.5:
-                return None  # ATTITUDE_QUATERNION is streaming: use it, not Euler angles
+                # ATTITUDE_QUATERNION is streaming: use it, not Euler angles, and stop these
+                if ATTITUDE_ID not in self.stopped_streams:
+                    self.stop_stream(ATTITUDE_ID, now_s)
+                return None
             return self.asm.attitude(t_s, euler_to_quat(m.roll, m.pitch, m.yaw),
                                      (m.rollspeed, m.pitchspeed, m.yawspeed), now_s)
         if mid == LOCAL_POS_ID:

@@ -14,11 +14,17 @@ from offboard.link.results import Result
 from offboard.link.truth import MSG_GPS_GLOBAL_ORIGIN
 
 RC_CHANNELS_ID = mavlink.MAVLINK_MSG_ID_RC_CHANNELS
-
 ATT_QUAT_ID = mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION
 LOCAL_POS_ID = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED
 EXT_SYS_STATE_ID = mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE
 HEARTBEAT_ID = mavlink.MAVLINK_MSG_ID_HEARTBEAT
+# What an autopilot streams on our link that no part of the product reads (PX4's onboard link
+# sends both by default, beside the LOCAL_POSITION_NED we use): stopped at connect. ATTITUDE is
+# stopped too, once ATTITUDE_QUATERNION is seen streaming (pymavlink_rx.py).
+UNREAD_STREAMS = (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_ODOMETRY)
+# MAV_CMD_SET_MESSAGE_INTERVAL param2: -1 stops a stream, 0 gives it back its default rate
+INTERVAL_STOP = -1.0
+INTERVAL_DEFAULT = 0.0
 
 
 class MavlinkCommands:
@@ -97,7 +103,28 @@ class MavlinkCommands:
             # one COMMAND_ACK per MAV_CMD: each request supersedes the one before (none is waited on)
             self.command_long(CMD_SET_MESSAGE_INTERVAL, (msg_id, 1e6 / hz, 0.0), now_s,
                               f"interval {msg_id} {hz:g} Hz")
+        for msg_id in dict.fromkeys(UNREAD_STREAMS + tuple(self.stopped_streams)):
+            self.stop_stream(msg_id, now_s)  # again on every request: a command may have been lost
         self.request_origin(now_s)
+
+    def stop_stream(self, msg_id: int, now_s: float) -> None:
+        """SET_MESSAGE_INTERVAL(msg_id, -1): a stream nothing reads; given back by restore_streams."""
+        if msg_id not in self.stopped_streams:
+            self.stopped_streams.append(msg_id)
+        self.command_long(CMD_SET_MESSAGE_INTERVAL, (float(msg_id), INTERVAL_STOP, 0.0), now_s, f"stop {msg_id}")
+
+    def restore_streams(self, now_s: float) -> list[int]:
+        """SET_MESSAGE_INTERVAL(msg_id, 0) for every stream stop_stream stopped: the autopilot's
+        default rate (for a stream it does not send by default, none). Never raises."""
+        ids = list(self.stopped_streams)
+        self.stopped_streams.clear()
+        for msg_id in ids:
+            try:
+                self.command_long(CMD_SET_MESSAGE_INTERVAL, (float(msg_id), INTERVAL_DEFAULT, 0.0), now_s,
+                                  f"default interval {msg_id}")
+            except Exception:  # noqa: BLE001 - called on the way out
+                pass
+        return ids
 
     def request_origin(self, now_s: float) -> None:
         """MAV_CMD_REQUEST_MESSAGE(GPS_GLOBAL_ORIGIN): the local frame's geodetic origin."""

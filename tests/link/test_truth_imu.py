@@ -115,7 +115,9 @@ def test_px4_highres_imu_is_attached_to_observations():
     obs = run(tap, tr, link, 1.0)
     with_acc = [o for o in obs if o.accel_frd_m_s2 is not None]
     assert len(with_acc) > 0.9 * len(obs) > 50
-    assert with_acc[-1].accel_frd_m_s2[2] == pytest.approx(-9.8, abs=1.5)  # on the ground: -g along body z
+    # on the ground: -g along body z; the mean of the samples, as one carries the flavour's noise (sd ~1 m/s^2)
+    mean_z = sum(o.accel_frd_m_s2[2] for o in with_acc) / len(with_acc)
+    assert mean_z == pytest.approx(-9.80665, abs=0.4)
 
 
 @pytest.mark.lockstep
