@@ -6,7 +6,12 @@ handles it here (SET_MESSAGE_INTERVAL, REQUEST_MESSAGE), and encodes what the au
 streams emit as MAVLink v2 from (sysid, compid 1). The flavour rules it applies come from the
 autopilot class (STREAMS, DEFAULT_RATES_US, INTERVAL_P3_MUST_BE_ZERO, mode_from_set_mode).
 Unsigned, the bytes are framed and whole valid input frames decoded by sitl.wire (pymavlink's
-bytes and objects, less CPU); with a signing key everything goes through pymavlink.
+bytes and objects, less CPU; `wire_tx` / `wire_rx` count what it did); with a signing key
+everything goes through pymavlink.
+
+SET_MESSAGE_INTERVAL as both autopilots read param2: -1 stops the stream, 0 gives it back its
+default rate (the flavour's boot rate, RC streams included once RC is present; none for a
+stream not sent by default), a positive value is the interval in us.
 
 Signing (MAVLink 2, pymavlink's implementation): given a key, every output is signed and every
 input must carry a valid signature with a fresh timestamp; anything else (unsigned, wrong key,
@@ -74,10 +79,11 @@ class MavEndpoint:
             self._mav.signing.sign_outgoing = True
             self._mav.signing.timestamp = int((time.time() - SIGNING_EPOCH_UNIX_S) * 1e5)
         self._rx = _decoder(self._key)
-        # unsigned output is framed by sitl.wire (same bytes as pymavlink's pack, less CPU:
-        # tools/bench_codec.py);
-        # signed output stays with pymavlink (signature, timestamp, incompat flag)
+        # unsigned output is framed by sitl.wire (pymavlink's bytes without its objects); signed
+        # output stays with pymavlink (signature, timestamp, incompat flag)
         self._fast = self._key is None
+        self.wire_tx = 0         # frames sitl.wire encoded
+        self.wire_rx = 0         # messages sitl.wire decoded
         self._sysid = ap.sysid
         self.out = bytearray()
         self.rx_count = 0
@@ -117,6 +123,7 @@ class MavEndpoint:
         self.out += frame(s, s.payload(*fields), seq, self._sysid, 1)
         mav.seq = (seq + 1) % 256
         self.tx_count += 1
+        self.wire_tx += 1
 
     def flush_outbox(self) -> None:
         box = self.ap.outbox
@@ -150,7 +157,9 @@ class MavEndpoint:
         # to the same objects without pymavlink's byte-at-a-time state machine; anything else
         # (and all signed input) goes to pymavlink
         msgs = parse(data) if self._fast and self._rx.buf_len() == 0 else None
-        if msgs is None:
+        if msgs is not None:
+            self.wire_rx += len(msgs)
+        else:
             try:
                 msgs = self._rx.parse_buffer(bytes(data))
             except Exception:  # pymavlink raises on some malformed frames even when robust
@@ -228,10 +237,18 @@ class MavEndpoint:
         name = ID_MSG[int(p[0])]
         iv = p[1]
         if iv == 0:
-            us = ap.DEFAULT_RATES_US.get(name, 0)
+            us = self._default_interval_us(name)
         elif iv < 0:
             us = 0
         else:
             us = max(int(iv), MIN_INTERVAL_US)
         self.streams.set_interval(name, us, self.clock_us())
         ap.ack(command, MAV_RESULT_ACCEPTED, m)
+
+    def _default_interval_us(self, name: str) -> int:
+        """A stream's default interval (us; 0: not sent by default): PX4's per-mode table and
+        ArduPilot's stream-rate parameters, as the flavour boots with them."""
+        ap = self.ap
+        if ap.rc_present and name in ap.DEFAULT_RC_RATES_US:
+            return ap.DEFAULT_RC_RATES_US[name]
+        return ap.DEFAULT_RATES_US.get(name, 0)

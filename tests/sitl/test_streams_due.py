@@ -1,5 +1,8 @@
-"""StreamScheduler.due (one pass, minimum taken along) equals the plain algorithm: advance each
-due stream in schedule order, then the earliest next due time over all streams."""
+"""StreamScheduler.due against the scheduling rules themselves (invariants, not a second copy
+of the algorithm): a running stream is due exactly when its next due time has come, comes out
+once per call in the order its stream was first scheduled, is next due one interval on (or, when
+it fell behind, one interval from now: never a burst), a stopped stream never comes out, and
+next_any_us is the earliest next due time."""
 
 from __future__ import annotations
 
@@ -10,21 +13,6 @@ from sitl.streams import NEVER_US, StreamScheduler
 
 pytestmark = pytest.mark.unit
 
-
-def _reference_due(s: StreamScheduler, t_us: int) -> list[str]:
-    out = []
-    for n, due in list(s.next_us.items()):
-        if t_us >= due:
-            iv = s.rates_us[n]
-            nd = due + iv
-            if nd <= t_us:
-                nd = t_us + iv
-            s.next_us[n] = nd
-            out.append(n)
-    s.next_any_us = min(s.next_us.values()) if s.next_us else NEVER_US
-    return out
-
-
 _rate = st.sampled_from([0, -1, 1000, 2500, 10_000, 33_333, 1_000_000]) | st.integers(1, 50_000)
 _step = st.sampled_from([0, 1000, 10_000, 100_000]) | st.integers(0, 3_000_000)
 
@@ -33,13 +21,27 @@ _step = st.sampled_from([0, 1000, 10_000, 100_000]) | st.integers(0, 3_000_000)
 @given(rates=st.dictionaries(st.sampled_from(["HEARTBEAT", "A", "B", "C", "D", "E"]), _rate, max_size=6),
        steps=st.lists(st.tuples(_step, st.none() | st.tuples(st.sampled_from(["A", "F", "HEARTBEAT"]), _rate)),
                       max_size=60))
-def test_due_equals_the_reference(rates, steps):
-    a, b = StreamScheduler(rates), StreamScheduler(rates)
+def test_due_follows_the_scheduling_rules(rates, steps):
+    s = StreamScheduler(rates)
+    assert all(s.next_us[n] == 0 for n in s.next_us if n == "HEARTBEAT")          # at boot: at once
+    assert all(s.next_us[n] == iv for n, iv in rates.items() if n != "HEARTBEAT" and iv > 0)
     t = 0
     for dt, change in steps:
         t += dt
         if change is not None:
-            a.set_interval(*change, t)
-            b.set_interval(*change, t)
-        assert a.due(t) == _reference_due(b, t)
-        assert list(a.next_us.items()) == list(b.next_us.items()) and a.next_any_us == b.next_any_us
+            name, iv = change
+            s.set_interval(name, iv, t)
+            assert s.next_us.get(name) == (t + iv if iv > 0 else None)             # one interval on
+        before = dict(s.next_us)
+        out = s.due(t)
+        want = [n for n, due in before.items() if t >= due]
+        assert out == want                                   # exactly the due ones, in schedule order
+        for n, due in before.items():
+            iv = s.interval_us(n)
+            assert iv > 0
+            if n in out:
+                assert s.next_us[n] == (due + iv if due + iv > t else t + iv)       # never a burst
+            else:
+                assert s.next_us[n] == due
+        assert set(s.next_us) == {n for n, iv in s.rates_us.items() if iv > 0}     # stopped: never due
+        assert s.next_any_us == (min(s.next_us.values()) if s.next_us else NEVER_US)

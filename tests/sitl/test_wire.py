@@ -99,10 +99,11 @@ def test_every_telemetry_builder_is_covered():
     assert {mav.mavlink_map[i] for i in MSG_ID.values()} <= set(SENT)     # every stream and request
 
 
-def _flight_bytes(autopilot: str, fast: bool) -> tuple[bytes, int, int]:
+def _flight_bytes(autopilot: str, fast: bool) -> tuple[tuple[bytes, int, int], int, int]:
     """A lockstep boot, arm and setpoint stream with every stream of the flavour on (ArduPilot
-    starts with only the heartbeat), RC present, setpoints whole, fragmented, after garbage; the
-    output bytes and the endpoint's counts. pymavlink encodes and decodes when fast is False."""
+    starts with only the heartbeat), RC present, setpoints whole, fragmented, after garbage: the
+    output bytes and the endpoint's counts, then how many frames sitl.wire encoded and how many
+    messages it decoded. pymavlink encodes and decodes when fast is False."""
     from tests.sitl.helpers import Client
     sim = SimVehicle(autopilot, seed=3, boot_position_delay_s=0.5)
     sim.endpoint._fast = fast
@@ -131,14 +132,17 @@ def _flight_bytes(autopilot: str, fast: bool) -> tuple[bytes, int, int]:
             sp += bytes((0xFD, 1, 0, 0, 0, 255, 190, 0x39, 0x30, 0x00, 1, 0, 0))
         sim.receive(sp)
         out += sim.advance(0.02)
-    return bytes(out), sim.endpoint.rx_count, sim.endpoint.rx_dropped
+    ep = sim.endpoint
+    return (bytes(out), ep.rx_count, ep.rx_dropped), ep.wire_tx, ep.wire_rx
 
 
 @pytest.mark.lockstep
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
 def test_a_flight_encodes_the_same_bytes_as_pymavlink(autopilot):
-    fast, slow = _flight_bytes(autopilot, True), _flight_bytes(autopilot, False)
+    (fast, fast_tx, fast_rx), (slow, slow_tx, slow_rx) = _flight_bytes(autopilot, True), _flight_bytes(autopilot, False)
     assert len(fast[0]) > 50_000 and fast[2] > 0 and fast == slow
+    # the fast path did the work: every frame out, and the whole setpoints in (pymavlink none)
+    assert fast_tx == len(_pymavlink_parse(fast[0])) and fast_rx >= 50 and (slow_tx, slow_rx) == (0, 0)
 
 
 # --- input: sitl.wire.parse against pymavlink's parse_buffer -------------------------------------
