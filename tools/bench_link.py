@@ -60,7 +60,7 @@ def vehicle(port: int, seconds: float, hz: float, sent: dict, recv: list, stop: 
 
 def make_link(kind: str, port: int):
     if kind == "mavsdk":
-        from offboard.link.mavsdk_link import MavsdkLink
+        from offboard.link.mavsdk import MavsdkLink
 
         return MavsdkLink(f"udpin://127.0.0.1:{port}", use_imu=False)
     return PymavlinkLink(open_transport(f"udpin:127.0.0.1:{port}"))

@@ -130,7 +130,7 @@ def _open_link(args, vel_max_age_s: float):
             raise ConfigError("--signing-key: MAVLink signing is not available in this build") from None
         key = load_key(args.signing_key)
     if args.link == "mavsdk":
-        from offboard.link.mavsdk_link import MavsdkLink as Link
+        from offboard.link.mavsdk import MavsdkLink as Link
 
         try:  # MAVSDK's raw connection over our transport: the recorder gets the bytes
             conn = cs.open_link_transport(args.connect)

@@ -36,16 +36,6 @@ GENERIC_MODES = {
     "pilot": "the manual mode a pilot takes over in (PX4 POSCTL, ArduPilot ALT_HOLD)",
 }
 
-# the old int constants, kept as the enum's members (old imports keep working)
-RESULT_ACCEPTED = Result.ACCEPTED
-RESULT_TEMPORARILY_REJECTED = Result.TEMPORARILY_REJECTED
-RESULT_DENIED = Result.DENIED
-RESULT_UNSUPPORTED = Result.UNSUPPORTED
-RESULT_FAILED = Result.FAILED
-RESULT_IN_PROGRESS = Result.IN_PROGRESS
-RESULT_TIMEOUT = Result.TIMEOUT
-RESULT_NAMES = {r.value: r.name for r in Result}
-
 
 @dataclass(frozen=True, slots=True)
 class VehicleInfo:
@@ -98,8 +88,7 @@ class Pending:
         return self
 
     def describe(self) -> str:
-        r = "pending" if self.result is None else (self.result.name if isinstance(self.result, Result)
-                                                   else RESULT_NAMES.get(self.result, str(self.result)))
+        r = "pending" if self.result is None else self.result.name
         return f"{self.what}: {r}" + (f" ({self.message})" if self.message else "")
 
 

@@ -1,5 +1,5 @@
 """Who is the vehicle: HEARTBEAT filtering, identification (dialect.identify), mode decoding and
-the one rule for other systems on the wire (contract 8). Shared by every link; pure, no I/O.
+the one rule for other systems on the wire. Shared by every link; pure, no I/O.
 
 The first HEARTBEAT from an autopilot (not a GCS, companion, gimbal, ADS-B receiver or camera,
 and not MAV_AUTOPILOT_INVALID) whose system id is `expected_sysid` (any, when None) identifies

@@ -1,4 +1,4 @@
-"""The result of a link request (contract 5): MAV_RESULT's own codes plus three of ours.
+"""The result of a link request: MAV_RESULT's own codes plus three of ours.
 
 A `Pending` (base.py) resolves to one of these. The autopilot's answer keeps its MAV_RESULT
 value (0..6); what the link decided itself is negative, so it can never be mistaken for an

@@ -1,4 +1,4 @@
-"""MAVLink 2 message signing (contract 7): the key file and pymavlink's signing state.
+"""MAVLink 2 message signing: the key file and pymavlink's signing state.
 
 Key file: 32 raw bytes, or 64 hexadecimal characters (whitespace around them ignored), the
 same secret the autopilot holds (ArduPilot: set with SETUP_SIGNING; PX4: its signing key).

@@ -1,4 +1,4 @@
-"""Simulator ground truth (contract 4) in the autopilot's local NED frame.
+"""Simulator ground truth in the autopilot's local NED frame.
 
 PX4 SITL streams HIL_STATE_QUATERNION (lat/lon 1e-7 deg, alt mm AMSL, vx/vy/vz cm/s NED,
 attitude_quaternion w,x,y,z, time_usec = boot time); ArduPilot SITL streams SIM_STATE (q1..q4

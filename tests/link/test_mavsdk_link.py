@@ -17,10 +17,8 @@ from collections import Counter
 
 import pytest
 
-from offboard.link.base import (RESULT_ACCEPTED, RESULT_DENIED, RESULT_FAILED, RESULT_TEMPORARILY_REJECTED,
-                                RESULT_TIMEOUT)
-from offboard.link import mavsdk_link
-from offboard.link.mavsdk_link import MavsdkLink, PacketSplitter, mav_result, rate_command_deg_s, to_mavsdk_url
+from offboard.link.mavsdk import MavsdkLink, PacketSplitter, logroute, mav_result, rate_command_deg_s, to_mavsdk_url
+from offboard.link.results import Result
 from offboard.link.transport import MemoryTransport, PacedTransport
 from offboard.types import Command
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -220,7 +218,7 @@ def test_offboard_start_needs_a_setpoint_first_and_results_are_mapped():
     heartbeat(link)
     link.poll(0.1)
     p = link.set_mode("offboard", 0.1)
-    assert p.result == RESULT_TEMPORARILY_REJECTED and "setpoint" in p.message
+    assert p.result == Result.TEMPORARILY_REJECTED and "setpoint" in p.message
     link.send_setpoint(Command(0.0, (0.0, 0.0, 0.0), 0.5), 0.2)
     p = link.set_mode("offboard", 0.2)
     assert not p.done
@@ -228,11 +226,11 @@ def test_offboard_start_needs_a_setpoint_first_and_results_are_mapped():
     cb(NS(name="COMMAND_DENIED"), None)                        # from MAVSDK's thread
     assert not p.done                                          # resolved on the caller's thread only
     link.service(0.25)
-    assert p.result == RESULT_DENIED and "COMMAND_DENIED" in p.describe()
+    assert p.result == Result.DENIED and "COMMAND_DENIED" in p.describe()
     p2 = link.arm(True, 0.3)
     link.service(10.0)
-    assert p2.result == RESULT_TIMEOUT
-    assert mav_result(NS(name="SUCCESS")) == RESULT_ACCEPTED and mav_result("TIMEOUT") == RESULT_TIMEOUT
+    assert p2.result == Result.TIMEOUT
+    assert mav_result(NS(name="SUCCESS")) == Result.ACCEPTED and mav_result("TIMEOUT") == Result.TIMEOUT
 
 
 @pytest.mark.unit
@@ -249,7 +247,7 @@ def test_mavsdk_resend_stops_when_our_stream_stops():
     assert link._offboard is first and not first.destroyed     # a short gap: still streaming
     link.service(0.35)
     assert first.destroyed and link._offboard is not first    # dropped: its deinit stops the re-send
-    assert link.set_mode("offboard", 0.4).result == RESULT_TEMPORARILY_REJECTED  # needs a new setpoint
+    assert link.set_mode("offboard", 0.4).result == Result.TEMPORARILY_REJECTED  # needs a new setpoint
 
 
 @pytest.mark.unit
@@ -382,12 +380,12 @@ def test_packet_splitter_counts_bad_bytes():
 @pytest.mark.unit
 def test_mavsdk_log_lines_go_to_python_logging(caplog):
     caplog.set_level("DEBUG", logger="offboard.mavsdk")
-    assert mavsdk_link._mavsdk_log(1, "MAVSDK version: v4.1.0", "mavsdk_impl.cpp", 58) is True  # suppressed
-    assert mavsdk_link._mavsdk_log(3, "Something broke", "x.cpp", 1) is True
-    assert mavsdk_link._mavsdk_log(2, "Wrong type in param set", "p.cpp", 2) is True
+    assert logroute._mavsdk_log(1, "MAVSDK version: v4.1.0", "mavsdk_impl.cpp", 58) is True  # suppressed
+    assert logroute._mavsdk_log(3, "Something broke", "x.cpp", 1) is True
+    assert logroute._mavsdk_log(2, "Wrong type in param set", "p.cpp", 2) is True
     levels = {r.getMessage().split(" (")[0]: r.levelname for r in caplog.records}
     assert levels == {"MAVSDK version: v4.1.0": "INFO", "Something broke": "ERROR", "Wrong type in param set": "DEBUG"}
-    assert mavsdk_link.route_mavsdk_log(NS()) in (False, True)  # no log_subscribe: nothing to do
+    assert logroute.route_mavsdk_log(NS()) in (False, True)  # no log_subscribe: nothing to do
 
 
 @pytest.mark.realtime
@@ -563,7 +561,7 @@ def test_a_safety_parameter_mavsdk_could_not_apply_fails_prepare_naming_it():
     link.poll(0.1)
     link._worker.plugin = FakeParam({"COM_OF_LOSS_T": 1.0}, refuse={"COM_OF_LOSS_T"})
     p = _drain(link, link.prepare_offboard(0.2))
-    assert p.result == RESULT_FAILED and "COM_OF_LOSS_T not applied" in p.message
+    assert p.result == Result.FAILED and "COM_OF_LOSS_T not applied" in p.message
     link.close()
 
 

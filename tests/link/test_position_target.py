@@ -85,7 +85,7 @@ def make_fake_mavsdk_link():
     """A MavsdkLink on fakes, its autopilot (PX4 1/1) found and identified."""
     import json
 
-    from offboard.link.mavsdk_link import MavsdkLink
+    from offboard.link.mavsdk import MavsdkLink
 
     module = NS(Mavsdk=_Mavsdk, ComponentType=NS(COMPANION_COMPUTER=3), Configuration=NS(create_with_component_type=lambda ct: None))
     classes = {"telemetry": _Plugin, "action": _Plugin, "param": _Plugin, "direct": _Plugin, "offboard": _Plugin,
@@ -135,7 +135,7 @@ def test_real_mavsdk_delivers_the_target_the_sitl_decodes(autopilot):
     """Through the real package's raw connection to the SITL (PacedTransport, real time): the
     SITL decodes our exact message (that it flies it in "guided": tests/sitl/test_dialect_contract.py)."""
     pytest.importorskip("mavsdk")
-    from offboard.link.mavsdk_link import MavsdkLink
+    from offboard.link.mavsdk import MavsdkLink
     from offboard.link.transport import PacedTransport
     from sitl.server import SimVehicle
     from tests.link.helpers import Tap

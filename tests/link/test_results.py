@@ -1,11 +1,11 @@
-"""Contract 5: request results as an enum, the link's own verdicts negative, typed errors."""
+"""Request results as an enum, the link's own verdicts negative, typed errors."""
 
 from __future__ import annotations
 
 import pytest
 
 from offboard.errors import LinkError, OffboardRejected
-from offboard.link.base import RESULT_TIMEOUT, Pending
+from offboard.link.base import Pending
 from offboard.link.requests import Requests
 from offboard.link.results import Result
 
@@ -16,7 +16,6 @@ def test_result_values_and_mapping():
     assert [r.value for r in Result if not r.ours] == list(range(7))       # MAV_RESULT 0..6
     assert {Result.TIMEOUT, Result.NO_VEHICLE, Result.SUPERSEDED} == {r for r in Result if r.ours}
     assert Result.from_mav(2) is Result.DENIED and Result.from_mav(99) is Result.FAILED
-    assert RESULT_TIMEOUT is Result.TIMEOUT                                 # old name, same member
 
 
 def test_pending_resolves_once_times_out_on_host_time_and_raises_when_asked():

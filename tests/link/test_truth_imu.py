@@ -1,4 +1,4 @@
-"""Decoding of ground truth (contract 4) and IMU specific force (contract 6) by the pymavlink
+"""Decoding of ground truth and IMU specific force by the pymavlink
 link: the messages are built here with pymavlink (from the SITL's true state, as the real SITLs
 send them, or with chosen values), and the SITL's own frames of those types are removed from
 its stream (`drop_messages`), so the hand-built ones are all the link decodes. The SITL's own
