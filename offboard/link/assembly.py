@@ -23,20 +23,24 @@ REBOOT_JUMP_S = 5.0
 ACCEL_MAX_M_S2 = 16 * 9.80665  # an IMU's usual full scale: anything beyond is not a reading
 
 
-def _finite(vals) -> bool:
-    try:
-        return all(math.isfinite(v) for v in vals)
-    except TypeError:
-        return False
-
-
 _isfinite = math.isfinite
 
 
-def _finite1(x) -> bool:
-    """_finite((x,)) without the tuple and the generator (hot path: every attitude sample)."""
+def floats3(v, limit: float = math.inf) -> tuple[float, float, float] | None:
+    """v (three numbers) as a float 3-tuple; None if it is not three finite numbers of magnitude
+    up to limit. Per sample, so unpacked and checked without a generator."""
     try:
-        return _isfinite(x)
+        a, b, c = v
+        if _isfinite(a) and _isfinite(b) and _isfinite(c) and abs(a) <= limit and abs(b) <= limit and abs(c) <= limit:
+            return (float(a), float(b), float(c))
+    except (TypeError, ValueError):
+        pass
+    return None
+
+
+def finite_time(t_s) -> bool:
+    try:
+        return _isfinite(t_s)
     except TypeError:
         return False
 
@@ -61,51 +65,22 @@ class SampleAssembler:
 
     def on_posvel(self, t_s: float, vel_ned_m_s: Vec3, pos_ned_m: Vec3) -> bool:
         """A position/velocity estimate (LOCAL_POSITION_NED); False (counted) if not finite."""
-        if type(vel_ned_m_s) is tuple and type(pos_ned_m) is tuple and len(vel_ned_m_s) == 3 and len(pos_ned_m) == 3:
-            # hot path (every estimate), the 3-tuples the links pass: the same checks in the
-            # same order as the general case below, written out
-            vx, vy, vz = vel_ned_m_s
-            px, py, pz = pos_ned_m
-            fin = _isfinite
-            try:
-                ok = fin(t_s) and fin(vx) and fin(vy) and fin(vz) and fin(px) and fin(py) and fin(pz)
-            except TypeError:
-                ok = False
-            if not ok:
-                self.stats.samples_dropped += 1
-                self.last_drop_reason = "non-finite position/velocity"
-                return False
-            self.posvel = (float(t_s), (float(vx), float(vy), float(vz)), (float(px), float(py), float(pz)))
-            self._saw(t_s)
-            return True
-        if not _finite((t_s, *vel_ned_m_s, *pos_ned_m)):
+        vel, pos = floats3(vel_ned_m_s), floats3(pos_ned_m)
+        if vel is None or pos is None or not finite_time(t_s):
             self.stats.samples_dropped += 1
             self.last_drop_reason = "non-finite position/velocity"
             return False
-        self.posvel = (float(t_s), tuple(float(v) for v in vel_ned_m_s), tuple(float(v) for v in pos_ned_m))
+        self.posvel = (float(t_s), vel, pos)
         self._saw(t_s)
         return True
 
     def on_imu(self, t_s: float, accel_frd_m_s2: Vec3) -> bool:
         """An IMU specific-force sample; False if not finite or beyond ACCEL_MAX_M_S2."""
-        if type(accel_frd_m_s2) is tuple and len(accel_frd_m_s2) == 3:
-            # hot path (every IMU sample): the general case below, written out for a 3-tuple
-            ax, ay, az = accel_frd_m_s2
-            fin = _isfinite
-            try:
-                ok = fin(t_s) and fin(ax) and fin(ay) and fin(az)
-            except TypeError:
-                ok = False
-            if not ok or abs(ax) > ACCEL_MAX_M_S2 or abs(ay) > ACCEL_MAX_M_S2 or abs(az) > ACCEL_MAX_M_S2:
-                self.last_drop_reason = "IMU sample out of range"
-                return False
-            self.imu = (float(t_s), (float(ax), float(ay), float(az)))
-            self.stats.imu_samples += 1
-            return True
-        if not _finite((t_s, *accel_frd_m_s2)) or any(abs(a) > ACCEL_MAX_M_S2 for a in accel_frd_m_s2):
+        acc = floats3(accel_frd_m_s2, ACCEL_MAX_M_S2)
+        if acc is None or not finite_time(t_s):
             self.last_drop_reason = "IMU sample out of range"
             return False
-        self.imu = (float(t_s), tuple(float(a) for a in accel_frd_m_s2))
+        self.imu = (float(t_s), acc)
         self.stats.imu_samples += 1
         return True
 
@@ -113,7 +88,7 @@ class SampleAssembler:
         """An attitude sample -> the Observation it completes, or None (no fresh estimate to
         pair with, a duplicate, or invalid: counted in stats.samples_dropped)."""
         v = self.posvel
-        if v is None or not _finite1(t_s) or abs(t_s - v[0]) > self.vel_max_age_s:
+        if v is None or not finite_time(t_s) or abs(t_s - v[0]) > self.vel_max_age_s:
             return None
         last = self.last_sample_t
         if last is not None and last - REBOOT_JUMP_S < t_s <= last:

@@ -104,10 +104,21 @@ class Identity:
 
 
 class IdentityViews:
-    """The VehicleLink state views every link reads the same way from its `ident` (Identity)
-    and `asm` (assembly.SampleAssembler); a mixin."""
+    """The VehicleLink state views every link reads the same way from its `ident` (Identity),
+    `asm` (assembly.SampleAssembler) and its last-heard times (driving clock, s); a mixin."""
 
     ident: Identity
+    _last_rx_s: float | None
+    _last_hb_s: float | None
+
+    @property
+    def last_rx_s(self) -> float | None:
+        """When the vehicle was last heard (any of its messages)."""
+        return self._last_rx_s
+
+    @property
+    def last_heartbeat_s(self) -> float | None:
+        return self._last_hb_s
 
     @property
     def info(self) -> VehicleInfo | None:

@@ -115,14 +115,6 @@ class PymavlinkLink(identity.IdentityViews, MavlinkCommands, MavlinkReceiver):
         return self._truth.origin_source
 
     @property
-    def last_rx_s(self) -> float | None:
-        return self._last_rx_s
-
-    @property
-    def last_heartbeat_s(self) -> float | None:
-        return self._last_hb_s
-
-    @property
     def landed(self) -> bool | None:
         """From EXTENDED_SYS_STATE (1 = on ground), None when not streamed."""
         return None if self._landed_state is None else self._landed_state == 1

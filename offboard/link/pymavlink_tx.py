@@ -10,14 +10,10 @@ from offboard.dialect import (CMD_COMPONENT_ARM_DISARM, CMD_DO_SET_MODE, CMD_NAV
                               CMD_SET_MESSAGE_INTERVAL)
 from offboard.link.base import Pending, refused
 from offboard.link.params import ParamSet, PrepareOffboard, encode_value
+from offboard.link.pymavlink_rx import ATT_QUAT_ID, EXT_SYS_STATE_ID, HEARTBEAT_ID, LOCAL_POS_ID, RC_CHANNELS_ID
 from offboard.link.results import Result
 from offboard.link.truth import MSG_GPS_GLOBAL_ORIGIN
 
-RC_CHANNELS_ID = mavlink.MAVLINK_MSG_ID_RC_CHANNELS
-ATT_QUAT_ID = mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION
-LOCAL_POS_ID = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED
-EXT_SYS_STATE_ID = mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE
-HEARTBEAT_ID = mavlink.MAVLINK_MSG_ID_HEARTBEAT
 # What an autopilot streams on our link that no part of the product reads (PX4's onboard link
 # sends both by default, beside the LOCAL_POSITION_NED we use): stopped at connect. ATTITUDE is
 # stopped too, once ATTITUDE_QUATERNION is seen streaming (pymavlink_rx.py).

@@ -74,37 +74,21 @@ class TruthTracker:
 
     def _make(self, t_s: float, now_s: float, lat: float, lon: float, alt: float, vel: Vec3,
               q, estimate_pos_ned_m: Vec3 | None) -> TruthSample | None:
-        if (type(vel) is tuple and len(vel) == 3 and type(q) is tuple and len(q) == 4
-                and type(q[0]) is float and type(q[1]) is float and type(q[2]) is float and type(q[3]) is float):
-            return self._make_plain(t_s, now_s, lat, lon, alt, vel, q, estimate_pos_ned_m)
-        if not _finite(t_s, lat, lon, alt, *vel, *q) or abs(lat) > 90.0 or abs(lon) > 360.0:
-            self.dropped += 1
-            return None
-        norm = math.sqrt(sum(c * c for c in q))
-        return self._store(t_s, now_s, lat, lon, alt, tuple(float(v) for v in vel), q, norm, estimate_pos_ned_m)
-
-    def _make_plain(self, t_s: float, now_s: float, lat: float, lon: float, alt: float, vel: Vec3,
-                    q, estimate_pos_ned_m: Vec3 | None) -> TruthSample | None:
-        """_make for a 3-tuple velocity and a 4-tuple float quaternion (every truth message):
-        the same checks in the same order, written out; the norm is the same sum (sum() starts
-        at int 0, and 0 + x == x for a float)."""
-        v0, v1, v2 = vel
-        q0, q1, q2, q3 = q
-        fin = _isfinite
+        """One truth sample (vel NED m/s, q w,x,y,z) in local NED; None (counted in dropped) if
+        a value is not finite, lat/lon is out of range or q is not near unit. Per message, so
+        unpacked and checked without generators."""
         try:
+            v0, v1, v2 = vel
+            q0, q1, q2, q3 = q
+            fin = _isfinite
             ok = (fin(t_s) and fin(lat) and fin(lon) and fin(alt) and fin(v0) and fin(v1) and fin(v2)
                   and fin(q0) and fin(q1) and fin(q2) and fin(q3))
-        except TypeError:
+        except (TypeError, ValueError):
             ok = False
         if not ok or abs(lat) > 90.0 or abs(lon) > 360.0:
             self.dropped += 1
             return None
         norm = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
-        return self._store(t_s, now_s, lat, lon, alt, (float(v0), float(v1), float(v2)), q, norm, estimate_pos_ned_m)
-
-    def _store(self, t_s: float, now_s: float, lat: float, lon: float, alt: float, vel: Vec3,
-               q, norm: float, estimate_pos_ned_m: Vec3 | None) -> TruthSample | None:
-        """The rest of _make, past the finiteness checks: vel already as floats."""
         if abs(norm - 1.0) > 0.05:
             self.dropped += 1
             return None
@@ -117,7 +101,8 @@ class TruthTracker:
         n, e, d = geodetic_to_ned(lat, lon, alt, lat0, lon0, alt0)
         a = self._anchor
         s = TruthSample(float(t_s), float(now_s), (n + a[0], e + a[1], d + a[2]),
-                        vel, tuple(float(c) / norm for c in q))
+                        (float(v0), float(v1), float(v2)),
+                        (float(q0) / norm, float(q1) / norm, float(q2) / norm, float(q3) / norm))
         self.sample = s
         self.count += 1
         return s

@@ -119,14 +119,6 @@ class MavsdkLink(identity.IdentityViews):
         return self._worker.changed.snapshot()
 
     @property
-    def last_rx_s(self) -> float | None:
-        return self._last_rx_s
-
-    @property
-    def last_heartbeat_s(self) -> float | None:
-        return self._last_hb_s
-
-    @property
     def pos_ned_m(self) -> tuple[float, float, float] | None:
         with self._cache.lock:
             pv = self._cache.pv
