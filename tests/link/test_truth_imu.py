@@ -1,4 +1,4 @@
-"""Decoding of ground truth (contract 4) and IMU specific force (contract 6) by the pymavlink
+"""Decoding of ground truth and IMU specific force by the pymavlink
 link: the messages are built here with pymavlink (from the SITL's true state, as the real SITLs
 send them, or with chosen values), and the SITL's own frames of those types are removed from
 its stream (`drop_messages`), so the hand-built ones are all the link decodes. The SITL's own
@@ -115,7 +115,9 @@ def test_px4_highres_imu_is_attached_to_observations():
     obs = run(tap, tr, link, 1.0)
     with_acc = [o for o in obs if o.accel_frd_m_s2 is not None]
     assert len(with_acc) > 0.9 * len(obs) > 50
-    assert with_acc[-1].accel_frd_m_s2[2] == pytest.approx(-9.8, abs=1.5)  # on the ground: -g along body z
+    # on the ground: -g along body z; the mean of the samples, as one carries the flavour's noise (sd ~1 m/s^2)
+    mean_z = sum(o.accel_frd_m_s2[2] for o in with_acc) / len(with_acc)
+    assert mean_z == pytest.approx(-9.80665, abs=0.4)
 
 
 @pytest.mark.lockstep
