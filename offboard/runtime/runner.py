@@ -1,4 +1,4 @@
-"""The one flight runner, for lockstep and real time (contract 11).
+"""The one flight runner, for lockstep and real time.
 
     runner = FlightRunner(mission, link, clock, bearings=..., recorder=..., faults=..., truth=...)
     result = runner.run_lockstep(vehicle_step, rate_hz, max_time_s)     # SimClock
@@ -75,7 +75,7 @@ class FlightRunner:
             faults = FaultInjector(faults or ())   # specs alone: real-time kinds only (no wire filter)
         self.faults = faults
         if truth is None and hasattr(link, "truth"):
-            truth = lambda: link.truth  # noqa: E731 - contract 4: the link's newest TruthSample
+            truth = lambda: link.truth  # noqa: E731 - the link's newest TruthSample
         self.truth = truth
         self.truth_label = truth_label
         goal = goal_ned_m if goal_ned_m is not None else tuple(mission.cfg.desired.position_m)

@@ -1,7 +1,7 @@
 """Installing and giving back process signal handlers, for the runner and the command shells.
 
 Handlers can only be set from the main thread (Python's rule); elsewhere nothing is installed
-and the caller's loop sees KeyboardInterrupt as before. Never raises: a signal this platform
+and the caller's loop sees Python's own KeyboardInterrupt. Never raises: a signal this platform
 lacks, or one Python refuses, is skipped.
 """
 

@@ -36,7 +36,7 @@ STREAMING_STATES = frozenset({State.PRESTREAM, State.ENGAGE, State.SERVO, State.
 @dataclass(frozen=True, eq=False)
 class Outcome:
     """How the mission ended. kind: 'done' | 'hold' | 'aborted'; reason: e.g. 'target-lost',
-    'link-lost' ('' for done). str() is the historic 'hold:<reason>' form the JSON carries,
+    'link-lost' ('' for done). str() is the 'hold:<reason>' form the JSON carries,
     and an Outcome compares equal to that string."""
 
     kind: str
@@ -72,7 +72,7 @@ class Outcome:
 class Failsafe:
     """A safety rule fired. t_servo_s: s since servo engagement (None before it); t_host_s:
     the runner's clock; t_vehicle_s: vehicle time when it happened (None before any sample).
-    `t_s` / `time_s` are the historic value (t_servo_s once engaged, else the host clock)."""
+    `time_s` (alias `t_s`): the JSON failsafe's time_s, t_servo_s once engaged, else the host clock."""
 
     t_servo_s: float | None
     kind: str
@@ -91,7 +91,7 @@ class Failsafe:
 @dataclass(slots=True)
 class Transition:
     """A state change. t_host_s: the runner's clock; t_vehicle_s: vehicle time (None before a
-    sample). `t_s` is the historic value (the host clock)."""
+    sample). `t_s`: the host clock (t_host_s)."""
 
     t_host_s: float
     src: str

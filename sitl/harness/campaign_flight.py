@@ -1,6 +1,6 @@
 """One campaign flight: a scenario flown by one controller through the product's runtime.
 
-Every flight is `offboard.runtime.flight.fly_lockstep`: the Mission state machine and the
+Every flight is `sitl.harness.lockstep.fly_lockstep`: the Mission state machine and the
 FlightRunner over the product's pymavlink link on the in-memory transport, with the product's
 takeoff, prestream, engage, watchdog and failsafes and hand-back. Only the law differs: the
 backstepping controller (law=None) or a baseline from `offboard.baselines.factory.make_baseline`.
@@ -72,7 +72,7 @@ def make_law(controller: str, cfg: Config, taught):
 
 def fly(scn: Scenario, controller: str, cfg: Config | None = None, servo_s: float = SERVO_S) -> dict:
     """Fly one scenario with one controller; the result row (plain JSON types)."""
-    from offboard.runtime.flight import fly_lockstep
+    from sitl.harness.lockstep import fly_lockstep
     from offboard.runtime.machine import MissionParams
 
     base = cfg or load_config(None, autopilot=scn.autopilot)

@@ -2,7 +2,7 @@
 latency_s late and not at all inside drop-out windows, and the camera sees the pose of the same
 delayed instant.
 
-`DelayedVehicle` is duck-typed as the vehicle `offboard.runtime.flight.fly_lockstep` expects
+`DelayedVehicle` is duck-typed as the vehicle `sitl.harness.lockstep.fly_lockstep` expects
 (receive, advance, t_s, truth, crashed, mode_name, pilot_set_mode): the product's runtime flies
 it unchanged. What we send reaches the vehicle at once (the latency is the whole sensing chain's:
 image and telemetry arrive together, as a synchronised companion computer pairs them). `truth`

@@ -1,6 +1,6 @@
 """One simulated mission on a calibrated SITL flavour, in lockstep, for tests and tools.
 
-Wraps offboard.runtime.flight.fly_lockstep with the simulated camera and records the true
+Wraps sitl.harness.lockstep.fly_lockstep with the simulated camera and records the true
 position at the last servo tick (the error the servo left, before the autopilot's own hold
 takes over at hand-back).
 """
@@ -46,7 +46,7 @@ def fly_mission(cfg: Config, autopilot: str, start: Vec3 = STANDARD_START, durat
                 seed: int = 0, hover_error: float = 0.0, watch_s: float = 3.0, **vehicle_overrides) -> MissionResult:
     """Take off from (N, E) on the ground to -D, servo for up to duration_s, hand back, then
     watch the vehicle watch_s more (the hand-back's hold; 0 when a test is not about it)."""
-    from offboard.runtime.flight import fly_lockstep
+    from sitl.harness.lockstep import fly_lockstep
     from offboard.runtime.machine import MissionParams
 
     cam = SimCamera(cfg.target.points_m, cfg.camera.mount_rpy_deg, cfg.camera.fov_deg, cfg.camera.noise_rad, seed=seed)
@@ -71,7 +71,7 @@ def fly_servo_rates(cfg: Config, start_ned_m: Vec3, servo_s: float, autopilot: s
     from the SITL's truth, for servo_s s of servo that is never ended early; record the true body
     rates (rad/s FRD) and the truth error (m) on every servo tick after engagement.
     Returns {'t': [s since engagement], 'p': [...], 'q': [...], 'e': [...], 'summary': {...}}."""
-    from offboard.runtime.flight import fly_lockstep
+    from sitl.harness.lockstep import fly_lockstep
     from offboard.runtime.machine import MissionParams
 
     cam = SimCamera(cfg.target.points_m, cfg.camera.mount_rpy_deg, cfg.camera.fov_deg, cfg.camera.noise_rad, seed=seed)

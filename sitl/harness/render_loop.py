@@ -4,25 +4,23 @@
 camera pipeline (offboard.vision.pipeline.ImageBearings) fed by `RenderedFrames` (30 Hz,
 100 ms latency by default) rendering from the vehicle's true pose, flown by the one flight
 runner (offboard.runtime.runner.FlightRunner, lockstep). The servo completes once the TRUE
-camera position stayed within 5 cm of the goal for confirm_s. `fly_lockstep_camera` is the
-same runner for `sim --camera images`. For tests, benches and as the pattern to copy.
+camera position stayed within 5 cm of the goal for confirm_s. `sim --camera images` flies the
+same pipeline through `sitl.harness.lockstep.fly_lockstep(camera=...)`. For tests, benches and
+as the pattern to copy.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Callable
 
 from offboard.config import Config
-from offboard.runtime.flight import lockstep_runner
 from offboard.runtime.machine import MissionParams
-from offboard.runtime.report import FlightResult
-from offboard.runtime.runner import FlightRunner
 from offboard.vision.camera import CameraModel, default_camera
 from offboard.vision.detect import MarkerTarget
 from offboard.vision.pipeline import ImageBearings
 from offboard.vision.render import RenderOptions
+from sitl.harness.lockstep import lockstep_runner
 from sitl.server import SimVehicle
 
 STANDARD_START = (1.5, -1.0, -3.0)
@@ -33,8 +31,8 @@ def rendered_camera(cfg: Config, truth, *, camera: CameraModel | None = None, ta
                     options: RenderOptions = RenderOptions(), rate_hz: float = 30.0, latency_s: float = 0.1,
                     target_ned_m=(0.0, 0.0, 0.0), extra_markers: tuple = (), seed: int = 0,
                     **bearing_kw) -> ImageBearings:
-    """offboard.vision.rendered.rendered_camera with its historic keywords: ImageBearings on frames rendered from truth()
-    (in process: `lambda: vehicle.truth`; an external SITL: `lambda: link.truth`), default
+    """offboard.vision.rendered.rendered_camera with the options as keywords: ImageBearings on
+    frames rendered from truth() (in process: `lambda: vehicle.truth`; an external SITL: `lambda: link.truth`), default
     camera 640x480 90 deg HFOV with the config's mount, the target on the config's points.
     bearing_kw: ImageBearings options (max_age_s, default latency + 0.3 s; corner_noise_px,
     compensate, track)."""
@@ -90,7 +88,7 @@ def fly_on_images(cfg: Config, autopilot: str, start=STANDARD_START, *, camera: 
     frames = bearings.frames
     # the run ends 0.5 s after the mission: these flights judge the servo, not the hold after it
     params = MissionParams(takeoff_alt_m=-start[2], servo_duration_s=duration_s, handback_watch_s=TAIL_S)
-    runner, vehicle_step = lockstep_camera_runner(
+    runner, vehicle_step = lockstep_runner(
         v, cfg, params, autopilot=autopilot, bearings=bearings, goal_ned_m=goal,
         confirm_s=math.inf if camera_stop_at_s is not None else confirm_s, linger_s=TAIL_S)
     mission = runner.mission
@@ -118,26 +116,3 @@ def fly_on_images(cfg: Config, autopilot: str, start=STANDARD_START, *, camera: 
                        res.summary["wall_time_s"], frames.rendered, bearings.frames_used, bearings.frames_lost,
                        bearings.ticks_coasted, [(round(f.t_s, 2), f.kind, f.message) for f in mission.failsafes],
                        trace)
-
-
-def lockstep_camera_runner(vehicle, cfg: Config, params: MissionParams, *, autopilot: str, bearings,
-                           faults=(), recorder=None, law=None,
-                           **runner_kw) -> "tuple[FlightRunner, Callable[[float], float]]":
-    """offboard.runtime.flight.lockstep_runner (kept under this name for the callers here)."""
-    return lockstep_runner(vehicle, cfg, params, autopilot=autopilot, bearings=bearings, faults=faults,
-                           recorder=recorder, law=law, **runner_kw)
-
-
-def fly_lockstep_camera(vehicle, cfg: Config, params: MissionParams, *, autopilot: str, bearings,
-                        faults=(), recorder=None, progress=None, max_time_s: float = 200.0,
-                        confirm_s: float = 3.0, linger_s: float = 3.0, on_wait=None, law=None) -> FlightResult:
-    """offboard.runtime.flight.fly_lockstep for a camera that is called with each Observation
-    (the camera pipeline, `offboard.vision.rendered.rendered_camera`: it needs the telemetry's
-    attitude and times), where fly_lockstep hands its camera the vehicle's truth. The same
-    runner, link, wire filter and fault injector; returns the FlightResult. law: as
-    fly_lockstep's (a baseline controller; None: the backstepping law)."""
-    runner, vehicle_step = lockstep_camera_runner(vehicle, cfg, params, autopilot=autopilot, bearings=bearings,
-                                                  faults=faults, recorder=recorder, law=law, progress=progress,
-                                                  confirm_s=confirm_s, linger_s=linger_s)
-    runner.mission.on_wait = on_wait
-    return runner.run_lockstep(vehicle_step, cfg.control.rate_hz, max_time_s)

@@ -14,7 +14,7 @@ from offboard.config import load_config
 from offboard.runtime.machine import MissionParams
 from offboard.vision.render import RenderOptions
 from offboard.vision.rendered import ImagesOptions, rendered_camera
-from sitl.harness.render_loop import fly_lockstep_camera
+from sitl.harness.lockstep import fly_lockstep
 from sitl.server import SimVehicle
 
 # one worker for the module: its flights are module fixtures / cached, shared by its tests
@@ -38,8 +38,8 @@ def fly(stop_after_s, resume_after_s, reacquire_max=2, window_s=3.0, autopilot="
 
     params = MissionParams(takeoff_alt_m=-EDGE_START[2], servo_duration_s=duration_s, reacquire_max=reacquire_max,
                            reacquire_window_s=window_s)
-    res = fly_lockstep_camera(v, cfg, params, autopilot=autopilot, bearings=cam, progress=progress,
-                              max_time_s=duration_s + 120.0)
+    res = fly_lockstep(v, cfg, params, autopilot=autopilot, camera=cam, progress=progress,
+                       max_time_s=duration_s + 120.0)
     return res, engagements, cam
 
 

@@ -12,7 +12,7 @@ from offboard.cli import main
 from offboard.config import load_config
 from offboard.runtime.machine import MissionParams
 from offboard.vision.rendered import ImagesOptions, rendered_camera
-from sitl.harness.render_loop import fly_lockstep_camera
+from sitl.harness.lockstep import fly_lockstep
 from sitl.server import SimVehicle
 
 # one worker for the module: its flights are module fixtures / cached, shared by its tests
@@ -34,8 +34,8 @@ def taught():
         if m.taught and (not truths or truths[-1][0] != m.taught[-1].t_s):
             truths.append((m.taught[-1].t_s, v.truth.pos_ned_m))
 
-    res = fly_lockstep_camera(v, cfg, MissionParams(takeoff_alt_m=-SHOWN[2], teach_s=1.0), autopilot="px4",
-                              bearings=cam, progress=progress, max_time_s=60.0)
+    res = fly_lockstep(v, cfg, MissionParams(takeoff_alt_m=-SHOWN[2], teach_s=1.0), autopilot="px4",
+                       camera=cam, progress=progress, max_time_s=60.0)
     s = dict(res.summary)
     import tempfile
     from pathlib import Path

@@ -210,7 +210,7 @@ def test_hostile_bytes_during_a_real_flight_never_reach_the_vehicle_as_unsafe_se
     """The runtime's own mission (takeoff, engage, servo) with hostile frames injected into the
     vehicle's stream: every SET_ATTITUDE_TARGET the vehicle got is finite and in the envelope."""
     from offboard.config import load_config
-    from offboard.runtime.flight import fly_lockstep
+    from sitl.harness.lockstep import fly_lockstep
     from offboard.runtime.machine import MissionParams
     from sitl.camera import SimCamera
 

@@ -152,7 +152,7 @@ class _Filtered:
 
 def _fly_ardupilot(drop_imu: bool):
     from offboard.config import load_config
-    from offboard.runtime.flight import fly_lockstep
+    from sitl.harness.lockstep import fly_lockstep
     from offboard.runtime.machine import MissionParams
     from sitl.camera import SimCamera
     from sitl.server import SimVehicle

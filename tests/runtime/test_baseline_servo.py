@@ -15,7 +15,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from offboard.baselines.factory import make_baseline
 from offboard.baselines.setpoints import MASK_POSITION, MASK_VELOCITY_YAW_RATE, VelocitySetpoint
 from offboard.config import load_config
-from offboard.runtime.flight import fly_lockstep, parse_fault
+from offboard.runtime.faults import parse_fault
+from sitl.harness.lockstep import fly_lockstep
 from offboard.runtime.machine import MissionParams
 from offboard.vision.pnp import pad_pose
 from sitl.camera import SimCamera

@@ -12,7 +12,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from offboard.cli import main
 from offboard.config import load_config
-from offboard.runtime.flight import FAULT_OUTCOMES, fly_lockstep, parse_fault
+from offboard.runtime.faults import FAULT_OUTCOMES, parse_fault
+from sitl.harness.lockstep import fly_lockstep
 from offboard.runtime.machine import MissionParams
 from offboard.safety.envelope import command_in_envelope
 from offboard.types import Command

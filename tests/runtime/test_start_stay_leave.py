@@ -104,7 +104,7 @@ def test_no_climb_past_the_takeoff_altitude_at_the_switch(autopilot):
     our hover stream flies the vehicle, and ArduPilot GUIDED flies it too) the true height
     stays within 0.3 m of the takeoff altitude, though the flavour's hover parameter is a few
     percent off its true hover (measured before the height hold: +0.74 m on ArduPilot)."""
-    from offboard.runtime.flight import fly_lockstep
+    from sitl.harness.lockstep import fly_lockstep
     from sitl.camera import SimCamera
     from sitl.server import SimVehicle
 
@@ -129,7 +129,7 @@ def test_no_climb_past_the_takeoff_altitude_at_the_switch(autopilot):
 def test_hand_back_on_the_sitl_holds_its_height(autopilot, final, via):
     """The SITL's own flavours (ArduPilot LOITER without RC descends like the real one): the
     hand-back goes through the dialect and the vehicle is still at its height 10 s later."""
-    from offboard.runtime.flight import fly_lockstep
+    from sitl.harness.lockstep import fly_lockstep
     from sitl.camera import SimCamera
     from sitl.server import SimVehicle
 

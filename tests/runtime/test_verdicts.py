@@ -37,7 +37,7 @@ def test_designed_outcome_depends_on_duration(spec, want):
 
 
 def _sim(autopilot, fault):
-    from offboard.runtime.flight import fly_lockstep
+    from sitl.harness.lockstep import fly_lockstep
     from sitl.camera import SimCamera
     from sitl.server import SimVehicle
 

@@ -1,4 +1,4 @@
-"""`--signing-key FILE` of `sim` and `sitl` (contract 7): the key for both ends of the wire.
+"""`--signing-key FILE` of `sim` and `sitl`: the key for both ends of the wire.
 
 The key file is read by the link's `offboard.link.signing.load_key` (32 raw bytes or 64 hex
 characters, ConfigError naming the file). A build whose link or SITL cannot sign says so

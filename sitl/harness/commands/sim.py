@@ -30,11 +30,12 @@ import sys
 from offboard.commands import common as cs
 from offboard.config import load_config
 from offboard.errors import ConfigError
-from offboard.runtime.flight import fly_lockstep, parse_fault
 from offboard.commands.law import add_controller_argument, build_law, check_controller_args
 from offboard.commands.reacquire import add_reacquire_arguments, reacquire_params
 from offboard.commands.teach import add_teach_arguments, teach_params
+from offboard.runtime.faults import parse_fault
 from offboard.runtime.machine import MissionParams
+from sitl.harness.lockstep import fly_lockstep
 from sitl.harness.commands.ports import check_layout, port_number
 from sitl.harness.commands.signing import add_signing_argument, load_signing_key
 
@@ -181,17 +182,12 @@ def run(args) -> int:
     start = (n, e, 0.0)
     if args.link == "inprocess":
         vehicle = SimVehicle(args.autopilot, seed=args.seed, start_pos_ned_m=start, hover_error=args.hover_error, **boot_kwargs(args))
-        if args.camera == "points":
-            cam = cameras(lambda: vehicle.truth)
-            result = fly_lockstep(vehicle, cfg, params, autopilot=args.autopilot,
-                                  bearings=lambda tr: cam(tr), faults=faults, law=law,
-                                  recorder=rec, progress=progress, max_time_s=args.duration + 120.0)
-        else:  # the pipeline needs the observation (telemetry attitude and times), not the truth
-            from sitl.harness.render_loop import fly_lockstep_camera
-
-            cam = cameras(lambda: vehicle.truth)
-            result = fly_lockstep_camera(vehicle, cfg, params, autopilot=args.autopilot, bearings=cam, faults=faults,
-                                         recorder=rec, progress=progress, max_time_s=args.duration + 120.0, law=law)
+        cam = cameras(lambda: vehicle.truth)
+        # points: the projection from the true pose; images: the pipeline needs the observation
+        # (telemetry attitude and times), not the truth
+        source = {"bearings": lambda tr: cam(tr)} if args.camera == "points" else {"camera": cam}
+        result = fly_lockstep(vehicle, cfg, params, autopilot=args.autopilot, faults=faults, law=law,
+                              recorder=rec, progress=progress, max_time_s=args.duration + 120.0, **source)
     else:
         from sitl.harness.commands import sim_realtime
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 import time
 
 from offboard.runtime.flight import fly_realtime
+from sitl.harness.lockstep import fault_injector
 
 
 def run_realtime(args, cfg, params, cameras, faults, rec, progress, start, serve, key: bytes | None = None,
@@ -60,8 +61,9 @@ def run_realtime(args, cfg, params, cameras, faults, rec, progress, start, serve
 
         t0 = time.monotonic()
         result = fly_realtime(link, cfg, params, autopilot=ap, bearings=bearings, truth=truth, recorder=rec,
-                              link_name=args.link, progress=progress, faults=faults, pilot_set_mode=pilot,
-                              crashed=crashed, max_time_s=args.duration + 60.0, linger_s=2.0, law=law)
+                              link_name=args.link, progress=progress,
+                              faults=fault_injector(faults, ap, pilot_set_mode=pilot), crashed=crashed,
+                              max_time_s=args.duration + 60.0, linger_s=2.0, law=law)
         result.summary["sim_time_s"] = round(sim.t_s, 3)
         result.summary["wall_time_s"] = round(time.monotonic() - t0, 3)
         link.close()
@@ -84,8 +86,9 @@ def run_mavsdk_memory(args, cfg, params, cameras, faults, rec, progress, sim, la
         result = fly_realtime(link, cfg, params, autopilot=args.autopilot,
                               bearings=cameras(lambda: sim.truth),
                               truth=lambda: (sim.truth.pos_ned_m, sim.truth.q_wxyz), recorder=rec,
-                              link_name="mavsdk", progress=progress, faults=faults,
-                              pilot_set_mode=sim.pilot_set_mode, crashed=lambda: bool(sim.crashed),
+                              link_name="mavsdk", progress=progress,
+                              faults=fault_injector(faults, args.autopilot, pilot_set_mode=sim.pilot_set_mode),
+                              crashed=lambda: bool(sim.crashed),
                               max_time_s=args.duration + 60.0, linger_s=2.0, law=law)
         result.summary["sim_time_s"] = round(sim.t_s, 3)
         result.summary["wall_time_s"] = round(time.monotonic() - t0, 3)
