@@ -5,10 +5,10 @@ of the [desired] section (position_m, which today's config understands, and bear
 
 Sources: --log LOG (an offboard log folder or flight.jsonl: the observations with bearings in
 the last --window seconds, or up to --at T), or --image F --attitude R,P,Y (deg) with the
-camera pipeline (a frame saved at the pose, e.g. rendered by the simulator), or --sim N,E,D:
-the built-in simulator takes off at N,E to -D, hovers, and the camera pipeline on its rendered
-frames is taught there (`offboard sim --teach --camera images`; a live vehicle: `offboard fly
---teach`).
+camera pipeline (a frame saved at the pose, e.g. rendered by the simulator). --sim N,E,D (the
+simulator takes off at N,E to -D, hovers, and the camera pipeline on its rendered frames is
+taught there) is the simulator harness's: sitl/harness/commands/teach.py runs this command with
+it; a live vehicle: `offboard fly --teach`.
 Exit 2: bad input, no sample that saw the target.
 """
 
@@ -47,8 +47,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--log", metavar="LOG", help="an offboard flight log (folder or flight.jsonl)")
     src.add_argument("--image", metavar="F", help="a camera frame taken at the pose (needs --attitude)")
-    src.add_argument("--sim", metavar="N,E,D", help="hover the built-in simulator at N,E,D (m from the target "
-                                                    "centre) and teach what its rendered camera sees there")
+    src.add_argument("--sim", metavar="N,E,D", help="hover the simulator at N,E,D (m from the target centre) and "
+                                                    "teach what its rendered camera sees there (needs the simulator "
+                                                    "harness)")
     p.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4", help="--sim: the flavour (default px4)")
     p.add_argument("--attitude", metavar="R,P,Y", help="attitude of the vehicle for --image (roll, pitch, yaw deg)")
     p.add_argument("--at", type=float, metavar="T", help="--log: teach at vehicle time T s (default: the end)")
@@ -99,34 +100,17 @@ def _from_image(args, cfg):
     return [SimpleNamespace(t_s=None, q_wxyz=euler_to_quat(r, p, y), bearings_frd=view.bearings_frd)], f"image {args.image}"
 
 
-def _from_sim(args) -> int:
-    """--sim: the `sim` command (a plug-in: the simulator is not part of the product) flown in
-    teach mode; its fragment goes to -o or stdout."""
-    import contextlib
-    import tempfile
-
-    from offboard.cli import main
-    from offboard.commands.args import parse_vec3
-
-    parse_vec3(args.sim, "--sim")  # a ConfigError naming the flag before anything flies
-    with tempfile.TemporaryDirectory() as tmp:
-        out = args.output or str(Path(tmp) / "taught.toml")
-        argv = ["sim", "--autopilot", args.autopilot, "--start", args.sim, "--camera", "images", "--teach", out,
-                "--teach-window", str(args.window), "--no-log", "--json", str(Path(tmp) / "s.json")]
-        if args.config:
-            argv += ["--config", args.config]
-        if args.calibration:
-            argv += ["--calibration", args.calibration]
-        with contextlib.redirect_stdout(sys.stderr):  # stdout is the fragment's
-            rc = main(argv)
-        if rc == 0 and not args.output:
-            sys.stdout.write(Path(out).read_text())
-    return rc
+SIM_COMMAND = "offboard sim --camera images --start N,E,D --teach OUT.toml"
 
 
 def run(args) -> int:
     if args.sim:
-        return _from_sim(args)
+        # the simulator is not part of the product: its harness provides `teach --sim` (an
+        # `offboard.commands` entry point that wraps this command); without it, say what to run
+        from offboard.errors import ConfigError
+
+        raise ConfigError(f"--sim is the simulator harness's (sitl.harness: its `teach` entry point), and no "
+                          f"harness is registered; `{SIM_COMMAND}` teaches on the simulator the same way")
     from offboard.vision.settings import load_cfg
     from offboard.vision.teach import fragment, teach
 

@@ -1,4 +1,4 @@
-"""Teach by showing on the simulator (issue 10 item 3), in lockstep: take off to a pose, hover,
+"""Teach by showing on the simulator, in lockstep: take off to a pose, hover,
 record the bearings the camera pipeline sees there with the attitude of the same moment, write
 the [desired] fragment (nothing is sent to the vehicle); then the servo, flown with that
 fragment from the standard start, brings the vehicle back to where it was taught."""
@@ -75,3 +75,17 @@ def test_teach_sim_command_prints_the_fragment(capsys):
     d = tomllib.loads(capsys.readouterr().out)["desired"]
     assert math.dist(d["position_m"][:2], (1.0, 0.5)) < 0.05 and abs(d["position_m"][2] + 3.0) < 0.2
     assert main(["teach", "--sim", "1,nope,-3"]) == 2
+
+
+def test_teach_sim_without_the_harness_names_the_command_to_use():
+    """The product's own `teach` (no simulator harness registered) refuses --sim with the
+    `offboard sim` command that teaches the same way."""
+    import argparse
+
+    from offboard.commands import teach as product_teach
+    from offboard.errors import ConfigError
+
+    p = argparse.ArgumentParser()
+    product_teach.add_arguments(p)
+    with pytest.raises(ConfigError, match=r"offboard sim --camera images --start N,E,D --teach OUT\.toml"):
+        product_teach.run(p.parse_args(["--sim", "1.0,0.5,-3.0"]))
