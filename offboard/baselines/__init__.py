@@ -1,4 +1,4 @@
-"""Baseline visual-servo laws users would pick instead of the backstepping law (issue 12).
+"""Baseline visual-servo laws users would pick instead of the backstepping law.
 
 Pure controllers (no I/O, clock or randomness): `ibvs.KinematicIbvs` (ViSP-style image-based
 visual servoing -> velocity setpoints) and `pbvs.Pbvs` (the pad's pose from solvePnP ->

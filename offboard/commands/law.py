@@ -57,7 +57,7 @@ def build_law(args, cfg):
     if c == "ibvs" and len(cfg.target.points_m) < 2:
         raise ConfigError("--controller ibvs needs >= 2 target points (4 degrees of freedom)")
     try:
-        return make_baseline(c, cfg, solver=solver)
+        return make_baseline(c, cfg.baseline_params(), solver=solver)
     except (ValueError, ZeroDivisionError) as exc:
         raise ConfigError(f"--controller {c}: {exc}") from None
 

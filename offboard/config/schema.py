@@ -4,8 +4,9 @@ Sections: vehicle, target, desired, gains, limits, control, estimator, camera, s
 defaults here are the values in offboard/default.toml, which documents each parameter; a test
 keeps the two identical. Validation of user input against these declarations is in
 validation.py, the TOML layering (defaults, autopilot preset, --config) in layering.py.
-`Config.controller_params()` / `gain_check_params()` build the core's typed parameters
-(offboard/control/params.py): the core never sees a Config.
+`Config.controller_params()` / `gain_check_params()` / `baseline_params()` build the core's
+typed parameters (offboard/control/params.py, offboard/baselines/params.py): the core never
+sees a Config.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import math
 from dataclasses import dataclass, field, fields
 from typing import Any
 
+from offboard.baselines.params import BaselineParams
 from offboard.control.estimator import EstimatorParams
 from offboard.control.params import (ControllerParams, GainCheckParams, InnerLoopResponse, LawParams,
                                      LimitParams, MappingParams, TargetParams)
@@ -195,4 +197,8 @@ class Config:
                                                  c.inner_phase_deg),
                                c.rate_hz, self.mapping_params(), c.min_phase_margin_deg, c.min_modulus_margin)
 
-
+    def baseline_params(self) -> BaselineParams:
+        """What offboard.baselines.factory.make_baseline takes."""
+        g = self.gains
+        return BaselineParams(tuple(tuple(p) for p in self.target.points_m), tuple(self.desired.position_m),
+                              g.depth_min_m, g.depth_max_m)  # type: ignore[arg-type]

@@ -67,7 +67,7 @@ def make_law(controller: str, cfg: Config, taught):
     from offboard.baselines.factory import make_baseline
     from offboard.vision.pnp import pad_pose
 
-    return make_baseline(controller, cfg, solver=pad_pose, taught=taught)
+    return make_baseline(controller, cfg.baseline_params(), solver=pad_pose, taught=taught)
 
 
 def fly(scn: Scenario, controller: str, cfg: Config | None = None, servo_s: float = SERVO_S) -> dict:

@@ -60,7 +60,7 @@ class TargetCheck:
 
 
 def law_for(kind, cfg):
-    return make_baseline(kind, cfg, solver=pad_pose)
+    return make_baseline(kind, cfg.baseline_params(), solver=pad_pose)
 
 
 def fly(autopilot, kind, faults=(), duration=25.0, law=None, **kw):
