@@ -1,17 +1,26 @@
-"""The import arrows of ARCHITECTURE.md, declared as layers and checked transitively.
+"""The import arrows of docs/ARCHITECTURE.md, one layer per folder, checked transitively.
 
 Every module of `offboard/` and `sitl/` belongs to exactly one layer; a layer may import
-(directly or through any chain of first-party modules, lazy imports inside functions included)
-only the first-party layers listed for it, and the pure layers only the pure externals.
-No file is exempt by name: a re-export counts like any other import.
+(directly or through any chain of first-party modules, lazy imports inside functions and the
+bodies of `if TYPE_CHECKING:` included) only the first-party layers listed for it, and the pure
+layers only the pure externals. No file is exempt by name: a re-export counts like any other
+import. Each rule is the folder README's "allowed imports" (docs/ARCHITECTURE.md collects them):
 
-    core      offboard (the package), types, frames, errors, control, safety: the law, pure
-    dialect   offboard.dialect: the autopilots' tables, pure
-    config    offboard.config: schema and TOML layering, above the core
-    middle    offboard.link, vision, logs, runtime: I/O and the flight runner
-    shell     offboard.commands, offboard.cli: on top
-    vehicle   sitl (outside sitl.harness): the simulated vehicle, uses offboard.types/frames only
-    harness   sitl.harness: flies the product on the vehicle, may import everything
+    base       offboard (the package), types, frames, errors: pure
+    safety     offboard.safety: types and frames, math and dataclasses only
+    control    offboard.control: base, safety (the envelope), numpy; pure
+    baselines  offboard.baselines: base, control, safety; pure (the PnP solver is injected)
+    dialect    offboard.dialect: the autopilots' tables; pure
+    config     offboard.config: schema and TOML layering; builds the core's typed parameters
+    link       offboard.link: base, dialect, safety.watchdog, baselines.setpoints; never
+               control, config, runtime, logs, vision
+    vision     offboard.vision: base, config (and what it builds on); never link, runtime, logs
+    logs       offboard.logs: base, config, control, safety, vision; never link, runtime
+    runtime    offboard.runtime: all of the above; never commands, cli, sitl
+    commands   offboard.commands: all of offboard but the cli
+    cli        offboard.cli: on top
+    vehicle    sitl (outside sitl.harness): the simulated vehicle, uses offboard.types/frames only
+    harness    sitl.harness: flies the product on the vehicle, may import everything
 Nothing imports tools/.
 """
 
@@ -32,15 +41,24 @@ ROOT = Path(__file__).resolve().parents[2]
 # external modules the pure layers may use: numerics, no I/O, no clock, no config files
 PURE_EXTERNAL = ("__future__", "math", "cmath", "dataclasses", "typing", "collections", "enum",
                  "functools", "itertools", "operator", "numbers", "abc", "numpy")
-# an entry "x" covers x and its submodules, "=x" the module x alone (a root package's __init__)
-CORE = ("=offboard", "offboard.types", "offboard.frames", "offboard.errors", "offboard.control", "offboard.safety",
-        "offboard.baselines")
+# an entry "x" covers x and its submodules, "=x" the module x alone (a package's __init__)
+BASE = ("=offboard", "offboard.types", "offboard.frames", "offboard.errors")
+SAFETY = ("offboard.safety",)
+CONTROL = ("offboard.control",)
+BASELINES = ("offboard.baselines",)
 DIALECT = ("offboard.dialect",)
+CORE = BASE + SAFETY + CONTROL + BASELINES + DIALECT   # everything the config layer builds on
 CONFIG = ("offboard.config",)
-MIDDLE = ("offboard.link", "offboard.vision", "offboard.logs", "offboard.runtime")
-SHELL = ("offboard.commands", "offboard.cli")
+LINK = ("offboard.link",)
+VISION = ("offboard.vision",)
+LOGS = ("offboard.logs",)
+RUNTIME = ("offboard.runtime",)
+COMMANDS = ("offboard.commands",)
+CLI = ("offboard.cli",)
 VEHICLE = ("sitl",)
 HARNESS = ("sitl.harness",)
+# the two pieces of the core the link uses: sample validation and the position targets' fields
+LINK_USES = ("=offboard.safety", "offboard.safety.watchdog", "=offboard.baselines", "offboard.baselines.setpoints")
 
 
 @dataclass(frozen=True)
@@ -48,19 +66,30 @@ class Layer:
     name: str
     members: tuple[str, ...]          # module prefixes (a prefix covers its submodules)
     may_import: tuple[str, ...]       # first-party prefixes allowed in the transitive closure
-    pure: bool = False                # externals limited to PURE_EXTERNAL
+    pure: bool = False                # externals limited to `externals`
     excludes: tuple[str, ...] = ()    # member prefixes that belong to another layer
+    externals: tuple[str, ...] = PURE_EXTERNAL   # the externals of a pure layer
 
 
 LAYERS = (
-    Layer("core", CORE, CORE, pure=True),
-    Layer("dialect", DIALECT, CORE + DIALECT, pure=True),
-    Layer("config", CONFIG, CORE + DIALECT + CONFIG),
-    Layer("middle", MIDDLE, CORE + DIALECT + CONFIG + MIDDLE),
-    Layer("shell", SHELL, CORE + DIALECT + CONFIG + MIDDLE + SHELL),
+    Layer("base", BASE, BASE, pure=True),
+    Layer("safety", SAFETY, ("=offboard", "offboard.types", "offboard.frames") + SAFETY, pure=True,
+          externals=("__future__", "math", "dataclasses")),
+    Layer("control", CONTROL, BASE + SAFETY + CONTROL, pure=True),
+    Layer("baselines", BASELINES, BASE + SAFETY + CONTROL + BASELINES, pure=True),
+    Layer("dialect", DIALECT, BASE + DIALECT, pure=True),
+    Layer("config", CONFIG, CORE + CONFIG),
+    Layer("link", LINK, BASE + DIALECT + LINK_USES + LINK),
+    Layer("vision", VISION, CORE + CONFIG + VISION),
+    Layer("logs", LOGS, CORE + CONFIG + VISION + LOGS),
+    Layer("runtime", RUNTIME, CORE + CONFIG + LINK + VISION + LOGS + RUNTIME),
+    Layer("commands", COMMANDS, CORE + CONFIG + LINK + VISION + LOGS + RUNTIME + COMMANDS),
+    Layer("cli", CLI, CORE + CONFIG + LINK + VISION + LOGS + RUNTIME + COMMANDS + CLI),
     Layer("vehicle", VEHICLE, ("=offboard", "offboard.types", "offboard.frames") + VEHICLE, excludes=HARNESS),
     Layer("harness", HARNESS, ("offboard", "sitl")),
 )
+# libraries one folder of the product wraps: nothing else in offboard/ imports them directly
+WRAPPED_BY = {"cv2": "offboard.vision", "mavsdk": "offboard.link.mavsdk"}
 
 
 def _under(name: str, prefixes: tuple[str, ...]) -> bool:
@@ -91,27 +120,17 @@ def find_modules(root: Path, packages: tuple[str, ...]) -> dict[str, Path]:
     return out
 
 
-def _is_type_checking(test: ast.expr) -> bool:
-    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
-        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
-
-
 def _import_nodes(tree: ast.AST):
-    """Every Import/ImportFrom that runs (module level or inside functions), skipping the
-    bodies of `if TYPE_CHECKING:`; importlib.import_module("literal") counts as an import."""
-    stack = [tree]
-    while stack:
-        node = stack.pop()
-        if isinstance(node, ast.If) and _is_type_checking(node.test):
-            stack.extend(node.orelse)
-            continue
+    """Every Import/ImportFrom in the file: module level, inside functions and inside
+    `if TYPE_CHECKING:` (a type the module names is a dependency even when it is not loaded at
+    run time); importlib.import_module("literal") counts as an import."""
+    for node in ast.walk(tree):
         if isinstance(node, (ast.Import, ast.ImportFrom)):
             yield node
         elif (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
               and node.func.attr == "import_module" and node.args
               and isinstance(node.args[0], ast.Constant) and isinstance(node.args[0].value, str)):
             yield ast.Import(names=[ast.alias(name=node.args[0].value)])
-        stack.extend(ast.iter_child_nodes(node))
 
 
 def _with_parents(name: str) -> list[str]:
@@ -189,7 +208,7 @@ def violations(graph: dict[str, set[str]], layers=LAYERS, first_party: tuple[str
             if _under(m, first_party):
                 if not _under(m, layer.may_import) or (m in graph and layer_of(m, layers) is None):
                     out.append(f"{layer.name}: {_chain(seen, m)}")
-            elif layer.pure and not _under(m, PURE_EXTERNAL):
+            elif layer.pure and not _under(m, layer.externals):
                 out.append(f"{layer.name} (pure): {_chain(seen, m)}")
     return out
 
@@ -206,8 +225,9 @@ def test_every_module_is_in_a_layer_and_the_graph_is_real():
     assert len(g) > 40
     assert "offboard.control.backstepping" in g and "sitl.harness.testing" in g
     assert [n for n in g if layer_of(n) is None] == []
-
-
+    # every folder of the product has its own layer, so each README's rule is checked alone
+    folders = {p.name for p in (ROOT / "offboard").iterdir() if (p / "__init__.py").exists()}
+    assert {n for n in folders if layer_of(f"offboard.{n}").members == (f"offboard.{n}",)} == folders
 
 
 @pytest.mark.parametrize("layer", [layer.name for layer in LAYERS])
@@ -216,10 +236,21 @@ def test_layer_imports_only_what_it_may_transitively(layer):
     assert not bad, "forbidden imports:\n" + "\n".join(bad)
 
 
+@pytest.mark.parametrize("library", sorted(WRAPPED_BY))
+def test_a_wrapped_library_is_imported_by_its_folder_only(library):
+    """cv2 only in offboard/vision, mavsdk only in offboard/link/mavsdk (direct imports: the
+    other folders reach them through the wrapper's API)."""
+    g = graph()
+    users = sorted(n for n in g if n.startswith("offboard") and library in g[n]
+                   and not _under(n, (WRAPPED_BY[library],)))
+    assert users == []
+    assert any(library in g[n] for n in g if _under(n, (WRAPPED_BY[library],)))
+
+
 def test_importing_the_core_loads_nothing_else():
     """The same rule seen by the interpreter: after numpy and the pure stdlib, importing every
-    core module adds only core modules to sys.modules (no config, tomllib, clock or sockets)."""
-    core = sorted(n for n in graph() if layer_of(n) is not None and layer_of(n).name == "core")
+    pure module adds only core modules to sys.modules (no config, tomllib, clock or sockets)."""
+    core = sorted(n for n in graph() if _under(n, CORE))
     code = textwrap.dedent(f"""
         import sys, importlib
         for m in {list(PURE_EXTERNAL)!r}:
@@ -262,8 +293,17 @@ def _synthetic(tmp_path: Path, b_body: str) -> dict[str, set[str]]:
 
 def test_checker_passes_a_clean_package(tmp_path):
     graph = _synthetic(tmp_path, "from dataclasses import dataclass\nfrom typing import TYPE_CHECKING\n"
-                                 "if TYPE_CHECKING:\n    from pkg.io import settings\n")
+                                 "if TYPE_CHECKING:\n    from pkg.core import a\n")
     assert violations(graph, SYNTH_LAYERS, first_party=("pkg",)) == []
+
+
+def test_checker_counts_an_import_under_type_checking(tmp_path):
+    # a type named from the io layer is a dependency on it, loaded at run time or not
+    graph = _synthetic(tmp_path, "from typing import TYPE_CHECKING\n"
+                                 "if TYPE_CHECKING:\n    from pkg.io.settings import Settings\n")
+    bad = violations(graph, SYNTH_LAYERS, first_party=("pkg",))
+    assert "core: pkg.core.b -> pkg.io.settings" in bad
+    assert "core: pkg.core.a -> pkg.core.b -> pkg.io.settings" in bad
 
 
 def test_checker_sees_a_transitive_lazy_relative_import_of_the_io_layer(tmp_path):
