@@ -15,7 +15,7 @@ from offboard.types import Vec3
 from sitl.camera import SimCamera
 from sitl.server import SimVehicle
 
-# The grid of issue 4: 1-2.5 m lateral, 0.5-1.5 m above and below the 2 m goal, directions
+# The grid of starts: 1-2.5 m lateral, 0.5-1.5 m above and below the 2 m goal, directions
 # spread over the circle (lateral m, height above the goal m, bearing rad). Low starts keep
 # the lateral offset small enough for the target to be in the camera's view at engagement.
 GRID_STARTS = [(lat * math.cos(a), lat * math.sin(a), -2.0 - dh) for lat, dh, a in [

@@ -1,4 +1,4 @@
-"""`offboard sim` and `offboard sitl` without sharp edges (issue 11): gains, ports, --json -."""
+"""`offboard sim` and `offboard sitl` without sharp edges: gains, ports, --json -."""
 
 from __future__ import annotations
 
@@ -151,7 +151,7 @@ def test_a_bad_signing_key_file_is_named(tmp_path, capsys):
 
 @pytest.mark.realtime
 def test_sitl_stops_on_sigterm_well_before_its_duration():
-    """A service manager's SIGTERM stops `offboard sitl` (it used to run on to --duration)."""
+    """A service manager's SIGTERM stops `offboard sitl` long before --duration."""
     import signal
     import subprocess
     import sys

@@ -116,7 +116,7 @@ def test_time_limit_hands_back_instead_of_leaving_the_vehicle_in_offboard():
 
 
 @pytest.mark.unit
-def test_outcome_type_keeps_the_historic_strings():
+def test_outcome_type_is_the_summary_string():
     from offboard.runtime.state import Outcome, State
 
     o = Outcome.parse("hold:target-lost")

@@ -7,7 +7,7 @@ run in real time over loopback against the SITL's socket server, on the flavour'
 UDP for PX4 (from 14580 to 14540), TCP for ArduPilot (5760), like the real SITLs (`udp` is the
 old, misleading name of `pymavlink`, still accepted). --link mavsdk --mavsdk-transport memory
 runs the SITL in this process instead, in real time (MAVSDK's timers run on wall time: it
-cannot run in lockstep, see offboard/link/mavsdk_link.py). The mavsdk link uses MAVSDK's raw
+cannot run in lockstep, see offboard/link/README.md). The mavsdk link uses MAVSDK's raw
 connection over our transports, so its flight log holds the MAVLink traffic.
 
 Gains that `offboard check-gains` rejects are refused (exit 2, with the checker's lines) unless

@@ -35,7 +35,7 @@ def run_realtime(args, cfg, params, cameras, faults, rec, progress, start, serve
                                  on_rx=rec and rec.mavlink_in, on_tx=rec and rec.mavlink_out,
                                  **signing_kwargs(key, PymavlinkLink, "pymavlink link"))
         else:
-            from offboard.link.mavsdk_link import MavsdkLink
+            from offboard.link.mavsdk import MavsdkLink
 
             # MAVSDK's raw connection over our socket: the recorder gets every packet
             link = MavsdkLink(open_link_transport(url), vel_max_age_s=cfg.safety.telemetry_timeout_s,
@@ -76,7 +76,7 @@ def run_mavsdk_memory(args, cfg, params, cameras, faults, rec, progress, sim, la
     """--link mavsdk --mavsdk-transport memory: MAVSDK (raw connection) against the SITL in
     this process over a PacedTransport, in real time. The vehicle is advanced on this thread
     (inside the link's poll / wait), so truth, pilot and crash checks need no lock."""
-    from offboard.link.mavsdk_link import MavsdkLink
+    from offboard.link.mavsdk import MavsdkLink
     from offboard.link.transport import PacedTransport
 
     link = MavsdkLink(PacedTransport(sim), vel_max_age_s=cfg.safety.telemetry_timeout_s,
