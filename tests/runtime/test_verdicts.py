@@ -37,7 +37,7 @@ def test_designed_outcome_depends_on_duration(spec, want):
 
 
 def _sim(autopilot, fault):
-    from offboard.runtime.flight import fly_lockstep
+    from sitl.harness.lockstep import fly_lockstep
     from sitl.camera import SimCamera
     from sitl.server import SimVehicle
 
@@ -116,7 +116,7 @@ def test_time_limit_hands_back_instead_of_leaving_the_vehicle_in_offboard():
 
 
 @pytest.mark.unit
-def test_outcome_type_keeps_the_historic_strings():
+def test_outcome_type_is_the_summary_string():
     from offboard.runtime.state import Outcome, State
 
     o = Outcome.parse("hold:target-lost")
