@@ -102,7 +102,13 @@ class Dialect:
     param_bytewise: integer parameters travel bytewise in PARAM_SET/PARAM_VALUE's float (PX4,
       MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE); False: cast to float (ArduPilot, C_CAST).
     handback: generic modes to hand back to, in order (each tried once the one before is seen);
-      handback_with_rc is used when the autopilot reports an RC link.
+      handback_with_rc is used when a pilot has the sticks (offboard.runtime.hold decides).
+    holds_alone: the generic modes that hold position with no pilot on the sticks (the modes a
+      user may choose to hand back to); hold_escalation: the holding modes in the order the
+      runtime falls back through when a hold fails (from the one the pilot flies to the one
+      that needs nothing of anyone).
+    pilot_throttle: a pilot-stick hold mode takes its climb rate from the throttle stick
+      (ArduPilot: RCMAP_THROTTLE, RCn_MIN/MAX/DZ, THR_DZ); False: its hold needs no sticks.
     truth_msg: the simulator's ground-truth message id a SITL of this autopilot streams on
       request (HIL_STATE_QUATERNION 115 for PX4, SIM_STATE 108 for ArduPilot).
     imu_msg: the message carrying specific force (HIGHRES_IMU 105 on PX4; RAW_IMU 27, scaled
@@ -123,6 +129,9 @@ class Dialect:
     param_bytewise: bool
     handback: tuple[str, ...]
     handback_with_rc: tuple[str, ...]
+    holds_alone: frozenset[str]
+    hold_escalation: tuple[str, ...]
+    pilot_throttle: bool
     pilot_mode: str
     truth_msg: int
     imu_msg: int
@@ -146,8 +155,17 @@ class Dialect:
         """The MAV_PARAM_TYPE this autopilot stores `name` as (when it has not told us yet)."""
         return PARAM_TYPE_INT32 if name in self.int_params else PARAM_TYPE_REAL32
 
-    def handback_modes(self, rc_present: bool) -> tuple[str, ...]:
-        return self.handback_with_rc if rc_present else self.handback
+    def handback_modes(self, pilot_on_sticks: bool) -> tuple[str, ...]:
+        return self.handback_with_rc if pilot_on_sticks else self.handback
+
+    def next_hold(self, generic: str) -> str:
+        """The holding mode to fall back to when `generic` failed to hold: the next one in
+        hold_escalation, LAND after the last (or for a mode not in the list)."""
+        seq = self.hold_escalation
+        for i, m in enumerate(seq[:-1]):
+            if m == generic or self.mode_names.get(m) == self.mode_names.get(generic):
+                return seq[i + 1]
+        return "land"
 
     def offboard_param_checks(self, loss_timeout_s: float) -> tuple[ParamCheck, ...]:
         """The offboard-loss timeout at most loss_timeout_s (until it expires the autopilot keeps
@@ -180,7 +198,9 @@ PX4 = Dialect(
     int_params=frozenset({"COM_OBL_RC_ACT", "COM_RC_IN_MODE", "NAV_DLL_ACT", "COM_ARM_WO_GPS",
                           "MAV_SYS_ID", "MAV_COMP_ID", "COM_RCL_EXCEPT"}),
     param_bytewise=True,
-    handback=("hold",), handback_with_rc=("hold",), pilot_mode="pilot",
+    handback=("hold",), handback_with_rc=("hold",),
+    holds_alone=frozenset({"hold", "brake", "loiter"}), hold_escalation=("hold",), pilot_throttle=False,
+    pilot_mode="pilot",
     truth_msg=115, imu_msg=105, default_port=14540, default_url="udpin:127.0.0.1:14540",
 )
 
@@ -197,7 +217,9 @@ ARDUPILOT = Dialect(
     takeoff_alt_param=None, interval_p3_must_be_zero=True,
     # ArduPilot sends and takes every parameter as a float; the type it reports is kept
     int_params=frozenset({"GUID_OPTIONS"}), param_bytewise=False,
-    handback=("brake", "hold"), handback_with_rc=("brake", "loiter"), pilot_mode="pilot",
+    handback=("brake", "hold"), handback_with_rc=("brake", "loiter"),
+    holds_alone=frozenset({"hold", "brake", "guided"}), hold_escalation=("loiter", "brake", "hold"),
+    pilot_throttle=True, pilot_mode="pilot",
     truth_msg=108, imu_msg=27, default_port=5760, default_url="tcp:127.0.0.1:5760",
 )
 

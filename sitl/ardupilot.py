@@ -14,6 +14,7 @@ from typing import Any
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sitl.autopilot import AutopilotBase
+from sitl.rc import pilot_climb_m_s, rc_channels
 from sitl.ground_truth import GroundTruth
 from sitl.params import Param, ParamCodec
 from sitl.position_control import ARDUPILOT_CASCADE, q_from_b3_yaw, yaw_of
@@ -27,6 +28,9 @@ from sitl.protocol import (MAV_PARAM_TYPE_INT8, MAV_PARAM_TYPE_INT16, MAV_PARAM_
 INT_RANGE = {MAV_PARAM_TYPE_INT8: (-128, 127), MAV_PARAM_TYPE_INT16: (-32768, 32767),
              MAV_PARAM_TYPE_INT32: (-2**31, 2**31 - 1)}
 PREARM_PERIOD_S = 30.0      # AP_Arming: failing pre-arm checks are reported every 30 s
+# modes whose horizontal position controller runs (GCS_MAVLINK_Copter::base_mode: GUIDED_ENABLED)
+POS_XY_MODES = ("GUIDED", "LOITER", "BRAKE", "AUTO", "RTL", "SMART_RTL", "LAND", "CIRCLE", "POSHOLD")
+
 
 
 class ArduPilotParamCodec(ParamCodec):
@@ -99,6 +103,9 @@ class ArduPilotAutopilot(AutopilotBase):
             "ANGLE_MAX": (3000, I16), "FS_GCS_ENABLE": (0, I8), "ARMING_CHECK": (1, I32),
             "MAV_SYSID": (self.sysid, I16), "MAV_GCS_SYSID": (255, I16), "PILOT_TKOFF_ALT": (0.0, R),
             "MOT_HOVER_LEARN": (2, I8), "PILOT_SPEED_DN": (0, I16),
+            "RCMAP_THROTTLE": (3, I8), "THR_DZ": (100, I16),
+            **{f"RC{n}_{k}": (v, I16) for n in range(1, 5)
+               for k, v in (("MIN", 1000), ("MAX", 2000), ("TRIM", 1500), ("DZ", 30 if n == 3 else 20))},
         }
 
     def param_codec(self) -> ParamCodec:
@@ -111,14 +118,27 @@ class ArduPilotAutopilot(AutopilotBase):
         return self.MODES[self.mode]
 
     def base_mode(self) -> int:
-        b = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
+        """GCS_MAVLINK_Copter::base_mode: custom, stabilize and manual input always; GUIDED_ENABLED
+        while the horizontal position controller runs (not in GUIDED_NOGPS); never AUTO_ENABLED."""
+        b = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED \
+            | mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
         if self.armed:
             b |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-        if self.mode in ("GUIDED", "GUIDED_NOGPS", "AUTO", "RTL", "LAND", "SMART_RTL"):
+        if self.mode in POS_XY_MODES:
             b |= mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
-        if self.mode in ("AUTO", "GUIDED"):
-            b |= mavlink.MAV_MODE_FLAG_AUTO_ENABLED
         return b
+
+    def system_status(self) -> int:
+        """ArduCopter: STANDBY until it flies (land_complete), ACTIVE in the air."""
+        return mavlink.MAV_STATE_ACTIVE if self.armed and not self.v.landed else mavlink.MAV_STATE_STANDBY
+
+    def rc_input(self) -> tuple[int, tuple[int, ...], int]:
+        """The SITL always has RC input: its own (throttle low) or a pilot's (centred)."""
+        return rc_channels(self.rc_present)
+
+    def pilot_climb_m_s(self) -> float:
+        """The climb rate (m/s, up) the throttle stick asks for (sitl.rc.pilot_climb_m_s)."""
+        return pilot_climb_m_s(self.rc_input()[1], self.p)
 
     def mode_from_custom(self, main: int, sub: int) -> str | None:
         for name, num in self.MODES.items():
@@ -280,11 +300,6 @@ class ArduPilotAutopilot(AutopilotBase):
         """RTL_ALT (cm) above home, or where it is when higher."""
         return min(self.v.body.x[2], self.home_ned[2] - self.p("RTL_ALT") / 100.0)
 
-    def pilot_speed_dn_m_s(self) -> float:
-        """Full-down stick climb rate (m/s down): PILOT_SPEED_DN, or PILOT_SPEED_UP when 0 (cm/s)."""
-        dn = self.p("PILOT_SPEED_DN")
-        return (dn if dn > 0 else self.p("PILOT_SPEED_UP")) / 100.0
-
     def land_speed_m_s(self, hagl_m: float) -> float:
         return self.p("LAND_SPEED") / 100.0 if hagl_m < 10.0 else 1.5
 
@@ -334,14 +349,16 @@ class ArduPilotAutopilot(AutopilotBase):
         mode = self.mode
         if mode in ("GUIDED", "GUIDED_NOGPS"):
             self._fly_guided(dt, mode)
-        elif mode in self.PILOT_THROTTLE_MODES and not self.rc_present:
-            # no RC: the throttle stick reads low -> climb rate -PILOT_SPEED_DN: descend, land
-            if v.landed:
+        elif mode in self.PILOT_THROTTLE_MODES and self.pilot_climb_m_s() != 0.0:
+            # the throttle stick out of its deadband (no pilot: the SITL's throttle at the
+            # bottom -> -PILOT_SPEED_DN): climb or descend, and land
+            climb = self.pilot_climb_m_s()
+            if v.landed and climb <= 0.0:
                 self.idle_on_ground()
             else:
                 x = v.body.x
                 self.pos.run(dt, (self.hold_sp[0], self.hold_sp[1], x[2]), self.yaw_sp,
-                             vz_sp=self.pilot_speed_dn_m_s(), hold_xy=mode != "ALT_HOLD")
+                             vz_sp=-climb, hold_xy=mode != "ALT_HOLD")
         elif mode in ("LOITER", "POSHOLD", "BRAKE", "AUTO", "CIRCLE"):
             if v.landed:
                 self.idle_on_ground()

@@ -31,6 +31,9 @@ from sitl.readiness import Readiness
 from sitl.return_land import ReturnAndLand
 from sitl.vehicle import Vehicle
 
+HOLD_FAULT_DESCENT_M_S = 1.0   # SimOptions.hold_fault: how fast the failing hold sinks
+RC_MID_US = 1500
+
 
 class AutopilotBase:
     """Shared state machine plumbing; the flavours define modes, rules and the flying."""
@@ -98,6 +101,7 @@ class AutopilotBase:
         self.wander = [0.0, 0.0, 0.0]
         self.target: PositionTarget | None = None   # last accepted position/velocity target
         self.target_t = -1e9                        # when it arrived (sim s)
+        self.external_flown = False                 # setpoints of a client have flown the vehicle
 
     # --- hooks for flavours -------------------------------------------------------------
     def boot_mode(self) -> str:
@@ -163,6 +167,17 @@ class AutopilotBase:
 
     def update_boot(self) -> None:
         """Boot progress messages (STATUSTEXT) of the flavour; the base has none."""
+
+    def rc_input(self) -> tuple[int, tuple[int, ...], int] | None:
+        """RC_CHANNELS as (chancount, chan1..18_raw us, rssi); None: not sent. A transmitter
+        with its sticks centred: 16 channels at 1500 us, RSSI unknown (255); none: nothing."""
+        if not self.rc_present:
+            return None
+        return 16, (RC_MID_US,) * 16 + (0, 0), 255
+
+    def system_status(self) -> int:
+        """HEARTBEAT.system_status: ACTIVE while armed, else STANDBY (CRITICAL: the endpoint)."""
+        return mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY
 
     # --- helpers --------------------------------------------------------------------------
     def p(self, name: str) -> float:
@@ -295,7 +310,14 @@ class AutopilotBase:
         if not self.armed:
             self.update_landed()
             return
-        mode = self.fly(dt)
+        self.external_flown = self.external_flown or self.last_sp_t > 0.0 or self.target_t > 0.0
+        if self.opts.hold_fault == self.mode and self.external_flown and not self.v.landed:
+            # the injected failing hold: sink at a steady rate, holding the horizontal position
+            x = self.v.body.x
+            self.pos.run(dt, (self.hold_sp[0], self.hold_sp[1], x[2]), self.yaw_sp, vz_sp=HOLD_FAULT_DESCENT_M_S)
+            mode = self.mode
+        else:
+            mode = self.fly(dt)
         self.update_landed()
         self.auto_disarm(mode)
 

@@ -114,7 +114,7 @@ class Telemetry:
     @_message(mavlink.MAVLink_heartbeat_message)
     def heartbeat(self, t_us: int) -> Fields | None:
         ap = self.ap
-        status = mavlink.MAV_STATE_ACTIVE if ap.armed else mavlink.MAV_STATE_STANDBY
+        status = ap.system_status()
         if self.vehicle.crashed:
             status = mavlink.MAV_STATE_CRITICAL
         return (mavlink.MAV_TYPE_QUADROTOR, ap.MAV_AUTOPILOT,
@@ -207,11 +207,11 @@ class Telemetry:
 
     @_message(mavlink.MAVLink_rc_channels_message)
     def rc_channels(self, t_us: int) -> Fields | None:
-        """RC input: 16 channels at mid stick (throttle too) with RSSI 255 when RC is present;
-        chancount 0 and RSSI 0 when it is not."""
-        if not self.ap.rc_present:
-            return (self._ms(t_us), 0, *([0] * 18), 0)
-        return (self._ms(t_us), 16, *([1500] * 16), 0, 0, 255)
+        """RC input as the flavour reports it (AutopilotBase.rc_input); None: not sent."""
+        rc = self.ap.rc_input()
+        if rc is None:
+            return None
+        return (self._ms(t_us), rc[0], *rc[1], rc[2])
 
     def gps_global_origin(self, t_us: int) -> Any:
         """The EKF origin, once the autopilot has set it (with its first position)."""

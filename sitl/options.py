@@ -8,6 +8,10 @@ boot_position_delay_s: sim seconds from boot until the autopilot has a position 
     a position is refused before). None: the flavour's default (ArduPilot 40 s, PX4 0 s).
 signing_key: 32-byte MAVLink 2 signing key; with it, incoming messages must be signed with it
     (unsigned or wrongly signed ones are dropped and counted) and every output is signed.
+hold_fault: the flavour's name of a hold mode ('BRAKE', 'AUTO.LOITER', ...) that fails to hold
+    once external setpoints have flown the vehicle: it descends at HOLD_FAULT_DESCENT_M_S
+    (as ArduPilot's LOITER does with its throttle stick low), so a hand-back's hold watch can be
+    shown to catch it. None: every mode flies as the flavour does.
 foreign_heartbeat: (sysid, compid) of a second system whose HEARTBEAT the vehicle's link also
     carries (compid 1: a second autopilot of the same flavour, with decoy telemetry; otherwise a
     GCS), so a client can show it ignores systems other than the one it identified.
@@ -24,6 +28,7 @@ class SimOptions:
     boot_position_delay_s: float | None = None
     signing_key: bytes | None = None
     foreign_heartbeat: tuple[int, int] | None = None
+    hold_fault: str | None = None
 
     def __post_init__(self) -> None:
         d = self.boot_position_delay_s

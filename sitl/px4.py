@@ -125,7 +125,9 @@ class Px4Autopilot(AutopilotBase):
             b |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
         if self.mode not in ("MANUAL", "ACRO", "STABILIZED"):
             b |= mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
-        if self.mode.startswith("AUTO") or self.mode == "OFFBOARD":
+        if self.mode == "OFFBOARD":
+            return b   # PX4 1.18 SIH in OFFBOARD: custom (and armed) only
+        if self.mode.startswith("AUTO"):
             b |= mavlink.MAV_MODE_FLAG_GUIDED_ENABLED | mavlink.MAV_MODE_FLAG_AUTO_ENABLED
         return b
 

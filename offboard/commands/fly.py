@@ -66,6 +66,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="wait this long for the vehicle to be ready: EKF origin and position, GPS, "
                         "pre-arm (s, default 90; ArduCopter's EKF needs ~40 s after boot)")
     from offboard.commands.law import add_controller_argument
+    from offboard.commands.handback import add_handback_argument
     from offboard.commands.reacquire import add_reacquire_arguments
     from offboard.commands.teach import add_teach_arguments
 
@@ -74,6 +75,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
     add_controller_argument(p)
     add_reacquire_arguments(p)
+    add_handback_argument(p)
     add_images_arguments(p)
     p.add_argument("--anchor-tau", type=float, default=30.0, metavar="S",
                    help="--pose-source anchored: its position follows the velocity and is pulled to "
@@ -97,6 +99,9 @@ def _check_args(args) -> None:
     teach_params(args)
     check_controller_args(args)
     reacquire_params(args)   # bad values: exit 2 before anything connects
+    from offboard.commands.handback import handback_params
+
+    handback_params(args, None if args.autopilot == "auto" else args.autopilot)
     if args.camera == "images":
         images_options(args)
     if args.takeoff is not None and not 0.5 <= args.takeoff <= 50.0:
@@ -245,13 +250,14 @@ def _fly(args, link, out) -> int:
     bearings, truth, label = camera.bearings, camera.judge, camera.label
     if images is not None:
         bearings, truth, label = images, (lambda: link.truth), "sim-truth"
+    from offboard.commands.handback import handback_params
     from offboard.commands.reacquire import reacquire_params
     from offboard.commands.teach import teach_params
     from offboard.runtime.machine import MissionParams
 
     params = MissionParams(takeoff_alt_m=args.takeoff, servo_duration_s=args.duration,
                            connect_timeout_s=args.connect_timeout, ready_timeout_s=args.ready_timeout,
-                           **teach_params(args), **reacquire_params(args))
+                           **teach_params(args), **reacquire_params(args), **handback_params(args, autopilot))
     progress = cs.Progress(stream=out)
     shown = {"key": None}
 

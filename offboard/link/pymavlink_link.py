@@ -90,6 +90,7 @@ class PymavlinkLink(identity.IdentityViews, MavlinkCommands, MavlinkReceiver):
         self.params = self.store.values          # name -> value, as the autopilot reported it
         self.statustext: list[tuple[float, int, str]] = []
         self.rc_present = False
+        self.rc_input: tuple[int, int, tuple[int, ...]] | None = None   # newest RC_CHANNELS
         self.changed_params: dict[str, float] = {}  # name -> value before prepare_offboard
         self._restores: list = []                   # restore_params' PARAM_SETs, until answered
         self._cmds = Requests()

@@ -84,6 +84,9 @@ class MavlinkReceiver:
         if mid == RC_CHANNELS_ID:
             # RSSI 0 = no signal, 255 = unknown (an RC link that does not report it)
             self.rc_present = m.chancount > 0 and m.rssi > 0
+            # (chancount, rssi, chan1..18 raw us): whether a pilot has the sticks is the
+            # runtime's question (offboard.runtime.hold), asked of the throttle channel
+            self.rc_input = (m.chancount, m.rssi, tuple(getattr(m, f"chan{i}_raw") for i in range(1, 19)))
             return None
         if mid == mavlink.MAVLINK_MSG_ID_COMMAND_ACK:
             self._cmds.answer(("cmd", m.command), m.result)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+from offboard.runtime.hold import RcInput, handback_plan
 from offboard.runtime.state import State, Tick
 from offboard.safety.envelope import level_hold_command
 from offboard.types import Command, Observation
@@ -65,12 +66,16 @@ class LeavePhases:
     _hold_ref_d: float | None = None
 
     def handback_modes(self) -> tuple[str, ...]:
-        """The generic modes to hand back to, in order: the dialect's for 'hold' (ArduPilot
-        BRAKE then GUIDED, LOITER only with RC; PX4 AUTO.LOITER), else MissionParams.handback."""
+        """The generic modes to hand back to, in order (hold.handback_plan: ArduPilot BRAKE then
+        LOITER only with a pilot on the sticks, else BRAKE then GUIDED; PX4 AUTO.LOITER; or
+        MissionParams.handback alone); the reason goes to `handback_why`."""
         d = getattr(self.link, "dialect", None)
-        if self.p.handback == "hold" and d is not None:
-            return tuple(d.handback_modes(bool(getattr(self.link, "rc_present", False))))
-        return (self.p.handback,)
+        if d is None:
+            return (self.p.handback,)
+        rc = getattr(self.link, "rc_input", None)
+        modes, self.handback_why = handback_plan(d, self.p.handback, RcInput(*rc) if rc is not None else None,
+                                                 getattr(self.link, "params", None) or {})
+        return tuple(modes)
 
     def _handback(self, now_s: float) -> Tick:
         link = self.link
@@ -100,6 +105,7 @@ class LeavePhases:
             return self._stream_hold(now_s)
         if link.mode_is(seq[-1]) or (late and link.mode_is("land")):
             self.handed_back_mode = link.mode_name
+            self.hold.begin(now_s, seq[-1] if link.mode_is(seq[-1]) else "land")
             self._finish(now_s, self._handback_outcome(), f"handed back in {link.mode_name}: {self._handback_reason}")
             return Tick()
         pend = self._pending

@@ -31,6 +31,7 @@ from typing import Callable
 from offboard.config import Config
 from offboard.control.controller import Controller
 from offboard.link.base import Pending, VehicleLink
+from offboard.runtime.hold import HoldKeeper, rc_param_names
 from offboard.runtime.leave import LeavePhases
 from offboard.runtime.startup import StartPhases
 from offboard.runtime.state import MissionParams
@@ -95,6 +96,9 @@ class Mission(StartPhases, LeavePhases, TargetServo):
         self.reacquires = 0                  # re-engagements after a target-lost hold
         self.first_engaged_s: float | None = None
         self.taught: list[Observation] = []  # teach_s: the observations recorded
+        # after the hand-back: is it holding? (falls back through the dialect's holding modes)
+        self.hold = HoldKeeper(params.handback_watch_s, params.hold_descent_limit_m, params.hold_move_limit_m)
+        self.handback_why = ""               # why the hand-back chose its modes
 
     # ---------------------------------------------------------------- external requests
     def stop(self, reason: str = "interrupted") -> None:
@@ -231,6 +235,10 @@ class Mission(StartPhases, LeavePhases, TargetServo):
         self._update_hover()
         st = self.state
         if st == State.DONE:
+            if self.hold.watching:
+                o = self.last_obs if self.last_obs_s == now_s else None
+                self.hold.step(now_s, link, o.pos_ned_m if o is not None else None,
+                               lambda nxt, msg: self._failsafe(now_s, "hold-failed", f"switch to {nxt}", msg))
             return Tick()
         if self._stop_reason is not None and st != State.HANDBACK:
             reason = self._stop_reason
@@ -259,6 +267,7 @@ class Mission(StartPhases, LeavePhases, TargetServo):
                 self._hold_ref_d = max(self._hold_ref_d, self._home_down_m - self.p.takeoff_alt_m)
             self._pending = self.link.prepare_offboard(now_s)
             self._streaming = True
+            self._ask_rc_params(now_s)
             return self._prestream(now_s)
         if now_s - self._entered_s > self.p.acquire_timeout_s:
             self._finish(now_s, "aborted:target-not-found", f"target not in view within {self.p.acquire_timeout_s:g} s")
@@ -336,6 +345,7 @@ class Mission(StartPhases, LeavePhases, TargetServo):
             self.first_engaged_s = now_s
         self.engaged_t_vehicle_s = self.last_obs.t_s if self.last_obs is not None else None
         self.watchdog.arm(now_s)
+        self._ask_rc_params(now_s)   # the throttle channel's own parameters, now that it is known
         self._go(now_s, State.SERVO, reason)
 
     def _servo(self, now_s: float) -> Tick:
@@ -379,6 +389,17 @@ class Mission(StartPhases, LeavePhases, TargetServo):
         return self._stream_hold(now_s)
 
     _servo_cmd_s = -math.inf
+
+    def _ask_rc_params(self, now_s: float) -> None:
+        """Ask for what the hand-back's pilot question needs (RCMAP_THROTTLE, THR_DZ, the
+        throttle channel's RCn_*), where its hold modes read the throttle stick (ArduPilot)."""
+        d, req = getattr(self.link, "dialect", None), getattr(self.link, "request_param", None)
+        if d is None or req is None or not d.pilot_throttle or self.p.handback != "hold":
+            return
+        params = getattr(self.link, "params", None) or {}
+        for name in rc_param_names(params):
+            if name not in params:
+                req(name, now_s)
 
 # state -> its phase (one method per state; DONE is handled in _step)
 Mission._PHASES = {

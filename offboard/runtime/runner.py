@@ -27,6 +27,7 @@ from offboard.runtime import signals
 from offboard.runtime.clock import Clock, SimClock, as_clock
 from offboard.runtime.driver import BearingSource, Driver
 from offboard.runtime.faults import FaultInjector
+from offboard.runtime.hold import hold_verdict
 from offboard.runtime.machine import Mission
 from offboard.runtime.report import FlightResult, Metrics, final_outcome, fin, judge, mission_summary
 from offboard.types import Vec3
@@ -34,6 +35,7 @@ from offboard.types import Vec3
 STOP_BOUND_S = 10.0          # longest hand-back after a stop request (s, host clock)
 LINK_LOSS_LINGER_S = 10.0    # after link loss, watch the autopilot's own failsafe this much longer
 HOLD_DRIFT_TOL_M = 0.3      # after the hand-back the height must stay this close (m)
+HOLD_WATCH_BOUND = 4.0      # the hold watch, escalations included, lasts at most this many watches
 STOP_SIGNALS = ("SIGINT", "SIGTERM", "SIGHUP")
 
 TruthSource = Callable[[], object]   # -> TruthSample-like (pos_ned_m, q_wxyz) | (pos, q) | None
@@ -196,6 +198,8 @@ class FlightRunner:
                 return True  # stopped by the user: no linger
             extra = LINK_LOSS_LINGER_S if self.faults.fired and self.faults.fired[0] == "link-loss" else 0.0
             watch = m.p.handback_watch_s if m.handed_back_mode is not None else 0.0
+            if m.hold.watching and now_s - self._done_at < HOLD_WATCH_BOUND * watch + self.linger_s:
+                return False   # a failed hold asked for the next mode: watch that one too
             return now_s - self._done_at >= max(self.linger_s, watch) + extra
         return False
 
@@ -217,6 +221,17 @@ class FlightRunner:
     _hb_drift = 0.0
     _hb_watched_s = 0.0
 
+    _hb_p0: Vec3 | None = None
+    _hb_drift_3d = 0.0
+
+    def _position_m(self) -> Vec3 | None:
+        """Position (NED, m) from truth if any, else the estimate."""
+        pq = self._truth_pq()
+        if pq is not None:
+            return tuple(pq[0])
+        o = self.mission.last_obs
+        return tuple(o.pos_ned_m) if o is not None and o.pos_ned_m is not None else None
+
     def _height_m(self) -> float | None:
         """Height (-down, m) from truth if any, else the estimate."""
         pq = self._truth_pq()
@@ -234,7 +249,11 @@ class FlightRunner:
             return
         if self._hb_h0 is None:
             self._hb_h0 = h
+            self._hb_p0 = self._position_m()
         self._hb_drift = max(self._hb_drift, abs(h - self._hb_h0))
+        p, p0 = self._position_m(), self._hb_p0
+        if p is not None and p0 is not None:
+            self._hb_drift_3d = max(self._hb_drift_3d, math.dist(p, p0))
         self._hb_watched_s = self.clock.now() - (self._done_at or 0.0)
 
     def _request_stop(self, now_s: float, reason: str = "interrupted") -> None:
@@ -356,17 +375,21 @@ class FlightRunner:
         if getattr(m.p, "reacquire_max", 0) > 0:
             # re-acquire on: a target loss ends in the hold only once the window has passed too
             timeouts["target"] += m.p.reacquire_window_s
+        watched = m.handed_back_mode is not None and self._hb_h0 is not None
+        hold_ok = (self._hb_drift <= HOLD_DRIFT_TOL_M and airborne) if watched else None
+        outcome = hold_verdict(outcome, m.hold.failures, hold_ok, m.handed_back_mode)
         safe, why = judge(outcome, self.faults, timeouts, crashed, airborne, after)
         faults = bool(self.faults)
         sim_s = self.sim_time() if self.sim_time is not None else wall_s
         s = mission_summary(m, met, sim_s, wall_s, link, outcome)
         tk = self.faults.takeover_host_s
         est = self.estimate_metrics
-        watched = m.handed_back_mode is not None and self._hb_h0 is not None
         s.update({
             "handback_mode": m.handed_back_mode, "handback_watch_s": round(self._hb_watched_s, 3) if watched else None,
             "handback_height_drift_m": fin(self._hb_drift) if watched else None,
-            "handback_hold_ok": (self._hb_drift <= HOLD_DRIFT_TOL_M and airborne) if watched else None,
+            "handback_hold_ok": hold_ok,
+            "handback_drift_m": fin(self._hb_drift_3d) if watched else None,
+            "handback_plan": m.handback_why or None, "hold_failed": list(m.hold.failures),
             "position_source": self.position_source, "estimate_error_m": fin(est.final_error_m),
             "estimate_settle_time_s": fin(est.settle_time_s),
             "autopilot": self.autopilot, "link": self.link_name, "faults": self.faults.labels(),

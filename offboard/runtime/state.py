@@ -122,7 +122,11 @@ class MissionParams:
       the autopilot's dialect (ArduPilot BRAKE then GUIDED, PX4 AUTO.LOITER).
     ready_timeout_s: how long the `ready` phase waits for heartbeat, position estimate and
       pre-arm checks (a real ArduPilot EKF needs ~40 s after boot).
-    handback_watch_s: after the hand-back, watch this long whether the vehicle holds altitude.
+    handback: generic mode to hand the vehicle to at the end: 'hold' (the dialect's choice,
+      offboard.runtime.hold.handback_plan) or a mode that holds alone ('brake', 'guided', ...).
+    handback_watch_s: after the hand-back, watch this long whether the vehicle holds: a descent
+      beyond hold_descent_limit_m or a horizontal move beyond hold_move_limit_m (m, on the
+      autopilot's estimate) is a failed hold, and the next holding mode is asked for.
     reacquire_max: after a target-lost failsafe, level-hover in offboard and re-engage the
       servo (a new engagement: controller reset) when the target is seen again
       (acquire_samples in a row) within reacquire_window_s, at most this many times; 0: a
@@ -146,6 +150,8 @@ class MissionParams:
     engage_timeout_s: float = 5.0
     handback_timeout_s: float = 5.0
     handback_watch_s: float = 3.0
+    hold_descent_limit_m: float = 0.3
+    hold_move_limit_m: float = 1.0
     link_timeout_s: float | None = None  # None: the config's safety.link_timeout_s
     retry_s: float = 0.5                # re-send an unanswered / refused mode or arm request
     min_telemetry_hz: float = 20.0

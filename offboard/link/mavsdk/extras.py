@@ -19,6 +19,7 @@ class Extras:
         self.clock = clock
         self.truth = TruthTracker()
         self.rc_present = False
+        self.rc_input: tuple[int, int, tuple[int, ...]] | None = None   # (chancount, rssi, raw us)
         self._lock = threading.Lock()
         self._new: dict[str, tuple] = {}   # name -> (fields, sysid, compid, t_host)
 
@@ -52,5 +53,7 @@ class Extras:
                     self.truth.on_sim_state(m, newest_t_s, t_host, pos_ned_m)
                 elif name == "RC_CHANNELS":
                     self.rc_present = int(m.chancount) > 0 and int(m.rssi) > 0
+                    self.rc_input = (int(m.chancount), int(m.rssi),
+                                     tuple(int(getattr(m, f"chan{i}_raw", 0)) for i in range(1, 19)))
             except Exception:  # noqa: BLE001 - a malformed message is dropped
                 pass

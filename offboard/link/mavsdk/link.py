@@ -110,6 +110,10 @@ class MavsdkLink(identity.IdentityViews):
         return self._extras.rc_present
 
     @property
+    def rc_input(self):
+        return self._extras.rc_input
+
+    @property
     def truth(self):
         """The newest simulator ground truth (TruthSample, local NED), None on a real vehicle."""
         return self._extras.truth.sample

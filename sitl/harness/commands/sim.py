@@ -32,6 +32,7 @@ from offboard.config import load_config
 from offboard.errors import ConfigError
 from offboard.runtime.flight import fly_lockstep, parse_fault
 from offboard.commands.law import add_controller_argument, build_law, check_controller_args
+from offboard.commands.handback import add_handback_argument, handback_params
 from offboard.commands.reacquire import add_reacquire_arguments, reacquire_params
 from offboard.commands.teach import add_teach_arguments, teach_params
 from offboard.runtime.machine import MissionParams
@@ -69,6 +70,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="points: the target points projected from the true pose (default, fast); images: "
                         "render -> detect -> bearings on every frame")
     add_reacquire_arguments(p)
+    add_handback_argument(p)
     add_controller_argument(p)
     add_teach_arguments(p, "take off to --start and hover")
     from offboard.vision.rendered import add_images_arguments
@@ -152,6 +154,7 @@ def run(args) -> int:
     if not -0.5 < args.hover_error < 0.5:
         raise ConfigError("--hover-error must be within (-0.5, 0.5)")
     faults = [parse_fault(f) for f in args.fault]
+    handback = handback_params(args, args.autopilot)   # a mode that cannot hold alone: exit 2
     check_controller_args(args)
     law = build_law(args, cfg)   # None: backstepping (whose gains the checker judges; a baseline has none)
     if law is None and refuse_bad_gains(cfg, args.force):
@@ -169,7 +172,7 @@ def run(args) -> int:
     except ImportError as exc:
         print(f"offboard sim: the built-in SITL is not available ({exc})", file=sys.stderr)
         return cs.EXIT_INPUT
-    params = MissionParams(takeoff_alt_m=-d, servo_duration_s=args.duration, **reacquire_params(args),
+    params = MissionParams(takeoff_alt_m=-d, servo_duration_s=args.duration, **reacquire_params(args), **handback,
                            **teach_params(args))
     cameras = camera_factory(args, cfg, SimCamera)
     meta = {"command": "sim", "autopilot": args.autopilot, "link": args.link, "start": [n, e, d],
