@@ -20,7 +20,7 @@ from sitl.params import Param, ParamCodec
 from sitl.position_control import ARDUPILOT_CASCADE, q_from_b3_yaw, yaw_of
 from sitl.position_target import (FRAME_BODY_NED, FRAME_BODY_OFFSET_NED, FRAME_LOCAL_NED,
                                   FRAME_LOCAL_OFFSET_NED)
-from sitl.protocol import (MAV_PARAM_TYPE_INT8, MAV_PARAM_TYPE_INT16, MAV_PARAM_TYPE_INT32,
+from sitl.protocol import (LANDED_TAKEOFF, MAV_PARAM_TYPE_INT8, MAV_PARAM_TYPE_INT16, MAV_PARAM_TYPE_INT32,
                            MAV_PARAM_TYPE_REAL32, MAV_RESULT_ACCEPTED, MAV_RESULT_FAILED, SEV_CRITICAL,
                            SEV_INFO, SEV_WARNING, TM_ATTITUDE_IGNORE, TM_RATES, TM_THROTTLE_IGNORE,
                            finite)
@@ -124,7 +124,7 @@ class ArduPilotAutopilot(AutopilotBase):
             | mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
         if self.armed:
             b |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-        if self.mode in POS_XY_MODES:
+        if self.mode in POS_XY_MODES and not (self.mode == "GUIDED" and self._guided_kind in ("att", "level")):
             b |= mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
         return b
 
@@ -181,6 +181,12 @@ class ArduPilotAutopilot(AutopilotBase):
             why = self.prearm_failure()
             if why is not None:
                 self.statustext(SEV_CRITICAL, why)
+
+    def update_landed(self) -> None:
+        """ArduCopter says TAKEOFF while its guided takeoff climbs (flightmode->is_taking_off())."""
+        super().update_landed()
+        if self._guided_kind == "takeoff" and self.mode == "GUIDED" and not self.v.landed:
+            self.landed_state = LANDED_TAKEOFF
 
     def on_mode_entered(self, mode: str) -> None:
         self._guided_kind = "pos"

@@ -72,6 +72,7 @@ class Telemetry:
             "ATTITUDE_TARGET": self.attitude_target, "AUTOPILOT_VERSION": self.autopilot_version,
             "RAW_IMU": self.raw_imu, "SCALED_IMU": self.scaled_imu, "GPS_RAW_INT": self.gps_raw_int,
             "EKF_STATUS_REPORT": self.ekf_status_report, "RC_CHANNELS": self.rc_channels,
+            "ESTIMATOR_STATUS": self.estimator_status,
         }
         truth = GroundTruth(vehicle)
         self.builders.update({"HIL_STATE_QUATERNION": truth.hil_state_quaternion,
@@ -204,6 +205,14 @@ class Telemetry:
         else:
             flags = EKF_ATT | EKF_VEL_V | EKF_POS_V_ABS | EKF_CONST_POS
         return (flags, 0.02, 0.01, 0.01, 0.01, 0.0, 0.0)
+
+    @_message(mavlink.MAVLink_estimator_status_message)
+    def estimator_status(self, t_us: int) -> Fields | None:
+        """PX4's EKF summary (ESTIMATOR_STATUS_FLAGS bits 0-9, CONST_POS_MODE until it has a
+        position), test ratios and accuracies inside what PX4 1.18 SIH reports at hover."""
+        ap = self.ap
+        flags = 0x3FF & ~EKF_CONST_POS if ap.ready.position(ap.t_s) else 0x3FF
+        return (t_us, flags, 0.05, 0.02, 0.02, 0.08, 0.04, math.nan, 0.29, 0.06)
 
     @_message(mavlink.MAVLink_rc_channels_message)
     def rc_channels(self, t_us: int) -> Fields | None:

@@ -76,14 +76,14 @@ class Px4Autopilot(AutopilotBase):
         "HEARTBEAT": 1_000_000, "ATTITUDE": 10_000, "ATTITUDE_QUATERNION": 20_000,
         "HIGHRES_IMU": 20_000, "LOCAL_POSITION_NED": 33_333, "ODOMETRY": 33_333,
         "SYS_STATUS": 200_000, "EXTENDED_SYS_STATE": 200_000, "GLOBAL_POSITION_INT": 20_000,
-        "HOME_POSITION": 2_000_000,
+        "HOME_POSITION": 2_000_000, "ESTIMATOR_STATUS": 1_000_000,
     }
     CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
                     | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
                     | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
                     | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE)
     SW_VERSION = (1 << 24) | (18 << 16) | (0 << 8) | 255
-    STREAMS = AutopilotBase.STREAMS | {"HIL_STATE_QUATERNION"}
+    STREAMS = AutopilotBase.STREAMS | {"HIL_STATE_QUATERNION", "ESTIMATOR_STATUS"}
     DEFAULT_RC_RATES_US = {"RC_CHANNELS": 200_000}
     # COM_OBL_RC_ACT: offboard-loss action when RC is present (src/modules/commander)
     OBL_RC_ACTION = {0: "POSCTL", 1: "ALTCTL", 2: "MANUAL", 3: "AUTO.RTL", 4: "AUTO.LAND", 5: "AUTO.LOITER"}
@@ -123,10 +123,10 @@ class Px4Autopilot(AutopilotBase):
         b = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
         if self.armed:
             b |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-        if self.mode not in ("MANUAL", "ACRO", "STABILIZED"):
-            b |= mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
         if self.mode == "OFFBOARD":
             return b   # PX4 1.18 SIH in OFFBOARD: custom (and armed) only
+        if self.mode not in ("MANUAL", "ACRO", "STABILIZED"):
+            b |= mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
         if self.mode.startswith("AUTO"):
             b |= mavlink.MAV_MODE_FLAG_GUIDED_ENABLED | mavlink.MAV_MODE_FLAG_AUTO_ENABLED
         return b

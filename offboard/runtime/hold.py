@@ -158,6 +158,9 @@ class HoldKeeper:
             return
         if self._since_s is None:
             self._since_s = now_s
+        if now_s - self._since_s >= self.watch_s:
+            self.generic = None   # held for the whole watch (or nothing came to judge it by)
+            return
         if pos_ned_m is None or not all(map(math.isfinite, pos_ned_m)):
             return
         if self._ref is None:
@@ -181,8 +184,6 @@ class HoldKeeper:
                 link.set_mode(nxt, now_s)
                 self.generic = None
             return
-        if el >= self.watch_s:
-            self.generic = None   # held for the whole watch
 
 
 def hold_verdict(outcome: str, failures: list[str], hold_ok_by_truth: bool | None, mode: str | None) -> str:
