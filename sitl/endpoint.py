@@ -33,7 +33,8 @@ from sitl.wire import Spec, frame, object_args, parse, spec
 KNOWN = ("HEARTBEAT", "ATTITUDE", "ATTITUDE_QUATERNION", "HIGHRES_IMU", "LOCAL_POSITION_NED",
          "ODOMETRY", "SYS_STATUS", "EXTENDED_SYS_STATE", "GLOBAL_POSITION_INT", "HOME_POSITION",
          "ATTITUDE_TARGET", "AUTOPILOT_VERSION", "HIL_STATE_QUATERNION", "SIM_STATE",
-         "GPS_GLOBAL_ORIGIN", "RAW_IMU", "SCALED_IMU", "GPS_RAW_INT", "EKF_STATUS_REPORT", "RC_CHANNELS")
+         "GPS_GLOBAL_ORIGIN", "RAW_IMU", "SCALED_IMU", "GPS_RAW_INT", "EKF_STATUS_REPORT", "RC_CHANNELS",
+         "ESTIMATOR_STATUS")
 MSG_ID = {n: getattr(mavlink, f"MAVLINK_MSG_ID_{n}") for n in KNOWN}
 ID_MSG = {v: k for k, v in MSG_ID.items()}
 MIN_INTERVAL_US = 2500   # ArduPilot caps at its loop rate (~400 Hz); PX4 at its link rate budget

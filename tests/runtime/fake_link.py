@@ -44,6 +44,12 @@ class FakeLink:
 
     def __post_init__(self):
         self.dialect = by_name(self.autopilot)
+        # RC as ArduCopter's SITL reports it: its own input (throttle at the bottom) or, with
+        # rc_present, a pilot's sticks centred; and the parameters that read the throttle
+        thr = 1500 if self.rc_present else 1000
+        self.rc_input = (8, 255, (1500, 1500, thr, 1500, 1800, 1000, 1000, 1800) + (0,) * 10)
+        self.params = {"RCMAP_THROTTLE": 3.0, "THR_DZ": 100.0, "RC3_MIN": 1000.0, "RC3_MAX": 2000.0,
+                       "RC3_TRIM": 1500.0, "RC3_DZ": 30.0}
         self._t0 = None
         self._last_sample = -1e9
         self._vel_d = 0.0

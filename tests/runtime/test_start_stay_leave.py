@@ -84,8 +84,9 @@ def test_hand_back_follows_the_dialect(autopilot, rc, refuse, modes, final):
 
 @pytest.mark.unit
 def test_hold_check_sees_a_vehicle_that_sinks_after_the_hand_back():
-    """ArduPilot LOITER without RC descends (its climb rate is the throttle stick): if the
-    hand-back went there, the hold check must say so."""
+    """ArduPilot LOITER with its throttle low descends (its climb rate is the throttle stick):
+    if the hand-back went there (a Mission told to, which the CLI refuses), the hold watch must
+    see it, fall back to BRAKE, and the verdict must say so."""
     link = FakeLink(autopilot="ardupilot", rc_present=False, mode_name="GUIDED")
     cfg = load_config(None, autopilot="ardupilot")
     mission = Mission(cfg, link, MissionParams(takeoff_alt_m=None, servo_duration_s=2.0, handback="loiter"))
@@ -94,7 +95,9 @@ def test_hold_check_sees_a_vehicle_that_sinks_after_the_hand_back():
                           goal_ned_m=(0.0, 0.0, -3.0), linger_s=0.0)
     r = runner.run_lockstep(lambda dt: clock.advance(dt), cfg.control.rate_hz, 200.0)
     assert mission.handed_back_mode == "LOITER"
-    assert r.summary["handback_hold_ok"] is False and r.summary["handback_height_drift_m"] > 1.0
+    assert r.summary["handback_hold_ok"] is False and r.summary["handback_height_drift_m"] > 0.3
+    assert r.outcome == "hold-failed:LOITER" and r.exit_status == 1
+    assert "hold failed in LOITER: descended" in r.summary["hold_failed"][0] and link.mode_name == "BRAKE"
 
 
 @pytest.mark.lockstep

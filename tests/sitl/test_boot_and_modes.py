@@ -84,12 +84,13 @@ def test_ardupilot_loiter_holds_with_rc_present_and_rc_channels_say_so():
     c.run(10.0)
     assert height(sim) == pytest.approx(3.0, abs=0.1)
     rc = c.last("RC_CHANNELS")
-    assert rc.chancount == 16 and rc.rssi == 255 and rc.chan3_raw == 1500
+    assert rc.chancount == 8 and rc.rssi == 255 and rc.chan3_raw == 1500
+    # no transmitter: the SITL's own RC input, as the real 4.7-dev SITL reports it
     _, c2 = ap_airborne()
     assert c2.cmd(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_RC_CHANNELS, 100000) == ACC
     c2.run(0.5)
     rc2 = c2.last("RC_CHANNELS")
-    assert rc2.chancount == 0 and rc2.rssi == 0
+    assert rc2.chancount == 8 and rc2.rssi == 255 and rc2.chan3_raw == 1000
 
 
 def test_px4_streams_rc_channels_and_offboard_loss_follows_com_obl_rc_act_only_with_rc():

@@ -28,6 +28,7 @@ SENT = [mav.MAVLink_heartbeat_message, mav.MAVLink_attitude_message, mav.MAVLink
         mav.MAVLink_attitude_target_message, mav.MAVLink_autopilot_version_message,
         mav.MAVLink_hil_state_quaternion_message, mav.MAVLink_sim_state_message,
         mav.MAVLink_gps_global_origin_message, mav.MAVLink_raw_imu_message, mav.MAVLink_scaled_imu_message,
+        mav.MAVLink_estimator_status_message,
         mav.MAVLink_gps_raw_int_message, mav.MAVLink_ekf_status_report_message, mav.MAVLink_rc_channels_message,
         mav.MAVLink_command_ack_message, mav.MAVLink_statustext_message, mav.MAVLink_param_value_message]
 
