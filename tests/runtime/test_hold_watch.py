@@ -13,7 +13,7 @@ import pytest
 
 from offboard.baselines.factory import make_baseline
 from offboard.config import load_config
-from offboard.runtime.flight import fly_lockstep
+from sitl.harness.lockstep import fly_lockstep
 from offboard.runtime.machine import MissionParams
 from offboard.vision.pnp import pad_pose
 from sitl.camera import SimCamera
@@ -39,7 +39,7 @@ def fly(autopilot: str, controller: str = "backstepping", handback: str = "hold"
         if mission.state == "done" and mission.handed_back_mode is not None:
             after.append((v.t_s, v.truth.pos_ned_m))
 
-    law = None if controller == "backstepping" else make_baseline(controller, cfg, solver=pad_pose)
+    law = None if controller == "backstepping" else make_baseline(controller, cfg.baseline_params(), solver=pad_pose)
     r = fly_lockstep(v, cfg, MissionParams(takeoff_alt_m=3.0, servo_duration_s=30.0, handback=handback,
                                            handback_watch_s=WATCH_S),
                      autopilot=autopilot, bearings=lambda tr: cam.observe(tr.pos_ned_m, tr.q_wxyz), law=law,

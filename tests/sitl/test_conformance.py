@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from offboard.config import load_config
-from offboard.runtime.flight import fly_lockstep
+from sitl.harness.lockstep import fly_lockstep
 from offboard.runtime.machine import MissionParams
 from sitl.camera import SimCamera
 from sitl.server import SimVehicle
