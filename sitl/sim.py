@@ -159,12 +159,12 @@ class SimVehicle:
         ap = self.ap
         ep = self.endpoint
         streams = ep.streams
-        step_n = veh.step_n
+        step = veh.step
         nxt = streams.next_any_us
         target = self._target_us
-        # Hot path: the physics steps between two events (autopilot tick, a stream due) run in
-        # one step_n call; identical to stepping once per ms and checking both events each
-        # time, as nothing else touches the vehicle in between (tests/sitl/test_lockstep.py).
+        # The physics steps between two events (autopilot tick, a stream due) run back to back
+        # with no event check in between: nothing else touches the vehicle there, so this is
+        # the same as checking both events after every step (tests/sitl/test_lockstep.py).
         while self._t_us + PHYSICS_DT_US <= target:
             t = self._t_us
             ev = self._next_tick_us if self._next_tick_us < nxt else nxt
@@ -172,7 +172,8 @@ class SimVehicle:
             k = -((t - ev) // PHYSICS_DT_US)     # steps until t >= ev (ceil), at least 1
             if k < n:
                 n = k if k > 1 else 1
-            step_n(n)
+            for _ in range(n):
+                step()
             t += n * PHYSICS_DT_US
             self._t_us = t
             if t >= self._next_tick_us:

@@ -26,7 +26,6 @@ from dataclasses import dataclass, fields, replace
 from offboard.frames import quat_mul, quat_normalize
 from offboard.types import Quat, Vec3
 from sitl.dynamics import BodyParams, RigidBody
-from sitl.vehicle_steps import run_steps
 
 PHYSICS_DT_S = 0.001
 
@@ -120,17 +119,23 @@ class Vehicle:
         self._weight_n = self._m * self._g
         self._thrust_scale_n = self._weight_n / self.hover_true ** params.thrust_exponent
         ax = (params.roll, params.pitch, params.yaw)
-        self._kp = [a.kp_1_s for a in ax]
-        self._ki = [a.ki_1_s2 for a in ax]
-        self._kd = [a.kd for a in ax]
-        self._katt = [a.k_att_1_s for a in ax]
-        self._amax = [a.acc_max_rad_s2 for a in ax]
-        self._alpha_m = [PHYSICS_DT_S / (a.tau_motor_s + PHYSICS_DT_S) for a in ax]
-        self._slew = [a.slew_rad_s2 * PHYSICS_DT_S for a in ax]
+        # the constants `step` reads, one tuple (roll, pitch, yaw) each, computed once here
+        self._kp = tuple(a.kp_1_s for a in ax)
+        self._ki = tuple(a.ki_1_s2 for a in ax)
+        self._kd = tuple(a.kd for a in ax)
+        self._katt = tuple(a.k_att_1_s for a in ax)
+        self._amax = tuple(a.acc_max_rad_s2 for a in ax)
+        self._integ_max = tuple(0.3 * a.acc_max_rad_s2 for a in ax)
+        self._alpha_m = tuple(PHYSICS_DT_S / (a.tau_motor_s + PHYSICS_DT_S) for a in ax)
+        self._slew = tuple(a.slew_rad_s2 * PHYSICS_DT_S for a in ax)
         # exact discretisation of 1 / (tc s + 1) at 1 kHz (Euler would lose ~0.5 ms of lag)
-        self._alpha_in = [1.0 - math.exp(-PHYSICS_DT_S / a.input_tc_s) if a.input_tc_s > 0 else 1.0 for a in ax]
+        self._alpha_in = tuple(1.0 - math.exp(-PHYSICS_DT_S / a.input_tc_s) if a.input_tc_s > 0 else 1.0
+                               for a in ax)
         self._inertia = params.body.inertia_kg_m2
         self._alpha_t = PHYSICS_DT_S / (params.tau_thrust_s + PHYSICS_DT_S)
+        self._thrust_expo = params.thrust_exponent
+        self._tilt_lim = params.max_tilt_error_rad
+        self._neg_drag = -params.drag_n_per_m_s
         # state of the inner loop
         self.motors_on = False
         self.attitude_mode = False
@@ -220,9 +225,8 @@ class Vehicle:
     def step(self) -> None:
         """Advance PHYSICS_DT_S: inner loop, motors, environment, RK4, ground contact.
 
-        Unrolled per axis on purpose: this runs at 1 kHz and its overhead sets the lockstep
-        speed. sitl/vehicle_steps.py repeats this step (and RigidBody.step) for `step_n`, the
-        lockstep hot path: change both (tests/sitl/test_vehicle_speed_identity.py)."""
+        Written out per axis in locals, on constants prepared in __init__: this runs at 1 kHz
+        and its cost sets the lockstep speed."""
         dt = PHYSICS_DT_S
         if self._delay_q:
             t = self.t_s + 1e-9
@@ -233,31 +237,31 @@ class Vehicle:
         x = body.x
         p_, q_, r_ = x[10], x[11], x[12]
         acc = self._acc
+        prev = self._prev_rate
         if self.motors_on:
             ff = self.rate_ff
-            sp = self.rate_sp
+            sp0, sp1, sp2 = self.rate_sp
             s0, s1, s2 = self._slew
             g0, g1, g2 = self._alpha_in
             f0, f1, f2 = ff
-            d = (sp[0] - f0) * g0
+            d = (sp0 - f0) * g0
             f0 += d if -s0 <= d <= s0 else (s0 if d > 0 else -s0)
-            d = (sp[1] - f1) * g1
+            d = (sp1 - f1) * g1
             f1 += d if -s1 <= d <= s1 else (s1 if d > 0 else -s1)
-            d = (sp[2] - f2) * g2
+            d = (sp2 - f2) * g2
             f2 += d if -s2 <= d <= s2 else (s2 if d > 0 else -s2)
             ff[0], ff[1], ff[2] = f0, f1, f2
             if self.attitude_mode:
                 w, qx, qy, qz = x[6], x[7], x[8], x[9]
-                if self.integrate_target:
-                    tw, tx, ty, tz = self.q_target
+                integrate = self.integrate_target
+                tw, tx, ty, tz = self.q_target
+                if integrate:
                     a, b, c = f0 * 0.5 * dt, f1 * 0.5 * dt, f2 * 0.5 * dt
                     tw, tx, ty, tz = (tw - tx * a - ty * b - tz * c, tx + tw * a + ty * c - tz * b,
                                       ty + tw * b + tz * a - tx * c, tz + tw * c + tx * b - ty * a)
                     n = 1.0 / math.sqrt(tw * tw + tx * tx + ty * ty + tz * tz)
                     tw, tx, ty, tz = tw * n, tx * n, ty * n, tz * n
                     self.q_target = (tw, tx, ty, tz)
-                else:
-                    tw, tx, ty, tz = self.q_target
                 # body-frame error quaternion q^-1 * q_target, as a rotation vector (small angle)
                 ew = w * tw + qx * tx + qy * ty + qz * tz
                 ex = w * tx - qx * tw - qy * tz + qz * ty
@@ -266,49 +270,54 @@ class Vehicle:
                 k = 2.0 if ew >= 0.0 else -2.0
                 ex, ey, ez = k * ex, k * ey, k * ez
                 en2 = ex * ex + ey * ey + ez * ez
-                lim = self.p.max_tilt_error_rad
-                if en2 > lim * lim and self.integrate_target:
+                lim = self._tilt_lim
+                if en2 > lim * lim and integrate:
                     # ArduPilot-like: the integrated target may not run away from the vehicle
                     k = lim / math.sqrt(en2)
                     ex, ey, ez = ex * k, ey * k, ez * k
                     self.q_target = quat_mul((w, qx, qy, qz), quat_normalize((1.0, ex * 0.5, ey * 0.5, ez * 0.5)))
-                ka = self._katt
-                c0, c1, c2 = f0 + ka[0] * ex, f1 + ka[1] * ey, f2 + ka[2] * ez
+                ka0, ka1, ka2 = self._katt
+                c0, c1, c2 = f0 + ka0 * ex, f1 + ka1 * ey, f2 + ka2 * ez
             else:
                 c0, c1, c2 = f0, f1, f2
-            kp, ki, kd, amax, am = self._kp, self._ki, self._kd, self._amax, self._alpha_m
-            integ, prev = self._integ, self._prev_rate
             e0, e1, e2 = c0 - p_, c1 - q_, c2 - r_
+            integ = self._integ
             if not (self.on_ground and self.thrust_n < self._weight_n):
-                i0 = integ[0] + ki[0] * e0 * dt
-                i1 = integ[1] + ki[1] * e1 * dt
-                i2 = integ[2] + ki[2] * e2 * dt
-                m0, m1, m2 = 0.3 * amax[0], 0.3 * amax[1], 0.3 * amax[2]
+                ki0, ki1, ki2 = self._ki
+                m0, m1, m2 = self._integ_max
+                i0 = integ[0] + ki0 * e0 * dt
+                i1 = integ[1] + ki1 * e1 * dt
+                i2 = integ[2] + ki2 * e2 * dt
                 integ[0] = m0 if i0 > m0 else (-m0 if i0 < -m0 else i0)
                 integ[1] = m1 if i1 > m1 else (-m1 if i1 < -m1 else i1)
                 integ[2] = m2 if i2 > m2 else (-m2 if i2 < -m2 else i2)
-            u0 = kp[0] * e0 + integ[0] - kd[0] * (p_ - prev[0]) / dt
-            u1 = kp[1] * e1 + integ[1] - kd[1] * (q_ - prev[1]) / dt
-            u2 = kp[2] * e2 + integ[2] - kd[2] * (r_ - prev[2]) / dt
-            a0, a1, a2 = amax
+            kp0, kp1, kp2 = self._kp
+            kd0, kd1, kd2 = self._kd
+            u0 = kp0 * e0 + integ[0] - kd0 * (p_ - prev[0]) / dt
+            u1 = kp1 * e1 + integ[1] - kd1 * (q_ - prev[1]) / dt
+            u2 = kp2 * e2 + integ[2] - kd2 * (r_ - prev[2]) / dt
+            a0, a1, a2 = self._amax
             u0 = a0 if u0 > a0 else (-a0 if u0 < -a0 else u0)
             u1 = a1 if u1 > a1 else (-a1 if u1 < -a1 else u1)
             u2 = a2 if u2 > a2 else (-a2 if u2 < -a2 else u2)
-            acc[0] += am[0] * (u0 - acc[0])
-            acc[1] += am[1] * (u1 - acc[1])
-            acc[2] += am[2] * (u2 - acc[2])
+            am0, am1, am2 = self._alpha_m
+            acc0 = acc[0] + am0 * (u0 - acc[0])
+            acc1 = acc[1] + am1 * (u1 - acc[1])
+            acc2 = acc[2] + am2 * (u2 - acc[2])
+            acc[0], acc[1], acc[2] = acc0, acc1, acc2
             thr = self.thrust_sp
             thr = 0.0 if thr < 0.0 else (1.0 if thr > 1.0 else thr)
-            ts = self.thrust_state + self._alpha_t * (thr - self.thrust_state)
+            ts = self.thrust_state
+            ts += self._alpha_t * (thr - ts)
             self.thrust_state = ts
-            self.thrust_n = self._thrust_scale_n * ts ** self.p.thrust_exponent if ts > 0.0 else 0.0
+            thrust_n = self._thrust_scale_n * ts ** self._thrust_expo if ts > 0.0 else 0.0
         else:
-            acc[0] = acc[1] = acc[2] = 0.0
+            acc[0] = acc[1] = acc[2] = acc0 = acc1 = acc2 = 0.0
             self.thrust_state = 0.0
-            self.thrust_n = 0.0
-        prev = self._prev_rate
+            thrust_n = 0.0
+        self.thrust_n = thrust_n
         prev[0], prev[1], prev[2] = p_, q_, r_
-        if self.on_ground and self.thrust_n <= self._weight_n:
+        if self.on_ground and thrust_n <= self._weight_n:
             # resting: the ground reaction cancels the weight; no sliding, no tipping
             self._sf_in = None
             body.t_s += dt
@@ -317,23 +326,18 @@ class Vehicle:
                 body.set_state(vel_ned_m_s=(0.0, 0.0, 0.0), rate_frd_rad_s=(0.0, 0.0, 0.0))
             return
         # linear drag against the air; wind and gusts are updated at 100 Hz by `update_env`
-        c = self.p.drag_n_per_m_s
-        wn = self.wind_ned_m_s
-        gu = self._gust
-        f_ext = (-c * (x[3] - wn[0] - gu[0]), -c * (x[4] - wn[1] - gu[1]), -c * (x[5] - wn[2] - gu[2]))
+        c = self._neg_drag
+        wn0, wn1, wn2 = self.wind_ned_m_s
+        gu0, gu1, gu2 = self._gust
+        f_ext = (c * (x[3] - wn0 - gu0), c * (x[4] - wn1 - gu1), c * (x[5] - wn2 - gu2))
         ix, iy, iz = self._inertia
-        body.step(dt, self.thrust_n, (acc[0] * ix, acc[1] * iy, acc[2] * iz), f_ext)
+        body.step(dt, thrust_n, (acc0 * ix, acc1 * iy, acc2 * iz), f_ext)
         self.t_s += dt
-        self._sf_in = (self.thrust_n, f_ext)   # specific force computed only when asked
+        self._sf_in = (thrust_n, f_ext)   # specific force computed only when asked
         if body.x[2] >= self.ground_d_m:
             self._touch_down()
         else:
             self.on_ground = False
-
-    def step_n(self, n: int) -> None:
-        """n calls of `step` (n x PHYSICS_DT_S), bit-identical, at a fraction of the cost: the
-        lockstep hot path between two events of `SimVehicle.advance` (sitl/vehicle_steps.py)."""
-        run_steps(self, n, PHYSICS_DT_S)
 
     @property
     def last_specific_force_frd(self) -> Vec3:
