@@ -164,7 +164,7 @@ class SimVehicle:
         target = self._target_us
         # The physics steps between two events (autopilot tick, a stream due) run back to back
         # with no event check in between: nothing else touches the vehicle there, so this is
-        # the same as checking both events after every step (tests/sitl/test_lockstep.py).
+        # the same as checking both events after every step (tests/sitl/test_dynamics_vehicle.py).
         while self._t_us + PHYSICS_DT_US <= target:
             t = self._t_us
             ev = self._next_tick_us if self._next_tick_us < nxt else nxt
