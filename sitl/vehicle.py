@@ -2,8 +2,8 @@
 
 Frames and units: NED world, FRD body, SI, radians; quaternions (w, x, y, z) body -> NED.
 Thrust acts along body -z. Everything is plain floats and seeded `random.Random` (no global
-random state, no numpy) because `step` runs at 1 kHz and must cost only a few microseconds on
-top of the RK4 body.
+random state, no numpy): `step` runs at 1 kHz, and numpy's per-call overhead on 3-vectors
+would cost more than the arithmetic.
 
 Inner loop (what both autopilots run under every mode):
   setpoint --(input shaping: first-order time constant, then rate slew limit)--> rate_ff
