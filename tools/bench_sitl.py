@@ -1,6 +1,8 @@
-"""Benchmark the lockstep SimVehicle: x real time with 1 kHz physics, 100 Hz ATTITUDE (plus the
-flavour's other streams) and a 100 Hz SET_ATTITUDE_TARGET stream. Prints medians of 5 runs,
-against the wall clock and against this process's CPU time (the fair figure on a shared machine).
+"""Benchmark the lockstep SimVehicle in x real time, both flavours.
+
+Each run flies 1 kHz physics, 100 Hz ATTITUDE (plus the flavour's other streams) and a 100 Hz
+SET_ATTITUDE_TARGET stream. Prints medians of 5 runs, against the wall clock and against this
+process's CPU time (the fair figure on a shared machine).
 
     python tools/bench_sitl.py [--secs 10]
 """
@@ -49,7 +51,7 @@ def one(autopilot: str, secs: float) -> tuple[float, int, float]:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--secs", type=float, default=10.0)
+    ap.add_argument("--secs", type=float, default=10.0, help="simulated seconds per run (default 10)")
     args = ap.parse_args(argv)
     for autopilot in ("px4", "ardupilot"):
         runs = [one(autopilot, args.secs) for _ in range(5)]
