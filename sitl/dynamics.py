@@ -93,9 +93,9 @@ class RigidBody:
         The derivative (eqs. 1-4; thrust along body -z: NED accel = -u/m R e3 + g e3 + f_ext/m;
         quaternion rate 0.5 q * (0, w); Euler's equations for the rates) is evaluated once per
         stage in the loop, on plain locals rather than lists. The stage points are x + c k and
-        the update x + dt/6 (k1 + 2 (k2 + k3) + k4), elementwise over the 13-vector in exactly
-        this order, so the result is that of the textbook formula bit for bit. The position
-        does not enter the derivative, so a stage carries only velocity, attitude and rates."""
+        the update x + dt/6 (k1 + 2 (k2 + k3) + k4), elementwise over the 13-vector with the
+        operations in that order. The position does not enter the derivative, so a stage
+        carries only velocity, attitude and rates."""
         tx, ty, tz = torque_frd_nm
         m = self._m
         fn, fe, fd = force_ext_ned_n[0] / m, force_ext_ned_n[1] / m, force_ext_ned_n[2] / m
