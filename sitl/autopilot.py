@@ -21,6 +21,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sitl.options import SimOptions
 from sitl.params import ParamCodec, ParamTable
+from sitl.estimate_error import EstimateError
 from sitl.position_control import PX4_CASCADE, CascadeGains, PositionController, yaw_of
 from sitl.position_target import FRAME_LOCAL_NED, PositionTarget, parse_target
 from sitl.protocol import (LANDED_IN_AIR, LANDED_LANDING, LANDED_ON_GROUND, LANDED_TAKEOFF,
@@ -95,7 +96,8 @@ class AutopilotBase:
         self.armed_t = 0.0
         self.took_off = False
         self.landed_state = LANDED_ON_GROUND
-        self.wander = [0.0, 0.0, 0.0]
+        self.estimate = EstimateError(self.opts.estimate_errors, self.flavour, vehicle, rng)
+        self.wander = self.estimate.pos_ned_m
         self.target: PositionTarget | None = None   # last accepted position/velocity target
         self.target_t = -1e9                        # when it arrived (sim s)
 
@@ -245,7 +247,8 @@ class AutopilotBase:
             self.yaw_sp = t.yaw_rad
         elif t.yaw_rate_rad_s is not None:
             self.yaw_sp = math.remainder(self.yaw_sp + t.yaw_rate_rad_s * dt, 2.0 * math.pi)
-        self.pos.track(dt, t.pos_ned_m, t.vel_ned_m_s, self.yaw_sp, self.CASCADE, self.wander)
+        self.pos.track(dt, t.pos_ned_m, t.vel_ned_m_s, self.yaw_sp, self.CASCADE, self.wander,
+                       self.estimate.vel_ned_m_s)
 
     # --- commands (COMMAND_LONG / COMMAND_INT, SET_MODE) -------------------------------------------
     def handle_command(self, command: int, p: list[float], msg: Any) -> None:
@@ -300,17 +303,8 @@ class AutopilotBase:
         self.auto_disarm(mode)
 
     def update_wander(self, dt: float) -> None:
-        """Ornstein-Uhlenbeck error of the position estimate (m, NED)."""
-        sh, sv = self.v.p.pos_wander_std_m
-        if sh <= 0.0 and sv <= 0.0:
-            return
-        a = dt / self.v.p.pos_wander_tau_s
-        k = math.sqrt(2.0 * a)
-        w = self.wander
-        g = self.rng.gauss
-        w[0] += -a * w[0] + sh * k * g(0.0, 1.0)
-        w[1] += -a * w[1] + sh * k * g(0.0, 1.0)
-        w[2] += -a * w[2] + sv * k * g(0.0, 1.0)
+        """The estimate's error (sitl.estimate_error): position, velocity, heading."""
+        self.estimate.step(dt, self.t_s)
 
     def update_landed(self) -> None:
         v = self.v

@@ -1,8 +1,9 @@
 """Telemetry message building (units per MAVLink): what the autopilot reports about itself.
 
-Position messages carry the autopilot's ESTIMATE (truth + its position error `ap.wander`) and
-are not sent (a builder returns None) before the autopilot has a position (sitl.readiness);
-attitude and rates come from the simulated body with the flavour's gyro noise; the IMUs carry
+Position, velocity and attitude carry the autopilot's ESTIMATE (truth + its error `ap.estimate`,
+sitl.estimate_error); position messages are not sent (a builder returns None) before the
+autopilot has a position (sitl.readiness); rates come from the simulated body with the
+flavour's gyro noise; the IMUs carry
 the body's specific force (FRD) with the flavour's accelerometer noise (HIGHRES_IMU in m/s^2,
 RAW_IMU / SCALED_IMU in mG and mrad/s as ArduPilot's GCS_Common sends them). Ground truth:
 sitl.ground_truth. Messages are built only when due (never at 1 kHz). Frames: NED, FRD.
@@ -122,16 +123,14 @@ class Telemetry:
 
     @_message(mavlink.MAVLink_attitude_message)
     def attitude(self, t_us: int) -> Fields | None:
-        x = self.vehicle.body.x
-        roll, pitch, yaw = quat_to_euler((x[6], x[7], x[8], x[9]))
+        roll, pitch, yaw = quat_to_euler(self.ap.estimate.q(self.vehicle.body.x))
         p, q, r = self._gyro()
         return (self._ms(t_us), roll, pitch, yaw, p, q, r)
 
     @_message(mavlink.MAVLink_attitude_quaternion_message)
     def attitude_quaternion(self, t_us: int) -> Fields | None:
-        x = self.vehicle.body.x
         p, q, r = self._gyro()
-        return (self._ms(t_us), x[6], x[7], x[8], x[9], p, q, r,
+        return (self._ms(t_us), *self.ap.estimate.q(self.vehicle.body.x), p, q, r,
                 (0.0, 0.0, 0.0, 0.0))
 
     @_message(mavlink.MAVLink_highres_imu_message)
@@ -150,9 +149,8 @@ class Telemetry:
     def local_position(self, t_us: int) -> Fields | None:
         if not self._has_position():
             return None
-        x = self.vehicle.body.x
         pn, pe, pd = self._est()
-        return (self._ms(t_us), pn, pe, pd, x[3], x[4], x[5])
+        return (self._ms(t_us), pn, pe, pd, *self.ap.estimate.vel(self.vehicle.body.x))
 
     @_message(mavlink.MAVLink_odometry_message)
     def odometry(self, t_us: int) -> Fields | None:
@@ -160,9 +158,10 @@ class Telemetry:
             return None
         x = self.vehicle.body.x
         pn, pe, pd = self._est()
-        q_wxyz = (x[6], x[7], x[8], x[9])
+        est = self.ap.estimate
+        q_wxyz = est.q(x)
         # velocity in the child frame (body FRD): R^T v
-        bx, by, bz = mat_t_vec(quat_to_rot(q_wxyz), (x[3], x[4], x[5]))
+        bx, by, bz = mat_t_vec(quat_to_rot(q_wxyz), est.vel(x))
         p, q, r = self._gyro()
         return (
             t_us, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_FRD, pn, pe, pd,
@@ -252,11 +251,13 @@ class Telemetry:
         x = self.vehicle.body.x
         pn, pe, pd = self._est()
         lat, lon = ned_to_latlon_e7(pn, pe)
-        hdg = math.degrees(quat_to_euler((x[6], x[7], x[8], x[9]))[2])
+        est = self.ap.estimate
+        hdg = math.degrees(quat_to_euler(est.q(x))[2])
+        vn, ve, vd = est.vel(x)
         rel = self.ap.home_ned[2] - pd
         return (
             self._ms(t_us), lat, lon, int(amsl_m(pd) * 1000), int(rel * 1000),
-            int(x[3] * 100), int(x[4] * 100), int(x[5] * 100), int((hdg % 360.0) * 100))
+            int(vn * 100), int(ve * 100), int(vd * 100), int((hdg % 360.0) * 100))
 
     @_message(mavlink.MAVLink_home_position_message)
     def home_position(self, t_us: int) -> Fields | None:

@@ -11,11 +11,16 @@ signing_key: 32-byte MAVLink 2 signing key; with it, incoming messages must be s
 foreign_heartbeat: (sysid, compid) of a second system whose HEARTBEAT the vehicle's link also
     carries (compid 1: a second autopilot of the same flavour, with decoy telemetry; otherwise a
     GCS), so a client can show it ignores systems other than the one it identified.
+estimate_errors: how the autopilot's estimate errs (sitl.estimate_error): "position" (a position
+    wander only, the default), "recorded" (position, velocity and heading errors fitted to the
+    real SITLs' recordings) or "none" (the estimate is the truth).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+
+from sitl.estimate_error import check_mode
 
 
 @dataclass(frozen=True)
@@ -24,6 +29,7 @@ class SimOptions:
     boot_position_delay_s: float | None = None
     signing_key: bytes | None = None
     foreign_heartbeat: tuple[int, int] | None = None
+    estimate_errors: str = "position"
 
     def __post_init__(self) -> None:
         d = self.boot_position_delay_s
@@ -35,3 +41,4 @@ class SimOptions:
         f = self.foreign_heartbeat
         if f is not None and (len(f) != 2 or not all(isinstance(v, int) and 0 < v < 256 for v in f)):
             raise ValueError(f"foreign_heartbeat must be (sysid, compid) in 1..255, got {f!r}")
+        check_mode(self.estimate_errors)

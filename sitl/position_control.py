@@ -66,17 +66,18 @@ ARDUPILOT_CASCADE = CascadeGains(1.0, 1.0, 2.0, 1.0, 0.5, 5.0, 1.0, math.radians
 ACC_FILTER_HZ = 5.0     # low-pass on the measured acceleration feeding the D term (PSC_VELXY_FLTD)
 
 
-def estimated_state(v: Vehicle, est_error_ned_m: tuple[float, float, float] | list[float]
+def estimated_state(v: Vehicle, est_error_ned_m: tuple[float, float, float] | list[float],
+                    vel_error_ned_m_s: tuple[float, float, float] | list[float] = (0.0, 0.0, 0.0)
                     ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
     """(position m, velocity m/s), NED: the autopilot's own estimate, exactly what its
     LOCAL_POSITION_NED streams (sitl/messages.py `Telemetry._est`, `local_position`): the true
-    position plus the estimate error (the autopilot's `wander`), and the body's velocity (this
-    SITL's velocity estimate has no error). External setpoints are flown on it, as PX4's and
+    position plus the estimate error (the autopilot's `wander`), and the body's velocity plus
+    its error (sitl.estimate_error; zero unless the errors are "recorded"). External setpoints are flown on it, as PX4's and
     ArduPilot's position controllers run on their EKF's output, never on the true state; the
     clients' laws read the same numbers."""
     x = v.body.x
     return ((x[0] + est_error_ned_m[0], x[1] + est_error_ned_m[1], x[2] + est_error_ned_m[2]),
-            (x[3], x[4], x[5]))
+            (x[3] + vel_error_ned_m_s[0], x[4] + vel_error_ned_m_s[1], x[5] + vel_error_ned_m_s[2]))
 
 
 class PositionController:
@@ -162,7 +163,8 @@ class PositionController:
 
     def track(self, dt: float, pos_sp: tuple[float | None, float | None, float | None],
               vel_ff: tuple[float | None, float | None, float | None], yaw_sp: float,
-              g: CascadeGains, est_error_ned_m: tuple[float, float, float] | list[float] = (0.0, 0.0, 0.0)) -> None:
+              g: CascadeGains, est_error_ned_m: tuple[float, float, float] | list[float] = (0.0, 0.0, 0.0),
+              vel_error_ned_m_s: tuple[float, float, float] | list[float] = (0.0, 0.0, 0.0)) -> None:
         """External position / velocity setpoints (SET_POSITION_TARGET_LOCAL_NED), PX4's
         PositionControl structure: per axis v_sp = kp (p_sp - p) + v_ff (either term may be
         absent; both absent: v_sp = 0), limited to g.vmax_*; velocity PID -> acceleration;
@@ -170,7 +172,7 @@ class PositionController:
         p and v are the autopilot's estimate (`estimated_state`: what its telemetry reports):
         external setpoints are in the estimate's frame, so the vehicle settles where its
         estimate equals the setpoint, as a real one does."""
-        pos, vel = estimated_state(self.v, est_error_ned_m)
+        pos, vel = estimated_state(self.v, est_error_ned_m, vel_error_ned_m_s)
         vs = [0.0, 0.0, 0.0]
         for i in range(3):
             k = g.kp_xy if i < 2 else g.kp_z

@@ -62,6 +62,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--ekf-boot", type=float, default=None, metavar="S",
                    help="ArduPilot flavour: sim seconds from boot until its EKF has a position "
                         "(default 40, as the real ArduCopter SITL; the mission waits for it)")
+    p.add_argument("--estimate-errors", choices=("position", "recorded", "none"), default="position",
+                   help="how the autopilot's estimate errs: position (a position wander, default), "
+                        "recorded (position, velocity and heading as the real SITLs' recordings), none")
     p.add_argument("--force", action="store_true",
                    help="fly gains that `offboard check-gains` rejects (default: refuse, exit 2)")
     add_signing_argument(p, "the link signs, the SITL verifies (--link pymavlink or mavsdk)")
@@ -128,13 +131,18 @@ def camera_factory(args, cfg, SimCamera):
 
 
 def boot_kwargs(args) -> dict:
-    """--ekf-boot as the SITL's keyword (nothing when not given: the flavour's own boot)."""
+    """--ekf-boot and --estimate-errors as the SITL's keywords (nothing when not given: the
+    flavour's own boot, the default estimate)."""
+    kw = {}
+    e = getattr(args, "estimate_errors", None)
+    if e is not None and e != "position":
+        kw["estimate_errors"] = e
     b = getattr(args, "ekf_boot", None)
     if b is None:
-        return {}
+        return kw
     if not (0.0 <= b <= 600.0):
         raise ConfigError(f"--ekf-boot must be within [0, 600] s, got {b:g}")
-    return {"boot_position_delay_s": b}
+    return {**kw, "boot_position_delay_s": b}
 
 
 def run(args) -> int:
