@@ -33,7 +33,7 @@ read the estimate as truth + this error; the ground-truth messages never carry i
 
 The flavour's attitude loop tracks setpoints in the true frame: the heading error is in what it
 reports (attitude, heading), which is exact for body-rate setpoints (PX4 offboard rates) and a
-small approximation for ArduPilot's attitude setpoints (its heading error is a degree or two).
+small approximation for ArduPilot's attitude setpoints (its recorded heading error is small).
 Frames: NED; units m, m/s, rad; runs at the autopilot's tick. Never raises.
 """
 
@@ -64,12 +64,12 @@ class RecordedErrorModel:
 
 # PX4 1.18 SIH (airframe 10040): px4-1.18-sih-*.tlog in the shared real-SITL logs
 PX4_RECORDED = RecordedErrorModel(
-    vel_std_m_s=(0.085, 0.24, 0.09), vel_tau_s=5.5, pos_tau_s=0.7, heading_ref_rad=math.radians(20.0),
-    heading_std_rad=math.radians(1.0), heading_tau_s=60.0, kick_gain_1_s=0.10, kick_rate_rad_s=0.5,
-    kick_rate_tau_s=15.0, align_s=45.0)
+    vel_std_m_s=(0.075, 0.21, 0.09), vel_tau_s=5.5, pos_tau_s=0.7, heading_ref_rad=math.radians(12.0),
+    heading_std_rad=math.radians(1.0), heading_tau_s=60.0, kick_gain_1_s=0.125, kick_rate_rad_s=0.5,
+    kick_rate_tau_s=15.0, align_s=55.0)
 # ArduCopter 4.7-dev SITL: arducopter-4.7dev-*.tlog; no excitation-driven heading error
 ARDUPILOT_RECORDED = RecordedErrorModel(
-    vel_std_m_s=(0.013, 0.013, 0.004), vel_tau_s=2.0, pos_tau_s=0.7, heading_ref_rad=math.inf,
+    vel_std_m_s=(0.016, 0.016, 0.004), vel_tau_s=8.0, pos_tau_s=0.9, heading_ref_rad=math.inf,
     heading_std_rad=math.radians(1.5), heading_tau_s=30.0)
 RECORDED = {"px4": PX4_RECORDED, "ardupilot": ARDUPILOT_RECORDED}
 
