@@ -43,12 +43,6 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "detect": ("offboard.commands.detect", "detect the target in images or a video"),
     "teach": ("offboard.commands.teach", "record the desired view of the target"),
 }
-# harness commands that lived here before they moved to the harness: used only while no
-# entry point provides them and the old module still exists
-_LEGACY: dict[str, tuple[str, str]] = {
-    "sim": ("offboard.commands.sim", "fly the default mission on the built-in simulated vehicle"),
-    "tune": ("offboard.commands.tune", "search gains on the in-process SITL"),
-}
 
 
 def _discovered() -> dict[str, str]:
@@ -86,20 +80,15 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=_version())
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     found = _discovered()
-    table: list[tuple[str, str, str, bool]] = []  # name, target, fallback help, legacy
+    table: list[tuple[str, str, str]] = []  # name, target, fallback help
     for name, (module, help_text) in COMMANDS.items():
-        table.append((name, found.pop(name, module), help_text, False))
+        table.append((name, found.pop(name, module), help_text))
     for name, target in found.items():
-        table.append((name, target, "", False))
-    for name, (module, help_text) in _LEGACY.items():
-        if not any(row[0] == name for row in table):
-            table.append((name, module, help_text, True))
-    for name, target, help_text, legacy in table:
+        table.append((name, target, ""))
+    for name, target, help_text in table:
         try:
             cmd = _load(target)
         except ImportError as exc:
-            if legacy and isinstance(exc, ModuleNotFoundError) and exc.name == target:
-                continue  # moved to the harness: its entry point lists it once installed
             p = sub.add_parser(name, help=f"{help_text or name} (not available)", description=help_text)
             p.set_defaults(_unavailable=f"{name}: not available ({exc})")
             continue

@@ -285,10 +285,8 @@ def print_summary(s: dict, stream=None) -> None:
     out = stream or sys.stdout
     fmt = lambda x, u="": "-" if x is None else (f"{x:.3f}{u}" if isinstance(x, float) else f"{x}{u}")  # noqa: E731
     pr = lambda text: print(text, file=out)  # noqa: E731
-    try:
-        from offboard.runtime.report import outcome_text
-    except ImportError:  # an older runtime
-        outcome_text = lambda d: str(d.get("outcome"))  # noqa: E731
+    from offboard.runtime.report import outcome_text
+
     pr(f"outcome: {outcome_text(s)}" + (f"  ({s['message']})" if s.get("message") else "")
        + (f"  [judged by {s['position_source']}]" if s.get("position_source") else "")
        + (f"  [controller {s['controller']}]" if s.get("controller") not in (None, "backstepping") else ""))

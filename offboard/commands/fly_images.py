@@ -2,10 +2,10 @@
 and writing what was taught.
 
 --camera images renders the pad at --target-ned from the autopilot's ground truth (link.truth:
-PX4 SITL HIL_STATE_QUATERNION, ArduPilot SITL SIM_STATE, in local NED, contract 4), then
+PX4 SITL HIL_STATE_QUATERNION, ArduPilot SITL SIM_STATE, in local NED), then
 detects, turns the corners into bearings (latency compensated) and flies the law on them. A
 real autopilot sends no truth: before anything flies, `images_camera` waits for it (the
-truth needs a position estimate to be placed in local NED: ArduPilot's EKF takes ~40 s after
+truth needs a position estimate to be placed in local NED: ArduPilot's EKF takes a while after
 boot) and refuses when it does not come.
 """
 

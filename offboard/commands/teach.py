@@ -78,7 +78,7 @@ def _from_log(args, cfg):
 def _from_image(args, cfg):
     from types import SimpleNamespace
 
-    from offboard.commands.args import parse_vec3
+    from offboard.commands.common import parse_vec3
     from offboard.errors import ConfigError
     from offboard.frames import euler_to_quat
     from offboard.vision.detect import TargetLocator
@@ -106,7 +106,7 @@ def _from_sim(args) -> int:
     import tempfile
 
     from offboard.cli import main
-    from offboard.commands.args import parse_vec3
+    from offboard.commands.common import parse_vec3
 
     parse_vec3(args.sim, "--sim")  # a ConfigError naming the flag before anything flies
     with tempfile.TemporaryDirectory() as tmp:

@@ -104,12 +104,3 @@ def _check_input(p: Path) -> Path:
         raise LogError(f"{p}: file is empty (0 bytes): nothing was recorded", 0)
     return p
 
-
-def __getattr__(name: str):
-    """The source classes' old import path (they live in tlog.py, ulog.py, dataflash.py)."""
-    homes = {"TlogSource": "tlog", "UlogSource": "ulog", "BinSource": "dataflash"}
-    if name in homes:
-        import importlib
-
-        return getattr(importlib.import_module(f"offboard.logs.{homes[name]}"), name)
-    raise AttributeError(name)
