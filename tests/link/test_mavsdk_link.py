@@ -420,7 +420,6 @@ def test_paced_transport_runs_the_vehicle_on_the_readers_clock():
 # ---------------------------------------------------------------- raw connection, real mavsdk, in memory
 @pytest.mark.realtime
 def test_real_mavsdk_raw_connection_identifies_the_sitl_vehicle_and_records_both_ways():
-    pytest.importorskip("mavsdk")
     from sitl.server import SimVehicle
     from tests.link.helpers import Tap
 
@@ -469,8 +468,9 @@ def test_sim_through_mavsdk_converges(autopilot, transport, tmp_path, capfd):
     """The closed loop through MAVSDK's raw connection: over our UDP (PX4) / TCP (ArduPilot)
     sockets to the SITL server, or to the SITL in this process (memory, real time). The flight
     log's .tlog holds the traffic both ways; MAVSDK's console lines are not on stdout."""
-    pytest.importorskip("mavsdk")
     from offboard.cli import main
+    from offboard.config import load_config
+    from tests.setpoint_stream import assert_paced
 
     port = free_port("udp" if autopilot == "px4" else "tcp")
     out = tmp_path / "m.json"
@@ -486,7 +486,8 @@ def test_sim_through_mavsdk_converges(autopilot, transport, tmp_path, capfd):
     assert rc == 0 and s["outcome"] == "converged", s["message"]
     assert s["link"] == "mavsdk"
     assert s["final_error_m"] < 0.05 and s["peak_tilt_deg"] < 35.0
-    assert s["setpoint_rate_hz"] > 90.0 and s["setpoints_refused"] == 0
+    assert s["setpoints_refused"] == 0
+    assert_paced(tmp_path / "log", load_config(autopilot=autopilot).control.rate_hz)
     assert s["hover_source"] == "autopilot"                    # MPC_THR_HOVER / MOT_THST_HOVER via Param
     hold = {"px4": "AUTO.LOITER", "ardupilot": "GUIDED"}[autopilot]   # the dialect's "hold"
     assert s["transitions"][-1]["reason"] == "done" and hold in s["message"]  # handed back to hold

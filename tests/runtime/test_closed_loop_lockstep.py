@@ -154,7 +154,7 @@ def test_default_sim_command(default_sim_flight):
         assert key in s
     assert rc == 0 and s["outcome"] == "converged"
     assert s["settle_time_s"] is not None and s["settle_time_s"] <= 25.0
-    assert s["wall_time_s"] < 10.0
+    assert s["wall_time_s"] < s["sim_time_s"]   # lockstep never waits for the wall clock: faster than real time
 
 
 @pytest.mark.parametrize("argv", [["sim", "--fault", "bogus@1"], ["sim", "--start", "1,2"],

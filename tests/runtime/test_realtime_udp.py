@@ -8,6 +8,7 @@ import pytest
 
 from offboard.cli import main
 from sitl.harness.loopback import free_port
+from tests.setpoint_stream import assert_paced
 
 pytestmark = [pytest.mark.slow, pytest.mark.realtime]
 
@@ -16,16 +17,18 @@ pytestmark = [pytest.mark.slow, pytest.mark.realtime]
 def test_sim_over_udp_or_tcp_converges(autopilot, tmp_path):
     """pymavlink over loopback (PX4 UDP), the flavour's preset (sim loads it). ArduPilot over
     TCP: test_fly_ardupilot_started_at_boot_waits_then_converges (its SITL boots for 40 s)."""
+    from offboard.config import load_config
+
     port = free_port("udp" if autopilot == "px4" else "tcp")
     out = tmp_path / "rt.json"
-    # --duration caps the servo: it settles in ~9 s, then 3 s under 5 cm end it
-    rc = main(["sim", "--no-log", "--link", "udp", "--autopilot", autopilot, "--port", str(port),
-               "--duration", "20", "--json", str(out)])
+    # --duration caps the servo: it settles well within it, then 3 s under 5 cm end it
+    rc = main(["sim", "--log", str(tmp_path / "log"), "--link", "udp", "--autopilot", autopilot,
+               "--port", str(port), "--duration", "20", "--json", str(out)])
     s = json.loads(out.read_text())
     print(autopilot, {k: s[k] for k in ("outcome", "final_error_m", "settle_time_s", "peak_tilt_deg", "setpoint_rate_hz", "wall_time_s")})
     assert rc == 0 and s["outcome"] == "converged", s["message"]
     assert s["final_error_m"] < 0.05 and s["peak_tilt_deg"] < 35.0
-    assert s["setpoint_rate_hz"] > 90.0
+    assert_paced(tmp_path / "log", load_config(autopilot=autopilot).control.rate_hz)
     assert s["hover_source"] == "autopilot"
 
 
@@ -63,13 +66,17 @@ def test_fly_virtual_camera_against_external_sitl(tmp_path):
 
 
 def test_fly_refuses_without_heartbeat(tmp_path):
+    """--connect-timeout bounds the wait for a heartbeat: it waits that long, then gives up long
+    before the default timeout would (the gap between the two is the room for a busy machine)."""
+    from offboard.cli import build_parser
+
+    default_s = build_parser().parse_args(["fly", "--connect", "udpin:127.0.0.1:1"]).connect_timeout
     out = tmp_path / "none.json"
     rc = main(["fly", "--connect", f"udpin:127.0.0.1:{free_port()}", "--no-log", "--camera", "virtual",
-               "--target-ned", "0,0,0", "--connect-timeout", "1", "--json", str(out)])
+               "--target-ned", "0,0,0", "--connect-timeout", "0.5", "--json", str(out)])
     s = json.loads(out.read_text())
-    # 3 in the CLI's exit table (contract 10: link/vehicle problem); 1 before it
-    assert rc in (1, 3) and s["outcome"] == "aborted:no-heartbeat" and s["setpoints_sent"] == 0
-    assert "within 1 s" in s["message"] and 0.9 < s["wall_time_s"] < 3.0
+    assert rc == 3 and s["outcome"] == "aborted:no-heartbeat" and s["setpoints_sent"] == 0  # link problem
+    assert "within 0.5 s" in s["message"] and 0.5 <= s["wall_time_s"] < default_s, s
 
 
 def test_fly_ardupilot_started_at_boot_waits_then_converges(tmp_path):

@@ -114,7 +114,17 @@ def test_pymavlink_ardupilot_tcp():
         srv.stop()
 
 
+def _vehicle_time_s(msg) -> float:
+    """A telemetry message's stamp on the vehicle's boot clock (s)."""
+    return msg.time_usec * 1e-6 if hasattr(msg, "time_usec") else msg.time_boot_ms * 1e-3
+
+
 def test_udp_stub_holds_telemetry_rates_at_250hz():
+    """SET_MESSAGE_INTERVAL at 4 ms is served at 250 Hz on the vehicle's own clock: the stamps
+    step by one interval, or by a whole number of them where a datagram was lost (at most 5 %
+    of the messages, loopback UDP under load). The stamps, not the wall clock, tell the rate: a
+    loaded machine delays the packets, never their stamps, while a stream held to the 100 Hz
+    autopilot tick, or one that drifts, steps off the 4 ms grid."""
     port = free_port("udp")
     srv = UdpServer(SimVehicle("px4", seed=1), local_port=0, remote_port=port).start()
     m = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255, source_component=190)
@@ -122,24 +132,26 @@ def test_udp_stub_holds_telemetry_rates_at_250hz():
         assert m.wait_heartbeat(timeout=5) is not None
         assert _cmd(m, 511, 30, 4000) == 0            # ATTITUDE 250 Hz
         assert _cmd(m, 511, 105, 4000) == 0           # HIGHRES_IMU 250 Hz
-        end = time.monotonic() + 0.5
-        while time.monotonic() < end:          # drain what queued up before the measurement
-            m.recv_match(blocking=True, timeout=0.05)
-        n = {"ATTITUDE": 0, "HIGHRES_IMU": 0}
-        t0 = time.monotonic()
-        while time.monotonic() - t0 < 2.0:
-            x = m.recv_match(blocking=True, timeout=0.1)
-            if x is not None and x.get_type() in n:
-                n[x.get_type()] += 1
-        dt = time.monotonic() - t0
-        for k, v in n.items():
-            assert v / dt == pytest.approx(250.0, rel=0.05), (k, v / dt)
+        stamps: dict[str, list[float]] = {"ATTITUDE": [], "HIGHRES_IMU": []}
+        t_from = None                                 # 0.1 s of vehicle time after the ACKs: new rates in force
+        end = time.monotonic() + 30.0                 # a deadline only: the measurement is on the stamps
+        while min(len(v) for v in stamps.values()) < 500 and time.monotonic() < end:
+            x = m.recv_match(type=list(stamps), blocking=True, timeout=0.1)
+            if x is None:
+                continue
+            t = _vehicle_time_s(x)
+            if t_from is None:
+                t_from = t + 0.1
+            elif t >= t_from:
+                stamps[x.get_type()].append(t)
     finally:
         m.close()
         srv.stop()
-
-
-mavsdk = pytest.importorskip("mavsdk")
+    for k, ts in stamps.items():
+        assert len(ts) >= 500, (k, len(ts))
+        steps = [round((b - a) * 1e3) / 4.0 for a, b in zip(ts, ts[1:])]    # in 4 ms intervals
+        assert all(n >= 1 and n == int(n) for n in steps), (k, sorted(set(steps)))
+        assert len(ts) >= 0.95 * (sum(steps) + 1), (k, len(ts), sum(steps) + 1)
 
 
 def _mavsdk_fly(url: str, srv, autopilot: str) -> None:
