@@ -59,7 +59,8 @@ def test_same_rows_whatever_the_worker_count():
 
 @pytest.mark.realtime
 def test_dask_local_cluster_gives_the_same_rows():
-    distributed = pytest.importorskip("dask.distributed")
+    from dask import distributed   # the test extra installs it for this test
+
     with distributed.LocalCluster(n_workers=1, processes=False, protocol="tcp", host="127.0.0.1",
                                    dashboard_address=None) as cl:
         rows = run_dask(SHORT, cl.scheduler_address, progress=None)

@@ -142,7 +142,6 @@ def test_signing_key_is_for_a_socket_link(tmp_path, capsys):
 
 @pytest.mark.unit
 def test_a_bad_signing_key_file_is_named(tmp_path, capsys):
-    pytest.importorskip("offboard.link.signing", reason="MAVLink signing lands with branch link")
     bad = tmp_path / "bad"
     bad.write_text("not a key")
     assert main(["sitl", "--signing-key", str(bad), "--duration", "0.1"]) == 2

@@ -104,16 +104,6 @@ def test_the_readme_example_passes_copied_into_an_empty_project(tmp_path):
     assert "5 passed" in r.stdout
 
 
-def _can_sign() -> bool:
-    import inspect
-
-    from offboard.link.pymavlink_link import PymavlinkLink
-    from sitl.server import SimVehicle
-
-    return all("signing_key" in inspect.signature(c).parameters for c in (PymavlinkLink, SimVehicle))
-
-
-@pytest.mark.skipif(not _can_sign(), reason="this build's link or SITL has no MAVLink signing yet (branches link, sitl)")
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
 def test_signed_bench_obeys_and_an_unsigned_link_is_ignored(autopilot, vehicle_factory):
     key = bytes(range(32))

@@ -134,7 +134,6 @@ def test_mavsdk_send_position_target_never_raises():
 def test_real_mavsdk_delivers_the_target_the_sitl_decodes(autopilot):
     """Through the real package's raw connection to the SITL (PacedTransport, real time): the
     SITL decodes our exact message (that it flies it in "guided": tests/sitl/test_dialect_contract.py)."""
-    pytest.importorskip("mavsdk")
     from offboard.link.mavsdk_link import MavsdkLink
     from offboard.link.transport import PacedTransport
     from sitl.server import SimVehicle
@@ -174,7 +173,6 @@ def test_sim_ibvs_through_mavsdk_converges(tmp_path):
     """The whole loop through MAVSDK (raw connection over UDP loopback to the SITL server, PX4):
     OFFBOARD by DO_SET_MODE (not Offboard.start: nothing of ours is in the Offboard plugin), the
     targets over MavlinkDirect, handed back to AUTO.LOITER holding. ~20 s of wall clock."""
-    pytest.importorskip("mavsdk")
     import json
 
     from offboard.cli import main
