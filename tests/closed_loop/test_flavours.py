@@ -1,6 +1,7 @@
-"""Issue 4 on the calibrated SITL flavours (lag, overshoot, noise, thrust curve, hover gap):
+"""On the calibrated SITL flavours (lag, overshoot, noise, thrust curve, hover gap):
 the shipped presets converge from a grid of starts, with the hover parameter further off,
-and the direct implementation of the law fails the way the sysid README recorded."""
+and the direct implementation of the law fails the way the sysid README recorded. The
+per-flight settle table: python tools/settle_table.py."""
 
 import functools
 
@@ -13,7 +14,7 @@ FLAVOURS = ("px4", "ardupilot")
 STARTS = [STANDARD_START] + GRID_STARTS
 
 
-# one worker for the module: its flights are cached and shared (test_settle_table reads all 78)
+# one worker for the module: its flights are cached and shared between its tests
 pytestmark = [pytest.mark.lockstep, pytest.mark.xdist_group("flavours")]
 
 HOVER_ERRORS = (-0.10, 0.0, 0.10)
@@ -84,24 +85,6 @@ def test_preset_converges_from_every_start(autopilot, hover_error):
     """The same from every start of the grid, with the hover parameter -10 %, 0 and +10 % off."""
     assert len(STARTS) >= 13
     _check_grid(autopilot, hover_error)
-
-
-@pytest.mark.slow
-def test_settle_table(capsys):
-    """The per-start table of the README (-s shows it): settle s, peak tilt deg, height error m
-    for every start, flavour and hover error; every flight is shared with the tests above."""
-    with capsys.disabled():
-        print("\n| flavour | start N, E, D (m) | " + " | ".join(f"hover {h:+.0%}: settle s, tilt deg" for h in HOVER_ERRORS) + " |")
-        print("|---|---|" + "---|" * len(HOVER_ERRORS))
-        for ap in FLAVOURS:
-            cols = [_grid(ap, h) for h in HOVER_ERRORS]
-            for i, start in enumerate(STARTS):
-                cells = []
-                for col in cols:
-                    s = col[i][1].summary
-                    st = "-" if s["settle_time_s"] is None else f"{s['settle_time_s']:.1f}"
-                    cells.append(f"{st}, {s['peak_tilt_deg'] or 0.0:.1f}" + ("" if s["outcome"] == "converged" else f" ({s['outcome']})"))
-                print(f"| {ap} | {start[0]:+.2f}, {start[1]:+.2f}, {start[2]:+.2f} | " + " | ".join(cells) + " |")
 
 
 def _direct_implementation():
