@@ -32,8 +32,8 @@ from offboard.config import load_config
 from offboard.errors import ConfigError, LinkError
 
 HELP = "fly against a real or external SITL autopilot over MAVLink"
-# what PX4's rate loop costs, for the warning below: ../shared/sysid/README.md's sweeps give an
-# effective delay of ~95 ms (88-100 ms from 0.5 to 4 Hz), ArduCopter ~45 ms
+# what the autopilots' rate loops cost, for the refusal below: the sysid sweeps behind the
+# presets (offboard/presets/*.toml, offboard/control/DERIVATION.md)
 PX4_LOOP_DELAY_NOTE = "PX4's rate loop acts like a ~95 ms delay (sysid sweeps), ArduCopter's ~45 ms"
 
 
