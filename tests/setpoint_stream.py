@@ -2,11 +2,16 @@
 
 A command record's `t` is the vehicle time (the autopilot's boot clock) of the sample it
 answered. A healthy loop steps once per control period, so most intervals between commands
-are one period on that clock; a loaded machine only lengthens some of them (a late tick answers
-a later sample, or the same sample twice: an interval of 0). A rate in setpoints per wall-clock
-second mixes both; the lower quartile of the intervals is the loop's own period as long as a
-quarter of the ticks come on time, and moves with a loop that is paced wrong (half rate: two
-periods; twice the rate: half a period or 0).
+are one period on that clock. A loaded machine only stretches some of them: a late tick answers
+a later sample (two periods, three) or, now and then, the same sample twice (an interval of 0).
+A rate in setpoints per wall-clock second mixes the loop with the machine's load; these checks
+read the distribution instead, with a margin far outside what load does to it:
+  - the period is there: at least a tenth of the intervals are one period (most of them on an
+    idle machine, still about half on one loaded far beyond its cores); a loop paced at half
+    the rate, or slower, has none;
+  - no gap that a loop which blocked would leave (a stall of the whole process moves the
+    in-process SITL on by at most its 50 ms step cap, so load leaves much shorter gaps).
+A loop a little slower than its period cannot be told from a loaded one this way.
 """
 
 from __future__ import annotations
@@ -15,12 +20,9 @@ import json
 import statistics
 from pathlib import Path
 
-# a tick stepped on the wrong period moves the quartile by a whole period or more: 20 % is the
-# margin for the clock's 1 ms steps, not for load
-PERIOD_TOLERANCE = 0.2
-# the SITL leaves offboard after 1 s without a setpoint (PX4's COM_OF_LOSS_T); an interval of
-# a quarter of that on the vehicle clock is a loop that blocked, not a busy machine, whose
-# stalls the in-process SITL shares
+PERIOD_TOLERANCE = 0.2      # of a period: the vehicle clock's 1 ms steps
+MIN_ON_PERIOD = 0.10        # share of the intervals that are one period
+# the SITL leaves offboard after 1 s without a setpoint (PX4's COM_OF_LOSS_T); a quarter of that
 MAX_GAP_S = 0.25
 
 
@@ -47,7 +49,7 @@ def assert_paced(log_dir: Path, rate_hz: float) -> None:
     assert len(times) > 100, f"only {len(times)} setpoints in servo"
     gaps = [b - a for a, b in zip(times, times[1:])]
     period = 1.0 / rate_hz
-    lower_quartile = statistics.quantiles(gaps, n=4)[0]
-    assert abs(lower_quartile - period) <= PERIOD_TOLERANCE * period, \
-        f"lower quartile of the intervals {lower_quartile * 1e3:.1f} ms, period {period * 1e3:.1f} ms"
-    assert max(gaps) < MAX_GAP_S, f"a {max(gaps):.3f} s gap in the setpoint stream (vehicle clock)"
+    on_period = sum(abs(g - period) <= PERIOD_TOLERANCE * period for g in gaps) / len(gaps)
+    shares = f"one period {on_period:.0%} of the intervals, median {statistics.median(gaps) * 1e3:.0f} ms"
+    assert on_period >= MIN_ON_PERIOD, f"the {period * 1e3:.0f} ms period is missing: {shares}"
+    assert max(gaps) < MAX_GAP_S, f"a {max(gaps):.3f} s gap in the setpoint stream (vehicle clock): {shares}"

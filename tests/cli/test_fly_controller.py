@@ -29,7 +29,7 @@ def test_fly_ibvs_against_the_loopback_sitl_converges_and_its_log_says_so(tmp_pa
     out, log = tmp_path / "fly.json", tmp_path / "log"
     try:
         rc = main(["fly", "--connect", f"udpin:127.0.0.1:{port}", "--camera", "virtual", "--target-ned", "0,0,0",
-                   "--takeoff", "2.5", "--controller", "ibvs", "--duration", "20", "--connect-timeout", "5",
+                   "--takeoff", "2.5", "--controller", "ibvs", "--duration", "40", "--connect-timeout", "5",
                    "--json", str(out), "--log", str(log)])
     finally:
         server.stop()

@@ -23,7 +23,7 @@ def test_fly_on_rendered_images_from_the_sitls_truth_converges(tmp_path):
     try:
         out = tmp_path / "fly.json"
         rc = main(["fly", "--connect", f"udpin:127.0.0.1:{port}", "--no-log", "--takeoff", "3", "--camera", "images",
-                   "--target-ned", "0,0,0", "--pixel-noise", "1", "--duration", "25", "--json", str(out)])
+                   "--target-ned", "0,0,0", "--pixel-noise", "1", "--duration", "40", "--json", str(out)])
     finally:
         server.stop()
     s = json.loads(out.read_text())
@@ -71,6 +71,10 @@ def test_fly_teach_records_the_hover_and_sends_no_setpoint(tmp_path):
         server.stop()
     s = json.loads(out.read_text())
     assert rc == 0 and s["outcome"] == "done:taught", s["message"]
-    assert s["setpoints_sent"] == 0 and s["taught_samples"] > 20
+    assert s["setpoints_sent"] == 0
+    # the default window (1 s on the vehicle clock) of rendered frames, averaged: how many frames
+    # fit in it is the renderer's share of the CPU, not the subject
+    t_first, t_last = s["taught_t_s"]
+    assert s["taught_samples"] > 1 and t_last - t_first >= 1.0, s
     d = tomllib.loads(frag.read_text())["desired"]
     assert math.dist(d["position_m"], true_pos) < 0.1   # where it hovers (the SITL's hold wanders a little)

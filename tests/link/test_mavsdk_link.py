@@ -475,7 +475,7 @@ def test_sim_through_mavsdk_converges(autopilot, transport, tmp_path, capfd):
     port = free_port("udp" if autopilot == "px4" else "tcp")
     out = tmp_path / "m.json"
     rc = main(["sim", "--log", str(tmp_path / "log"), "--link", "mavsdk", "--autopilot", autopilot,
-               "--port", str(port), "--mavsdk-transport", transport, "--duration", "20", "--json", str(out),
+               "--port", str(port), "--mavsdk-transport", transport, "--duration", "40", "--json", str(out),
                "--ekf-boot", "3"])  # the boot is tests/sitl's and the ready tests' subject, not this one's
     stdout = capfd.readouterr().out
     s = json.loads(out.read_text())

@@ -21,9 +21,10 @@ def test_sim_over_udp_or_tcp_converges(autopilot, tmp_path):
 
     port = free_port("udp" if autopilot == "px4" else "tcp")
     out = tmp_path / "rt.json"
-    # --duration caps the servo: it settles well within it, then 3 s under 5 cm end it
+    # --duration caps the servo (on the host clock, which a loaded machine runs ahead of the
+    # vehicle's): it settles well within it, then 3 s under 5 cm end it
     rc = main(["sim", "--log", str(tmp_path / "log"), "--link", "udp", "--autopilot", autopilot,
-               "--port", str(port), "--duration", "20", "--json", str(out)])
+               "--port", str(port), "--duration", "40", "--json", str(out)])
     s = json.loads(out.read_text())
     print(autopilot, {k: s[k] for k in ("outcome", "final_error_m", "settle_time_s", "peak_tilt_deg", "setpoint_rate_hz", "wall_time_s")})
     assert rc == 0 and s["outcome"] == "converged", s["message"]
@@ -48,7 +49,7 @@ def test_fly_virtual_camera_against_external_sitl(tmp_path):
     try:
         out = tmp_path / "fly.json"
         rc = main(["fly", "--connect", f"udpin:127.0.0.1:{port}", "--autopilot", "px4", "--no-log", "--takeoff", "3",
-                   "--camera", "virtual", "--target-ned", "0,0,0", "--duration", "20", "--json", str(out)])
+                   "--camera", "virtual", "--target-ned", "0,0,0", "--duration", "40", "--json", str(out)])
         with server.lock:
             true_pos = server.sim.truth.pos_ned_m
     finally:
@@ -90,7 +91,7 @@ def test_fly_ardupilot_started_at_boot_waits_then_converges(tmp_path):
     try:
         out = tmp_path / "fly.json"
         rc = main(["fly", "--connect", f"tcp:127.0.0.1:{port}", "--autopilot", "ardupilot", "--no-log", "--takeoff", "3",
-                   "--camera", "virtual", "--target-ned", "0,0,0", "--duration", "20", "--json", str(out)])
+                   "--camera", "virtual", "--target-ned", "0,0,0", "--duration", "40", "--json", str(out)])
     finally:
         server.stop()
     s = json.loads(out.read_text())

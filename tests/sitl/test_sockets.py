@@ -33,18 +33,25 @@ def _cmd(m, command: int, *p: float) -> int | None:
     return _ack(m, command)
 
 
-def _wait(cond, timeout: float) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
+# durations below are on the vehicle's clock (sim.t_s), which is what the physics checks
+# depend on; the wall clock only bounds a server that stopped advancing
+WALL_LIMIT_S = 60.0
+
+
+def _wait(sim: SimVehicle, cond, vehicle_s: float) -> bool:
+    """Poll cond until it holds, for at most vehicle_s of the vehicle's time."""
+    t_end, wall_end = sim.t_s + vehicle_s, time.monotonic() + WALL_LIMIT_S
+    while sim.t_s < t_end and time.monotonic() < wall_end:
         if cond():
             return True
         time.sleep(0.02)
-    return False
+    return cond()
 
 
-def _stream(m, secs: float, thrust: float, rates=(0.0, 0.0, 0.0), hz: float = 50.0) -> None:
-    end = time.monotonic() + secs
-    while time.monotonic() < end:
+def _stream(m, sim: SimVehicle, secs: float, thrust: float, rates=(0.0, 0.0, 0.0), hz: float = 50.0) -> None:
+    """Rate setpoints at about hz for secs of the vehicle's time (the telemetry is drained)."""
+    t_end, wall_end = sim.t_s + secs, time.monotonic() + WALL_LIMIT_S
+    while sim.t_s < t_end and time.monotonic() < wall_end:
         m.mav.set_attitude_target_send(0, 1, 1, 128, [1, 0, 0, 0], *rates, thrust)
         while m.recv_match(blocking=False) is not None:
             pass
@@ -80,13 +87,13 @@ def test_pymavlink_px4_udp():
         assert _cmd(m, 176, 1, 4, 3) == 0
         assert _cmd(m, 400, 1) == 0
         assert _cmd(m, 22, *([math.nan] * 7)) == 0
-        assert _wait(lambda: sim.mode_name == "AUTO.LOITER" and _h(sim) > 2.3, 8.0)
+        assert _wait(sim, lambda: sim.mode_name == "AUTO.LOITER" and _h(sim) > 2.3, 8.0)
         assert _cmd(m, 176, 1, 6) == 1                         # no stream yet
-        _stream(m, 1.3, 0.476)
+        _stream(m, sim, 1.3, 0.476)
         m.mav.command_long_send(1, 1, 176, 0, 1, 6, 0, 0, 0, 0, 0)
-        _stream(m, 0.1, 0.476)
+        _stream(m, sim, 0.1, 0.476)
         assert sim.mode_name == "OFFBOARD"
-        _fly_rates_and_check(sim, lambda s, th, r=(0, 0, 0): _stream(m, s, th, r), 0.476, 0.62, 0.36)
+        _fly_rates_and_check(sim, lambda s, th, r=(0, 0, 0): _stream(m, sim, s, th, r), 0.476, 0.62, 0.36)
     finally:
         m.close()
         srv.stop()
@@ -103,12 +110,12 @@ def test_pymavlink_ardupilot_tcp():
         assert _cmd(m, 176, 1, 4) == 0
         assert _cmd(m, 400, 1) == 0
         assert _cmd(m, 22, 0, 0, 0, 0, 0, 0, 2.5) == 0
-        assert _wait(lambda: _h(sim) > 2.3, 8.0)
+        assert _wait(sim, lambda: _h(sim) > 2.3, 8.0)
         assert _cmd(m, 511, 30, 10000, 0) == 0
         assert _cmd(m, 511, 30, 10000, 1) == 2                  # DENIED: p3 must be 0
         assert m.recv_match(type="ATTITUDE", blocking=True, timeout=2) is not None
         # climb-rate meaning (GUID_OPTIONS = 0): 0.5 holds, above climbs, below descends
-        _fly_rates_and_check(sim, lambda s, th, r=(0, 0, 0): _stream(m, s, th, r), 0.5, 0.8, 0.2)
+        _fly_rates_and_check(sim, lambda s, th, r=(0, 0, 0): _stream(m, sim, s, th, r), 0.5, 0.8, 0.2)
     finally:
         m.close()
         srv.stop()
@@ -180,25 +187,25 @@ def _mavsdk_fly(url: str, srv, autopilot: str) -> None:
         assert sim.armed
         if autopilot == "px4":
             action.takeoff()
-            assert _wait(lambda: sim.mode_name == "AUTO.LOITER" and _h(sim) > 2.2, 10.0)
+            assert _wait(sim, lambda: sim.mode_name == "AUTO.LOITER" and _h(sim) > 2.2, 10.0)
             hover, up, down = 0.476, 0.62, 0.36
         else:
             # MAVSDK's takeoff for ArduPilot switches to GUIDED and sends NAV_TAKEOFF
             action.set_takeoff_altitude(2.5)
             action.takeoff()
-            assert _wait(lambda: _h(sim) > 2.2, 10.0)
+            assert _wait(sim, lambda: _h(sim) > 2.2, 10.0)
             hover, up, down = 0.365, 0.46, 0.28
         del telemetry
 
         def send(secs: float, thrust: float, rates=(0.0, 0.0, 0.0)) -> None:
             offboard.set_attitude_rate(AttitudeRate(math.degrees(rates[0]), math.degrees(rates[1]),
                                                     math.degrees(rates[2]), thrust))
-            time.sleep(secs)
+            _wait(sim, lambda: False, secs)
 
         offboard.set_attitude_rate(AttitudeRate(0.0, 0.0, 0.0, hover))
-        time.sleep(1.2)     # MAVSDK re-sends it at 20 Hz; PX4 wants ~1 s of stream first
+        _wait(sim, lambda: False, 1.2)     # MAVSDK re-sends it at 20 Hz; PX4 wants ~1 s of stream first
         offboard.start()
-        assert _wait(lambda: sim.mode_name in ("OFFBOARD", "GUIDED"), 3.0)
+        assert _wait(sim, lambda: sim.mode_name in ("OFFBOARD", "GUIDED"), 3.0)
         _fly_rates_and_check(sim, send, hover, up, down)
         offboard.stop()
         action.land()
