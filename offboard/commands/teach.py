@@ -79,7 +79,7 @@ def _from_log(args, cfg):
 def _from_image(args, cfg):
     from types import SimpleNamespace
 
-    from offboard.commands.args import parse_vec3
+    from offboard.commands.common import parse_vec3
     from offboard.errors import ConfigError
     from offboard.frames import euler_to_quat
     from offboard.vision.detect import TargetLocator

@@ -141,7 +141,7 @@ def fly_recorded_way(autopilot: str, after_boot_s: float, seed: int, out_dir: st
     servos for duration_s and hands back; the product's .tlog of it is returned."""
     from offboard.config import load_config
     from offboard.logs.recorder import FlightRecorder
-    from offboard.runtime.flight import fly_lockstep
+    from sitl.harness.lockstep import fly_lockstep
     from offboard.runtime.machine import MissionParams
     from sitl.camera import SimCamera
     from sitl.server import SimVehicle

@@ -40,7 +40,7 @@ def sim_teach_args(args, out: str, json_path: str) -> argparse.Namespace:
 def run(args) -> int:
     if not args.sim:
         return product.run(args)
-    from offboard.commands.args import parse_vec3
+    from offboard.commands.common import parse_vec3
     from sitl.harness.commands import sim
 
     parse_vec3(args.sim, "--sim")  # a ConfigError naming the flag before anything flies
