@@ -10,9 +10,9 @@ the storage function L for status and tests.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from offboard.types import Mat3, Vec3
 
@@ -30,8 +30,11 @@ class LawGains:
     gravity_m_s2: float = 9.80665
 
 
-@dataclass(frozen=True, slots=True)
-class LawOutput:
+class LawOutput(NamedTuple):
+    """One evaluation of the law: angular accelerations w1, w2 (rad/s^2), v = d^2u/dt^2
+    (N/s^2), the errors delta1..delta4 (body FRD) and the storage function L. A tuple, so the
+    controller's every-tick call builds it at the cost of a tuple."""
+
     w1: float
     w2: float
     v: float
@@ -71,13 +74,6 @@ def law(gains: LawGains, R: Mat3, rate_frd: Vec3, vel_frd: Vec3, delta1: Vec3,
         u_n: float, udot_n_s: float) -> LawOutput:
     """One evaluation of the law. u_n must be > 0 (the thrust cannot be inverted at zero);
     the caller keeps it inside the thrust envelope."""
-    return LawOutput(*law_terms(gains, R, rate_frd, vel_frd, delta1, u_n, udot_n_s))
-
-
-def law_terms(gains: LawGains, R: Mat3, rate_frd: Vec3, vel_frd: Vec3, delta1: Vec3,
-              u_n: float, udot_n_s: float) -> tuple[float, float, float, Vec3, Vec3, Vec3, Vec3, float]:
-    """law() as a plain tuple in LawOutput's field order (w1, w2, v, delta1..delta4, L), for
-    the controller's step (hot path: no frozen dataclass to build); the same arithmetic."""
     m = gains.mass_kg
     k1, k2, k3, k4 = gains.k1, gains.k2, gains.k3, gains.k4
     g = gains.gravity_m_s2
@@ -108,7 +104,7 @@ def law_terms(gains: LawGains, R: Mat3, rate_frd: Vec3, vel_frd: Vec3, delta1: V
     hz = gz
     L = 0.5 * (d1x * d1x + d1y * d1y + d1z * d1z + d2x * d2x + d2y * d2y + d2z * d2z
                + d3x * d3x + d3y * d3y + d3z * d3z + d4x * d4x + d4y * d4y + d4z * d4z)
-    return (hy / u_n, -hx / u_n, -hz, delta1, (d2x, d2y, d2z), (d3x, d3y, d3z), (d4x, d4y, d4z), L)
+    return LawOutput(hy / u_n, -hx / u_n, -hz, delta1, (d2x, d2y, d2z), (d3x, d3y, d3z), (d4x, d4y, d4z), L)
 
 
 def lyapunov_rate(gains: LawGains, Q, d1: Vec3, d2: Vec3, d3: Vec3, d4: Vec3) -> float:
@@ -122,6 +118,3 @@ def lyapunov_rate(gains: LawGains, Q, d1: Vec3, d2: Vec3, d3: Vec3, d4: Vec3) ->
            + D4 @ Q @ D1 - D4 @ K @ D2 - (k4 / k1) * D4 @ D4)
     return float(k1 / m * val)
 
-
-def is_finite_output(out: LawOutput) -> bool:
-    return math.isfinite(out.w1) and math.isfinite(out.w2) and math.isfinite(out.v) and math.isfinite(out.L)

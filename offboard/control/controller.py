@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from offboard.control.backstepping import LawGains, centroid_error, law_terms
+from offboard.control.backstepping import LawGains, centroid_error, law
 from offboard.control.estimator import ThrustEstimator
 from offboard.control.features import desired_bearings_ned
 from offboard.control.params import ControllerParams
@@ -46,7 +46,7 @@ class Controller:
     """Visual-servo controller for one parameter set. Call reset() when servoing begins.
 
     params: a ControllerParams, or any object with a `controller_params()` method returning
-    one (the configuration layer's Config has it), so callers may pass their config as before.
+    one (the configuration layer's Config has it), so callers may pass their config.
     hover_thrust_norm: the autopilot's hover parameter (0..1); None: params' fallback.
     """
 
@@ -143,8 +143,7 @@ class Controller:
         if obs.bearings_frd is None:
             return self.hold_command(obs, fault="target not seen")
         d1 = centroid_error(R, obs.bearings_frd, self.weights, self.sstar_ned, self.cond_ned)
-        # hot path (every servo tick): law_terms is law() without its LawOutput (same floats)
-        w1, w2, v, d1, d2, d3, d4, L = law_terms(self.gains, R, rate, vel_frd, d1, s.u_n, s.udot_n_s)
+        w1, w2, v, d1, d2, d3, d4, L = law(self.gains, R, rate, vel_frd, d1, s.u_n, s.udot_n_s)
         est.update_adaptive(dt, d2[2] + d3[2] + d4[2], self.gains.k1)
         w3 = -p.law.k_yaw_1_s * rate[2]
         sat = 0
