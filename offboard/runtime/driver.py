@@ -39,22 +39,17 @@ class Driver:
         obs = self.link.poll(now_s)
         if obs:
             o = obs[-1]  # the newest wins; older ones in the same read are superseded
+            changes: dict = {}
             if self.bearings is not None:
                 try:
-                    b = self.bearings(o)
+                    changes["bearings_frd"] = self.bearings(o)
                 except Exception:  # noqa: BLE001 - a camera fault is "target not seen"
-                    b = None
+                    changes["bearings_frd"] = None
                     self.bearing_errors += 1
-                if type(o) is Observation:
-                    # hot path (every tick): what dataclasses.replace(o, bearings_frd=b) and
-                    # then, without a host time, replace(..., t_host_s=now_s) build, at once
-                    th = o.t_host_s
-                    o = Observation(o.t_s, o.q_wxyz, o.rate_frd_rad_s, o.vel_ned_m_s, b, o.pos_ned_m,
-                                    o.accel_frd_m_s2, now_s if th is None else th)
-                else:
-                    o = dataclasses.replace(o, bearings_frd=b)
             if o.t_host_s is None:  # every sample carries its arrival on the runner's clock
-                o = dataclasses.replace(o, t_host_s=now_s)
+                changes["t_host_s"] = now_s
+            if changes:
+                o = dataclasses.replace(o, **changes)
             self.pending_obs = o
             if self.recorder is not None:
                 _safe(self.recorder.observation, o)

@@ -20,7 +20,7 @@ def tilt_deg(q: Quat) -> float:
     """Angle between body down and NED down (deg)."""
     w, x, y, z = q
     c = 1.0 - 2.0 * (x * x + y * y)
-    # = max(-1.0, min(1.0, c)) without the two calls (hot path: twice a tick); NaN -> 1.0 as there
+    # clamped for acos against rounding; a NaN attitude counts as level
     if not c < 1.0:
         c = 1.0
     elif not c > -1.0:
@@ -43,8 +43,7 @@ class Metrics:
     servo_s: float = 0.0
 
     def update(self, rel_s: float, pos: Vec3, q: Quat | None, in_servo: bool) -> None:
-        # hot path (every tick, twice): the tilt once, max()/min() as comparisons (max(a, b)
-        # keeps a unless b > a; min(a, b) keeps a unless b < a: the same values, NaN included)
+        # a NaN altitude never replaces the lowest (the comparison is false)
         e = math.dist(pos, self.goal_ned_m)
         self.error_m = e
         tilt = tilt_deg(q) if q is not None else None
@@ -147,8 +146,8 @@ def judge(outcome: str, injector: FaultInjector, timeouts_s: dict[str, float], c
 def event_lists(mission) -> dict:
     """failsafes and transitions for the JSON, in the order they happened. t_s: vehicle time
     (autopilot boot clock; None before the first sample), t_host_s: the runner's clock,
-    t_servo_s: s since engagement (None before). A failsafe's 'time_s' is the historic field
-    (t_servo_s once engaged, else the host clock): read t_s / t_servo_s instead."""
+    t_servo_s: s since engagement (None before). A failsafe's 'time_s' is t_servo_s once
+    engaged, else the host clock (one field on two clocks): read t_s / t_servo_s instead."""
     r3 = lambda x: None if x is None else round(x, 3)  # noqa: E731
     return {
         "failsafes": [{"time_s": round(f.time_s, 3), "kind": f.kind, "action": f.action, "message": f.message,
@@ -160,7 +159,7 @@ def event_lists(mission) -> dict:
 
 
 def mission_summary(mission, metrics: Metrics, sim_time_s: float, wall_s: float, link, outcome: str) -> dict:
-    """The keys every flight's JSON has, in the historic order."""
+    """The keys every flight's JSON has, in one fixed order for every link."""
     servo_s = metrics.servo_s
     engaged = mission.engaged_s is not None
     ev = event_lists(mission)

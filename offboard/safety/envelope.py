@@ -16,8 +16,7 @@ _isfinite = math.isfinite
 
 
 def _finite(*xs: float) -> bool:
-    # hot path (every setpoint): a plain loop, the same test as
-    # all(isinstance(x, (int, float)) and math.isfinite(x) for x in xs) without the generator
+    """Every argument an int or float, neither NaN nor infinite (runs on every setpoint)."""
     for x in xs:
         if not (isinstance(x, _REAL) and _isfinite(x)):
             return False

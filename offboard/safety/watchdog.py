@@ -20,129 +20,63 @@ QUAT_NORM_TOL = 0.05           # |q| must be 1 within this
 MAX_BEARING_NORM_ERR = 0.05
 
 
-def _finite(x: object) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
-
-
 _isfinite = math.isfinite
+
+
+def _all_finite(xs) -> bool:
+    """Every element a real number (int or float, not bool) that is neither NaN nor infinite.
+    The float test comes first: telemetry is plain floats, and this runs on every sample."""
+    for x in xs:
+        if not ((type(x) is float or (isinstance(x, (int, float)) and type(x) is not bool)) and _isfinite(x)):
+            return False
+    return True
 
 
 def observation_problem(obs: Observation) -> str | None:
     """None when the sample is usable, else a short reason ('non-finite velocity', ...).
 
-    Hot path (every sample of every flight): the usual sample, plain float tuples as the
-    links build them, is judged by _plain_problem with the checks written out; anything else
-    (ints, numpy, lists, malformed objects) by _generic_problem. Both apply the same checks in
-    the same order with the same bounds, so the verdict and its reason are the same."""
+    Any object is judged: vectors may be tuples, lists or arrays; a field that is missing or
+    cannot be read is 'malformed sample (<exception>)'. The bounds are checked per component
+    (finite components: the largest exceeds a bound exactly when one does)."""
     try:
-        verdict = _plain_problem(obs)
-    except Exception:  # noqa: BLE001 - an odd object: the generic checks give the verdict
-        verdict = _NOT_PLAIN
-    return _generic_problem(obs) if verdict is _NOT_PLAIN else verdict
-
-
-_NOT_PLAIN: str = object()  # type: ignore[assignment]  # sentinel: not plain floats, ask the generic checks
-
-
-def _plain_problem(obs: Observation) -> str | None:
-    """_generic_problem for a sample of plain float tuples, else _NOT_PLAIN. Float for float
-    the same arithmetic as _generic_problem (sum() starts at int 0, and 0 + x == x; max(...) > M
-    of finite values is any(... > M))."""
-    fin = _isfinite
-    t, q, r, v = obs.t_s, obs.q_wxyz, obs.rate_frd_rad_s, obs.vel_ned_m_s
-    if (type(t) is not float or type(q) is not tuple or len(q) != 4 or type(r) is not tuple or len(r) != 3
-            or type(v) is not tuple or len(v) != 3):
-        return _NOT_PLAIN
-    q0, q1, q2, q3 = q
-    r0, r1, r2 = r
-    v0, v1, v2 = v
-    if not (type(q0) is float and type(q1) is float and type(q2) is float and type(q3) is float
-            and type(r0) is float and type(r1) is float and type(r2) is float
-            and type(v0) is float and type(v1) is float and type(v2) is float):
-        return _NOT_PLAIN
-    if not fin(t) or t < 0.0:
-        return "non-finite or negative time stamp"
-    if not (fin(q0) and fin(q1) and fin(q2) and fin(q3)):
-        return "non-finite attitude"
-    if abs(math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3) - 1.0) > QUAT_NORM_TOL:
-        return "attitude quaternion not unit"
-    if not (fin(r0) and fin(r1) and fin(r2)):
-        return "non-finite body rates"
-    if abs(r0) > MAX_RATE_RAD_S or abs(r1) > MAX_RATE_RAD_S or abs(r2) > MAX_RATE_RAD_S:
-        return "body rates out of range"
-    if not (fin(v0) and fin(v1) and fin(v2)):
-        return "non-finite velocity"
-    if abs(v0) > MAX_SPEED_M_S or abs(v1) > MAX_SPEED_M_S or abs(v2) > MAX_SPEED_M_S:
-        return "velocity out of range"
-    p = obs.pos_ned_m
-    if p is not None:
-        if type(p) is not tuple or len(p) != 3:
-            return _NOT_PLAIN
-        p0, p1, p2 = p
-        if not (type(p0) is float and type(p1) is float and type(p2) is float):
-            return _NOT_PLAIN
-        if (not (fin(p0) and fin(p1) and fin(p2))
-                or abs(p0) > MAX_POS_M or abs(p1) > MAX_POS_M or abs(p2) > MAX_POS_M):
-            return "bad position"
-    a = obs.accel_frd_m_s2
-    if a is not None:
-        if type(a) is not tuple or len(a) != 3:
-            return _NOT_PLAIN
-        a0, a1, a2 = a
-        if not (type(a0) is float and type(a1) is float and type(a2) is float):
-            return _NOT_PLAIN
-        if not (fin(a0) and fin(a1) and fin(a2)):
-            return "non-finite acceleration"
-    bs = obs.bearings_frd
-    if bs is not None:
-        if type(bs) is not tuple and type(bs) is not list:
-            return _NOT_PLAIN
-        for b in bs:
-            if type(b) is not tuple or len(b) != 3:
-                return _NOT_PLAIN
-            b0, b1, b2 = b
-            if not (type(b0) is float and type(b1) is float and type(b2) is float):
-                return _NOT_PLAIN
-            if not (fin(b0) and fin(b1) and fin(b2)):
-                return "non-finite bearing"
-            if abs(math.sqrt(b0 * b0 + b1 * b1 + b2 * b2) - 1.0) > MAX_BEARING_NORM_ERR:
-                return "bearing not unit"
-    return None
-
-
-def _generic_problem(obs: Observation) -> str | None:
-    """observation_problem for any object (the reference the plain-float path must equal)."""
-    try:
-        if not _finite(obs.t_s) or obs.t_s < 0.0:
+        t = obs.t_s
+        if not _all_finite((t,)) or t < 0.0:
             return "non-finite or negative time stamp"
         q = obs.q_wxyz
-        if len(q) != 4 or not all(_finite(c) for c in q):
+        if len(q) != 4 or not _all_finite(q):
             return "non-finite attitude"
-        if abs(math.sqrt(sum(c * c for c in q)) - 1.0) > QUAT_NORM_TOL:
+        q0, q1, q2, q3 = q
+        if abs(math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3) - 1.0) > QUAT_NORM_TOL:
             return "attitude quaternion not unit"
         r = obs.rate_frd_rad_s
-        if len(r) != 3 or not all(_finite(c) for c in r):
+        if len(r) != 3 or not _all_finite(r):
             return "non-finite body rates"
-        if max(abs(c) for c in r) > MAX_RATE_RAD_S:
+        r0, r1, r2 = r
+        if abs(r0) > MAX_RATE_RAD_S or abs(r1) > MAX_RATE_RAD_S or abs(r2) > MAX_RATE_RAD_S:
             return "body rates out of range"
         v = obs.vel_ned_m_s
-        if len(v) != 3 or not all(_finite(c) for c in v):
+        if len(v) != 3 or not _all_finite(v):
             return "non-finite velocity"
-        if max(abs(c) for c in v) > MAX_SPEED_M_S:
+        v0, v1, v2 = v
+        if abs(v0) > MAX_SPEED_M_S or abs(v1) > MAX_SPEED_M_S or abs(v2) > MAX_SPEED_M_S:
             return "velocity out of range"
-        if obs.pos_ned_m is not None:
-            p = obs.pos_ned_m
-            if len(p) != 3 or not all(_finite(c) for c in p) or max(abs(c) for c in p) > MAX_POS_M:
+        p = obs.pos_ned_m
+        if p is not None:
+            if len(p) != 3 or not _all_finite(p):
                 return "bad position"
-        if obs.accel_frd_m_s2 is not None:
-            a = obs.accel_frd_m_s2
-            if len(a) != 3 or not all(_finite(c) for c in a):
-                return "non-finite acceleration"
-        if obs.bearings_frd is not None:
-            for b in obs.bearings_frd:
-                if len(b) != 3 or not all(_finite(c) for c in b):
+            p0, p1, p2 = p
+            if abs(p0) > MAX_POS_M or abs(p1) > MAX_POS_M or abs(p2) > MAX_POS_M:
+                return "bad position"
+        a = obs.accel_frd_m_s2
+        if a is not None and (len(a) != 3 or not _all_finite(a)):
+            return "non-finite acceleration"
+        bs = obs.bearings_frd
+        if bs is not None:
+            for b in bs:
+                if len(b) != 3 or not _all_finite(b):
                     return "non-finite bearing"
-                if abs(math.sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2]) - 1.0) > MAX_BEARING_NORM_ERR:
+                b0, b1, b2 = b[0], b[1], b[2]
+                if abs(math.sqrt(b0 * b0 + b1 * b1 + b2 * b2) - 1.0) > MAX_BEARING_NORM_ERR:
                     return "bearing not unit"
     except Exception as exc:  # noqa: BLE001 - malformed objects are a verdict, not a crash
         return f"malformed sample ({type(exc).__name__})"
