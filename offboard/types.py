@@ -1,7 +1,8 @@
 """Frozen value types that cross module boundaries.
 
-Frames and units: NED world, FRD body, SI, radians. Vectors are plain float tuples (3-vectors
-in plain Python floats are ~20x faster than numpy here); rotations are 9-tuples, row-major.
+Frames and units: NED world, FRD body, SI, radians. Vectors are plain float tuples (for
+3-vectors, plain Python floats cost far less than numpy's per-call overhead: tools/bench.py
+compares the two); rotations are 9-tuples, row-major.
 """
 
 from __future__ import annotations

@@ -196,7 +196,7 @@ class TargetLocator:
         self._corners_ne = target.marker_corners_ne()
         self._points_ne = np.array([p[:2] for p in target.points_m], dtype=float)
         self._can_predict = target.partial == "homography" and target.planar
-        self._R_T = camera.R_body_cam.T   # the same (copied, then transposed) matrix per frame
+        self._R_T = camera.R_body_cam.T   # camera -> body, applied to every frame's bearings
 
     def locate(self, frame, roi=None) -> TargetView:
         """Detection (in roi only, when given) and the partial-visibility rule."""
@@ -252,15 +252,15 @@ class TargetLocator:
         return view
 
     def _normalized(self, markers: dict, seen: list) -> dict:
-        """Marker id -> its corners' undistorted normalised coordinates (4x2). Hot path (every
-        frame): the seen markers' corners in one camera.normalized call, which treats every
-        point on its own (elementwise, or OpenCV's per-point undistortion): the same floats as
-        one call per marker."""
-        cs = [markers[m] for m in seen]
-        if len(cs) < 2 or not all(isinstance(c, np.ndarray) and c.shape == (4, 2) for c in cs):
-            return {m: self.camera.normalized(c) for m, c in zip(seen, cs)}
+        """Marker id -> its corners' undistorted normalised coordinates (Nx2): every seen
+        marker's corners in one camera.normalized call (it treats each point on its own)."""
+        cs = [np.asarray(markers[m], dtype=np.float64).reshape(-1, 2) for m in seen]
         xy = self.camera.normalized(np.concatenate(cs))
-        return {m: xy[4 * k:4 * k + 4] for k, m in enumerate(seen)}
+        out, k = {}, 0
+        for m, c in zip(seen, cs):
+            out[m] = xy[k:k + len(c)]
+            k += len(c)
+        return out
 
     def bearings(self, frame) -> tuple | None:
         """Body bearings as a tuple of 3-tuples (the law's input), or None when lost."""

@@ -74,7 +74,6 @@ class AttitudeHistory:
         self.span_s = span_s
         self._buf: deque = deque()
         self.offset_s: float | None = None
-        self._plain = True   # every velocity held is a tuple of Python floats (displacement's fast path)
 
     def add(self, obs) -> float | None:
         """Record an observation-like object (t_s, q_wxyz, optional t_host_s); returns its time
@@ -94,9 +93,8 @@ class AttitudeHistory:
             else:
                 return tt
         v = getattr(obs, "vel_ned_m_s", None)
-        v = tuple(v) if v is not None and len(v) == 3 and all(math.isfinite(c) for c in v) else None
-        if v is not None and self._plain and not (type(v[0]) is float and type(v[1]) is float and type(v[2]) is float):
-            self._plain = False
+        # held as Python floats: the displacement sums them in plain float arithmetic
+        v = (float(v[0]), float(v[1]), float(v[2])) if v is not None and len(v) == 3 and all(math.isfinite(c) for c in v) else None
         self._buf.append((tt, tuple(q), v))
         while len(self._buf) > 2 and self._buf[0][0] < tt - self.span_s:
             self._buf.popleft()
@@ -118,32 +116,11 @@ class AttitudeHistory:
             prev = cur
         return self._buf[-1][1]
 
-    def displacement(self, t0_s: float, t1_s: float) -> np.ndarray | None:
+    def displacement(self, t0_s: float, t1_s: float) -> tuple[float, float, float] | None:
         """NED displacement (m) from t0_s to t1_s: the velocity samples held until the next
-        one, integrated; None when a sample in the span has no velocity."""
-        if self._plain:
-            d = self.displacement_ned(t0_s, t1_s)
-            return None if d is None else np.array(d)
-        d = np.zeros(3)
-        buf = self._buf
-        if not buf or t1_s <= t0_s:
-            return d
-        for k, (t, _, v) in enumerate(buf):
-            t_next = buf[k + 1][0] if k + 1 < len(buf) else t1_s
-            a, b = max(t, t0_s), min(t_next, t1_s)
-            if k == 0 and t0_s < t:
-                a = t0_s  # before the oldest sample: hold it backwards
-            if b > a:
-                if v is None:
-                    return None
-                d += (b - a) * np.asarray(v)
-        return d
-
-    def displacement_ned(self, t0_s: float, t1_s: float) -> tuple[float, float, float] | None:
-        """displacement() as a 3-tuple of floats, for velocities that are Python floats.
-        Hot path (every tick): the same operations in the same order as displacement's numpy
-        sum (0.0 + (b - a) * v per sample, oldest first), so the same floats; only the
-        samples up to the newest one at or before t0_s are skipped (they add nothing)."""
+        one, integrated (the first held backwards before it); None when a sample in the span
+        has no velocity. The walk starts at the newest sample at or before t0_s: the older
+        ones end before the span."""
         buf = self._buf
         dn = de = dd = 0.0
         if not buf or t1_s <= t0_s:
@@ -159,7 +136,7 @@ class AttitudeHistory:
             t_next = seg[k + 1][0] if k < last else t1_s
             a, b = max(t, t0_s), min(t_next, t1_s)
             if k == 0 and t0_s < t:
-                a = t0_s  # before the oldest sample: hold it backwards (seg[0] is buf[0] then)
+                a = t0_s  # before the oldest sample (seg[0] is buf[0] then): hold it backwards
             if b > a:
                 if v is None:
                     return None
@@ -187,8 +164,8 @@ class ImageBearings:
     corner_noise_px: extra Gaussian noise on detected corners (tests; 0 in use). seed: its seed.
     translate: also remove the translation since capture (velocity from telemetry integrated,
     ranges from the target's known geometry: p_now ~ r_i p_i - displacement).
-    track: search the next frame only around where the whole target was (about 3x faster);
-    the whole frame is searched whenever that finds less than every target marker.
+    track: search the next frame only around where the whole target was (fewer pixels to
+    search); the whole frame is searched whenever that finds less than every target marker.
     """
 
     def __init__(self, camera: CameraModel, target: MarkerTarget | None = None, frames: FrameSource | None = None,
@@ -250,13 +227,12 @@ class ImageBearings:
         else:
             ned = self._ned
             if self.translate and self._ranges is not None:
-                h = self.history
-                d = h.displacement_ned(self._t_seen, now) if h._plain else h.displacement(self._t_seen, now)
-                if d is not None and (d[0] or d[1] or d[2]):   # d.any()
+                d = self.history.displacement(self._t_seen, now)
+                if d is not None and any(d):
                     P = self._ranges[:, None] * ned - np.array(d)
                     ned = P / np.linalg.norm(P, axis=1, keepdims=True)
             b = ned @ _rot(obs.q_wxyz)  # rows: R^T p
-        return tuple(map(tuple, b.tolist()))   # Python floats, as float() of each element
+        return tuple(map(tuple, b.tolist()))   # 3-tuples of Python floats, as the law takes them
 
     def _new_frame(self, frame: Frame) -> None:
         self._t_capture = frame.t_capture_s
@@ -275,7 +251,7 @@ class ImageBearings:
         self._ranges = None
         if self.translate and len(self.target.points_m) >= 2:
             try:  # ranges at capture from the target's geometry (least-squares camera position)
-                c = solve_centre(self._points, self._ned)   # solve_position's c, without its residual
+                c = solve_centre(self._points, self._ned)
                 self._ranges = np.linalg.norm(self._points - c, axis=1)
             except (ValueError, np.linalg.LinAlgError):
                 self._ranges = None

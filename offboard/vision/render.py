@@ -66,9 +66,8 @@ def ground_texture(half_size_m: float = 8.0, res_m: float = 0.005, seed: int = 0
     rng = np.random.default_rng(seed)
     coarse = cv2.resize(rng.random((64, 64), dtype=np.float32), (n, n), interpolation=cv2.INTER_CUBIC)
     mid = cv2.resize(rng.random((512, 512), dtype=np.float32), (n, n), interpolation=cv2.INTER_LINEAR)
-    # in place (float32 throughout, the same operations in the same order as
-    # `lo + (hi - lo) * ((0.65 * coarse + 0.35 * mid - min) / max(1e-6, max - min))`): no
-    # 40 MB temporaries, whose first touch was most of this function's time
+    # lo + (hi - lo) * ((0.65 coarse + 0.35 mid - min) / (max - min)), in place in float32:
+    # at the default size each temporary would be another n x n float32 image (tens of MB)
     t = np.multiply(coarse, 0.65, out=coarse)
     t += np.multiply(mid, 0.35, out=mid)
     t_min = t.min()
@@ -144,8 +143,7 @@ class Renderer:
         w, h = camera.width_px, camera.height_px
         self._grid: tuple[np.ndarray, np.ndarray] | None = None   # see _pixel_grid
         self._A = texture.ne_to_texel() @ np.array([[1.0, 0, -self.target_ned_m[0]], [0, 1.0, -self.target_ned_m[1]], [0, 0, 1.0]])
-        # per-camera constants of render() (the hot path: once per frame), computed once:
-        # the same values the per-frame expressions gave
+        # what render() needs of the camera on every frame, computed once per camera
         self._R_bc = camera.R_body_cam
         self._offset = np.asarray(camera.offset_frd_m, dtype=float)
         self._undistorted = not camera.dist_coeffs.any()
@@ -158,7 +156,7 @@ class Renderer:
         camera above the ground never does), then kept."""
         if self._grid is None:
             cam = self.camera
-            try:   # shared by the renderers of one lens (a distorted 640x480 one: ~300 ms of undistortion)
+            try:   # shared by the renderers of one lens: undistorting every pixel is slow
                 lens = (cam.width_px, cam.height_px, cam.K, cam.dist, cam.model)
                 self._grid = _lens_grid(repr(lens), lens)   # repr: -0.0 and 0.0 are not the same lens here
             except TypeError:   # an unhashable K or dist (lists)
@@ -182,14 +180,12 @@ class Renderer:
 
     def render(self, pos_ned_m, q_wxyz, rate_frd_rad_s=(0.0, 0.0, 0.0)) -> np.ndarray:
         """A gray uint8 frame (height x width) seen from body pose (NED m, q FRD->NED)."""
-        # hot path (once per frame): the pose once, the per-camera constants of __init__;
-        # the frame must stay bit-identical to the straightforward per-frame computation
         C, M_nc = self.camera_pose(pos_ned_m, q_wxyz)
         cam = self.camera
         above = self.ground_d_m > C[2]
         if not above:
             # the camera at or below the ground plane: no ray meets it, the whole frame is
-            # sky (what the remap below gives then, without sampling 300 k pixels for nothing)
+            # sky (nothing to sample)
             tex = self.texture.image
             img = np.full((cam.height_px, cam.width_px) + tex.shape[2:], self.sky_gray, dtype=tex.dtype)
             return self._finish(img, rate_frd_rad_s)
@@ -246,7 +242,7 @@ class Renderer:
             # the bank is a function of the generator's state, the frame size and sigma: a
             # renderer starting from a state seen before (the same seed: every flight of a test
             # module) takes the bank drawn then and the generator's state after those draws,
-            # so every later draw is the same too (30 ms per renderer at 640x480)
+            # so every later draw is the same too (drawing a bank is slow)
             st = self._rng.bit_generator.state
             if st.get("bit_generator") == "PCG64":
                 key = (st["state"]["state"], st["state"]["inc"], st["has_uint32"], st["uinteger"],

@@ -6,7 +6,7 @@ rendered from a TRUE pose, as the bearing source of a flight.
 
 truth() -> an object with pos_ned_m (local NED, m) and q_wxyz (body FRD -> NED), optionally
 rate_frd_rad_s, or None: `lambda: vehicle.truth` in process, `lambda: link.truth` (the
-TruthSample an external SITL's HIL_STATE_QUATERNION / SIM_STATE gives, contract 4) for
+TruthSample an external SITL's HIL_STATE_QUATERNION / SIM_STATE gives) for
 `offboard fly`. The camera is the calibration file's (with the config's mount) or the default
 640x480, 90 deg HFOV one; the target is the config's points as markers 0..n-1 at target_ned_m.
 The pipeline's frame times are on the driving clock (ImageBearings maps the telemetry onto it).

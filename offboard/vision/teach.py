@@ -43,8 +43,9 @@ def inertial_bearings(bearings_frd: Sequence[Sequence[float]], q_wxyz: Sequence[
 
 
 def solve_centre(points_m: Sequence[Sequence[float]], bearings_ned: np.ndarray) -> np.ndarray:
-    """solve_position's camera position alone (NED, m; ConfigError as there). The image
-    pipeline calls it once per frame for the ranges, which need no residual."""
+    """Camera position (NED, m, relative to the target centre) that sees the target points
+    along bearings_ned, least squares. ConfigError for fewer than 2 pairs or (nearly)
+    parallel bearings."""
     P = np.asarray(points_m, dtype=float).reshape(-1, 3)
     B = np.asarray(bearings_ned, dtype=float).reshape(-1, 3)
     if P.shape != B.shape or P.shape[0] < 2:

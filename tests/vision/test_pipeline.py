@@ -148,11 +148,26 @@ def test_translation_during_the_latency_is_removed_with_the_telemetry_velocity()
 
 
 def test_displacement_integrates_the_velocity_samples():
-    h = AttitudeHistory()
+    """Each velocity held until the next sample: the integral of a step function, exactly (the
+    times and velocities are binary fractions, so every product and sum is exact)."""
+    h = AttitudeHistory(span_s=5.0)   # every sample kept
     for k in range(11):
-        h.add(SimpleNamespace(t_s=0.1 * k, q_wxyz=(1.0, 0, 0, 0), t_host_s=None, vel_ned_m_s=(1.0, -2.0, 0.5 * k)))
-    d = h.displacement(0.25, 0.75)
-    assert np.allclose(d[:2], [0.5, -1.0])
-    assert h.displacement(0.3, 0.3).tolist() == [0, 0, 0]
-    h.add(SimpleNamespace(t_s=1.1, q_wxyz=(1.0, 0, 0, 0), t_host_s=None, vel_ned_m_s=None))
-    assert h.displacement(0.9, 1.2) is None
+        h.add(SimpleNamespace(t_s=0.125 * k, q_wxyz=(1.0, 0, 0, 0), t_host_s=None, vel_ned_m_s=(1.0, -2.0, 0.5 * k)))
+    # from 0.25 to 0.75: samples 2..5 held for 0.125 s each; the vertical one is 0.5 k
+    assert h.displacement(0.25, 0.75) == (0.5, -1.0, 0.125 * 0.5 * (2 + 3 + 4 + 5))
+    assert h.displacement(0.3125, 0.4375) == (0.125, -0.25, 0.0625 * (0.5 * 2 + 0.5 * 3))
+    assert h.displacement(-0.5, 0.0) == (0.5, -1.0, 0.0)          # before the oldest: held backwards
+    assert h.displacement(1.25, 1.75) == (0.5, -1.0, 0.5 * 5.0)   # after the newest: held on
+    assert h.displacement(0.3, 0.3) == (0.0, 0.0, 0.0)
+    assert h.displacement(0.5, 0.25) == (0.0, 0.0, 0.0)
+    h.add(SimpleNamespace(t_s=1.375, q_wxyz=(1.0, 0, 0, 0), t_host_s=None, vel_ned_m_s=None))
+    assert h.displacement(1.0, 1.5) is None              # a sample without velocity in the span
+    assert h.displacement(1.0, 1.375) == (0.375, -0.75, 0.125 * 0.5 * (8 + 9 + 10))   # ... ends at it
+
+
+def test_velocities_of_any_number_type_are_held_as_floats():
+    h = AttitudeHistory()
+    for k, v in enumerate([np.float32([0.5, -0.25, 1.0]), [1, 2, 3], np.array([0.1, 0.2, 0.3])]):
+        h.add(SimpleNamespace(t_s=0.5 * k, q_wxyz=(1.0, 0, 0, 0), t_host_s=None, vel_ned_m_s=v))
+    assert all(type(c) is float for _, _, v in h._buf for c in v)
+    assert h.displacement(0.0, 1.0) == (0.25 + 0.5, -0.125 + 1.0, 0.5 + 1.5)
