@@ -32,12 +32,25 @@ def _all_finite(xs) -> bool:
     return True
 
 
+def _vector_problem(v, n: int, max_abs: float, not_finite: str, too_large: str) -> str | None:
+    """not_finite unless v holds n finite reals; too_large when a component exceeds max_abs."""
+    if len(v) != n or not _all_finite(v):
+        return not_finite
+    for c in v:
+        if abs(c) > max_abs:
+            return too_large
+    return None
+
+
+def _norm_off(x: float, y: float, z: float, w: float = 0.0) -> float:
+    return abs(math.sqrt(x * x + y * y + z * z + w * w) - 1.0)
+
+
 def observation_problem(obs: Observation) -> str | None:
     """None when the sample is usable, else a short reason ('non-finite velocity', ...).
 
     Any object is judged: vectors may be tuples, lists or arrays; a field that is missing or
-    cannot be read is 'malformed sample (<exception>)'. The bounds are checked per component
-    (finite components: the largest exceeds a bound exactly when one does)."""
+    cannot be read is 'malformed sample (<exception>)'."""
     try:
         t = obs.t_s
         if not _all_finite((t,)) or t < 0.0:
@@ -46,27 +59,15 @@ def observation_problem(obs: Observation) -> str | None:
         if len(q) != 4 or not _all_finite(q):
             return "non-finite attitude"
         q0, q1, q2, q3 = q
-        if abs(math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3) - 1.0) > QUAT_NORM_TOL:
+        if _norm_off(q0, q1, q2, q3) > QUAT_NORM_TOL:
             return "attitude quaternion not unit"
-        r = obs.rate_frd_rad_s
-        if len(r) != 3 or not _all_finite(r):
-            return "non-finite body rates"
-        r0, r1, r2 = r
-        if abs(r0) > MAX_RATE_RAD_S or abs(r1) > MAX_RATE_RAD_S or abs(r2) > MAX_RATE_RAD_S:
-            return "body rates out of range"
-        v = obs.vel_ned_m_s
-        if len(v) != 3 or not _all_finite(v):
-            return "non-finite velocity"
-        v0, v1, v2 = v
-        if abs(v0) > MAX_SPEED_M_S or abs(v1) > MAX_SPEED_M_S or abs(v2) > MAX_SPEED_M_S:
-            return "velocity out of range"
+        why = (_vector_problem(obs.rate_frd_rad_s, 3, MAX_RATE_RAD_S, "non-finite body rates", "body rates out of range")
+               or _vector_problem(obs.vel_ned_m_s, 3, MAX_SPEED_M_S, "non-finite velocity", "velocity out of range"))
+        if why is not None:
+            return why
         p = obs.pos_ned_m
-        if p is not None:
-            if len(p) != 3 or not _all_finite(p):
-                return "bad position"
-            p0, p1, p2 = p
-            if abs(p0) > MAX_POS_M or abs(p1) > MAX_POS_M or abs(p2) > MAX_POS_M:
-                return "bad position"
+        if p is not None and (why := _vector_problem(p, 3, MAX_POS_M, "bad position", "bad position")) is not None:
+            return why
         a = obs.accel_frd_m_s2
         if a is not None and (len(a) != 3 or not _all_finite(a)):
             return "non-finite acceleration"
@@ -75,8 +76,7 @@ def observation_problem(obs: Observation) -> str | None:
             for b in bs:
                 if len(b) != 3 or not _all_finite(b):
                     return "non-finite bearing"
-                b0, b1, b2 = b[0], b[1], b[2]
-                if abs(math.sqrt(b0 * b0 + b1 * b1 + b2 * b2) - 1.0) > MAX_BEARING_NORM_ERR:
+                if _norm_off(b[0], b[1], b[2]) > MAX_BEARING_NORM_ERR:
                     return "bearing not unit"
     except Exception as exc:  # noqa: BLE001 - malformed objects are a verdict, not a crash
         return f"malformed sample ({type(exc).__name__})"

@@ -63,15 +63,16 @@ def _state_derivative(gains, R, xi, V, Om, u, ud, w3=0.3):
 
 angles = st.floats(-0.6, 0.6)
 small = st.floats(-1.0, 1.0)
+# a state near the goal (attitude, position, velocity, rates, thrust per kg, its rate) and a mass
+STATE = dict(roll=angles, pitch=angles, yaw=st.floats(-math.pi, math.pi),
+             n=st.floats(-2, 2), e=st.floats(-2, 2), d=st.floats(-3.5, -1.2),
+             vx=small, vy=small, vz=small, p=small, q=small, r=small,
+             u=st.floats(6.0, 14.0), ud=st.floats(-3.0, 3.0), m=st.floats(0.5, 3.0))
+GAINS = st.sampled_from([(1.0, 2.5, 12.0, 16.0), (2.0, 4.0, 30.0, 30.0), (1.5, 6.0, 40.0, 50.0)])
 
 
 @settings(max_examples=60, deadline=None)
-@given(roll=angles, pitch=angles, yaw=st.floats(-math.pi, math.pi),
-       n=st.floats(-2, 2), e=st.floats(-2, 2), d=st.floats(-3.5, -1.2),
-       vx=small, vy=small, vz=small, p=small, q=small, r=small,
-       u=st.floats(6.0, 14.0), ud=st.floats(-3.0, 3.0),
-       k=st.sampled_from([(1.0, 2.5, 12.0, 16.0), (2.0, 4.0, 30.0, 30.0), (1.5, 6.0, 40.0, 50.0)]),
-       m=st.floats(0.5, 3.0))
+@given(**STATE, k=GAINS)
 def test_dL_dt_closed_form_matches_finite_difference(roll, pitch, yaw, n, e, d, vx, vy, vz,
                                                       p, q, r, u, ud, k, m):
     gains = LawGains(m, *k)
@@ -102,12 +103,7 @@ def _errors_along(gains, R, xi, V, Om, u, ud, s, deriv):
 
 
 @settings(max_examples=60, deadline=None)
-@given(roll=angles, pitch=angles, yaw=st.floats(-math.pi, math.pi),
-       n=st.floats(-2, 2), e=st.floats(-2, 2), d=st.floats(-3.5, -1.2),
-       vx=small, vy=small, vz=small, p=small, q=small, r=small,
-       u=st.floats(6.0, 14.0), ud=st.floats(-3.0, 3.0),
-       k=st.sampled_from([(1.0, 2.5, 12.0, 16.0), (2.0, 4.0, 30.0, 30.0), (1.5, 6.0, 40.0, 50.0)]),
-       m=st.floats(0.5, 3.0))
+@given(**STATE, k=GAINS)
 def test_each_error_follows_its_closed_loop_equation(roll, pitch, yaw, n, e, d, vx, vy, vz, p, q, r, u, ud, k, m):
     """delta1..delta4 differentiated numerically along the true dynamics under the law's own
     (w1, w2, v) obey DERIVATION.md section 4 term by term, with the true Q: this checks the
@@ -138,10 +134,7 @@ def test_each_error_follows_its_closed_loop_equation(roll, pitch, yaw, n, e, d, 
 
 
 @settings(max_examples=60, deadline=None)
-@given(roll=angles, pitch=angles, yaw=st.floats(-math.pi, math.pi),
-       n=st.floats(-2, 2), e=st.floats(-2, 2), d=st.floats(-3.5, -1.2),
-       vx=small, vy=small, vz=small, p=small, q=small, r=small,
-       u=st.floats(6.0, 14.0), ud=st.floats(-3.0, 3.0), m=st.floats(0.5, 3.0))
+@given(**STATE)
 def test_L_decreases_with_gains_that_meet_theorem_1(roll, pitch, yaw, n, e, d, vx, vy, vz, p, q, r, u, ud, m):
     """With k2..k4 chosen past Theorem 1's sufficient bounds for the Q of this state, L
     differentiated numerically along the true dynamics is negative (away from the goal)."""
