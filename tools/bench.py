@@ -1,6 +1,7 @@
 """Benchmark of the core: one controller step (law + mapping + saturation) for 4 and 16
-points, against a numpy version of the same law run in the same process, and the ideal
-closed loop's simulated seconds per wall second (1 kHz physics, 100 Hz control).
+points, against a numpy version of the same law run in the same process; the rest of a tick's
+pure checks (the sample check, the wire gate, the two metrics updates); and the ideal closed
+loop's simulated seconds per wall second (1 kHz physics, 100 Hz control).
 
 Run: python tools/bench.py [--repeat N]. Prints medians of N timing blocks (wall clock) and,
 for the controller step, the fastest block on the process's CPU clock, which other load on a
@@ -22,6 +23,9 @@ import numpy as np  # noqa: E402
 
 from offboard.config import load_config  # noqa: E402
 from offboard.control.controller import Controller  # noqa: E402
+from offboard.runtime.report import Metrics  # noqa: E402
+from offboard.safety.envelope import clamp_to_envelope  # noqa: E402
+from offboard.safety.watchdog import observation_problem  # noqa: E402
 from offboard.types import Observation  # noqa: E402
 from sitl.harness.ideal import IdealLoop  # noqa: E402
 
@@ -91,6 +95,22 @@ def main() -> None:
                                    for _ in range(args.repeat))
         print(f"controller step, {n:2d} points (plain floats) {ours * 1e6:8.2f} us {ours / base_t:8.2f}x {cpu * 1e6:7.2f} us")
         print(f"numpy law only, {n:2d} points (baseline)      {base_t * 1e6:8.2f} us")
+        if n == 4:
+            cmds = [ctl.step(o)[0] for o in obs[:50]]
+            truth, est = Metrics((0.0, 0.0, -2.0)), Metrics((0.0, 0.0, -2.0))
+            pos = (1.5, -1.0, -3.0)
+
+            def checks():
+                k = next(it) % 50
+                o = obs[k]
+                observation_problem(o)
+                clamp_to_envelope(cmds[k], o, cfg.limits, 0.5)
+                truth.update(1.0, pos, o.q_wxyz, True)
+                est.update(1.0, pos, o.q_wxyz, True)
+
+            chk = statistics.median(time_block(checks, 2000) for _ in range(args.repeat))
+            chk_cpu = min(time_block(checks, 2000, time.process_time) for _ in range(2 * args.repeat))
+            print(f"tick checks (sample, gate, 2 metrics)     {chk * 1e6:8.2f} us {'':9s} {chk_cpu * 1e6:7.2f} us")
     rts = []
     for _ in range(max(3, args.repeat // 2)):
         loop = IdealLoop(base, model="rate", control_hz=100, physics_hz=1000)

@@ -2,8 +2,8 @@
 calibrated SITL flavours: settle time, peak tilt and final height error per start, and the
 gain checker's verdict and lam_max/lam_min for each choice. Two more rows show the preset
 with a hard tilt cut (limits.tilt_time_s = 0) instead of the soft approach to the limit, and
-with a 5 Hz low-pass on the measured rates (control.rate_filter_hz); one the previous preset
-(before the margin rule: lead_s 0.05 s, and PX4's k 1, 3, 4, 4). "PM" is the checker's phase
+with a 5 Hz low-pass on the measured rates (control.rate_filter_hz); one gains that fail the
+margin rule (lead_s 0.05 s, and on PX4 k 1, 3, 4, 4). "PM" is the checker's phase
 margin of the lateral loop through the autopilot's measured rate loop (DERIVATION.md sec. 8).
 
 Run: python tools/bench_features.py [--starts N] (13: every start of the grid, the edge start
@@ -27,16 +27,14 @@ from sitl.harness.missions import GRID_STARTS, STANDARD_START, fly_mission  # no
 
 def variants(ap: str):
     pre = load_config(autopilot=ap)
-    g = pre.gains
     yield "conditioned (preset)", pre
-    old = {"px4": {"gains": {"k1": 1.0, "k2": 3.0, "k3": 4.0, "k4": 4.0}, "control": {"lead_s": 0.05}},
-           "ardupilot": {"control": {"lead_s": 0.05}}}[ap]
-    yield "previous preset (lead 0.05 s)", pre.replace(**old)
+    failing = {"px4": {"gains": {"k1": 1.0, "k2": 3.0, "k3": 4.0, "k4": 4.0}, "control": {"lead_s": 0.05}},
+               "ardupilot": {"control": {"lead_s": 0.05}}}[ap]
+    yield "failing the margin rule (lead 0.05 s)", pre.replace(**failing)
     yield "conditioned, hard tilt cut", pre.replace(limits={"tilt_time_s": 0.0})
     yield "conditioned, 5 Hz rate filter", pre.replace(control={"rate_filter_hz": 5.0})
     yield "centroid, preset gains", pre.replace(gains={"feature": "centroid"})
     yield "centroid, paper gains (1,2.5,16,20)", pre.replace(gains={"feature": "centroid", "k1": 1.0, "k2": 2.5, "k3": 16.0, "k4": 20.0})
-    del g
 
 
 def main() -> None:
