@@ -94,7 +94,10 @@ class AttitudeHistory:
                 return tt
         v = getattr(obs, "vel_ned_m_s", None)
         # held as Python floats: the displacement sums them in plain float arithmetic
-        v = (float(v[0]), float(v[1]), float(v[2])) if v is not None and len(v) == 3 and all(math.isfinite(c) for c in v) else None
+        if v is not None and len(v) == 3 and all(math.isfinite(c) for c in v):
+            v = (float(v[0]), float(v[1]), float(v[2]))
+        else:
+            v = None
         self._buf.append((tt, tuple(q), v))
         while len(self._buf) > 2 and self._buf[0][0] < tt - self.span_s:
             self._buf.popleft()

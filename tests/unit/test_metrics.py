@@ -13,7 +13,8 @@ from offboard.runtime.report import SETTLE_TOL_M, Metrics, tilt_deg
 pytestmark = pytest.mark.unit
 
 
-@pytest.mark.parametrize("roll,pitch,yaw", [(0.0, 0.0, 0.0), (20.0, 0.0, 1.0), (0.0, -35.0, 2.0), (179.0, 0.0, 0.0), (0.0, 90.0, -1.0)])
+@pytest.mark.parametrize("roll,pitch,yaw", [(0.0, 0.0, 0.0), (20.0, 0.0, 1.0), (0.0, -35.0, 2.0), (179.0, 0.0, 0.0),
+                                            (0.0, 90.0, -1.0)])
 def test_tilt_of_a_rotation_about_one_horizontal_axis_is_its_angle(roll, pitch, yaw):
     q = euler_to_quat(math.radians(roll), math.radians(pitch), yaw)
     assert tilt_deg(q) == pytest.approx(abs(roll) + abs(pitch), abs=1e-6)
