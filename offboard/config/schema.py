@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass, field, fields
 from typing import Any
 
+from offboard.control.disturbance import DisturbanceParams
 from offboard.control.estimator import EstimatorParams
 from offboard.control.params import (ControllerParams, GainCheckParams, InnerLoopResponse, LawParams,
                                      LimitParams, MappingParams, TargetParams)
@@ -99,6 +100,9 @@ class Estimator:
     motor_tau_s: float = P(0.03, "s", "lag from throttle sent to thrust, for the IMU estimator", 0.0, 1.0)
     accel_noise_m_s2: float = P(5.0, "m/s^2", "accelerometer noise the IMU estimator assumes (1 sigma)", 1e-4, 50.0)
     slope_m_s2: float = P(0.0, "m/s^2", "seed of the thrust slope per unit throttle (0: g / hover)", 0.0, 200.0)
+    disturbance: bool = P(False, "-", "integral action: estimate a constant NED force disturbance from the servo errors (ESTIMATOR.md section 3)")
+    disturbance_rate: float = P(0.12, "N^2/s", "adaptation gain gamma of the disturbance estimate (check-gains bounds it)", 0.0, 100.0)
+    disturbance_max_n: float = P(3.0, "N", "radius of the ball the disturbance estimate is projected onto", 0.0, 1000.0)
 
 
 @dataclass(frozen=True)
@@ -177,6 +181,10 @@ class Config:
         return LimitParams(lim.max_rate_rad_s, lim.max_yaw_rate_rad_s, lim.thrust_min_norm, lim.thrust_max_norm,
                            lim.max_tilt_deg, lim.tilt_time_s, lim.max_thrust_rate_n_s, lim.view_time_s)
 
+    def disturbance_params(self) -> DisturbanceParams:
+        e = self.estimator
+        return DisturbanceParams(e.disturbance, e.disturbance_rate, e.disturbance_max_n)
+
     def controller_params(self) -> ControllerParams:
         """What offboard.control.controller.Controller takes."""
         e = self.estimator
@@ -184,7 +192,7 @@ class Config:
                               accel_noise_m_s2=e.accel_noise_m_s2)
         return ControllerParams(self.law_params(), self.target_params(), self.limit_params(),
                                 self.mapping_params(), est, self.vehicle.hover_thrust_norm,
-                                e.slope_m_s2 or None)
+                                e.slope_m_s2 or None, self.disturbance_params())
 
     def gain_check_params(self) -> GainCheckParams:
         """What offboard.control.gains.check_gains takes."""
@@ -193,6 +201,7 @@ class Config:
                                g.view_cone_deg,
                                InnerLoopResponse(c.inner_t50_s, c.inner_t90_s, c.inner_freq_hz, c.inner_gain,
                                                  c.inner_phase_deg),
-                               c.rate_hz, self.mapping_params(), c.min_phase_margin_deg, c.min_modulus_margin)
+                               c.rate_hz, self.mapping_params(), c.min_phase_margin_deg, c.min_modulus_margin,
+                               self.disturbance_params())
 
 

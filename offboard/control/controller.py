@@ -17,6 +17,7 @@ import math
 from dataclasses import dataclass
 
 from offboard.control.backstepping import LawGains, centroid_error, law_terms
+from offboard.control.disturbance import DisturbanceEstimator
 from offboard.control.estimator import ThrustEstimator
 from offboard.control.features import desired_bearings_ned
 from offboard.control.params import ControllerParams
@@ -62,6 +63,8 @@ class Controller:
         self.cond_ned: Vec3 | None = (1.0, 1.0, lp.depth_gain) if lp.feature == "conditioned" else None
         hover = hover_thrust_norm or params.hover_thrust_norm
         self.estimator = ThrustEstimator(hover, lp.mass_kg, params.estimator, slope_seed=params.slope_seed_m_s2)
+        dp = params.disturbance
+        self.disturbance = DisturbanceEstimator(dp, lp.mass_kg, lp.k1, lp.k2, lp.k3) if dp.enabled else None
         self._tilt_max = math.radians(params.limits.max_tilt_deg)
         # the optical axis in the body frame (TargetParams holds it for the level vehicle at
         # yaw 0, where NED and FRD coincide); no view limit for an all-round camera
@@ -98,6 +101,8 @@ class Controller:
         s.thrust_norm_sent = self.estimator.hover_norm
         s.rate_filt_frd_rad_s = obs.rate_frd_rad_s if obs is not None else None
         s.engaged = True
+        if self.disturbance is not None:
+            self.disturbance.reset()
 
     # ------------------------------------------------------------------------------------
     def step(self, obs: Observation) -> tuple[Command, ControllerStatus]:
@@ -143,8 +148,13 @@ class Controller:
         if obs.bearings_frd is None:
             return self.hold_command(obs, fault="target not seen")
         d1 = centroid_error(R, obs.bearings_frd, self.weights, self.sstar_ned, self.cond_ned)
+        dist = self.disturbance
+        if dist is not None:  # the law's force takes the disturbance estimate (disturbance.py)
+            d1 = dist.shifted_delta1(R, d1)
         # hot path (every servo tick): law_terms is law() without its LawOutput (same floats)
         w1, w2, v, d1, d2, d3, d4, L = law_terms(self.gains, R, rate, vel_frd, d1, s.u_n, s.udot_n_s)
+        if dist is not None:
+            w1, w2, v, d1, d2, L = dist.finish(R, dt, s.u_n, w1, w2, v, d1, d2, d3, d4)
         est.update_adaptive(dt, d2[2] + d3[2] + d4[2], self.gains.k1)
         w3 = -p.law.k_yaw_1_s * rate[2]
         sat = 0
@@ -208,6 +218,8 @@ class Controller:
                                   u, udot, (w1, w2, w3), v, hover, m * slope, sat,
                                   {"hover_sigma": est.hover_sigma, "hover_adapt": est.h_adapt,
                                    "hover_bounds": est.p.hover_bounds})
+        if dist is not None:
+            status.extra["disturbance_ned_n"] = dist.d_hat_ned_n
         return cmd, status
 
     def _view(self, wx: float, wy: float, wz: float, bearings_frd, sat: int) -> tuple[float, float, int]:

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from offboard.control.adaptation import TIMESCALE_FACTOR, lyapunov_rate_bound, timescale_rate_bound
 from offboard.control.features import validate_view
 from offboard.control.margins import LoopMargins, fopdt_from_step, worst_margins
 from offboard.control.params import GainCheckParams
@@ -70,6 +71,15 @@ class GainReport:
     min_phase_margin_deg: float = 45.0
     min_modulus_margin: float = 0.5
     notes: list[str] = field(default_factory=list)
+    # the disturbance estimate's gamma and its two bounds (adaptation.py); None: estimate off
+    disturbance_rate: float | None = None
+    disturbance_rate_lyapunov: float = math.inf
+    disturbance_rate_timescale: float = math.inf
+
+    @property
+    def adaptation_ok(self) -> bool:
+        r = self.disturbance_rate
+        return r is None or r <= min(self.disturbance_rate_lyapunov, self.disturbance_rate_timescale)
 
     @property
     def theorem1_ok(self) -> bool:
@@ -98,7 +108,7 @@ class GainReport:
     def ok(self) -> bool:
         # Theorem 1 is sufficient for symmetric Q only; the quadratic form decides otherwise
         t1 = self.theorem1_ok if self.feature == "centroid" else True
-        return t1 and self.qform_ok and self.timescale_ok
+        return t1 and self.qform_ok and self.timescale_ok and self.adaptation_ok
 
     def failures(self) -> list[str]:
         out = []
@@ -122,6 +132,9 @@ class GainReport:
         if dtr > MAX_FAST_MODE_X_DT:
             out.append(f"fastest mode {self.fastest_mode_1_s:.3g} 1/s too fast for the control rate "
                        f"(x dt {self.control_dt_s:.3g} s = {dtr:.2f} > {MAX_FAST_MODE_X_DT})")
+        if not self.adaptation_ok:
+            out.append(f"disturbance_rate {self.disturbance_rate:.3g} too fast: L_a' < 0 needs <= "
+                       f"{self.disturbance_rate_lyapunov:.3g}, time-scale separation <= {self.disturbance_rate_timescale:.3g}")
         return out
 
     def text(self) -> str:
@@ -148,6 +161,10 @@ class GainReport:
         lines.append(f"  [{yes(dtr <= MAX_FAST_MODE_X_DT)}] time scales: slowest mode {self.slowest_mode_1_s:.3g} 1/s "
                      f"(tau {1 / self.slowest_mode_1_s:.3g} s), fastest {self.fastest_mode_1_s:.3g} 1/s; "
                      f"x dt {self.control_dt_s:.3g} s = {dtr:.2f} (<= {MAX_FAST_MODE_X_DT})")
+        if self.disturbance_rate is not None:
+            lines.append(f"  [{yes(self.adaptation_ok)}] disturbance estimate: rate {self.disturbance_rate:.3g} <= "
+                         f"{self.disturbance_rate_lyapunov:.3g} (L_a' < 0) and <= {self.disturbance_rate_timescale:.3g} "
+                         f"(its slow mode {TIMESCALE_FACTOR:g}x below the slowest servo mode)")
         lines.extend(f"  note: {n}" for n in self.notes)
         lines.append("all hold" if self.ok else "NOT OK: " + "; ".join(self.failures()))
         return "\n".join(lines)
@@ -266,6 +283,12 @@ def check_gains(params) -> GainReport:
     plain = np.array([np.linalg.eigvalsh(Q) for Q in Qs])
     qs = np.linspace(float(plain.min()), float(plain.max()), 5)
     phase, modulus = worst_margins(lp, qs, g.inner, g.mapping.rate_mapping, g.mapping.lead_s, g.rate_hz)
-    return GainReport(lam_min, lam_max, ineq, qmin, len(Qc), slow, fast, lag,
-                      1.0 / g.rate_hz, lp.feature, phase, modulus, g.min_phase_margin_deg,
-                      g.min_modulus_margin, notes)
+    rep = GainReport(lam_min, lam_max, ineq, qmin, len(Qc), slow, fast, lag,
+                     1.0 / g.rate_hz, lp.feature, phase, modulus, g.min_phase_margin_deg,
+                     g.min_modulus_margin, notes)
+    if g.disturbance.enabled:
+        As = [error_dynamics_matrix(Q, k1, k2, k3, k4) for Q in Qc]
+        rep.disturbance_rate = g.disturbance.rate
+        rep.disturbance_rate_lyapunov = lyapunov_rate_bound(As, m, k1, k2)
+        rep.disturbance_rate_timescale = timescale_rate_bound(As, m, k1, slow)
+    return rep

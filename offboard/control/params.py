@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from offboard.control.disturbance import DisturbanceParams
 from offboard.control.estimator import EstimatorParams
 from offboard.types import Vec3
 
@@ -91,6 +92,7 @@ class ControllerParams:
     estimator: EstimatorParams = field(default_factory=EstimatorParams)
     hover_thrust_norm: float = 0.5
     slope_seed_m_s2: float | None = None
+    disturbance: DisturbanceParams = field(default_factory=DisturbanceParams)
 
 
 @dataclass(frozen=True, slots=True)
@@ -130,3 +132,4 @@ class GainCheckParams:
     mapping: MappingParams = field(default_factory=MappingParams)
     min_phase_margin_deg: float = 45.0
     min_modulus_margin: float = 0.5
+    disturbance: DisturbanceParams = field(default_factory=DisturbanceParams)
