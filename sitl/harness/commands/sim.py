@@ -62,6 +62,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--ekf-boot", type=float, default=None, metavar="S",
                    help="ArduPilot flavour: sim seconds from boot until its EKF has a position "
                         "(default 40, as the real ArduCopter SITL; the mission waits for it)")
+    p.add_argument("--wind", type=cs.vec3_arg("--wind"), default=None, metavar="N,E,D",
+                   help="steady wind of this flight (m/s, NED; default: the flavour's, calm)")
+    p.add_argument("--gust", type=float, default=None, metavar="STD",
+                   help="gusts of this flight: standard deviation of the gust process (m/s)")
     p.add_argument("--force", action="store_true",
                    help="fly gains that `offboard check-gains` rejects (default: refuse, exit 2)")
     add_signing_argument(p, "the link signs, the SITL verifies (--link pymavlink or mavsdk)")
@@ -128,13 +132,25 @@ def camera_factory(args, cfg, SimCamera):
 
 
 def boot_kwargs(args) -> dict:
-    """--ekf-boot as the SITL's keyword (nothing when not given: the flavour's own boot)."""
+    """--ekf-boot, --wind and --gust as the SITL's keywords (nothing when not given: the
+    flavour's own boot and weather)."""
+    kw: dict = {}
     b = getattr(args, "ekf_boot", None)
-    if b is None:
-        return {}
-    if not (0.0 <= b <= 600.0):
-        raise ConfigError(f"--ekf-boot must be within [0, 600] s, got {b:g}")
-    return {"boot_position_delay_s": b}
+    if b is not None:
+        if not (0.0 <= b <= 600.0):
+            raise ConfigError(f"--ekf-boot must be within [0, 600] s, got {b:g}")
+        kw["boot_position_delay_s"] = b
+    wind = getattr(args, "wind", None)
+    if wind is not None:
+        if not all(abs(w) <= 30.0 for w in wind):
+            raise ConfigError(f"--wind components must be within [-30, 30] m/s, got {wind}")
+        kw["wind_ned_m_s"] = tuple(wind)
+    gust = getattr(args, "gust", None)
+    if gust is not None:
+        if not (0.0 <= gust <= 20.0):
+            raise ConfigError(f"--gust must be within [0, 20] m/s, got {gust:g}")
+        kw["gust_std_m_s"] = gust
+    return kw
 
 
 def run(args) -> int:
