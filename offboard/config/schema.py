@@ -16,6 +16,7 @@ from typing import Any
 
 from offboard.control.disturbance import DisturbanceParams
 from offboard.control.estimator import EstimatorParams
+from offboard.control.relative import RelativeParams
 from offboard.control.params import (ControllerParams, GainCheckParams, InnerLoopResponse, LawParams,
                                      LimitParams, MappingParams, TargetParams)
 from offboard.errors import ConfigError
@@ -102,6 +103,10 @@ class Estimator:
     slope_m_s2: float = P(0.0, "m/s^2", "seed of the thrust slope per unit throttle (0: g / hover)", 0.0, 200.0)
     disturbance: bool = P(False, "-", "integral action: estimate a constant NED force disturbance from the servo errors (ESTIMATOR.md section 3)")
     disturbance_rate: float = P(0.12, "N^2/s", "adaptation gain gamma of the disturbance estimate (check-gains bounds it)", 0.0, 100.0)
+    velocity: str = P("autopilot", "-", "velocity the law uses: autopilot (LOCAL_POSITION_NED), vision (bearings + IMU) or fused (+ the autopilot's, with a bias state)",
+                      choices=("autopilot", "vision", "fused"))
+    vision_noise_m: float = P(0.05, "m", "noise of the position fix from the bearings (1 sigma), for the velocity filter", 1e-4, 10.0)
+    autopilot_vel_noise_m_s: float = P(0.1, "m/s", "noise of the autopilot's velocity as the fused filter's measurement (1 sigma)", 1e-4, 10.0)
     disturbance_max_n: float = P(3.0, "N", "radius of the ball the disturbance estimate is projected onto", 0.0, 1000.0)
 
 
@@ -192,7 +197,8 @@ class Config:
                               accel_noise_m_s2=e.accel_noise_m_s2)
         return ControllerParams(self.law_params(), self.target_params(), self.limit_params(),
                                 self.mapping_params(), est, self.vehicle.hover_thrust_norm,
-                                e.slope_m_s2 or None, self.disturbance_params())
+                                e.slope_m_s2 or None, self.disturbance_params(),
+                                RelativeParams(e.velocity, e.vision_noise_m, autopilot_noise_m_s=e.autopilot_vel_noise_m_s))
 
     def gain_check_params(self) -> GainCheckParams:
         """What offboard.control.gains.check_gains takes."""

@@ -21,6 +21,7 @@ from offboard.control.disturbance import DisturbanceEstimator
 from offboard.control.estimator import ThrustEstimator
 from offboard.control.features import desired_bearings_ned
 from offboard.control.params import ControllerParams
+from offboard.control.relative import RelativeEstimator
 from offboard.control.view import VIEW_MARGIN_DEG, view_limit
 from offboard.frames import mat_t_vec, quat_to_rot
 from offboard.safety.envelope import WIRE_MARGIN
@@ -65,6 +66,8 @@ class Controller:
         self.estimator = ThrustEstimator(hover, lp.mass_kg, params.estimator, slope_seed=params.slope_seed_m_s2)
         dp = params.disturbance
         self.disturbance = DisturbanceEstimator(dp, lp.mass_kg, lp.k1, lp.k2, lp.k3) if dp.enabled else None
+        rp = params.relative
+        self.relative = RelativeEstimator(rp, tp.points_ned_m) if rp.mode != "autopilot" else None
         self._tilt_max = math.radians(params.limits.max_tilt_deg)
         # the optical axis in the body frame (TargetParams holds it for the level vehicle at
         # yaw 0, where NED and FRD coincide); no view limit for an all-round camera
@@ -103,6 +106,8 @@ class Controller:
         s.engaged = True
         if self.disturbance is not None:
             self.disturbance.reset()
+        if self.relative is not None:
+            self.relative.reset()
 
     # ------------------------------------------------------------------------------------
     def step(self, obs: Observation) -> tuple[Command, ControllerStatus]:
@@ -127,7 +132,12 @@ class Controller:
             dt = 0.0
         s.t_s = obs.t_s
         R = quat_to_rot(obs.q_wxyz)
-        vel_frd = mat_t_vec(R, obs.vel_ned_m_s)
+        rel = self.relative
+        if rel is None:
+            vel_frd = mat_t_vec(R, obs.vel_ned_m_s)
+        else:  # the camera's velocity relative to the target, from bearings and IMU (relative.py)
+            rel.update(obs.t_s, R, obs.accel_frd_m_s2, obs.bearings_frd, obs.vel_ned_m_s)
+            vel_frd = mat_t_vec(R, rel.velocity(obs.vel_ned_m_s))
         rate = obs.rate_frd_rad_s
         fc = mp.rate_filter_hz
         if fc > 0.0:
@@ -220,6 +230,8 @@ class Controller:
                                    "hover_bounds": est.p.hover_bounds})
         if dist is not None:
             status.extra["disturbance_ned_n"] = dist.d_hat_ned_n
+        if rel is not None:
+            status.extra["velocity_estimate_ned_m_s"] = rel.velocity(obs.vel_ned_m_s)
         return cmd, status
 
     def _view(self, wx: float, wy: float, wz: float, bearings_frd, sat: int) -> tuple[float, float, int]:

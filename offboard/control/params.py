@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 from offboard.control.disturbance import DisturbanceParams
 from offboard.control.estimator import EstimatorParams
+from offboard.control.relative import RelativeParams
 from offboard.types import Vec3
 
 
@@ -93,6 +94,7 @@ class ControllerParams:
     hover_thrust_norm: float = 0.5
     slope_seed_m_s2: float | None = None
     disturbance: DisturbanceParams = field(default_factory=DisturbanceParams)
+    relative: RelativeParams = field(default_factory=RelativeParams)
 
 
 @dataclass(frozen=True, slots=True)

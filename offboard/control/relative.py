@@ -1,0 +1,193 @@
+"""The camera's translational state relative to the target, from the bearings and the IMU.
+
+`[estimator] velocity`:
+- "autopilot": the law takes the autopilot's velocity (LOCAL_POSITION_NED) as it is;
+- "vision": a Kalman filter on the position relative to the target that the bearings give
+  (the target's points are metric), driven by the IMU's specific force rotated to NED;
+- "fused": the same, plus the autopilot's velocity as a measurement of v + b with its own
+  bias b (a random walk), so a wandering autopilot estimate no longer moves the equilibrium.
+
+Position fix: each bearing p_i (FRD) is the line through the camera xi with direction
+n_i = R p_i; the least-squares point of the lines through the known points Pbar_i is
+xi = (sum pi_i)^-1 sum pi_i Pbar_i, pi_i = I - n_i n_i^T (needs two non-parallel bearings).
+The three NED axes share every model (isotropic noise), so the filter is three independent
+filters on (p, v, b), each 3x3. ESTIMATOR.md section 4 says what is observable and why the
+Lyapunov result survives. The camera is taken at the body origin (its lever arm is ignored).
+
+Pure: plain floats, no clock; times from the observations. Never raises on bad input.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from offboard.types import Mat3, Vec3
+
+GRAVITY_M_S2 = 9.80665
+MAX_SPEED_M_S = 20.0          # the estimate is held inside this (a bound, not a model)
+IMU_STALE_S = 0.2             # no specific force for this long: predict with gravity balanced
+GATE_SIGMA = 4.0              # a position fix this far off the prediction is clipped to it
+
+
+@dataclass(frozen=True, slots=True)
+class RelativeParams:
+    """mode: "autopilot" | "vision" | "fused". vision_noise_m: position fix noise (1 sigma, m);
+    accel_noise_m_s2: specific-force noise (1 sigma of the process, m/s^2 per sqrt(Hz));
+    autopilot_noise_m_s / bias_walk_m_s: the autopilot velocity's noise and the random walk of
+    its bias (per sqrt(s))."""
+
+    mode: str = "autopilot"
+    vision_noise_m: float = 0.05
+    accel_noise_m_s2: float = 0.5
+    autopilot_noise_m_s: float = 0.1
+    bias_walk_m_s: float = 0.05
+
+
+def position_fix(R: Mat3, bearings_frd: Sequence[Vec3 | None], points_ned_m: Sequence[Vec3]) -> Vec3 | None:
+    """The camera's NED position relative to the target centre from its bearings, or None
+    (fewer than two usable bearings, or all of them nearly parallel)."""
+    a00 = a01 = a02 = a11 = a12 = a22 = 0.0
+    b0 = b1 = b2 = 0.0
+    used = 0
+    for p, P in zip(bearings_frd, points_ned_m):
+        if p is None:
+            continue
+        x, y, z = p
+        n0 = R[0] * x + R[1] * y + R[2] * z
+        n1 = R[3] * x + R[4] * y + R[5] * z
+        n2 = R[6] * x + R[7] * y + R[8] * z
+        nn = n0 * n0 + n1 * n1 + n2 * n2
+        if not (0.5 < nn < 2.0):    # not a unit vector (or not finite): skip it
+            continue
+        n0, n1, n2 = n0 / math.sqrt(nn), n1 / math.sqrt(nn), n2 / math.sqrt(nn)
+        p00, p01, p02 = 1.0 - n0 * n0, -n0 * n1, -n0 * n2
+        p11, p12, p22 = 1.0 - n1 * n1, -n1 * n2, 1.0 - n2 * n2
+        a00 += p00; a01 += p01; a02 += p02; a11 += p11; a12 += p12; a22 += p22  # noqa: E702
+        b0 += p00 * P[0] + p01 * P[1] + p02 * P[2]
+        b1 += p01 * P[0] + p11 * P[1] + p12 * P[2]
+        b2 += p02 * P[0] + p12 * P[1] + p22 * P[2]
+        used += 1
+    if used < 2:
+        return None
+    # symmetric 3x3 solve by cofactors; refuse a near-singular system (parallel lines)
+    c00 = a11 * a22 - a12 * a12
+    c01 = a02 * a12 - a01 * a22
+    c02 = a01 * a12 - a02 * a11
+    det = a00 * c00 + a01 * c01 + a02 * c02
+    if not det > 1e-9:
+        return None
+    c11 = a00 * a22 - a02 * a02
+    c12 = a01 * a02 - a00 * a12
+    c22 = a00 * a11 - a01 * a01
+    out = ((c00 * b0 + c01 * b1 + c02 * b2) / det, (c01 * b0 + c11 * b1 + c12 * b2) / det,
+           (c02 * b0 + c12 * b1 + c22 * b2) / det)
+    return out if all(math.isfinite(v) for v in out) else None
+
+
+class RelativeEstimator:
+    """Per NED axis a Kalman filter on (p, v, b); velocity() is what the law uses (m/s, NED)."""
+
+    __slots__ = ("p", "points", "x", "P", "t_s", "acc_ned", "t_acc_s", "fixes")
+
+    def __init__(self, params: RelativeParams, points_ned_m: Sequence[Vec3]):
+        self.p = params
+        self.points = tuple(points_ned_m)
+        self.reset()
+
+    def reset(self) -> None:
+        self.x: list[list[float]] | None = None       # per axis [p, v, b]
+        self.P: list[list[float]] = []
+        self.t_s: float | None = None
+        self.acc_ned: Vec3 = (0.0, 0.0, 0.0)
+        self.t_acc_s: float | None = None
+        self.fixes = 0
+
+    def velocity(self, fallback_ned_m_s: Vec3) -> Vec3:
+        """The estimated velocity, or fallback until the first position fix has arrived."""
+        if self.x is None:
+            return fallback_ned_m_s
+        return (self.x[0][1], self.x[1][1], self.x[2][1])
+
+    def update(self, t_s: float, R: Mat3, accel_frd_m_s2: Vec3 | None, bearings_frd, vel_ned_m_s: Vec3) -> None:
+        """One observation: predict to t_s with the last specific force, then fuse what came."""
+        try:
+            self._update(t_s, R, accel_frd_m_s2, bearings_frd, vel_ned_m_s)
+        except Exception:  # noqa: BLE001 - per-tick code never raises; start over
+            self.reset()
+
+    def _update(self, t_s, R, acc, bearings, vel) -> None:
+        if not math.isfinite(t_s):
+            return
+        if acc is not None and all(math.isfinite(a) for a in acc):
+            # a = R f + g e3 (NED)
+            self.acc_ned = (R[0] * acc[0] + R[1] * acc[1] + R[2] * acc[2],
+                            R[3] * acc[0] + R[4] * acc[1] + R[5] * acc[2],
+                            R[6] * acc[0] + R[7] * acc[1] + R[8] * acc[2] + GRAVITY_M_S2)
+            self.t_acc_s = t_s
+        fix = position_fix(R, bearings, self.points) if bearings is not None else None
+        if self.x is None:
+            if fix is None:
+                return
+            v0 = vel if all(math.isfinite(v) for v in vel) else (0.0, 0.0, 0.0)
+            self.x = [[fix[i], v0[i], 0.0] for i in range(3)]
+            self.P = [[self.p.vision_noise_m ** 2, 0.0, 0.0, 1.0, 0.0, 0.25] for _ in range(3)]
+            self.t_s = t_s
+            return
+        dt = t_s - self.t_s if self.t_s is not None else 0.0
+        if dt > 0.0:
+            self.t_s = t_s
+            stale = self.t_acc_s is None or t_s - self.t_acc_s > IMU_STALE_S
+            a = (0.0, 0.0, 0.0) if stale else self.acc_ned
+            # without the IMU the filter is a constant-velocity model with a larger process noise
+            q = self.p.accel_noise_m_s2 ** 2 * (25.0 if stale else 1.0)
+            for i in range(3):
+                self._predict(i, min(dt, 0.5), a[i], q)
+        fused = self.p.mode == "fused" and all(math.isfinite(v) for v in vel)
+        for i in range(3):
+            if fix is not None:
+                self._measure(i, (1.0, 0.0, 0.0), fix[i], self.p.vision_noise_m ** 2, gate=True)
+            if fused:
+                self._measure(i, (0.0, 1.0, 1.0), vel[i], self.p.autopilot_noise_m_s ** 2, gate=False)
+            xi = self.x[i]
+            if xi[1] > MAX_SPEED_M_S:
+                xi[1] = MAX_SPEED_M_S
+            elif xi[1] < -MAX_SPEED_M_S:
+                xi[1] = -MAX_SPEED_M_S
+        if fix is not None:
+            self.fixes += 1
+        if not all(math.isfinite(v) for xi in self.x for v in xi):
+            self.reset()
+
+    # P per axis, upper triangle: [Ppp, Ppv, Ppb, Pvv, Pvb, Pbb]
+    def _predict(self, i: int, dt: float, a: float, q: float) -> None:
+        x, P = self.x[i], self.P[i]
+        x[0] += x[1] * dt + 0.5 * a * dt * dt
+        x[1] += a * dt
+        pp, pv, pb, vv, vb, bb = P
+        # F = [[1, dt, 0], [0, 1, 0], [0, 0, 1]]; white acceleration noise q (m^2/s^3)
+        pp, pv, pb = pp + 2 * dt * pv + dt * dt * vv, pv + dt * vv, pb + dt * vb
+        pp += q * dt ** 3 / 3.0
+        pv += q * dt * dt / 2.0
+        vv += q * dt
+        bb += self.p.bias_walk_m_s ** 2 * dt
+        P[:] = [pp, pv, pb, vv, vb, bb]
+
+    def _measure(self, i: int, h: Vec3, y: float, r: float, gate: bool) -> None:
+        x, P = self.x[i], self.P[i]
+        pp, pv, pb, vv, vb, bb = P
+        M = ((pp, pv, pb), (pv, vv, vb), (pb, vb, bb))
+        Ph = [M[k][0] * h[0] + M[k][1] * h[1] + M[k][2] * h[2] for k in range(3)]
+        S = h[0] * Ph[0] + h[1] * Ph[1] + h[2] * Ph[2] + r
+        if not S > 0.0:
+            return
+        e = y - (h[0] * x[0] + h[1] * x[1] + h[2] * x[2])
+        if gate:  # a jumping bearing moves the estimate only a little, as in estimator.py
+            lim = GATE_SIGMA * math.sqrt(S)
+            e = lim if e > lim else -lim if e < -lim else e
+        K = [Ph[k] / S for k in range(3)]
+        for k in range(3):
+            x[k] += K[k] * e
+        P[:] = [pp - K[0] * Ph[0], pv - K[0] * Ph[1], pb - K[0] * Ph[2],
+                vv - K[1] * Ph[1], vb - K[1] * Ph[2], bb - K[2] * Ph[2]]
