@@ -1,0 +1,66 @@
+"""Benchmark: one controller step with the estimators of offboard/control/ESTIMATOR.md
+sections 3-4 on, as a ratio to the plain step, in the same process.
+
+Run: python tools/bench_estimator.py [--repeat N] [--steps K]. Prints the median per tick of
+N blocks of K steps (process CPU clock) for: the plain step, + disturbance, + velocity "fused",
+both; and each as a ratio to the plain one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from offboard.config import load_config  # noqa: E402
+from offboard.control.controller import Controller  # noqa: E402
+from offboard.types import Observation  # noqa: E402
+
+
+def _obs(cfg, t: float, pos=(1.5, -1.0, -3.0)) -> Observation:
+    b = []
+    for p in cfg.target.points_m:
+        d = [p[i] - pos[i] for i in range(3)]
+        n = math.sqrt(sum(x * x for x in d))
+        b.append(tuple(x / n for x in d))
+    return Observation(t, (0.9998, 0.01, -0.015, 0.005), (0.05, -0.02, 0.01), (0.3, -0.2, 0.05), tuple(b),
+                       pos, (0.1, -0.1, -9.8))
+
+
+def _per_tick_us(cfg, repeat: int, steps: int) -> float:
+    ctl = Controller(cfg, 0.5)
+    obs = [_obs(cfg, 0.01 * k) for k in range(steps)]
+    ctl.reset(obs[0])
+    blocks = []
+    for _ in range(repeat):
+        ctl.reset(obs[0])
+        t0 = time.process_time()
+        for o in obs:
+            ctl.step(o)
+        blocks.append((time.process_time() - t0) / steps * 1e6)
+    return statistics.median(blocks)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=15)
+    ap.add_argument("--steps", type=int, default=2000)
+    a = ap.parse_args()
+    base = load_config(autopilot="px4")
+    variants = {"plain": {}, "disturbance": {"disturbance": True}, "velocity fused": {"velocity": "fused"},
+                "both": {"disturbance": True, "velocity": "fused"}}
+    plain = None
+    for name, est in variants.items():
+        us = _per_tick_us(base.replace(estimator=est) if est else base, a.repeat, a.steps)
+        plain = plain or us
+        print(f"{name:16s} {us:7.2f} us/tick  x{us / plain:.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
