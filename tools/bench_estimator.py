@@ -9,7 +9,7 @@ both; and each as a ratio to the plain one.
 from __future__ import annotations
 
 import argparse
-import math
+import dataclasses
 import statistics
 import sys
 import time
@@ -20,16 +20,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from offboard.config import load_config  # noqa: E402
 from offboard.control.controller import Controller  # noqa: E402
 from offboard.types import Observation  # noqa: E402
+from tools.bench import obs_for  # noqa: E402
 
 
-def _obs(cfg, t: float, pos=(1.5, -1.0, -3.0)) -> Observation:
-    b = []
-    for p in cfg.target.points_m:
-        d = [p[i] - pos[i] for i in range(3)]
-        n = math.sqrt(sum(x * x for x in d))
-        b.append(tuple(x / n for x in d))
-    return Observation(t, (0.9998, 0.01, -0.015, 0.005), (0.05, -0.02, 0.01), (0.3, -0.2, 0.05), tuple(b),
-                       pos, (0.1, -0.1, -9.8))
+def _obs(cfg, t: float) -> Observation:
+    # bench.py's sample, with the specific force the velocity filter needs
+    return dataclasses.replace(obs_for(cfg, t), accel_frd_m_s2=(0.1, -0.1, -9.8))
 
 
 def _per_tick_us(cfg, repeat: int, steps: int) -> float:
