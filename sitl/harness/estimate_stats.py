@@ -3,8 +3,8 @@ flavours' estimate errors (sitl.estimate_error) are held to.
 
 The math is that of the shared real-SITL logs' estimate_errors.py: every truth sample
 (HIL_STATE_QUATERNION on PX4, SIM_STATE on ArduPilot, lat/lon about GPS_GLOBAL_ORIGIN on a flat
-earth) is paired with the newest LOCAL_POSITION_NED and ATTITUDE (else ATTITUDE_QUATERNION)
-before it. On top: the wander's time scale, the lag (s) where the autocorrelation of the
+earth) is paired with the newest LOCAL_POSITION_NED and attitude (ATTITUDE or ATTITUDE_QUATERNION,
+whichever came last) before it. On top: the wander's time scale, the lag (s) where the autocorrelation of the
 horizontal velocity error (per NED axis, mean removed, the two axes' mean) first falls below
 1/e. `fly_recorded_way` flies the default mission on a flavour and records its .tlog, so a
 flavour's figures come from the same code as the recordings'.
@@ -67,7 +67,8 @@ def error_rows(path: str | Path) -> list[ErrorRow]:
             attq.append((ts, _yaw_of(msg.q1, msg.q2, msg.q3, msg.q4)))
         else:
             lpn.append((ts, msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz))
-    att = att or attq
+    # one heading estimate, in two messages: the link stops ATTITUDE once ATTITUDE_QUATERNION flows
+    att = sorted(att + attq)
     if origin is None:
         return []
     la, ll = [a[0] for a in att], [p[0] for p in lpn]
