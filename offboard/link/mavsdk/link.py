@@ -82,6 +82,7 @@ class MavsdkLink(identity.IdentityViews):
         self._offboard = None
         self._setpoint_set = False           # MAVSDK holds a setpoint (start() allowed)
         self._last_sp_s: float | None = None
+        self._guided_is_ours = False         # ArduPilot GUIDED flying our rates (see mode_is)
 
         self.transport: Transport | None = None if isinstance(url, str) else url
         self._m = mavsdk_module if mavsdk_module is not None else load_mavsdk()
@@ -138,8 +139,10 @@ class MavsdkLink(identity.IdentityViews):
         return d.hover_ok(v)
 
     def mode_is(self, generic: str) -> bool:
+        """ArduPilot's GUIDED flying our rates (Offboard.start's mode) flies the last: "offboard", not "hold"."""
         d = self.dialect
-        return d is not None and self.ident.mode_is(generic, MAVSDK_EXTRA_NAMES.get(d.name))
+        return d is not None and not (self._guided_is_ours and generic != "offboard") and \
+            self.ident.mode_is(generic, MAVSDK_EXTRA_NAMES.get(d.name))
 
     # ---------------------------------------------------------------- output
     def send_setpoint(self, cmd: Command, now_s: float) -> bool:
@@ -156,6 +159,7 @@ class MavsdkLink(identity.IdentityViews):
             return False
         self._setpoint_set = True
         self._last_sp_s = now_s
+        self._guided_is_ours = self._guided_is_ours or self.ident.mode_name == "GUIDED"
         self.stats.setpoints_sent += 1
         return True
 
@@ -306,6 +310,7 @@ class MavsdkLink(identity.IdentityViews):
             if found == identity.IGNORED:
                 continue
             self._last_hb_s = now_s
+            self._guided_is_ours = self._guided_is_ours and self.ident.mode_name == "GUIDED"  # afresh: holds
             if found == identity.NEW:
                 self.request_param(self.dialect.hover_param, now_s)
                 self._set_interval(MSG_HEARTBEAT, self.heartbeat_hz)  # HEARTBEAT faster: a pilot's switch seen sooner
@@ -377,10 +382,9 @@ class MavsdkLink(identity.IdentityViews):
         if self._system is not None:
             return
         with self._cache.lock:
-            system = self._cache.system
+            self._system = system = self._cache.system
         if system is None:
             return
-        self._system = system
         self._plugins = attach(self._plugin_classes(), system, self._cache, self.use_imu)
         self._extras.subscribe(self._plugins["direct"])
         self._worker.plugin = self._plugins["param"]
