@@ -61,6 +61,7 @@ class AutopilotBase:
         "ODOMETRY", "SYS_STATUS", "EXTENDED_SYS_STATE", "GLOBAL_POSITION_INT", "HOME_POSITION",
         "ATTITUDE_TARGET", "GPS_GLOBAL_ORIGIN", "GPS_RAW_INT", "RC_CHANNELS"})
     BOOT_POSITION_DELAY_S = 0.0         # sim seconds from boot to a position estimate
+    BOOT_HEADING_DELAY_S = 0.0          # ... and to a heading reference (sitl.readiness)
     DEFAULT_RC_RATES_US: dict[str, int] = {}   # streams added to the defaults when RC is present
     BUMPLESS_Z = False                  # keep the vertical integrator across mode changes
     # SET_POSITION_TARGET_LOCAL_NED rules (sitl.position_target) and the cascade that flies it
@@ -74,7 +75,8 @@ class AutopilotBase:
                  options: SimOptions | None = None):
         self.opts = options or SimOptions()
         d = self.opts.boot_position_delay_s
-        self.ready = Readiness(self.BOOT_POSITION_DELAY_S if d is None else d)
+        h = self.BOOT_HEADING_DELAY_S
+        self.ready = Readiness(self.BOOT_POSITION_DELAY_S, h) if d is None else Readiness(d, min(d, h))
         self.rc_present = self.opts.rc_present
         self.v = vehicle
         self.rng = rng

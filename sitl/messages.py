@@ -207,10 +207,17 @@ class Telemetry:
 
     @_message(mavlink.MAVLink_estimator_status_message)
     def estimator_status(self, t_us: int) -> Fields | None:
-        """PX4's EKF summary (ESTIMATOR_STATUS_FLAGS bits 0-9, CONST_POS_MODE until it has a
-        position), test ratios and accuracies inside what PX4 1.18 SIH reports at hover."""
-        ap = self.ap
-        flags = 0x3FF & ~EKF_CONST_POS if ap.ready.position(ap.t_s) else 0x3FF
+        """PX4's EKF2 summary (Ekf::get_ekf_soln_status): before its heading and position only
+        tilt, vertical velocity and height, in constant-position mode; then bits 0-9, with
+        CONST_POS_MODE while the vehicle is at rest (landed, disarmed). Test ratios and
+        accuracies inside what PX4 1.18 SIH reports at hover."""
+        ap, t = self.ap, self.ap.t_s
+        if not (ap.ready.heading(t) and ap.ready.position(t)):
+            flags = EKF_ATT | EKF_VEL_V | EKF_POS_V_ABS | EKF_CONST_POS
+        elif self.vehicle.landed and not ap.armed:
+            flags = 0x3FF
+        else:
+            flags = 0x3FF & ~EKF_CONST_POS
         return (t_us, flags, 0.05, 0.02, 0.02, 0.08, 0.04, math.nan, 0.29, 0.06)
 
     @_message(mavlink.MAVLink_rc_channels_message)

@@ -84,6 +84,7 @@ class Px4Autopilot(AutopilotBase):
                     | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE)
     SW_VERSION = (1 << 24) | (18 << 16) | (0 << 8) | 255
     STREAMS = AutopilotBase.STREAMS | {"HIL_STATE_QUATERNION", "ESTIMATOR_STATUS"}
+    BOOT_HEADING_DELAY_S = 3.0      # SIH: no heading at boot; the real flags were full <= 3.9 s after it
     DEFAULT_RC_RATES_US = {"RC_CHANNELS": 200_000}
     # COM_OBL_RC_ACT: offboard-loss action when RC is present (src/modules/commander)
     OBL_RC_ACTION = {0: "POSCTL", 1: "ALTCTL", 2: "MANUAL", 3: "AUTO.RTL", 4: "AUTO.LAND", 5: "AUTO.LOITER"}

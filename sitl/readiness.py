@@ -4,6 +4,11 @@ when its EKF has a position (and an origin), all on the simulated clock since bo
 Real ArduCopter SITL (../shared/AUTOPILOTS.md, ArduCopter section): pre-arm checks pass ~25 s
 after boot and LOCAL_POSITION_NED starts ~40 s after boot ("EKF3 IMU0 is using GPS"). The
 fractions below keep those proportions when a test shortens `boot_position_delay_s`.
+
+The heading: PX4 SIH streams LOCAL_POSITION_NED from boot but says "Preflight Fail: no heading
+reference" for its first seconds; until then its EKF2 reports no horizontal position in
+ESTIMATOR_STATUS (GNSS fusion starts only after the yaw alignment). A shortened position delay
+shortens the heading's too (never later than the position).
 """
 
 from __future__ import annotations
@@ -15,14 +20,19 @@ GPS_FIX_FRACTION = 0.25           # the GPS reports a 3D fix from here (SITL GPS
 class Readiness:
     """Times (s since boot) at which each readiness step is reached."""
 
-    def __init__(self, position_delay_s: float):
+    def __init__(self, position_delay_s: float, heading_delay_s: float = 0.0):
         self.position_s = position_delay_s
+        self.heading_s = heading_delay_s
         self.prearm_s = position_delay_s * PREARM_FRACTION
         self.gps_fix_s = position_delay_s * GPS_FIX_FRACTION
 
     def position(self, t_s: float) -> bool:
         """The EKF has a horizontal position and an origin."""
         return t_s >= self.position_s
+
+    def heading(self, t_s: float) -> bool:
+        """The EKF has aligned its yaw (a heading reference)."""
+        return t_s >= self.heading_s
 
     def prearm(self, t_s: float) -> bool:
         return t_s >= self.prearm_s

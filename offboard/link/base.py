@@ -97,6 +97,30 @@ def refused(what: str, now_s: float, result: Result, message: str) -> Pending:
     return Pending(what, now_s, 0.0, result, message)
 
 
+@dataclass(frozen=True, slots=True)
+class EstimatorStatus:
+    """The autopilot's own word on its estimate: PX4's ESTIMATOR_STATUS (flags, test ratios) or
+    ArduPilot's EKF_STATUS_REPORT (the same ESTIMATOR_STATUS_FLAGS bits 0-9, variances as
+    normalised test ratios); a ratio below 1 is an innovation inside its gate (NaN: not
+    reported). t_host_s: when it arrived (driving clock)."""
+
+    t_host_s: float
+    source: str
+    flags: int
+    vel_ratio: float
+    pos_horiz_ratio: float
+    mag_ratio: float
+
+
+@dataclass(frozen=True, slots=True)
+class SensorHealth:
+    """SYS_STATUS onboard_control_sensors_* bitmasks (MAV_SYS_STATUS_SENSOR)."""
+
+    present: int
+    enabled: int
+    health: int
+
+
 @dataclass(slots=True)
 class LinkStats:
     """Counters a link keeps (never reset while the link lives)."""

@@ -27,7 +27,7 @@ from offboard.dialect import MAV_AUTOPILOT_INVALID
 from offboard.link import identity
 from offboard.frames import euler_to_quat
 from offboard.link.assembly import SampleAssembler
-from offboard.link.base import LinkStats
+from offboard.link.base import EstimatorStatus, LinkStats, SensorHealth
 from offboard.link.params import ParamSet, ParamStore, PrepareOffboard
 from offboard.link.pymavlink_rx import MavlinkReceiver
 from offboard.link.pymavlink_tx import MavlinkCommands
@@ -86,6 +86,8 @@ class PymavlinkLink(identity.IdentityViews, MavlinkCommands, MavlinkReceiver):
         self.statustext: list[tuple[float, int, str]] = []
         self.rc_present = False
         self.rc_input: tuple[int, int, tuple[int, ...]] | None = None   # newest RC_CHANNELS
+        self.estimator: EstimatorStatus | None = None   # newest ESTIMATOR_STATUS / EKF_STATUS_REPORT
+        self.sensors: SensorHealth | None = None        # newest SYS_STATUS
         self.changed_params: dict[str, float] = {}  # name -> value before prepare_offboard
         self._restores: list = []                   # restore_params' PARAM_SETs, until answered
         self._cmds = Requests()

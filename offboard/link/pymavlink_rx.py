@@ -7,6 +7,7 @@ from __future__ import annotations
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from offboard.link import identity
+from offboard.link.base import EstimatorStatus, SensorHealth
 from offboard.frames import euler_to_quat
 from offboard.link.truth import MSG_GPS_GLOBAL_ORIGIN, MSG_HIL_STATE_QUATERNION, MSG_SIM_STATE
 from offboard.types import Observation
@@ -23,6 +24,9 @@ LOCAL_POS_ID = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED
 ATTITUDE_ID = mavlink.MAVLINK_MSG_ID_ATTITUDE
 EXT_SYS_STATE_ID = mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE
 HEARTBEAT_ID = mavlink.MAVLINK_MSG_ID_HEARTBEAT
+ESTIMATOR_STATUS_ID = mavlink.MAVLINK_MSG_ID_ESTIMATOR_STATUS
+EKF_STATUS_REPORT_ID = mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT
+SYS_STATUS_ID = mavlink.MAVLINK_MSG_ID_SYS_STATUS
 
 
 class MavlinkReceiver:
@@ -96,6 +100,18 @@ class MavlinkReceiver:
             return None
         if mid == mavlink.MAVLINK_MSG_ID_PARAM_VALUE:
             self._on_param(m, now_s)
+            return None
+        if mid == ESTIMATOR_STATUS_ID:
+            self.estimator = EstimatorStatus(now_s, "ESTIMATOR_STATUS", m.flags, m.vel_ratio, m.pos_horiz_ratio,
+                                             m.mag_ratio)
+            return None
+        if mid == EKF_STATUS_REPORT_ID:
+            self.estimator = EstimatorStatus(now_s, "EKF_STATUS_REPORT", m.flags, m.velocity_variance,
+                                             m.pos_horiz_variance, m.compass_variance)
+            return None
+        if mid == SYS_STATUS_ID:
+            self.sensors = SensorHealth(m.onboard_control_sensors_present, m.onboard_control_sensors_enabled,
+                                        m.onboard_control_sensors_health)
             return None
         if mid == EXT_SYS_STATE_ID:
             self._landed_state = m.landed_state

@@ -10,7 +10,8 @@ from offboard.dialect import (CMD_COMPONENT_ARM_DISARM, CMD_DO_SET_MODE, CMD_NAV
                               CMD_SET_MESSAGE_INTERVAL)
 from offboard.link.base import Pending, refused
 from offboard.link.params import ParamSet, PrepareOffboard, encode_value
-from offboard.link.pymavlink_rx import ATT_QUAT_ID, EXT_SYS_STATE_ID, HEARTBEAT_ID, LOCAL_POS_ID, RC_CHANNELS_ID
+from offboard.link.pymavlink_rx import (ATT_QUAT_ID, EKF_STATUS_REPORT_ID, ESTIMATOR_STATUS_ID, EXT_SYS_STATE_ID,
+                                        HEARTBEAT_ID, LOCAL_POS_ID, RC_CHANNELS_ID, SYS_STATUS_ID)
 from offboard.link.results import Result
 from offboard.link.truth import MSG_GPS_GLOBAL_ORIGIN
 
@@ -89,12 +90,16 @@ class MavlinkCommands:
         """SET_MESSAGE_INTERVAL for what an observation needs (p3 = 0: ArduPilot denies others):
         attitude, position/velocity, the IMU's specific force, landed state, HEARTBEAT (faster
         than 1 Hz: a pilot's mode switch is seen within 0.1 s), RC_CHANNELS (is there a pilot?),
-        the simulator's truth (answered only by a SITL); and GPS_GLOBAL_ORIGIN once."""
+        the simulator's truth (answered only by a SITL), the estimator's status and sensor
+        health for the ready phase (PX4 streams SYS_STATUS by default; ArduPilot's own
+        summary is EKF_STATUS_REPORT); and GPS_GLOBAL_ORIGIN once."""
         d = self.dialect
         streams = [(ATT_QUAT_ID, rate_hz), (LOCAL_POS_ID, min(rate_hz, 50.0)), (EXT_SYS_STATE_ID, 5.0),
                    (HEARTBEAT_ID, self.heartbeat_hz)]
         if d is not None:
             streams += [(d.imu_msg, rate_hz), (RC_CHANNELS_ID, 2.0), (d.truth_msg, min(rate_hz, 50.0))]
+            streams += [(ESTIMATOR_STATUS_ID, 2.0)] if d.name == "px4" else \
+                [(EKF_STATUS_REPORT_ID, 2.0), (SYS_STATUS_ID, 2.0)]
         for msg_id, hz in streams:
             # one COMMAND_ACK per MAV_CMD: each request supersedes the one before (none is waited on)
             self.command_long(CMD_SET_MESSAGE_INTERVAL, (msg_id, 1e6 / hz, 0.0), now_s,

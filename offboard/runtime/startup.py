@@ -2,9 +2,14 @@
 
 ready: before anything of ours flies the vehicle, wait (up to MissionParams.ready_timeout_s,
 90 s by default: a real ArduPilot's EKF needs ~40 s after boot) for telemetry with a position
-estimate in it and, before a takeoff, for the autopilot's pre-arm checks (a recent
-'PreArm:' / 'Preflight Fail' STATUSTEXT, or `link.prearm_ok` False where the link has it, means
-not yet). What it waits for goes to `on_wait(text)` each time it changes (the CLI prints it).
+estimate in it, for a heading and position the autopilot's estimator trusts and healthy
+sensors (estimator_ready.py: the link's `estimator` and `sensors`), and, before a takeoff, for
+the autopilot's pre-arm checks (a recent 'PreArm:' / 'Preflight Fail' STATUSTEXT, or
+`link.prearm_ok` False where the link has it, means not yet). A link without `estimator`
+(MAVSDK), or an autopilot that sent no estimator status within STATUS_GRACE_S, is judged by
+the position estimate and pre-arm alone, and the progress line says so. What it waits for goes
+to `on_wait(text)` each time it changes (the CLI prints it); the transition out of `ready`
+names what was waited for.
 
 Kept apart from the servo and hand-back phases (machine.py) so each file reads as one job;
 they share Mission's helpers (_go, _finish, _request) and state. No clock, no I/O: `now_s` is
@@ -15,6 +20,7 @@ from __future__ import annotations
 
 import math
 
+from offboard.runtime.estimator_ready import STATUS_GRACE_S, estimator_waits
 from offboard.runtime.state import State, Tick
 
 TAKEOFF_SETTLED_M_S = 0.15   # the takeoff is over when the climb has (nearly) stopped
@@ -80,14 +86,20 @@ class StartPhases:
         return Tick()
 
     def _ready(self, now_s: float) -> Tick:
-        waits = self._ready_waits(now_s)
+        pairs = self._ready_waits(now_s)
+        for key, _ in pairs:
+            if key not in self.ready_waited_for:
+                self.ready_waited_for += (key,)
+        waits = [text for _, text in pairs]
+        basis = self._ready_basis
         if not waits:
             self.watchdog.arm(now_s)
             nxt = State.TAKEOFF if self.p.takeoff_alt_m is not None else State.ACQUIRE
             if nxt == State.ACQUIRE and not self.link.armed:
                 self._finish(now_s, "aborted:not-armed", "vehicle is not armed and no takeoff was requested")
                 return Tick()
-            self._go(now_s, nxt, "vehicle ready")
+            waited = ", ".join(self.ready_waited_for) or "nothing"
+            self._go(now_s, nxt, f"vehicle ready (waited for: {waited}; {basis or 'estimator status trusted'})")
             return Tick()
         self._wait_for(waits[0])
         if now_s - self._entered_s > self.p.ready_timeout_s:
@@ -95,36 +107,62 @@ class StartPhases:
                          f"vehicle not ready within {self.p.ready_timeout_s:g} s: waiting for {'; '.join(waits)}")
         return Tick()
 
-    def _ready_waits(self, now_s: float) -> list[str]:
-        """What the vehicle is not ready for yet (empty: ready)."""
+    def _ready_waits(self, now_s: float) -> list[tuple[str, str]]:
+        """What the vehicle is not ready for yet, as (key, text) (empty: ready)."""
         waits = []
         o = self.last_obs
         if o is None or self.last_obs_s is None or now_s - self.last_obs_s > 1.0:
-            waits.append("telemetry")
+            waits.append(("telemetry", "telemetry"))
         elif o.pos_ned_m is None or not all(map(math.isfinite, o.pos_ned_m)):
-            waits.append("a position estimate (EKF origin / GPS)")
+            waits.append(("position estimate", "a position estimate (EKF origin / GPS)"))
             self._pos_since_s = None
         elif self._pos_since_s is None:
             self._pos_since_s = now_s
+        waits += self._estimator_waits(now_s)
         if self.p.takeoff_alt_m is not None and not self.link.armed:
             since = self._pos_since_s if self._pos_since_s is not None else -math.inf
             why = prearm_problem(self.link, now_s, since)
             if why is not None:
-                waits.append(f"pre-arm checks ({why})")
+                waits.append(("pre-arm checks", f"pre-arm checks ({why})"))
         return waits
 
+    def _estimator_waits(self, now_s: float) -> list[tuple[str, str]]:
+        """The estimator's and sensors' waits (estimator_ready); none, with _ready_basis saying
+        why, when the link has no estimator report or the autopilot sent none in time."""
+        link = self.link
+        est = getattr(link, "estimator", None)
+        if est is None and not self._ready_basis:
+            if not hasattr(link, "estimator"):
+                self._fall_back("this link reports no estimator status")
+            elif now_s - self._entered_s < STATUS_GRACE_S:
+                return [("estimator status", "the autopilot's estimator status (ESTIMATOR_STATUS / EKF_STATUS_REPORT)")]
+            else:
+                self._fall_back(f"no estimator status from the autopilot within {STATUS_GRACE_S:g} s (older firmware?)")
+        return estimator_waits(est, getattr(link, "sensors", None))
+
+    def _fall_back(self, why: str) -> None:
+        """Judge readiness without the estimator's status, and say so once on the progress line."""
+        self._ready_basis = f"{why}: ready by the position estimate and pre-arm checks only"
+        self._waiting_for = ""
+        self._say(self._ready_basis)
+
+    _ready_basis = ""   # how readiness is judged when not by the estimator's status
     def _wait_for(self, what: str) -> None:
         """Tell on_wait what the mission is waiting for, once per change."""
         if what != self._waiting_for:
             self._waiting_for = what
-            cb = getattr(self, "on_wait", None)
-            if cb is not None:
-                try:
-                    cb(f"waiting for {what}")
-                except Exception:  # noqa: BLE001 - a progress printer must not stop the mission
-                    pass
+            self._say(f"waiting for {what}")
+
+    def _say(self, text: str) -> None:
+        cb = getattr(self, "on_wait", None)
+        if cb is not None:
+            try:
+                cb(text)
+            except Exception:  # noqa: BLE001 - a progress printer must not stop the mission
+                pass
 
     _waiting_for = ""
+    ready_waited_for: tuple[str, ...] = ()   # the kinds of wait the ready phase went through, in order
     _pos_since_s: float | None = None   # host time the position estimate began to flow
 
     def _ask_hover(self, now_s: float) -> None:

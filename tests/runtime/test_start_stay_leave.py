@@ -38,7 +38,10 @@ def test_ready_waits_for_the_position_estimate_and_says_so():
     waits = []
     link = FakeLink(armed=False, estimate_after_s=40.0, prearm_ok_after_s=30.0, mode_name="STABILIZE")
     r, m = _fly(link, MissionParams(takeoff_alt_m=3.0, servo_duration_s=2.0), waits)
-    assert waits == ["waiting for telemetry", "waiting for a position estimate (EKF origin / GPS)"]
+    # FakeLink has no `estimator`: the ready phase says once that it judges without it
+    assert waits == ["waiting for telemetry",
+                     "this link reports no estimator status: ready by the position estimate and pre-arm checks only",
+                     "waiting for a position estimate (EKF origin / GPS)"]
     ready = next(t for t in m.transitions if t.src == "ready")
     assert ready.dst == "takeoff" and 40.0 <= ready.t_vehicle_s <= 40.1
     assert r.outcome != "aborted:not-ready" and link.armed
