@@ -98,8 +98,8 @@ class MavlinkCommands:
                    (HEARTBEAT_ID, self.heartbeat_hz)]
         if d is not None:
             streams += [(d.imu_msg, rate_hz), (RC_CHANNELS_ID, 2.0), (d.truth_msg, min(rate_hz, 50.0))]
-            streams += [(ESTIMATOR_STATUS_ID, 2.0)] if d.name == "px4" else \
-                [(EKF_STATUS_REPORT_ID, 2.0), (SYS_STATUS_ID, 2.0)]
+            streams += [(ESTIMATOR_STATUS_ID, 1.0)] if d.name == "px4" else \
+                [(EKF_STATUS_REPORT_ID, 1.0), (SYS_STATUS_ID, 1.0)]
         for msg_id, hz in streams:
             # one COMMAND_ACK per MAV_CMD: each request supersedes the one before (none is waited on)
             self.command_long(CMD_SET_MESSAGE_INTERVAL, (msg_id, 1e6 / hz, 0.0), now_s,

@@ -56,14 +56,14 @@ def _fly_px4(drop_estimator_status: bool = False):
 def test_px4_takeoff_waits_for_the_heading_the_flavour_reports_at_boot():
     """The PX4 flavour streams LOCAL_POSITION_NED from boot but has no heading for its first
     BOOT_HEADING_DELAY_S (flags: tilt and height only): the position-only rule would have
-    taken off then; the ready phase holds until the flags are full (ESTIMATOR_STATUS at 2 Hz)."""
+    taken off then; the ready phase holds until the flags are full (ESTIMATOR_STATUS at 1 Hz)."""
     r, waits, ready = _fly_px4()
     heading_s = Px4Autopilot.BOOT_HEADING_DELAY_S
     assert heading_s > 1.5   # the telemetry phase alone takes ~1 s: the wait must show
     assert any(w.startswith("waiting for a heading and position the estimator trusts (ESTIMATOR_STATUS flags 165")
                for w in waits), waits
     assert not any("a position estimate" in w for w in waits), waits   # the position flowed all along
-    assert ready.dst == "takeoff" and heading_s <= ready.t_vehicle_s <= heading_s + 0.6
+    assert ready.dst == "takeoff" and heading_s <= ready.t_vehicle_s <= heading_s + 1.1
     assert "waited for: estimator heading and position" in ready.reason
     assert r.outcome == "converged", r.message
 

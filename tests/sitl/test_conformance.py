@@ -36,6 +36,8 @@ DIFFERENCES = {
         "Preflight Fail": "PX4 says 'Preflight Fail: no heading reference' on its console before the product "
                           "connected; the recorded link holds no boot STATUSTEXT",
         "SYS_STATUS present": "the present mask's bits outside those the product reads differ",
+        "no-heading phase": "the flavour's first BOOT_HEADING_DELAY_S without a heading (ESTIMATOR_STATUS "
+                            "flags 165) precede the recording, which began 3 s after PX4 booted",
         "HEARTBEAT rate": "PX4 1.18 kept HEARTBEAT at 1 Hz although the product asked for 10 Hz; the flavour "
                           "honours the request (a pilot's mode switch is seen within 0.1 s here, within 1 s there)",
     },
@@ -161,13 +163,30 @@ def test_px4_sys_status_health_bits_the_product_reads(real, flavour):
 
 
 def test_px4_estimator_status_flags_and_ratios(real, flavour):
-    def after_first(t):
-        return [m for _, m in t["ESTIMATOR_STATUS"]][1:]
-    r, f = after_first(real["px4"]), after_first(flavour["px4"])
-    assert {m.flags for m in r} == {m.flags for m in f} == {895}     # no CONST_POS_MODE once flying
+    def armed(t):
+        t_arm = next(ts for ts, m in t["HEARTBEAT"] if m.base_mode & 128)
+        return [m for ts, m in t["ESTIMATOR_STATUS"] if ts > t_arm + 1.05]
+    r, f = armed(real["px4"]), armed(flavour["px4"])
+    assert {m.flags for m in r} == {m.flags for m in f} == {895}     # no CONST_POS_MODE once armed
     for field in ("vel_ratio", "pos_horiz_ratio", "pos_vert_ratio", "mag_ratio", "pos_horiz_accuracy"):
         lo, hi = min(getattr(m, field) for m in r), max(getattr(m, field) for m in r)
         assert all(lo <= getattr(m, field) <= hi for m in f), field
+
+
+def test_px4_estimator_flags_through_the_boot_and_the_arming(real, flavour):
+    """EKF2 sets CONST_POS_MODE while the vehicle is at rest (vehicle_at_rest), so the real
+    flags go 1023 -> 895 when it arms; the flavour's before its heading (flags without the
+    horizontal bits) falls before the recording began (DIFFERENCES: no-heading phase)."""
+    def seq(t):
+        return runs(m.flags for _, m in t["ESTIMATOR_STATUS"])
+    def armed_at(t):
+        return next(ts for ts, m in t["HEARTBEAT"] if m.base_mode & 128)
+    r, f = seq(real["px4"]), seq(flavour["px4"])
+    assert r == [1023, 895] and f == [1 | 4 | 32 | 128, 1023, 895], (r, f)
+    for t in (real["px4"], flavour["px4"]):
+        first_895 = next(ts for ts, m in t["ESTIMATOR_STATUS"] if m.flags == 895)
+        assert 0.0 <= first_895 - armed_at(t) <= 1.05   # ESTIMATOR_STATUS at 1 Hz
+    assert "no-heading phase" in DIFFERENCES["px4"]
 
 
 @pytest.mark.parametrize("ap", ["ardupilot", "px4"])
