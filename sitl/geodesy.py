@@ -22,7 +22,7 @@ def ned_to_latlon_deg(pn_m: float, pe_m: float) -> tuple[float, float]:
 
 
 def ned_to_latlon_e7(pn_m: float, pe_m: float) -> tuple[int, int]:
-    """Latitude and longitude in 1e-7 deg (MAVLink int32), truncated like the old builder."""
+    """Latitude and longitude in 1e-7 deg (MAVLink int32), truncated toward zero."""
     lat, lon = ned_to_latlon_deg(pn_m, pe_m)
     return int(lat * 1e7), int(lon * 1e7)
 

@@ -55,7 +55,7 @@ class MonotonicClock:
 
 
 def as_clock(c) -> Clock:
-    """A Clock from a Clock or a bare `() -> float` callable (the old fly_realtime argument)."""
+    """A Clock from a Clock or a bare `() -> float` callable (what fly_realtime accepts, e.g. time.monotonic)."""
     if hasattr(c, "now"):
         return c
     return _CallableClock(c)

@@ -195,3 +195,30 @@ def hold_verdict(outcome: str, failures: list[str], hold_ok_by_truth: bool | Non
     if failures or hold_ok_by_truth is False:
         return f"hold-failed:{mode or 'unknown'}"
     return outcome
+
+
+@dataclass
+class DriftWatch:
+    """After the hand-back, how far the vehicle wanders from where it was handed back: the
+    height (m) and the 3-D distance (m), the largest seen so far, judged on whatever position
+    the runner has (sim truth when there is one, else the autopilot's estimate; local NED)."""
+    h0_m: float | None = None
+    p0_ned_m: "tuple[float, float, float] | None" = None
+    height_drift_m: float = 0.0
+    drift_m: float = 0.0
+    watched_s: float = 0.0
+
+    def update(self, pos_ned_m, watched_s: float) -> None:
+        """pos_ned_m: the vehicle's position now (or None: nothing to judge this tick)."""
+        if pos_ned_m is None:
+            return
+        h = -pos_ned_m[2]
+        if self.h0_m is None:
+            self.h0_m, self.p0_ned_m = h, tuple(pos_ned_m)
+        self.height_drift_m = max(self.height_drift_m, abs(h - self.h0_m))
+        self.drift_m = max(self.drift_m, math.dist(pos_ned_m, self.p0_ned_m))
+        self.watched_s = watched_s
+
+    @property
+    def watched(self) -> bool:
+        return self.h0_m is not None

@@ -12,7 +12,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from offboard.runtime.hold import RcInput, handback_plan
+from offboard.runtime.hold import RcInput, handback_plan, rc_param_names
 from offboard.runtime.state import State, Tick
 from offboard.safety.envelope import level_hold_command
 from offboard.types import Command, Observation
@@ -64,6 +64,17 @@ class LeavePhases:
         return dataclasses.replace(cmd, thrust_norm=th)
 
     _hold_ref_d: float | None = None
+
+    def _ask_rc_params(self, now_s: float) -> None:
+        """Ask for what the hand-back's pilot question needs (RCMAP_THROTTLE, THR_DZ, the
+        throttle channel's RCn_*), where its hold modes read the throttle stick (ArduPilot)."""
+        d, req = getattr(self.link, "dialect", None), getattr(self.link, "request_param", None)
+        if d is None or req is None or not d.pilot_throttle or self.p.handback != "hold":
+            return
+        params = getattr(self.link, "params", None) or {}
+        for name in rc_param_names(params):
+            if name not in params:
+                req(name, now_s)
 
     def handback_modes(self) -> tuple[str, ...]:
         """The generic modes to hand back to, in order (hold.handback_plan: ArduPilot BRAKE then

@@ -31,7 +31,7 @@ from typing import Callable
 from offboard.config import Config
 from offboard.control.controller import Controller
 from offboard.link.base import Pending, VehicleLink
-from offboard.runtime.hold import HoldKeeper, rc_param_names
+from offboard.runtime.hold import HoldKeeper
 from offboard.runtime.leave import LeavePhases
 from offboard.runtime.startup import StartPhases
 from offboard.runtime.state import MissionParams
@@ -390,16 +390,6 @@ class Mission(StartPhases, LeavePhases, TargetServo):
 
     _servo_cmd_s = -math.inf
 
-    def _ask_rc_params(self, now_s: float) -> None:
-        """Ask for what the hand-back's pilot question needs (RCMAP_THROTTLE, THR_DZ, the
-        throttle channel's RCn_*), where its hold modes read the throttle stick (ArduPilot)."""
-        d, req = getattr(self.link, "dialect", None), getattr(self.link, "request_param", None)
-        if d is None or req is None or not d.pilot_throttle or self.p.handback != "hold":
-            return
-        params = getattr(self.link, "params", None) or {}
-        for name in rc_param_names(params):
-            if name not in params:
-                req(name, now_s)
 
 # state -> its phase (one method per state; DONE is handled in _step)
 Mission._PHASES = {

@@ -27,7 +27,7 @@ from offboard.runtime import signals
 from offboard.runtime.clock import Clock, SimClock, as_clock
 from offboard.runtime.driver import BearingSource, Driver
 from offboard.runtime.faults import FaultInjector
-from offboard.runtime.hold import hold_verdict
+from offboard.runtime.hold import DriftWatch, hold_verdict
 from offboard.runtime.machine import Mission
 from offboard.runtime.report import FlightResult, Metrics, final_outcome, fin, judge, mission_summary
 from offboard.types import Vec3
@@ -98,6 +98,7 @@ class FlightRunner:
         self._engaged_host: float | None = None
         self._takeover_seen: tuple[float, int] | None = None
         self._done_at: float | None = None
+        self.handback_drift = DriftWatch()
         self._t0 = 0.0
         if mission.on_event is None:
             mission.on_event = self._on_event
@@ -193,7 +194,8 @@ class FlightRunner:
         if m.finished:
             if self._done_at is None:
                 self._done_at = now_s
-            self._watch_height()
+            if self.mission.handed_back_mode is not None:
+                self.handback_drift.update(self._position_m(), self.clock.now() - self._done_at)
             if self._stop_requested_at is not None:
                 return True  # stopped by the user: no linger
             extra = LINK_LOSS_LINGER_S if self.faults.fired and self.faults.fired[0] == "link-loss" else 0.0
@@ -217,13 +219,6 @@ class FlightRunner:
 
     _stop_requested_at: float | None = None
     _reacquires_logged = 0
-    _hb_h0: float | None = None
-    _hb_drift = 0.0
-    _hb_watched_s = 0.0
-
-    _hb_p0: Vec3 | None = None
-    _hb_drift_3d = 0.0
-
     def _position_m(self) -> Vec3 | None:
         """Position (NED, m) from truth if any, else the estimate."""
         pq = self._truth_pq()
@@ -231,30 +226,6 @@ class FlightRunner:
             return tuple(pq[0])
         o = self.mission.last_obs
         return tuple(o.pos_ned_m) if o is not None and o.pos_ned_m is not None else None
-
-    def _height_m(self) -> float | None:
-        """Height (-down, m) from truth if any, else the estimate."""
-        pq = self._truth_pq()
-        if pq is None:
-            o = self.mission.last_obs
-            pq = (o.pos_ned_m, None) if o is not None and o.pos_ned_m is not None else None
-        return None if pq is None else -pq[0][2]
-
-    def _watch_height(self) -> None:
-        """After the hand-back: how far the height wanders from where it was handed back."""
-        if self.mission.handed_back_mode is None:
-            return
-        h = self._height_m()
-        if h is None:
-            return
-        if self._hb_h0 is None:
-            self._hb_h0 = h
-            self._hb_p0 = self._position_m()
-        self._hb_drift = max(self._hb_drift, abs(h - self._hb_h0))
-        p, p0 = self._position_m(), self._hb_p0
-        if p is not None and p0 is not None:
-            self._hb_drift_3d = max(self._hb_drift_3d, math.dist(p, p0))
-        self._hb_watched_s = self.clock.now() - (self._done_at or 0.0)
 
     def _request_stop(self, now_s: float, reason: str = "interrupted") -> None:
         self.mission.stop(reason)
@@ -309,7 +280,7 @@ class FlightRunner:
         next_t = t0
         last_step = -1e9
         wait = getattr(link, "wait_readable", None)
-        old = self._install_signals()
+        old = signals.install(STOP_SIGNALS, self._on_signal)
         try:
             while True:
                 try:
@@ -344,7 +315,7 @@ class FlightRunner:
                 if self._stop_bound_hit(clock.now()):
                     break
         finally:
-            self._restore_signals(old)
+            signals.restore(old)
         return self._result(time.perf_counter() - wall0)
 
     def _on_signal(self, signum, _frame) -> None:
@@ -353,13 +324,6 @@ class FlightRunner:
             self.signal_name = signal.Signals(signum).name
         if self._signals >= 3:
             raise KeyboardInterrupt  # the third: the user insists
-
-    def _install_signals(self) -> dict:
-        return signals.install(STOP_SIGNALS, self._on_signal)
-
-    @staticmethod
-    def _restore_signals(old: dict) -> None:
-        signals.restore(old)
 
     # ------------------------------------------------------------------ the verdict
     def _result(self, wall_s: float) -> FlightResult:
@@ -375,8 +339,9 @@ class FlightRunner:
         if getattr(m.p, "reacquire_max", 0) > 0:
             # re-acquire on: a target loss ends in the hold only once the window has passed too
             timeouts["target"] += m.p.reacquire_window_s
-        watched = m.handed_back_mode is not None and self._hb_h0 is not None
-        hold_ok = (self._hb_drift <= HOLD_DRIFT_TOL_M and airborne) if watched else None
+        hb = self.handback_drift
+        watched = m.handed_back_mode is not None and hb.watched
+        hold_ok = (hb.height_drift_m <= HOLD_DRIFT_TOL_M and airborne) if watched else None
         outcome = hold_verdict(outcome, m.hold.failures, hold_ok, m.handed_back_mode)
         safe, why = judge(outcome, self.faults, timeouts, crashed, airborne, after)
         faults = bool(self.faults)
@@ -385,10 +350,10 @@ class FlightRunner:
         tk = self.faults.takeover_host_s
         est = self.estimate_metrics
         s.update({
-            "handback_mode": m.handed_back_mode, "handback_watch_s": round(self._hb_watched_s, 3) if watched else None,
-            "handback_height_drift_m": fin(self._hb_drift) if watched else None,
+            "handback_mode": m.handed_back_mode, "handback_watch_s": round(hb.watched_s, 3) if watched else None,
+            "handback_height_drift_m": fin(hb.height_drift_m) if watched else None,
             "handback_hold_ok": hold_ok,
-            "handback_drift_m": fin(self._hb_drift_3d) if watched else None,
+            "handback_drift_m": fin(hb.drift_m) if watched else None,
             "handback_plan": m.handback_why or None, "hold_failed": list(m.hold.failures),
             "position_source": self.position_source, "estimate_error_m": fin(est.final_error_m),
             "estimate_settle_time_s": fin(est.settle_time_s),
