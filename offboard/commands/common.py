@@ -292,6 +292,9 @@ def print_summary(s: dict, stream=None) -> None:
        + (f"  [controller {s['controller']}]" if s.get("controller") not in (None, "backstepping") else ""))
     pr(f"  final error {fmt(s['final_error_m'], ' m')}, settle time {fmt(s['settle_time_s'], ' s')}, "
        f"peak tilt {fmt(s['peak_tilt_deg'], ' deg')}, min altitude {fmt(s['min_altitude_m'], ' m')}")
+    if s.get("velocity_estimate_error_m_s"):
+        ve = s["velocity_estimate_error_m_s"]
+        pr(f"  velocity the law used vs {s['position_source']}: error median {ve['median']:.3f} m/s, p90 {ve['p90']:.3f} m/s")
     pr(f"  {'targets' if s.get('controller') not in (None, 'backstepping') else 'setpoints'} {s['setpoints_sent']} at {fmt(s['setpoint_rate_hz'], ' Hz')}, "
        f"sim {fmt(s['sim_time_s'], ' s')}, wall {fmt(s['wall_time_s'], ' s')}, "
        f"hover thrust {fmt(s.get('hover_thrust_norm'))} ({s.get('hover_source')})")

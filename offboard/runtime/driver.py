@@ -9,6 +9,7 @@ from typing import Callable
 
 from offboard.link.base import VehicleLink
 from offboard.runtime.machine import Mission
+from offboard.runtime.report import VelocityErrors
 from offboard.runtime.state import Tick
 from offboard.types import Observation, Vec3
 
@@ -20,10 +21,13 @@ class Driver:
 
     bearings: the target's body-frame bearings for an observation (camera), None when not seen
     (an exception counts as not seen). recorder: optional FlightRecorder-like object
-    (observation / status / command / controller_reset); its failures never stop the loop."""
+    (observation / status / command / controller_reset); its failures never stop the loop.
+    truth: optional () -> TruthSample | None (the simulator's); with it, velocity_errors holds
+    the error of the velocity the law used on every tick that stepped the controller."""
 
     def __init__(self, mission: Mission, link: VehicleLink, bearings: BearingSource | None,
-                 recorder=None, on_tick: Callable[[float, Tick, Observation | None], None] | None = None):
+                 recorder=None, on_tick: Callable[[float, Tick, Observation | None], None] | None = None,
+                 truth: Callable[[], object] | None = None):
         self.mission = mission
         self.link = link
         self.bearings = bearings
@@ -33,6 +37,8 @@ class Driver:
         self.ticks = 0
         self.bearing_errors = 0
         self._recorded_controller = None
+        self.truth = truth
+        self.velocity_errors = VelocityErrors()
 
     def poll(self, now_s: float) -> bool:
         """Read input; True when a new observation is waiting for the next step."""
@@ -70,6 +76,8 @@ class Driver:
                 _safe(self.recorder.status, tick.status)
             if tick.command is not None:
                 _safe(self.recorder.command, tick.command)
+        if self.truth is not None and tick.status is not None and obs is not None:
+            _safe(self._velocity_error, tick.status, obs)
         if self.on_tick is not None:
             self.on_tick(now_s, tick, obs)
         return tick
@@ -77,6 +85,13 @@ class Driver:
     def tick(self, now_s: float) -> Tick:
         self.poll(now_s)
         return self.step(now_s)
+
+
+    def _velocity_error(self, status, obs: Observation) -> None:
+        tr = self.truth()
+        if tr is not None:
+            extra = status.extra or {}
+            self.velocity_errors.update(extra.get("velocity_estimate_ned_m_s", obs.vel_ned_m_s), tr.vel_ned_m_s)
 
 
 def _safe(fn, *args) -> None:

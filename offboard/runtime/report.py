@@ -70,6 +70,29 @@ class Metrics:
         return self.last_violation_s if self.last_violation_s is not None else 0.0
 
 
+class VelocityErrors:
+    """|v_law - v_truth| (m/s, NED norm) on every servo tick: the velocity the law used (the
+    velocity filter's when the controller reports one, else the autopilot's) against the
+    truth source's. summary(): {"median", "p90"} (the sorted sample at floor(p n)), or None."""
+
+    __slots__ = ("errors_m_s",)
+
+    def __init__(self) -> None:
+        self.errors_m_s: list[float] = []
+
+    def update(self, law_vel_ned_m_s: Vec3, truth_vel_ned_m_s: Vec3) -> None:
+        e = math.dist(law_vel_ned_m_s, truth_vel_ned_m_s)
+        if math.isfinite(e):
+            self.errors_m_s.append(e)
+
+    def summary(self) -> dict | None:
+        s = sorted(self.errors_m_s)
+        if not s:
+            return None
+        q = lambda p: round(s[min(len(s) - 1, int(p * len(s)))], 4)  # noqa: E731
+        return {"median": q(0.5), "p90": q(0.9)}
+
+
 @dataclass
 class FlightResult:
     """outcome: 'converged' | 'timeout' | 'crashed' | 'hold:<kind>' | 'aborted:<reason>'."""

@@ -106,7 +106,7 @@ class FlightRunner:
         def bearings_fn(obs):
             return None if self.faults.camera_off or cam is None else cam(obs)
 
-        self.driver = Driver(mission, link, bearings_fn if cam is not None else None, recorder)
+        self.driver = Driver(mission, link, bearings_fn if cam is not None else None, recorder, truth=self.truth)
 
     @property
     def metrics(self) -> Metrics:
@@ -391,6 +391,7 @@ class FlightRunner:
             "handback_drift_m": fin(self._hb_drift_3d) if watched else None,
             "handback_plan": m.handback_why or None, "hold_failed": list(m.hold.failures),
             "position_source": self.position_source, "estimate_error_m": fin(est.final_error_m),
+            "velocity_estimate_error_m_s": self.driver.velocity_errors.summary() if self._truth_seen else None,
             "estimate_settle_time_s": fin(est.settle_time_s),
             "autopilot": self.autopilot, "link": self.link_name, "faults": self.faults.labels(),
             "faults_fired": list(self.faults.fired), "safe_state": safe if faults else None,

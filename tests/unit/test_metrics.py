@@ -51,3 +51,15 @@ def test_a_track_never_outside_the_tolerance_settles_at_zero():
     for t in range(3):
         m.update(float(t), (0.0, 0.0, -2.0), (1.0, 0.0, 0.0, 0.0), in_servo=True)
     assert m.settle_time_s == 0.0
+
+
+def test_velocity_errors_quantiles_of_a_constructed_sample():
+    """median and p90 are the sorted sample at floor(p n); the error is the NED vector norm."""
+    from offboard.runtime.report import VelocityErrors
+
+    ve = VelocityErrors()
+    assert ve.summary() is None
+    for k in range(10):   # errors 0.3 k along a (1, 2, 2) / 3 direction: norm 0.3 k
+        ve.update((0.1 * k, 0.2 * k, 0.2 * k - 1.0), (0.0, 0.0, -1.0))
+    ve.update((math.nan, 0.0, 0.0), (0.0, 0.0, 0.0))                  # a non-finite one is not counted
+    assert ve.summary() == {"median": pytest.approx(1.5), "p90": pytest.approx(2.7)}
