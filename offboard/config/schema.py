@@ -93,6 +93,7 @@ class Control:
     min_modulus_margin: float = P(0.5, "-", "gain check: smallest |1 + L| allowed (distance of the Nyquist curve from -1)", 0.0, 1.0)
     rate_filter_hz: float = P(0.0, "Hz", "first-order low-pass on measured body rates before the law (0: off)", 0.0, 500.0)
     max_dt_s: float = P(0.1, "s", "longest step the controller integrates over (longer gaps are clipped)", 1e-4, 1.0)
+    engage_blend_s: float = P(3.0, "s", "bumpless engagement: the goal centroid blends from the measured one to the goal over this (DERIVATION.md section 9; 0: off)", 0.0, 60.0)
 
 
 @dataclass(frozen=True)
@@ -181,7 +182,7 @@ class Config:
 
     def mapping_params(self) -> MappingParams:
         c = self.control
-        return MappingParams(c.rate_mapping, c.lead_s, c.rate_filter_hz, c.max_dt_s)
+        return MappingParams(c.rate_mapping, c.lead_s, c.rate_filter_hz, c.max_dt_s, c.engage_blend_s)
 
     def limit_params(self) -> LimitParams:
         lim = self.limits

@@ -42,6 +42,8 @@ class ControllerState:
     thrust_norm_sent: float = 0.0
     rate_filt_frd_rad_s: Vec3 | None = None
     engaged: bool = False
+    blend_from_ned: Vec3 | None = None     # the measured centroid at engagement (NED)
+    blend_t0_s: float | None = None
 
 
 class Controller:
@@ -104,6 +106,7 @@ class Controller:
         s.thrust_norm_sent = self.estimator.hover_norm
         s.rate_filt_frd_rad_s = obs.rate_frd_rad_s if obs is not None else None
         s.engaged = True
+        s.blend_from_ned = s.blend_t0_s = None
         if self.disturbance is not None:
             self.disturbance.reset()
         if self.relative is not None:
@@ -157,7 +160,7 @@ class Controller:
             est.update_imu(obs.t_s, s.thrust_norm_sent, acc[2])
         if obs.bearings_frd is None:
             return self.hold_command(obs, fault="target not seen")
-        d1 = centroid_error(R, obs.bearings_frd, self.weights, self.sstar_ned, self.cond_ned)
+        d1 = centroid_error(R, obs.bearings_frd, self.weights, self._goal_centroid(R, obs), self.cond_ned)
         dist = self.disturbance
         if dist is not None:  # the law's force takes the disturbance estimate (disturbance.py)
             d1 = dist.shifted_delta1(R, d1)
@@ -232,6 +235,31 @@ class Controller:
         if rel is not None:
             status.extra["velocity_estimate_ned_m_s"] = rel.velocity(obs.vel_ned_m_s)
         return cmd, status
+
+    def _goal_centroid(self, R, obs: Observation) -> Vec3:
+        """s*(t) (NED): from the centroid measured at the first step with bearings to the goal,
+        s* + (1 - sigma)(s0 - s*), sigma = 10 r^3 - 15 r^4 + 6 r^5, r = t / engage_blend_s
+        (twice continuously differentiable, so the reference's velocity and acceleration start
+        and end at zero: DERIVATION.md section 9). After the blend: the goal."""
+        T = self.params.mapping.engage_blend_s
+        s = self.state
+        if not T > 0.0:
+            return self.sstar_ned
+        if s.blend_t0_s is None:
+            sx = sy = sz = 0.0
+            for (px, py, pz), a in zip(obs.bearings_frd, self.weights):
+                sx, sy, sz = sx + a * px, sy + a * py, sz + a * pz
+            s.blend_from_ned = (R[0] * sx + R[1] * sy + R[2] * sz, R[3] * sx + R[4] * sy + R[5] * sz,
+                                R[6] * sx + R[7] * sy + R[8] * sz)
+            s.blend_t0_s = obs.t_s
+        r = (obs.t_s - s.blend_t0_s) / T
+        s0 = s.blend_from_ned
+        if not r < 1.0 or s0 is None:
+            return self.sstar_ned
+        r = r if r > 0.0 else 0.0
+        k = 1.0 - r * r * r * (10.0 - 15.0 * r + 6.0 * r * r)
+        g = self.sstar_ned
+        return (g[0] + k * (s0[0] - g[0]), g[1] + k * (s0[1] - g[1]), g[2] + k * (s0[2] - g[2]))
 
     def _view(self, wx: float, wy: float, wz: float, bearings_frd, sat: int) -> tuple[float, float, int]:
         if self._view_max is None:

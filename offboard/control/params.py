@@ -70,12 +70,15 @@ class MappingParams:
     rate_mapping: "lead" (Omega_sp = Omega + lead_s w) or "integrate" (Omega_sp += w dt).
     rate_filter_hz: first-order low-pass on the measured rates before the law (0: off).
     max_dt_s: longest step integrated over; longer gaps are clipped.
+    engage_blend_s: at engagement the goal centroid starts at the measured one and moves to the
+    goal along a smooth blend of this length (DERIVATION.md section 9; 0: the goal at once).
     """
 
     rate_mapping: str = "lead"
     lead_s: float = 0.05
     rate_filter_hz: float = 0.0
     max_dt_s: float = 0.1
+    engage_blend_s: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)

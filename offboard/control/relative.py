@@ -29,6 +29,10 @@ GRAVITY_M_S2 = 9.80665
 MAX_SPEED_M_S = 20.0          # the estimate is held inside this (a bound, not a model)
 IMU_STALE_S = 0.2             # no specific force for this long: predict with gravity balanced
 GATE_SIGMA = 4.0              # a position fix this far off the prediction is clipped to it
+# the prior on the starting velocity (the autopilot's): a wide one lets the first fixes throw the
+# velocity, and the law with it, about at engagement; a narrow one keeps the autopilot's error
+# for longer (its recorded error is a few tenths of a m/s)
+INIT_VEL_STD_M_S = 0.2
 
 
 @dataclass(frozen=True, slots=True)
@@ -132,7 +136,8 @@ class RelativeEstimator:
                 return
             v0 = vel if all(math.isfinite(v) for v in vel) else (0.0, 0.0, 0.0)
             self.x = [[fix[i], v0[i], 0.0] for i in range(3)]
-            self.P = [[self.p.vision_noise_m ** 2, 0.0, 0.0, 1.0, 0.0, 0.25] for _ in range(3)]
+            vv = INIT_VEL_STD_M_S ** 2
+            self.P = [[self.p.vision_noise_m ** 2, 0.0, 0.0, vv, 0.0, 0.25] for _ in range(3)]
             self.t_s = t_s
             return
         dt = t_s - self.t_s if self.t_s is not None else 0.0

@@ -69,14 +69,15 @@ def fly_servo_rates(cfg: Config, start_ned_m: Vec3, servo_s: float, autopilot: s
                     **vehicle_overrides) -> dict:
     """Fly `cfg` on a flavour from start_ned_m (N, E on the ground, take off to -D) with bearings
     from the SITL's truth, for servo_s s of servo that is never ended early; record the true body
-    rates (rad/s FRD) and the truth error (m) on every servo tick after engagement.
-    Returns {'t': [s since engagement], 'p': [...], 'q': [...], 'e': [...], 'summary': {...}}."""
+    rates (rad/s FRD), the truth error (m), the thrust sent and the controller's hover throttle
+    (normalised) on every servo tick after engagement.
+    Returns {'t': [s since engagement], 'p', 'q', 'e', 'thrust', 'hover': [...], 'summary': {...}}."""
     from sitl.harness.lockstep import fly_lockstep
     from offboard.runtime.machine import MissionParams
 
     cam = SimCamera(cfg.target.points_m, cfg.camera.mount_rpy_deg, cfg.camera.fov_deg, cfg.camera.noise_rad, seed=seed)
     v = SimVehicle(autopilot, seed=seed, start_pos_ned_m=(start_ned_m[0], start_ned_m[1], 0.0), **vehicle_overrides)
-    rec: dict = {"t": [], "p": [], "q": [], "e": []}
+    rec: dict = {"t": [], "p": [], "q": [], "e": [], "thrust": [], "hover": []}
 
     def progress(t, mission, metrics):
         if mission.state == "servo":
@@ -85,6 +86,9 @@ def fly_servo_rates(cfg: Config, start_ned_m: Vec3, servo_s: float, autopilot: s
             rec["p"].append(r[0])
             rec["q"].append(r[1])
             rec["e"].append(metrics.error_m)
+            cmd, ctl = getattr(mission, "last_cmd", None), getattr(mission, "controller", None)
+            rec["thrust"].append(cmd.thrust_norm if cmd is not None else math.nan)
+            rec["hover"].append(ctl.estimator.hover_norm if ctl is not None else math.nan)
 
     r = fly_lockstep(v, cfg, MissionParams(takeoff_alt_m=-start_ned_m[2], servo_duration_s=servo_s),
                      autopilot=autopilot, bearings=lambda tr: cam.observe(tr.pos_ned_m, tr.q_wxyz),

@@ -1,4 +1,5 @@
-"""The first second of servo. PX4's standard start (1.8 m off, 1 m above the goal) climbs
+"""The first second of servo (the feature's reading of the goal without the engagement blend,
+and with it: DERIVATION.md section 9). PX4's standard start (1.8 m off, 1 m above the goal) climbs
 ~0.75 m first. Not the dynamic extension's initial state: at engagement u = m g, udot = 0 and
 the rate setpoint is the measured rate, so at the goal the first command is the hover stream's
 own. The climb is the spherical centroid feature's: a lateral offset spreads the bearings, which
@@ -42,7 +43,8 @@ def test_engaging_at_the_goal_sends_the_hover_stream_s_own_command(autopilot):
 
 
 def test_the_standard_start_reads_as_below_the_goal_so_the_law_climbs_first():
-    cfg = load_config(autopilot="px4")
+    # the feature's reading of the goal, so with the goal at once (no engagement blend)
+    cfg = load_config(autopilot="px4").replace(control={"engage_blend_s": 0.0})
     ctl = Controller(cfg, 0.5)
     start = (1.5, -1.0, -3.0)                     # 1 m ABOVE the goal (0, 0, -2)
     obs = _obs(cfg, start)
@@ -59,3 +61,24 @@ def test_the_standard_start_reads_as_below_the_goal_so_the_law_climbs_first():
     for k in range(1, 30):
         cmd, _ = ctl.step(_obs(cfg, start, 10.0 + 0.01 * k))
     assert cmd.thrust_norm > 0.5 + 0.05
+
+
+def test_with_the_blend_the_first_step_from_far_away_is_the_hover_stream_s():
+    """DERIVATION.md section 9: the reference starts at the measured centroid (delta1 = 0), so
+    the still vehicle far from the goal gets hover and its own rates; the goal is reached by
+    the reference at engage_blend_s."""
+    cfg = load_config(autopilot="px4")
+    T = cfg.control.engage_blend_s
+    assert T > 0.0
+    ctl = Controller(cfg, 0.5)
+    start = (1.5, -1.0, -3.0)
+    ctl.reset(_obs(cfg, start))
+    cmd, status = ctl.step(_obs(cfg, start))
+    assert max(map(abs, status.delta1)) < 1e-9
+    assert cmd.thrust_norm == pytest.approx(0.5, abs=1e-6) and max(map(abs, cmd.rate_frd_rad_s)) < 1e-6
+    # after the blend delta1 is the goal's, as without it
+    plain = Controller(cfg.replace(control={"engage_blend_s": 0.0}), 0.5)
+    plain.reset(_obs(cfg, start))
+    want = plain.step(_obs(cfg, start, 10.0 + T))[1].delta1
+    got = ctl.step(_obs(cfg, start, 10.0 + T))[1].delta1
+    assert got == pytest.approx(want, abs=1e-12)
