@@ -104,11 +104,11 @@ class Estimator:
     motor_tau_s: float = P(0.03, "s", "lag from throttle sent to thrust, for the IMU estimator", 0.0, 1.0)
     accel_noise_m_s2: float = P(5.0, "m/s^2", "accelerometer noise the IMU estimator assumes (1 sigma)", 1e-4, 50.0)
     slope_m_s2: float = P(0.0, "m/s^2", "seed of the thrust slope per unit throttle (0: g / hover)", 0.0, 200.0)
-    disturbance: bool = P(False, "-", "integral action: estimate a constant NED force disturbance from the servo errors (ESTIMATOR.md section 3)")
+    disturbance: bool = P(True, "-", "integral action: estimate a constant NED force disturbance from the servo errors (ESTIMATOR.md section 3)")
     disturbance_rate: float = P(0.12, "N^2/s", "adaptation gain gamma of the disturbance estimate (check-gains bounds it)", 0.0, 100.0)
-    velocity: str = P("autopilot", "-", "velocity the law uses: autopilot (LOCAL_POSITION_NED), vision (bearings + IMU) or fused (+ the autopilot's, with a bias state)",
+    velocity: str = P("vision", "-", "velocity the law uses: autopilot (LOCAL_POSITION_NED), vision (bearings + IMU) or fused (+ the autopilot's, with a bias state)",
                       choices=("autopilot", "vision", "fused"))
-    vision_noise_m: float = P(0.05, "m", "noise of the position fix from the bearings (1 sigma), for the velocity filter", 1e-4, 10.0)
+    vision_noise_m: float = P(0.01, "m", "noise of the position fix from the bearings (1 sigma), for the velocity filter", 1e-4, 10.0)
     autopilot_vel_noise_m_s: float = P(0.1, "m/s", "noise of the autopilot's velocity as the fused filter's measurement (1 sigma)", 1e-4, 10.0)
     disturbance_max_n: float = P(3.0, "N", "radius of the ball the disturbance estimate is projected onto", 0.0, 1000.0)
 

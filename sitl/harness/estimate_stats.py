@@ -134,6 +134,10 @@ def pooled_statistics(runs: list[list[ErrorRow]]) -> dict:
     return s
 
 
+RECORDED_LAW = {"control": {"engage_blend_s": 0.0},
+                "estimator": {"velocity": "autopilot", "disturbance": False}}
+
+
 def fly_recorded_way(autopilot: str, after_boot_s: float, seed: int, out_dir: str | Path,
                      estimate_errors: str = "recorded", duration_s: float = 45.0) -> Path:
     """Fly the default mission as the recordings were: the vehicle boots, `after_boot_s` sim
@@ -146,7 +150,10 @@ def fly_recorded_way(autopilot: str, after_boot_s: float, seed: int, out_dir: st
     from sitl.camera import SimCamera
     from sitl.server import SimVehicle
 
-    cfg = load_config(None, autopilot=autopilot)
+    # the law as the recordings flew it: the autopilot's velocity, no disturbance term and the
+    # goal at once (its engagement transient is what kicked PX4's heading; DERIVATION.md
+    # section 9 removes it from today's defaults)
+    cfg = load_config(None, autopilot=autopilot).replace(**RECORDED_LAW)
     cam = SimCamera(cfg.target.points_m, cfg.camera.mount_rpy_deg, cfg.camera.fov_deg, cfg.camera.noise_rad, seed=seed)
     v = SimVehicle(autopilot, seed=seed, start_pos_ned_m=(1.5, -1.0, 0.0), estimate_errors=estimate_errors)
     v.advance(after_boot_s)

@@ -87,13 +87,14 @@ def test_projection_keeps_the_estimate_in_its_ball():
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
 def test_check_gains_bounds_the_adaptation_rate(autopilot):
     cfg = load_config(autopilot=autopilot)
-    ok = check_gains(cfg.replace(estimator={"disturbance": True}))
+    ok = check_gains(cfg)
+    assert cfg.estimator.disturbance    # on by default
     assert ok.ok and ok.adaptation_ok
     limit = min(ok.disturbance_rate_lyapunov, ok.disturbance_rate_timescale)
     bad = check_gains(cfg.replace(estimator={"disturbance": True, "disturbance_rate": 1.5 * limit}))
     assert not bad.ok and any("disturbance_rate" in f for f in bad.failures())
     # off: the bound is not the checker's business
-    assert check_gains(cfg.replace(estimator={"disturbance_rate": 50.0})).ok
+    assert check_gains(cfg.replace(estimator={"disturbance": False, "disturbance_rate": 50.0})).ok
 
 
 def test_the_lyapunov_bound_is_where_L_a_stops_decreasing():

@@ -35,10 +35,13 @@ def test_without_the_update_the_same_error_settles_metres_away():
     assert max((b - a) / a for a, b in zip(loop.La, loop.La[1:])) > 0.0
 
 
-def _rate_loop(imu: bool, adaptive: bool, **est) -> IdealLoop:
+def _rate_loop(imu: bool, adaptive: bool, blend_s: float | None = None, **est) -> IdealLoop:
     # hovers at 0.476 under MPC_THR_HOVER 0.50 (PX4), slope 11 m/s^2 per unit (the sysid
     # README's figure; the linear-through-zero seed says 19.6)
-    cfg = CFG.replace(estimator={"imu": imu, "adaptive": adaptive, **est})
+    # the thrust estimators alone: the disturbance term (on by default) would take up the
+    # thrust model's error as a vertical force and hide what these tests look at
+    cfg = CFG.replace(estimator={"imu": imu, "adaptive": adaptive, "disturbance": False, **est},
+                      control={"engage_blend_s": CFG.control.engage_blend_s if blend_s is None else blend_s})
     return IdealLoop(cfg, model="rate", control_hz=100, hover_param_norm=0.5,
                      true_hover_norm=0.476, true_slope_m_s2=11.0, imu=True)
 
@@ -46,8 +49,10 @@ def _rate_loop(imu: bool, adaptive: bool, **est) -> IdealLoop:
 @pytest.mark.parametrize("noise, slope_found", [(0.5, True), (5.0, False)])
 def test_imu_estimator_finds_the_curve_and_the_loop_converges(noise, slope_found):
     # a clean IMU (0.5 m/s^2 assumed) identifies the slope too; the default, which assumes
-    # PX4's noisy accelerometer, trusts it less and only the hover point is sure to converge
-    loop = _rate_loop(imu=True, adaptive=False, accel_noise_m_s2=noise)
+    # PX4's noisy accelerometer, trusts it less and only the hover point is sure to converge.
+    # The slope needs throttle away from hover: the engagement with the whole offset at once
+    # gives it (the blend's gentle start leaves the slope near its seed: not observable)
+    loop = _rate_loop(imu=True, adaptive=False, accel_noise_m_s2=noise, blend_s=0.0)
     tr = loop.run(40.0)
     est = loop.controller.estimator
     assert est.hover_norm == pytest.approx(0.476, abs=0.003)

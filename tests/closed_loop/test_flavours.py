@@ -89,10 +89,12 @@ def test_preset_converges_from_every_start(autopilot, hover_error):
 
 def _direct_implementation():
     """What sysid/README.md flew: centroid, gains (1, 2.5, 12, 16), rate = measured + 0.05 s
-    x w, thrust linear in the hover parameter, 100 Hz, no estimation."""
+    x w, thrust linear in the hover parameter, 100 Hz, no estimation (thrust, disturbance or
+    velocity: the autopilot's), the goal at once."""
     return load_config().replace(gains={"feature": "centroid", "k1": 1.0, "k2": 2.5, "k3": 12.0, "k4": 16.0},
-                                 control={"rate_mapping": "lead", "lead_s": 0.05},
-                                 estimator={"imu": False, "adaptive": False})
+                                 control={"rate_mapping": "lead", "lead_s": 0.05, "engage_blend_s": 0.0},
+                                 estimator={"imu": False, "adaptive": False, "disturbance": False,
+                                            "velocity": "autopilot"})
 
 
 def test_direct_implementation_drifts_up_on_ardupilot_as_recorded():

@@ -58,7 +58,10 @@ def test_rate_loop_50ms_at_50hz_converges_from_1_8m():
 
 
 def test_too_fast_gains_diverge_through_the_rate_loop_as_the_checker_predicts():
-    cfg = CFG.replace(gains={"k1": 2.0, "k2": 4.0, "k3": 30.0, "k4": 30.0}, control={"rate_hz": 50.0})
+    # the whole offset at once (no engagement blend): the blend starts these gains in the small
+    # and they then converge in this ideal loop, the checker's rule being sufficient, not necessary
+    cfg = CFG.replace(gains={"k1": 2.0, "k2": 4.0, "k3": 30.0, "k4": 30.0},
+                      control={"rate_hz": 50.0, "engage_blend_s": 0.0})
     assert not check_gains(cfg).timescale_ok
     tr = IdealLoop(cfg, model="rate", rate_tau_s=0.05, control_hz=50, start_pos_ned_m=(1.5, -1.0, -3.0)).run(30.0)
     assert not (tr.pos_err_m[-1] < 0.05 and max(tr.tilt_deg) < 35.0)

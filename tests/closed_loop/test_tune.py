@@ -39,7 +39,9 @@ def test_tune_grid_searches_k1_k3_k4_apart_and_lead_and_many_pass_the_px4_rule()
 
     from sitl.harness.commands.tune import candidates
 
-    base = load_config(autopilot="px4")
+    # the gains against the margin rule: the disturbance term's rate bound (on by default) is a
+    # separate check the grid does not search
+    base = load_config(autopilot="px4").replace(estimator={"disturbance": False})
     cands = candidates(base, random.Random(0))
     assert len(cands) > 1000
     assert any(c["gains"]["k3"] != c["gains"]["k4"] for c in cands)

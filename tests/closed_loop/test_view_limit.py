@@ -46,7 +46,9 @@ def test_the_law_direction_is_kept_and_the_strictest_point_wins():
 
 
 def test_the_controller_applies_it_at_an_edge_start():
-    cfg = load_config(autopilot="ardupilot")
+    # the law's first command with the whole offset (no engagement blend, which would start
+    # from delta1 = 0 and so from no rotation at all)
+    cfg = load_config(autopilot="ardupilot").replace(control={"engage_blend_s": 0.0})
     ctl = Controller(cfg, 0.39)
     # level at 0.62 m, the target centre 1.25 m to the west: its far corners near 71 deg
     pos = (-0.04, 1.25, -0.62)

@@ -30,7 +30,9 @@ def _obs(t, pos=(1.5, -1.0, -3.0), q=(1.0, 0, 0, 0), rate=(0, 0, 0), vel=(0, 0, 
 def test_first_step_points_toward_the_target():
     c = Controller(CFG)
     c.reset(_obs(0.0))
-    cmd, st_ = c.step(_obs(0.01))
+    c.step(_obs(0.0))
+    # a second in, when the engagement blend's reference has started towards the goal
+    cmd, st_ = c.step(_obs(1.0))
     # north of and west of the goal: pitch up (accelerate south) and roll right (east)
     assert cmd.rate_frd_rad_s[1] > 0 and cmd.rate_frd_rad_s[0] > 0
     assert command_in_envelope(cmd, CFG.limits)
