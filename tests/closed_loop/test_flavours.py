@@ -57,7 +57,7 @@ def _check(res):
     assert s["final_error_m"] < 0.05
     assert s["peak_tilt_deg"] < 30.0
     assert abs(res.height_error_m) < 0.05
-    assert s["settle_time_s"] is not None and s["settle_time_s"] < 20.0
+    assert s["settle_time_s"] is not None and s["settle_time_s"] < 15.0
 
 
 def _check_grid(autopilot: str, hover_error: float, starts=STARTS) -> None:
@@ -74,7 +74,7 @@ def _check_grid(autopilot: str, hover_error: float, starts=STARTS) -> None:
 
 @pytest.mark.parametrize("autopilot", FLAVOURS)
 def test_preset_converges_from_the_hardest_starts(autopilot):
-    """Converged (< 5 cm, height within 5 cm, settled < 20 s) and peak tilt < 30 deg."""
+    """Converged (< 5 cm, height within 5 cm, settled < 15 s) and peak tilt < 30 deg."""
     _check_grid(autopilot, 0.0, FAST_STARTS)
 
 
@@ -90,7 +90,9 @@ def test_preset_converges_from_every_start(autopilot, hover_error):
 def _direct_implementation():
     """What sysid/README.md flew: centroid, gains (1, 2.5, 12, 16), rate = measured + 0.05 s
     x w, thrust linear in the hover parameter, 100 Hz, no estimation (thrust, disturbance or
-    velocity: the autopilot's), the goal at once."""
+    velocity: the autopilot's), the goal at once. Its bearings were synthesised from the
+    autopilot's own position and attitude, so the estimate's error never reached the servo:
+    these flights fly without it (estimate_errors "none")."""
     return load_config().replace(gains={"feature": "centroid", "k1": 1.0, "k2": 2.5, "k3": 12.0, "k4": 16.0},
                                  control={"rate_mapping": "lead", "lead_s": 0.05, "engage_blend_s": 0.0},
                                  estimator={"imu": False, "adaptive": False, "disturbance": False,
@@ -99,13 +101,14 @@ def _direct_implementation():
 
 def test_direct_implementation_drifts_up_on_ardupilot_as_recorded():
     # recorded: lateral error 3 cm within 10 s, height drifting metres above the goal
-    res = fly_mission(_direct_implementation(), "ardupilot", duration_s=40.0, watch_s=0.0, **BOOT["ardupilot"])
+    res = fly_mission(_direct_implementation(), "ardupilot", duration_s=40.0, watch_s=0.0, estimate_errors="none",
+                      **BOOT["ardupilot"])
     assert res.above_goal_m > 1.0
     assert res.summary["outcome"] != "converged"
 
 
 def test_direct_implementation_does_not_settle_on_px4():
     # recorded: lateral oscillation through PX4's slower loop, height drifting up as well
-    res = fly_mission(_direct_implementation(), "px4", duration_s=40.0, watch_s=0.0)
+    res = fly_mission(_direct_implementation(), "px4", duration_s=40.0, watch_s=0.0, estimate_errors="none")
     assert res.summary["outcome"] != "converged"
     assert res.above_goal_m > 0.2
