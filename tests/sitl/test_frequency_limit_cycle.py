@@ -40,6 +40,10 @@ OLD_PX4_CONFIG = {
     "camera": {"mount_rpy_deg": [0.0, 0.0, 0.0], "fov_deg": 150.0, "noise_rad": 0.0},
     "safety": {"target_timeout_s": 0.5, "telemetry_timeout_s": 0.3, "link_timeout_s": 1.5},
 }
+# keys added since, at the values that fly the old design (the goal at once, the autopilot's
+# velocity, no disturbance term): their defaults changed
+OLD_PX4_CONFIG["control"] = {**OLD_PX4_CONFIG["control"], "engage_blend_s": 0.0}
+OLD_PX4_CONFIG["estimator"] = {**OLD_PX4_CONFIG["estimator"], "velocity": "autopilot", "disturbance": False}
 # where the real flight engaged, relative to its goal (N, E, D of the start above the target)
 START_NED_M = (-1.5, 1.0, -2.3)
 SERVO_S = 45.0
