@@ -2,8 +2,9 @@
 sections 3-4 on, as a ratio to the plain step, in the same process.
 
 Run: python tools/bench_estimator.py [--repeat N] [--steps K]. Prints the median per tick of
-N blocks of K steps (process CPU clock) for: the plain step, + disturbance, + velocity "fused",
-both; and each as a ratio to the plain one.
+N blocks of K steps (process CPU clock) for: the plain step (the autopilot's velocity, no
+disturbance term, no engagement blend), + disturbance, + velocity "vision", + "fused", both,
+and the shipped defaults; each as a ratio to the plain one.
 """
 
 from __future__ import annotations
@@ -47,12 +48,16 @@ def main() -> int:
     ap.add_argument("--repeat", type=int, default=15)
     ap.add_argument("--steps", type=int, default=2000)
     a = ap.parse_args()
-    base = load_config(autopilot="px4")
-    variants = {"plain": {}, "disturbance": {"disturbance": True}, "velocity fused": {"velocity": "fused"},
-                "both": {"disturbance": True, "velocity": "fused"}}
+    # the plain step: the autopilot's velocity, no disturbance term, the goal at once
+    base = load_config(autopilot="px4").replace(control={"engage_blend_s": 0.0})
+    off = {"velocity": "autopilot", "disturbance": False}
+    variants = {"plain": {}, "disturbance": {"disturbance": True}, "velocity vision": {"velocity": "vision"},
+                "velocity fused": {"velocity": "fused"}, "both (fused)": {"disturbance": True, "velocity": "fused"},
+                "defaults": None}
     plain = None
     for name, est in variants.items():
-        us = _per_tick_us(base.replace(estimator=est) if est else base, a.repeat, a.steps)
+        cfg = load_config(autopilot="px4") if est is None else base.replace(estimator={**off, **est})
+        us = _per_tick_us(cfg, a.repeat, a.steps)
         plain = plain or us
         print(f"{name:16s} {us:7.2f} us/tick  x{us / plain:.2f}")
     return 0

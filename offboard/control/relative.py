@@ -11,7 +11,7 @@ Position fix: each bearing p_i (FRD) is the line through the camera xi with dire
 n_i = R p_i; the least-squares point of the lines through the known points Pbar_i is
 xi = (sum pi_i)^-1 sum pi_i Pbar_i, pi_i = I - n_i n_i^T (needs two non-parallel bearings).
 The three NED axes share every model (isotropic noise), so the filter is three independent
-filters on (p, v, b), each 3x3. ESTIMATOR.md section 4 says what is observable and why the
+filters on (p, v, b) with one 3x3 covariance between them. ESTIMATOR.md section 4 says what is observable and why the
 Lyapunov result survives. The camera is taken at the body origin (its lever arm is ignored).
 
 Pure: plain floats, no clock; times from the observations. Never raises on bad input.
@@ -102,7 +102,7 @@ class RelativeEstimator:
 
     def reset(self) -> None:
         self.x: list[list[float]] | None = None       # per axis [p, v, b]
-        self.P: list[list[float]] = []
+        self.P: list[float] = []
         self.t_s: float | None = None
         self.acc_ned: Vec3 = (0.0, 0.0, 0.0)
         self.t_acc_s: float | None = None
@@ -136,63 +136,70 @@ class RelativeEstimator:
                 return
             v0 = vel if all(math.isfinite(v) for v in vel) else (0.0, 0.0, 0.0)
             self.x = [[fix[i], v0[i], 0.0] for i in range(3)]
-            vv = INIT_VEL_STD_M_S ** 2
-            self.P = [[self.p.vision_noise_m ** 2, 0.0, 0.0, vv, 0.0, 0.25] for _ in range(3)]
+            self.P = [self.p.vision_noise_m ** 2, 0.0, 0.0, INIT_VEL_STD_M_S ** 2, 0.0, 0.25]
             self.t_s = t_s
             return
         dt = t_s - self.t_s if self.t_s is not None else 0.0
         if dt > 0.0:
             self.t_s = t_s
             stale = self.t_acc_s is None or t_s - self.t_acc_s > IMU_STALE_S
-            a = (0.0, 0.0, 0.0) if stale else self.acc_ned
             # without the IMU the filter is a constant-velocity model with a larger process noise
-            q = self.p.accel_noise_m_s2 ** 2 * (25.0 if stale else 1.0)
-            for i in range(3):
-                self._predict(i, min(dt, 0.5), a[i], q)
-        fused = self.p.mode == "fused" and all(math.isfinite(v) for v in vel)
-        for i in range(3):
-            if fix is not None:
-                self._measure(i, (1.0, 0.0, 0.0), fix[i], self.p.vision_noise_m ** 2, gate=True)
-            if fused:
-                self._measure(i, (0.0, 1.0, 1.0), vel[i], self.p.autopilot_noise_m_s ** 2, gate=False)
-            xi = self.x[i]
+            self._predict(min(dt, 0.5), (0.0, 0.0, 0.0) if stale else self.acc_ned,
+                          self.p.accel_noise_m_s2 ** 2 * (25.0 if stale else 1.0))
+        if fix is not None:
+            self._measure_position(fix)
+            self.fixes += 1
+        if self.p.mode == "fused" and all(math.isfinite(v) for v in vel):
+            self._measure_velocity(vel)
+        for xi in self.x:
             if xi[1] > MAX_SPEED_M_S:
                 xi[1] = MAX_SPEED_M_S
             elif xi[1] < -MAX_SPEED_M_S:
                 xi[1] = -MAX_SPEED_M_S
-        if fix is not None:
-            self.fixes += 1
         if not all(math.isfinite(v) for xi in self.x for v in xi):
             self.reset()
 
-    # P per axis, upper triangle: [Ppp, Ppv, Ppb, Pvv, Pvb, Pbb]
-    def _predict(self, i: int, dt: float, a: float, q: float) -> None:
-        x, P = self.x[i], self.P[i]
-        x[0] += x[1] * dt + 0.5 * a * dt * dt
-        x[1] += a * dt
-        pp, pv, pb, vv, vb, bb = P
+    # One covariance for the three axes, upper triangle [Ppp, Ppv, Ppb, Pvv, Pvb, Pbb]: the axes
+    # share the model, the noises, the start and every measurement's timing, so their
+    # covariances are equal (gating clips the innovation, not the gain) and one update serves all.
+    def _predict(self, dt: float, a: Vec3, q: float) -> None:
+        h = 0.5 * dt * dt
+        for xi, ai in zip(self.x, a):
+            xi[0] += xi[1] * dt + h * ai
+            xi[1] += ai * dt
+        pp, pv, pb, vv, vb, bb = self.P
         # F = [[1, dt, 0], [0, 1, 0], [0, 0, 1]]; white acceleration noise q (m^2/s^3)
-        pp, pv, pb = pp + 2 * dt * pv + dt * dt * vv, pv + dt * vv, pb + dt * vb
-        pp += q * dt ** 3 / 3.0
-        pv += q * dt * dt / 2.0
-        vv += q * dt
-        bb += self.p.bias_walk_m_s ** 2 * dt
-        P[:] = [pp, pv, pb, vv, vb, bb]
+        self.P = [pp + 2 * dt * pv + dt * dt * vv + q * dt ** 3 / 3.0, pv + dt * vv + q * h, pb + dt * vb,
+                  vv + q * dt, vb, bb + self.p.bias_walk_m_s ** 2 * dt]
 
-    def _measure(self, i: int, h: Vec3, y: float, r: float, gate: bool) -> None:
-        x, P = self.x[i], self.P[i]
-        pp, pv, pb, vv, vb, bb = P
-        M = ((pp, pv, pb), (pv, vv, vb), (pb, vb, bb))
-        Ph = [M[k][0] * h[0] + M[k][1] * h[1] + M[k][2] * h[2] for k in range(3)]
-        S = h[0] * Ph[0] + h[1] * Ph[1] + h[2] * Ph[2] + r
+    def _measure_position(self, fix: Vec3) -> None:
+        """A position fix (H = [1, 0, 0]); a jumping bearing moves the estimate only a little
+        (the innovation clipped at GATE_SIGMA, as in estimator.py)."""
+        pp, pv, pb, vv, vb, bb = self.P
+        S = pp + self.p.vision_noise_m ** 2
         if not S > 0.0:
             return
-        e = y - (h[0] * x[0] + h[1] * x[1] + h[2] * x[2])
-        if gate:  # a jumping bearing moves the estimate only a little, as in estimator.py
-            lim = GATE_SIGMA * math.sqrt(S)
+        k0, k1, k2 = pp / S, pv / S, pb / S
+        lim = GATE_SIGMA * math.sqrt(S)
+        for xi, y in zip(self.x, fix):
+            e = y - xi[0]
             e = lim if e > lim else -lim if e < -lim else e
-        K = [Ph[k] / S for k in range(3)]
-        for k in range(3):
-            x[k] += K[k] * e
-        P[:] = [pp - K[0] * Ph[0], pv - K[0] * Ph[1], pb - K[0] * Ph[2],
-                vv - K[1] * Ph[1], vb - K[1] * Ph[2], bb - K[2] * Ph[2]]
+            xi[0] += k0 * e
+            xi[1] += k1 * e
+            xi[2] += k2 * e
+        self.P = [pp - k0 * pp, pv - k0 * pv, pb - k0 * pb, vv - k1 * pv, vb - k1 * pb, bb - k2 * pb]
+
+    def _measure_velocity(self, vel: Vec3) -> None:
+        """The autopilot's velocity as v + b (H = [0, 1, 1])."""
+        pp, pv, pb, vv, vb, bb = self.P
+        h0, h1, h2 = pv + pb, vv + vb, vb + bb
+        S = h1 + h2 + self.p.autopilot_noise_m_s ** 2
+        if not S > 0.0:
+            return
+        k0, k1, k2 = h0 / S, h1 / S, h2 / S
+        for xi, y in zip(self.x, vel):
+            e = y - xi[1] - xi[2]
+            xi[0] += k0 * e
+            xi[1] += k1 * e
+            xi[2] += k2 * e
+        self.P = [pp - k0 * h0, pv - k0 * h1, pb - k0 * h2, vv - k1 * h1, vb - k1 * h2, bb - k2 * h2]
