@@ -88,10 +88,14 @@ class Driver:
 
 
     def _velocity_error(self, status, obs: Observation) -> None:
-        tr = self.truth()
-        if tr is not None:
+        # a truth source may give only (pos, q) (the real-time runner's): the velocity is then
+        # the link's own simulator truth, where it has one
+        vel = getattr(self.truth(), "vel_ned_m_s", None)
+        if vel is None:
+            vel = getattr(getattr(self.link, "truth", None), "vel_ned_m_s", None)
+        if vel is not None:
             extra = status.extra or {}
-            self.velocity_errors.update(extra.get("velocity_estimate_ned_m_s", obs.vel_ned_m_s), tr.vel_ned_m_s)
+            self.velocity_errors.update(extra.get("velocity_estimate_ned_m_s", obs.vel_ned_m_s), vel)
 
 
 def _safe(fn, *args) -> None:
