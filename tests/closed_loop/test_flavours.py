@@ -40,15 +40,17 @@ FAST_STARTS = [STANDARD_START, GRID_STARTS[9], GRID_STARTS[6], GRID_STARTS[7]]
 
 
 @functools.cache
-def _fly(autopilot: str, hover_error: float, start) -> object:
+def _fly(autopilot: str, hover_error: float, start, errors: str | None = None) -> object:
     """One mission, flown once per module run and shared by every test that needs it. The
-    hand-back is not these tests' subject (tests/runtime watch it): no watch after it."""
+    hand-back is not these tests' subject (tests/runtime watch it): no watch after it.
+    errors: the flavour's estimate errors (None: its default)."""
+    kw = {} if errors is None else {"estimate_errors": errors}
     return fly_mission(load_config(autopilot=autopilot), autopilot, start, hover_error=hover_error,
-                       watch_s=0.0, **BOOT[autopilot])
+                       watch_s=0.0, **BOOT[autopilot], **kw)
 
 
-def _grid(autopilot: str, hover_error: float, starts=STARTS) -> list:
-    return [(start, _fly(autopilot, hover_error, start)) for start in starts]
+def _grid(autopilot: str, hover_error: float, starts=STARTS, errors: str | None = None) -> list:
+    return [(start, _fly(autopilot, hover_error, start, errors)) for start in starts]
 
 
 def _check(res):
@@ -60,8 +62,8 @@ def _check(res):
     assert s["settle_time_s"] is not None and s["settle_time_s"] < 15.0
 
 
-def _check_grid(autopilot: str, hover_error: float, starts=STARTS) -> None:
-    for start, res in _grid(autopilot, hover_error, starts):
+def _check_grid(autopilot: str, hover_error: float, starts=STARTS, errors: str | None = None) -> None:
+    for start, res in _grid(autopilot, hover_error, starts, errors):
         if (autopilot, hover_error, start) in LOST_BEFORE_SERVO:
             assert res.summary["outcome"] == "hold:target-lost", res.summary["outcome"]
             assert res.summary["servo_time_s"] < 1.0 and res.summary["peak_tilt_deg"] < 1.0
@@ -85,6 +87,15 @@ def test_preset_converges_from_every_start(autopilot, hover_error):
     """The same from every start of the grid, with the hover parameter -10 %, 0 and +10 % off."""
     assert len(STARTS) >= 13
     _check_grid(autopilot, hover_error)
+
+
+@pytest.mark.slow  # 78 missions
+@pytest.mark.parametrize("autopilot", FLAVOURS)
+@pytest.mark.parametrize("hover_error", HOVER_ERRORS)
+def test_preset_converges_from_every_start_with_the_recorded_estimate_errors(autopilot, hover_error):
+    """The same with the estimate erring as the real SITLs' did (velocity, position, PX4's
+    heading): the law on its own velocity estimate does not wander with the autopilot's."""
+    _check_grid(autopilot, hover_error, errors="recorded")
 
 
 def _direct_implementation():
