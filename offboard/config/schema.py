@@ -93,6 +93,7 @@ class Control:
     min_modulus_margin: float = P(0.5, "-", "gain check: smallest |1 + L| allowed (distance of the Nyquist curve from -1)", 0.0, 1.0)
     rate_filter_hz: float = P(0.0, "Hz", "first-order low-pass on measured body rates before the law (0: off)", 0.0, 500.0)
     max_dt_s: float = P(0.1, "s", "longest step the controller integrates over (longer gaps are clipped)", 1e-4, 1.0)
+    engage_blend_s: float = P(3.0, "s", "bumpless engagement: the goal centroid blends from the measured one to the goal over this (DERIVATION.md section 9; 0: off)", 0.0, 60.0)
 
 
 @dataclass(frozen=True)
@@ -103,11 +104,11 @@ class Estimator:
     motor_tau_s: float = P(0.03, "s", "lag from throttle sent to thrust, for the IMU estimator", 0.0, 1.0)
     accel_noise_m_s2: float = P(5.0, "m/s^2", "accelerometer noise the IMU estimator assumes (1 sigma)", 1e-4, 50.0)
     slope_m_s2: float = P(0.0, "m/s^2", "seed of the thrust slope per unit throttle (0: g / hover)", 0.0, 200.0)
-    disturbance: bool = P(False, "-", "integral action: estimate a constant NED force disturbance from the servo errors (ESTIMATOR.md section 3)")
+    disturbance: bool = P(True, "-", "integral action: estimate a constant NED force disturbance from the servo errors (ESTIMATOR.md section 3)")
     disturbance_rate: float = P(0.12, "N^2/s", "adaptation gain gamma of the disturbance estimate (check-gains bounds it)", 0.0, 100.0)
-    velocity: str = P("autopilot", "-", "velocity the law uses: autopilot (LOCAL_POSITION_NED), vision (bearings + IMU) or fused (+ the autopilot's, with a bias state)",
+    velocity: str = P("vision", "-", "velocity the law uses: autopilot (LOCAL_POSITION_NED), vision (bearings + IMU) or fused (+ the autopilot's, with a bias state)",
                       choices=("autopilot", "vision", "fused"))
-    vision_noise_m: float = P(0.05, "m", "noise of the position fix from the bearings (1 sigma), for the velocity filter", 1e-4, 10.0)
+    vision_noise_m: float = P(0.01, "m", "noise of the position fix from the bearings (1 sigma), for the velocity filter", 1e-4, 10.0)
     autopilot_vel_noise_m_s: float = P(0.1, "m/s", "noise of the autopilot's velocity as the fused filter's measurement (1 sigma)", 1e-4, 10.0)
     disturbance_max_n: float = P(3.0, "N", "radius of the ball the disturbance estimate is projected onto", 0.0, 1000.0)
 
@@ -181,7 +182,7 @@ class Config:
 
     def mapping_params(self) -> MappingParams:
         c = self.control
-        return MappingParams(c.rate_mapping, c.lead_s, c.rate_filter_hz, c.max_dt_s)
+        return MappingParams(c.rate_mapping, c.lead_s, c.rate_filter_hz, c.max_dt_s, c.engage_blend_s)
 
     def limit_params(self) -> LimitParams:
         lim = self.limits
