@@ -166,7 +166,7 @@ class Controller:
             d1 = dist.shifted_delta1(R, d1)
         w1, w2, v, d1, d2, d3, d4, L = law(self.gains, R, rate, vel_frd, d1, s.u_n, s.udot_n_s)
         if dist is not None:
-            w1, w2, v, d1, d2, L = dist.finish(R, dt, s.u_n, w1, w2, v, d1, d2, d3, d4)
+            w1, w2, v, d1, d2, L = dist.finish(R, dt, s.u_n, w1, w2, v, d1, d2, d3, d4, adapt=not self._blending(obs))
         est.update_adaptive(dt, d2[2] + d3[2] + d4[2], self.gains.k1)
         w3 = -p.law.k_yaw_1_s * rate[2]
         sat = 0
@@ -235,6 +235,11 @@ class Controller:
         if rel is not None:
             status.extra["velocity_estimate_ned_m_s"] = rel.velocity(obs.vel_ned_m_s)
         return cmd, status
+
+    def _blending(self, obs: Observation) -> bool:
+        """True while the engagement blend moves the goal centroid (_goal_centroid)."""
+        s, T = self.state, self.params.mapping.engage_blend_s
+        return T > 0.0 and s.blend_t0_s is not None and obs.t_s - s.blend_t0_s < T
 
     def _goal_centroid(self, R, obs: Observation) -> Vec3:
         """s*(t) (NED): from the centroid measured at the first step with bearings to the goal,

@@ -64,7 +64,7 @@ class DisturbanceEstimator:
         return (delta1[0] - sx, delta1[1] - sy, delta1[2] - sz)
 
     def finish(self, R: Mat3, dt_s: float, u_n: float, w1: float, w2: float, v: float,
-               d1s: Vec3, d2s: Vec3, d3: Vec3, d4: Vec3) -> tuple[float, float, float, Vec3, Vec3, float]:
+               d1s: Vec3, d2s: Vec3, d3: Vec3, d4: Vec3, adapt: bool = True) -> tuple[float, float, float, Vec3, Vec3, float]:
         """From the law's outputs on the shifted delta1 (d1s, d2s) to the true ones: returns
         (w1, w2, v, delta1, delta2, L) and steps d_hat over dt_s.
 
@@ -76,7 +76,7 @@ class DisturbanceEstimator:
         L = 0.5 * (d1[0] * d1[0] + d1[1] * d1[1] + d1[2] * d1[2] + d2[0] * d2[0] + d2[1] * d2[1] + d2[2] * d2[2]
                    + d3[0] * d3[0] + d3[1] * d3[1] + d3[2] * d3[2] + d4[0] * d4[0] + d4[1] * d4[1] + d4[2] * d4[2])
         # the update law in the body frame: tau_frd = (gamma / k1) (d2 + d3 + d4)
-        gk = self.p.rate / self.k1
+        gk = self.p.rate / self.k1 if adapt else 0.0
         tx, ty, tz = gk * (d2[0] + d3[0] + d4[0]), gk * (d2[1] + d3[1] + d4[1]), gk * (d2[2] + d3[2] + d4[2])
         # to NED
         tn = R[0] * tx + R[1] * ty + R[2] * tz

@@ -55,3 +55,28 @@ def test_tune_rejects_a_bad_budget():
     r = subprocess.run([sys.executable, "-m", "offboard.cli", "tune", "--autopilot", "px4", "--budget", "0"],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "--budget" in r.stderr
+
+
+def test_tune_fits_the_disturbance_rate_to_each_candidate():
+    """With the disturbance estimate on (the default), a candidate whose gains pass the margin rule
+    flies with a disturbance rate under its own bound instead of being rejected for the rate: as
+    many of the grid's first candidates pass as with the estimate off, each with a rate that the
+    checker accepts and that is never above the configured one (or, where no rate keeps L_a' < 0
+    with those gains, without the estimate)."""
+    import random
+
+    from sitl.harness.commands.tune import checked, candidates
+
+    base = load_config(autopilot="px4")
+    off = base.replace(estimator={"disturbance": False})
+    cands = candidates(off, random.Random(0))[:40]
+    passing_off = sum(check_gains(off.replace(gains=c["gains"], control=c["control"])).ok for c in cands)
+    fitted = [checked(base.replace(gains=c["gains"], control=c["control"])) for c in cands]
+    assert sum(rep.ok for _, rep, _ in fitted) == passing_off >= 2
+    for cfg, rep, est in fitted:
+        assert rep.adaptation_ok
+        assert cfg.estimator.disturbance_rate <= base.estimator.disturbance_rate
+        if "disturbance_rate" in est:
+            assert 0.0 < est["disturbance_rate"] < min(rep.disturbance_rate_lyapunov, rep.disturbance_rate_timescale)
+        elif est:   # no rate satisfies L_a' < 0 for these gains: the estimate is switched off, not faked
+            assert est == {"disturbance": False} and rep.disturbance_rate is None

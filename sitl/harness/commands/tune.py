@@ -23,6 +23,7 @@ STARTS = ((1.5, -1.0, -3.0), (-1.8, 1.2, -2.5), (0.8, 1.8, -3.5))
 # sim seconds from boot to the EKF's position on ArduPilot (40 s by default, like the real one):
 # tuning flies the servo, not the boot, so every candidate's flights boot in 2 s
 BOOT_POSITION_DELAY_S = 2.0
+ADAPT_MARGIN = 0.8   # a candidate's disturbance rate: at most this fraction of its check-gains bound
 # Around both presets (PX4 k 0.8, 3, 3, 5, lead 0.15 s; ArduPilot k 1, 3, 6, 6, lead 0.08 s):
 # k3 and k4 apart, and the lead mapping's lead_s about the base's own (it is set by the
 # autopilot's loop delay: 0.15 s for PX4, 0.08 s for ArduPilot), which moves the phase margin
@@ -77,6 +78,25 @@ def candidates(base: Config, rng: random.Random) -> list[dict]:
     return out + grid
 
 
+def checked(cfg: Config):
+    """check_gains(cfg), with the disturbance estimate's rate fitted to the candidate: its bound
+    moves with the gains, so a candidate whose gains pass flies with a rate below both bounds by
+    ADAPT_MARGIN (never above the configured one) instead of being rejected for it.
+    Returns (cfg, report, the [estimator] keys changed)."""
+    from offboard.control.gains import check_gains
+
+    rep = check_gains(cfg)
+    if rep.adaptation_ok:
+        return cfg, rep, {}
+    bound = min(rep.disturbance_rate_lyapunov, rep.disturbance_rate_timescale)
+    if not bound > 0.0:  # no rate keeps L_a' < 0 with these gains: they fly without the estimate
+        est = {"disturbance": False}
+    else:
+        est = {"disturbance_rate": float(f"{min(cfg.estimator.disturbance_rate, ADAPT_MARGIN * bound):.3g}")}
+    cfg = cfg.replace(estimator=est)
+    return cfg, check_gains(cfg), est
+
+
 def _key(c: dict) -> tuple:
     return tuple(c["gains"].values()) + tuple(c["control"].values())
 
@@ -91,8 +111,6 @@ def fly_one(cfg: Config, autopilot: str, start, duration: float, seed: int) -> d
 
 
 def run(args: argparse.Namespace) -> int:
-    from offboard.control.gains import check_gains
-
     if args.budget < 1:
         raise ConfigError("--budget must be at least 1")
     base = load_config(args.config, autopilot=args.autopilot)
@@ -110,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
             cfg = base.replace(gains=cand["gains"], control=cand["control"])
         except ConfigError:
             continue
-        rep = check_gains(cfg)
+        cfg, rep, cand["estimator"] = checked(cfg)
         if not rep.ok:
             rejected += 1
             continue
@@ -119,7 +137,7 @@ def run(args: argparse.Namespace) -> int:
         ok = all(f["outcome"] == "converged" and (f["peak_tilt_deg"] or 0.0) <= args.max_tilt for f in flights)
         settle = max((f["settle_time_s"] if f["settle_time_s"] is not None else math.inf) for f in flights)
         tilt = max((f["peak_tilt_deg"] or 0.0) for f in flights)
-        res = {"gains": cand["gains"], "control": cand["control"], "ok": ok, "worst_settle_s": settle if math.isfinite(settle) else None,
+        res = {"gains": cand["gains"], "control": cand["control"], "estimator": cand.get("estimator", {}), "ok": ok, "worst_settle_s": settle if math.isfinite(settle) else None,
                "peak_tilt_deg": tilt, "outcomes": [f["outcome"] for f in flights],
                "fastest_mode_1_s": rep.fastest_mode_1_s, "slowest_mode_1_s": rep.slowest_mode_1_s}
         results.append(res)
@@ -142,6 +160,10 @@ def run(args: argparse.Namespace) -> int:
     print("[control]", file=out)
     for k, v in best["control"].items():
         print(f"{k} = {toml_value(v)}", file=out)
+    if best["estimator"]:
+        print("[estimator]", file=out)
+        for k, v in best["estimator"].items():
+            print(f"{k} = {toml_value(v)}", file=out)
     return 0
 
 
