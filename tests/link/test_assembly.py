@@ -75,7 +75,9 @@ def test_malformed_vectors_are_dropped_not_raised(bad):
 
 @settings(max_examples=100, deadline=None)
 @given(ned=st.tuples(*[st.floats(-50, 50)] * 3), vel=st.tuples(*[st.floats(-5, 5)] * 3),
-       q=st.tuples(*[st.floats(-1, 1)] * 4).filter(lambda q: 0.96 < math.sqrt(sum(c * c for c in q)) < 1.04),
+       q=st.builds(lambda d, n: tuple(n * c / math.sqrt(sum(x * x for x in d)) for c in d),
+                   st.tuples(*[st.floats(-1, 1)] * 4).filter(lambda d: sum(x * x for x in d) > 0.01),
+                   st.floats(0.961, 1.039)),   # any direction, norm within 4 % of one
        lat0=st.floats(-60, 60), lon0=st.floats(-179, 179))
 def test_truth_sample_is_the_inverse_of_the_geodesy_and_unit(ned, vel, q, lat0, lon0):
     """Truth built from (lat, lon, alt) = ned_to_geodetic(ned) about the origin is ned again (the
