@@ -42,7 +42,7 @@ def test_fly_from_boot_against_the_ardupilot_sitl_ends_holding_by_truth(tmp_path
                    "--takeoff", "3", "--duration", "25", "--json", str(out), "--log", str(tmp_path / "log")])
         end = time.monotonic() + WATCH_S   # the vehicle is the autopilot's now: keep watching it
         while time.monotonic() < end and samples and samples[-1][1] == "GUIDED" \
-                and sum(1 for _, m, _ in samples if m == "BRAKE") and _guided_since(samples) < WATCH_S + 0.5:
+                and _last_other(samples) is not None and _guided_since(samples) < WATCH_S + 0.5:
             time.sleep(0.1)
     finally:
         stop.set()
@@ -53,16 +53,21 @@ def test_fly_from_boot_against_the_ardupilot_sitl_ends_holding_by_truth(tmp_path
                                  "handback_drift_m", "handback_watch_s")})
     assert rc == 0 and s["outcome"] == "converged", s["message"]
     assert s["handback_mode"] == "GUIDED" and s["hold_failed"] == [] and "outside THR_DZ" in s["handback_plan"]
-    # by truth: from the first sample in GUIDED after BRAKE (the hand-back), for the watch
-    last_brake = max(i for i, (_, m, _) in enumerate(samples) if m == "BRAKE")
-    held = [(ts, p) for ts, mode, p in samples[last_brake + 1:] if mode == "GUIDED"]
+    # by truth: from the first sample in GUIDED after the servo's mode and BRAKE (the hand-back;
+    # BRAKE can be shorter than the sampling period on a loaded machine), for the watch
+    held = [(ts, p) for ts, mode, p in samples[_last_other(samples) + 1:] if mode == "GUIDED"]
     t0, p0 = held[0]
     assert held[-1][0] - t0 >= WATCH_S - 0.5
     assert max(math.dist(p, p0) for _, p in held) < 0.3
 
 
+def _last_other(samples) -> int | None:
+    """Index of the last sample in a mode other than GUIDED (the servo's GUIDED_NOGPS, BRAKE), or None."""
+    return max((i for i, (_, m, _) in enumerate(samples) if m != "GUIDED"), default=None)
+
+
 def _guided_since(samples) -> float:
-    """Sim seconds in GUIDED since the last BRAKE sample."""
-    last = max(i for i, (_, m, _) in enumerate(samples) if m == "BRAKE")
-    after = samples[last + 1:]
+    """Sim seconds in GUIDED since the last sample in another mode."""
+    last = _last_other(samples)
+    after = samples[last + 1:] if last is not None else []
     return after[-1][0] - after[0][0] if len(after) > 1 else 0.0
