@@ -4,8 +4,6 @@ its time (s from the first message), grouped by type."""
 
 from __future__ import annotations
 
-import lzma
-import shutil
 from collections import defaultdict
 from pathlib import Path
 
@@ -15,12 +13,9 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 Traffic = dict[str, list[tuple[float, object]]]
 
 
-def read_tlog_xz(path: Path, tmp_dir: Path) -> Traffic:
-    """A .tlog.xz decompressed into tmp_dir and read with mavutil (its own timestamps)."""
-    out = tmp_dir / path.name.removesuffix(".xz")
-    with lzma.open(path) as src, open(out, "wb") as dst:
-        shutil.copyfileobj(src, dst)
-    conn = mavutil.mavlink_connection(str(out), dialect="ardupilotmega")
+def read_tlog(path: Path) -> Traffic:
+    """A .tlog read with mavutil (its own timestamps)."""
+    conn = mavutil.mavlink_connection(str(path), dialect="ardupilotmega")
     by: Traffic = defaultdict(list)
     t0 = None
     while True:

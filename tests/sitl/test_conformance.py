@@ -7,7 +7,6 @@ purpose is named in DIFFERENCES and asserted as such."""
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import pytest
 
@@ -16,12 +15,11 @@ from sitl.harness.lockstep import fly_lockstep
 from offboard.runtime.machine import MissionParams
 from sitl.camera import SimCamera
 from sitl.server import SimVehicle
-from tests.sitl.conformance_traffic import Tap, read_tlog_xz
+from tests.real_sitl import real_tlog, require_recordings
+from tests.sitl.conformance_traffic import Tap, read_tlog
 
 pytestmark = pytest.mark.lockstep
 
-SHARED = Path(__file__).resolve().parents[2] / ".." / "shared"
-REAL_DIR = SHARED / "logs" / "real-sitl"
 REAL = {"ardupilot": "arducopter-4.7dev-from-boot.tlog.xz", "px4": "px4-1.18-sih-from-boot.tlog.xz"}
 
 # what differs on purpose, by flavour: message -> why
@@ -46,10 +44,9 @@ DIFFERENCES = {
 
 @pytest.fixture(scope="module")
 def real(tmp_path_factory):
-    if not REAL_DIR.is_dir():
-        pytest.skip(f"the real SITLs' recordings are not beside this clone ({REAL_DIR} is absent)")
+    require_recordings()
     tmp = tmp_path_factory.mktemp("real-tlogs")
-    return {ap: read_tlog_xz(REAL_DIR / name, tmp) for ap, name in REAL.items()}
+    return {ap: read_tlog(real_tlog(name, tmp)) for ap, name in REAL.items()}
 
 
 @pytest.fixture(scope="module")

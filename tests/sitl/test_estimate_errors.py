@@ -4,9 +4,7 @@ recordings do, by the same statistics code (sitl.harness.estimate_stats) on both
 
 from __future__ import annotations
 
-import lzma
 import math
-import os
 import random
 from pathlib import Path
 
@@ -16,10 +14,8 @@ from offboard.frames import quat_to_euler
 from sitl.estimate_error import PX4_RECORDED, EstimateError
 from sitl.harness.estimate_stats import error_rows, fly_recorded_way, pooled_statistics, statistics
 from sitl.server import SimVehicle
+from tests.real_sitl import real_tlog, require_recordings
 
-# beside the repository's clone; OFFBOARD_REAL_SITL_LOGS names another place (a worktree's checkout)
-REAL_SITL = Path(os.environ.get("OFFBOARD_REAL_SITL_LOGS")
-                 or Path(__file__).resolve().parents[2] / ".." / "shared" / "logs" / "real-sitl")
 SEEDS = (0, 1, 2)
 FACTOR = 1.5
 # recording -> (flavour, sim seconds from boot to the mission's start, as the recording was flown)
@@ -37,17 +33,12 @@ WANDER_RECORDINGS = {"px4": ("px4-1.18-sih-from-boot", "px4-1.18-sih-60s-after-b
 
 
 def _recording_rows(name: str, tmp: Path) -> list:
-    src = REAL_SITL / f"{name}.tlog.xz"
-    dst = tmp / f"{name}.tlog"
-    if not dst.exists():
-        dst.write_bytes(lzma.decompress(src.read_bytes()))
-    return error_rows(dst)
+    return error_rows(real_tlog(name, tmp))
 
 
 @pytest.fixture(scope="module")
 def recordings(tmp_path_factory):
-    if not REAL_SITL.is_dir():
-        pytest.skip(f"the real-SITL recordings are not beside the repository ({REAL_SITL})")
+    require_recordings()
     tmp = tmp_path_factory.mktemp("real-sitl")
     names = set(FLIGHTS) | {n for ns in WANDER_RECORDINGS.values() for n in ns}
     return {n: statistics(_recording_rows(n, tmp)) for n in names}
