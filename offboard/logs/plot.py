@@ -15,6 +15,11 @@ from offboard.logs.series import FlightSeries
 from offboard.vision.virtual import image_coordinates
 
 
+# the error panel's floor: the engagement blend starts delta1 at exactly zero, and a floor far
+# below a converged flight's errors (1e-4 .. 1e-2) would squeeze them into the top of the panel
+LOG_FLOOR = 1e-6
+
+
 def series_from_own_log(log) -> FlightSeries:
     """What an own log recorded (an OwnLog), as plot columns. Stops where the log is damaged."""
     s = FlightSeries()
@@ -144,9 +149,9 @@ def plot_series(series: FlightSeries | None, out_png: str | Path, title: str = "
     # 1. backstepping errors and the storage function, log scale
     if s.st_t:
         for i in range(4):
-            ax_d.semilogy(*_gapped(s.st_t, [max(d[i], 1e-12) for d in s.delta]), color=colors[i], lw=1,
+            ax_d.semilogy(*_gapped(s.st_t, [max(d[i], LOG_FLOOR) for d in s.delta]), color=colors[i], lw=1,
                           label=f"|δ{i + 1}|")
-        ax_d.semilogy(*_gapped(s.st_t, [L if L > 1e-12 else 1e-12 for L in s.L]), color="k", lw=1.4, label="L")
+        ax_d.semilogy(*_gapped(s.st_t, [L if L > LOG_FLOOR else LOG_FLOOR for L in s.L]), color="k", lw=1.4, label="L")
         ax_d.legend(loc="lower left", ncol=5, fontsize=8)
     elif s.controller in ("ibvs", "pbvs"):
         # a baseline has no backstepping errors; what it sent is in the log folder's tlog
