@@ -18,6 +18,7 @@ from typing import Any
 from offboard.baselines.params import BaselineParams
 from offboard.control.disturbance import DisturbanceParams
 from offboard.control.estimator import EstimatorParams
+from offboard.control.nested import NestedParams, matched_inner_weights
 from offboard.control.relative import RelativeParams
 from offboard.control.params import (ControllerParams, GainCheckParams, InnerLoopResponse, LawParams,
                                      LimitParams, MappingParams, TargetParams)
@@ -44,6 +45,47 @@ class Target:
     points_m: tuple = P(((0.5, 0.5, 0.0), (0.5, -0.5, 0.0), (-0.5, -0.5, 0.0), (-0.5, 0.5, 0.0)),
                         "m, NED", "target points relative to the target centre")
     weights: tuple = P((), "-", "centroid weights alpha_i >= 0 (empty: all 1)")
+    marker_size_m: float = P(0.3, "m", "printed side of the marker at each target point (camera images)", 0.005, 10.0)
+    nested_size_m: float = P(0.0, "m", "side of a small marker inside the pad (id: the one after the points' markers) whose 4 corners follow points_m as target points (0: none)", 0.0, 10.0)
+    nested_centre_m: tuple = P((0.0, 0.0, 0.0), "m, NED", "centre of the nested marker relative to the target centre", length=3)
+    nested_weights: tuple = P((), "-", "centroid weights of the nested marker's 4 corners (empty: the big marker's lateral Q matched where the switch starts)")
+    switch_angle_deg: float = P(30.0, "deg", "a point of points_m this far off the optical axis starts the switch to the nested marker", 1.0, 89.0)
+    switch_blend_s: float = P(1.0, "s", "length of the feature blend from the big marker to the nested one (0: at once)", 0.0, 30.0)
+
+    def __post_init__(self):
+        if not self.nested_size_m > 0.0:
+            if self.nested_weights:
+                raise ConfigError("target.nested_weights: no nested marker (target.nested_size_m = 0)")
+            return
+        w = self.nested_weights
+        if w and (len(w) != 4 or any(isinstance(x, tuple) or x < 0.0 for x in w) or not sum(w) > 0.0):
+            raise ConfigError(f"target.nested_weights: 4 weights >= 0, not all zero (one per nested corner), got {list(w)!r}")
+        zs = [p[2] for p in self.points_m]
+        if zs and max(zs) - min(zs) < 1e-9 and abs(self.nested_centre_m[2] - zs[0]) > 1e-9:
+            # the image predicts the unseen marker from the seen one through the pad plane
+            raise ConfigError(f"target.nested_centre_m: the nested marker must lie in the target plane "
+                              f"(down = {zs[0]:g} m), got {self.nested_centre_m[2]:g}")
+        n, e, _ = self.nested_centre_m
+        reach = (self.nested_size_m + self.marker_size_m) / 2.0
+        for i, p in enumerate(self.points_m):
+            if abs(p[0] - n) < reach and abs(p[1] - e) < reach:
+                raise ConfigError(f"target.nested_size_m: the nested marker ({self.nested_size_m:g} m at "
+                                  f"{n:g}, {e:g}) overlaps the {self.marker_size_m:g} m marker at target point {i}")
+
+    @property
+    def nested_points_m(self) -> tuple:
+        """The nested marker's corners (OpenCV order: (N+,E-), (N+,E+), (N-,E+), (N-,E-)) about
+        the target centre, m, NED; () without a nested marker."""
+        if not self.nested_size_m > 0.0:
+            return ()
+        h = self.nested_size_m / 2.0
+        n, e, d = self.nested_centre_m
+        return tuple((n + sn * h, e + se * h, d) for sn, se in ((1, -1), (1, 1), (-1, 1), (-1, -1)))
+
+    @property
+    def all_points_m(self) -> tuple:
+        """points_m, then the nested marker's corners: the points the camera reports."""
+        return tuple(tuple(p) for p in self.points_m) + self.nested_points_m
 
 
 @dataclass(frozen=True)
@@ -177,8 +219,20 @@ class Config:
         r, p, y = (math.radians(a) for a in self.camera.mount_rpy_deg)
         R_bc = quat_to_rot(euler_to_quat(r, p, y))
         axis = (R_bc[2], R_bc[5], R_bc[8])  # camera +z in the body frame = NED when level, yaw 0
-        return TargetParams(tuple(tuple(p) for p in self.target.points_m), self.weights,
-                            tuple(self.desired.position_m), axis, self.camera.fov_deg)  # type: ignore[arg-type]
+        t = self.target
+        outer = tuple(tuple(p) for p in t.points_m)
+        if not t.nested_points_m:
+            return TargetParams(outer, self.weights, tuple(self.desired.position_m), axis,
+                                self.camera.fov_deg)  # type: ignore[arg-type]
+        inner = t.nested_points_m
+        n, k = len(outer), len(inner)
+        alpha_in = tuple(float(x) for x in t.nested_weights) if t.nested_weights else \
+            matched_inner_weights(outer, self.weights, inner, t.switch_angle_deg, axis)
+        nested = NestedParams(tuple(range(n)), tuple(range(n, n + k)), self.weights, alpha_in,
+                              t.switch_angle_deg, t.switch_blend_s)
+        # before the switch the feature is the big marker's alone: the nested corners weigh 0
+        return TargetParams(outer + inner, self.weights + (0.0,) * k, tuple(self.desired.position_m), axis,
+                            self.camera.fov_deg, nested)  # type: ignore[arg-type]
 
     def mapping_params(self) -> MappingParams:
         c = self.control

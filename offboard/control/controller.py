@@ -20,6 +20,7 @@ from offboard.control.backstepping import LawGains, centroid_error, law
 from offboard.control.disturbance import DisturbanceEstimator
 from offboard.control.estimator import ThrustEstimator
 from offboard.control.features import desired_bearings_ned
+from offboard.control.nested import NestedSwitch
 from offboard.control.params import ControllerParams
 from offboard.control.relative import RelativeEstimator
 from offboard.control.view import VIEW_MARGIN_DEG, view_limit
@@ -63,6 +64,8 @@ class Controller:
         self.weights = tp.weights
         pbar = desired_bearings_ned(tp.points_ned_m, tp.desired_pos_ned_m)
         self.sstar_ned: Vec3 = tuple(sum(a * p[i] for a, p in zip(self.weights, pbar)) for i in range(3))  # type: ignore[assignment]
+        self.nested = NestedSwitch(tp.nested, tp.points_ned_m, tp.desired_pos_ned_m, tp.optical_axis_ned) \
+            if tp.nested is not None else None
         self.cond_ned: Vec3 | None = (1.0, 1.0, lp.depth_gain) if lp.feature == "conditioned" else None
         hover = hover_thrust_norm or params.hover_thrust_norm
         self.estimator = ThrustEstimator(hover, lp.mass_kg, params.estimator, slope_seed=params.slope_seed_m_s2)
@@ -111,6 +114,8 @@ class Controller:
             self.disturbance.reset()
         if self.relative is not None:
             self.relative.reset()
+        if self.nested is not None:
+            self.nested.reset()
 
     # ------------------------------------------------------------------------------------
     def step(self, obs: Observation) -> tuple[Command, ControllerStatus]:
@@ -160,6 +165,9 @@ class Controller:
             est.update_imu(obs.t_s, s.thrust_norm_sent, acc[2])
         if obs.bearings_frd is None:
             return self.hold_command(obs, fault="target not seen")
+        nested = self.nested
+        if nested is not None:  # the weights and goal blend from the big marker to the small one
+            self.weights, self.sstar_ned = nested.update(obs.t_s, obs.bearings_frd)
         d1 = centroid_error(R, obs.bearings_frd, self.weights, self._goal_centroid(R, obs), self.cond_ned)
         dist = self.disturbance
         if dist is not None:  # the law's force takes the disturbance estimate (disturbance.py)
@@ -213,7 +221,10 @@ class Controller:
             wz, sat = -my, sat | SAT_RATE
         # last, on what will be sent: the view limit only scales the roll/pitch setpoint down,
         # so the tilt and rate limits stay met
-        wx, wy, sat = self._view(wx, wy, wz, obs.bearings_frd, sat)
+        # a point out of the feature (weight 0: below the switch the big marker's, predicted
+        # outside the image) must not hold back a rotation
+        in_use = obs.bearings_frd if nested is None else nested.weighted_bearings(obs.bearings_frd, self.weights)
+        wx, wy, sat = self._view(wx, wy, wz, in_use, sat)
         s.rate_sp_frd_rad_s = (wx, wy, wz)
 
         thrust_norm = hover + (u / m - g) / slope
@@ -232,6 +243,8 @@ class Controller:
                                    "hover_bounds": est.p.hover_bounds})
         if dist is not None:
             status.extra["disturbance_ned_n"] = dist.d_hat_ned_n
+        if nested is not None:
+            status.extra["feature_blend"] = nested.sigma
         if rel is not None:
             status.extra["velocity_estimate_ned_m_s"] = rel.velocity(obs.vel_ned_m_s)
         return cmd, status

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 from offboard.control.disturbance import DisturbanceParams
 from offboard.control.estimator import EstimatorParams
+from offboard.control.nested import NestedParams
 from offboard.control.relative import RelativeParams
 from offboard.types import Vec3
 
@@ -40,13 +41,15 @@ class TargetParams:
     """The target points (m, NED, about the target centre), their centroid weights alpha_i
     (one per point, resolved: never empty) and the desired camera position (m, NED, about the
     target centre); for the geometry checks, the camera's optical axis (unit, NED) with the
-    vehicle level at yaw 0, and its full field of view (deg)."""
+    vehicle level at yaw 0, and its full field of view (deg). nested: a small marker's points
+    among them and the feature switch to them (nested.py; None: one point set)."""
 
     points_ned_m: tuple[Vec3, ...]
     weights: tuple[float, ...]
     desired_pos_ned_m: Vec3
     optical_axis_ned: Vec3 = (0.0, 0.0, 1.0)
     fov_deg: float = 360.0
+    nested: NestedParams | None = None
 
 
 @dataclass(frozen=True, slots=True)
