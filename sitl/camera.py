@@ -5,6 +5,12 @@ frame is the body frame after the mount rotation R_bc (roll, pitch, yaw in degre
 means the optical axis is body +z, i.e. looking down in level flight). A point outside the
 field-of-view cone, or behind the camera, makes the whole target "not seen" (None): the
 centroid feature needs every point. Noise is a seeded Gaussian tilt of each bearing.
+
+A nested pad (`sets`: the point indices of each marker, e.g. the big one's and the small
+one's) is judged per point set: the target is seen while one set is wholly in the cone, and a
+set outside it gets the bearings of its true points, as the image pipeline predicts an unseen
+marker through the pad plane from a seen one (exact for a flat pad). `in_view` says which sets
+were in the cone at the last observation.
 """
 
 from __future__ import annotations
@@ -21,7 +27,10 @@ class SimCamera:
     """A seeded spherical camera looking at fixed NED target points."""
 
     def __init__(self, points_ned_m: Sequence[Vec3], mount_rpy_deg: Vec3 = (0.0, 0.0, 0.0),
-                 fov_deg: float = 120.0, noise_rad: float = 0.0, seed: int = 0):
+                 fov_deg: float = 120.0, noise_rad: float = 0.0, seed: int = 0,
+                 sets: Sequence[Sequence[int]] | None = None):
+        self.sets = tuple(tuple(int(i) for i in g) for g in sets) if sets else None
+        self.in_view: tuple[bool, ...] = ()
         self.points_ned_m = tuple(tuple(float(c) for c in p) for p in points_ned_m)
         r, p, y = (math.radians(a) for a in mount_rpy_deg)
         self.R_bc = quat_to_rot(euler_to_quat(r, p, y))
@@ -40,10 +49,12 @@ class SimCamera:
         pn, pe, pd = pos_ned_m[0], pos_ned_m[1], pos_ned_m[2]
         cos_half_fov = self.cos_half_fov
         out = []
+        outside = set()
+        sets = self.sets
         sigma = self.noise_rad
         sqrt = math.sqrt
         g = self._rng.gauss
-        for P in self.points_ned_m:
+        for k, P in enumerate(self.points_ned_m):
             dn, de, dd = P[0] - pn, P[1] - pe, P[2] - pd
             bx = r0 * dn + r3 * de + r6 * dd
             by = r1 * dn + r4 * de + r7 * dd
@@ -53,10 +64,16 @@ class SimCamera:
                 return None
             bx, by, bz = bx / r, by / r, bz / r
             if bx * ax + by * ay + bz * az < cos_half_fov:
-                return None
+                if sets is None:
+                    return None
+                outside.add(k)
             if sigma > 0.0:
                 bx, by, bz = bx + sigma * g(0, 1), by + sigma * g(0, 1), bz + sigma * g(0, 1)
                 n = sqrt(bx * bx + by * by + bz * bz)
                 bx, by, bz = bx / n, by / n, bz / n
             out.append((bx, by, bz))
+        if sets is not None:
+            self.in_view = tuple(not outside.intersection(g) for g in sets)
+            if not any(self.in_view):
+                return None
         return tuple(out)

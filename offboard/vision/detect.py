@@ -37,6 +37,7 @@ DICTIONARIES = {
     "apriltag_36h11": cv2.aruco.DICT_APRILTAG_36h11, "apriltag_16h5": cv2.aruco.DICT_APRILTAG_16h5,
 }
 CENTRE = -1
+EDGE_MARGIN_PX = 4.0   # a marker closer than this to the frame's edge is about to leave the view
 # corner offsets (N, E) of a unit marker about its centre, in OpenCV's corner order
 CORNER_NE = np.array([[0.5, -0.5], [0.5, 0.5], [-0.5, 0.5], [-0.5, -0.5]])
 
@@ -53,7 +54,8 @@ class MarkerTarget:
     """Which marker (and which part of it) each target point is.
 
     ids[i]: marker id of target point i; corners[i]: -1 = the marker centre, 0..3 = that
-    corner (OpenCV order); empty = all centres. marker_size_m: printed black square side (m).
+    corner (OpenCV order); empty = all centres. marker_size_m: printed black square side (m);
+    sizes_m: ((id, side_m), ...) for markers of another size (a nested pad's small marker).
     points_m: the target points (NED offsets, m; normally config target.points_m).
     """
 
@@ -64,6 +66,7 @@ class MarkerTarget:
     dictionary: str = "4x4_50"
     partial: str = "homography"
     min_markers: int = 1
+    sizes_m: tuple = ()
 
     def __post_init__(self):
         if len(self.ids) != len(self.points_m):
@@ -76,7 +79,21 @@ class MarkerTarget:
             raise ConfigError(f"partial visibility rule {self.partial!r}: expected homography or hold")
         if not self.marker_size_m > 0:
             raise ConfigError("marker_size_m must be > 0")
+        if any(not size > 0 for _, size in self.sizes_m):
+            raise ConfigError("marker sizes must be > 0")
         dictionary_by_name(self.dictionary)
+        squares = [(m, c, self.size_of(m)) for m, c in self.marker_centres_ne().items()]
+        for k, (m1, c1, s1) in enumerate(squares):
+            for m2, c2, s2 in squares[:k]:
+                if np.all(np.abs(c1 - c2) < (s1 + s2) / 2.0):
+                    raise ConfigError(f"markers {m2} and {m1} overlap on the pad")
+
+    def size_of(self, marker_id: int) -> float:
+        """Printed side of a marker (m)."""
+        for mid, size in self.sizes_m:
+            if int(mid) == int(marker_id):
+                return float(size)
+        return self.marker_size_m
 
     def corner_of(self, i: int) -> int:
         return self.corners[i] if self.corners else CENTRE
@@ -88,13 +105,13 @@ class MarkerTarget:
             c = self.corner_of(i)
             ne = np.array(p[:2], dtype=float)
             if c != CENTRE:
-                ne = ne - CORNER_NE[c] * self.marker_size_m
+                ne = ne - CORNER_NE[c] * self.size_of(mid)
             out.setdefault(int(mid), ne)
         return out
 
     def marker_corners_ne(self) -> dict[int, np.ndarray]:
         """Marker id -> its 4 corners (N, E) in OpenCV order (m)."""
-        return {m: c + CORNER_NE * self.marker_size_m for m, c in self.marker_centres_ne().items()}
+        return {m: c + CORNER_NE * self.size_of(m) for m, c in self.marker_centres_ne().items()}
 
     @property
     def planar(self) -> bool:
@@ -183,6 +200,7 @@ class TargetView:
     measured: tuple = ()
     bearings_frd: np.ndarray | None = None
     reason: str = ""
+    in_view: tuple = ()    # target markers with every corner EDGE_MARGIN_PX inside the frame
 
 
 class TargetLocator:
@@ -209,7 +227,9 @@ class TargetLocator:
     def from_markers(self, markers: dict[int, np.ndarray]) -> TargetView:
         """Bearings from detected corners (px): the rule of the module docstring."""
         seen = [m for m in sorted(markers) if m in self._ids]
-        view = TargetView(markers, tuple(seen))
+        w, h, e = self.camera.width_px, self.camera.height_px, EDGE_MARGIN_PX
+        in_view = tuple(m for m in seen if np.all((markers[m] >= e) & (markers[m] <= (w - 1 - e, h - 1 - e))))
+        view = TargetView(markers, tuple(seen), in_view=in_view)
         if not seen:
             view.reason = "no target marker in view"
             return view

@@ -259,6 +259,14 @@ class ImageBearings:
             except (ValueError, np.linalg.LinAlgError):
                 self._ranges = None
 
+    @property
+    def no_usable_view(self) -> bool:
+        """True when the newest frame showed no target marker wholly inside the image (what the
+        law gets is then coasted or None): below a nested pad's small marker, the landing
+        phase goes on on its estimate."""
+        v = self.last_view
+        return v is None or v.bearings_frd is None or not v.in_view
+
     def locate(self, image) -> TargetView:
         """Detection (in the tracking window, else the whole frame) and the partial-visibility
         rule on one image (corner noise added)."""

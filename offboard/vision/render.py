@@ -95,7 +95,7 @@ def pad_texture(target: MarkerTarget, pad_half_m: float | None = None, res_m: fl
     d = dictionary_by_name(target.dictionary)
     for mid, cs in corners.items():
         centre = cs.mean(axis=0)
-        _draw_marker(tex, d, mid, centre[0], centre[1], target.marker_size_m)
+        _draw_marker(tex, d, mid, centre[0], centre[1], target.size_of(mid))
     for mid, n, e, size in extra_markers:
         _fill_square(tex, n, e, size * 0.75, 255)
         _draw_marker(tex, d, int(mid), n, e, size)

@@ -24,6 +24,7 @@ from offboard.vision.detect import MarkerTarget
 from offboard.vision.pipeline import ImageBearings
 from offboard.vision.render import RenderOptions, target_renderer
 from offboard.vision.render_source import RenderedFrames
+from offboard.vision.settings import target_from_config
 
 
 @dataclass(frozen=True)
@@ -81,9 +82,9 @@ def camera_for(cfg, calibration: str | None) -> CameraModel:
 
 
 def target_for(cfg, **kw) -> MarkerTarget:
-    """The default marker target on the config's target points (ids 0..n-1, centres)."""
-    pts = tuple(tuple(float(c) for c in p) for p in cfg.target.points_m)
-    return MarkerTarget(points_m=pts, ids=tuple(range(len(pts))), **kw)
+    """The default marker target on the config's target points (ids 0..n-1, centres; then a
+    nested marker's corners)."""
+    return target_from_config(cfg, **kw)
 
 
 def rendered_camera(cfg, truth: Callable[[], object], opts: ImagesOptions = ImagesOptions(), *,

@@ -20,14 +20,18 @@ def mount_rotation(mount_rpy_deg: Sequence[float]):
 
 
 def virtual_bearings(points_ned_m: Sequence[Vec3], pos_ned_m: Vec3 | None, q_wxyz: Quat,
-                     fov_deg: float, mount_rpy_deg: Sequence[float] = (0.0, 0.0, 0.0)) -> tuple[Vec3, ...] | None:
+                     fov_deg: float, mount_rpy_deg: Sequence[float] = (0.0, 0.0, 0.0),
+                     sets: Sequence[Sequence[int]] | None = None) -> tuple[Vec3, ...] | None:
     """Unit bearings (body FRD) of target points given in NED (m, absolute: target centre plus
     the configured offsets), seen from a camera at pos_ned_m with attitude q_wxyz (FRD->NED).
 
     The camera's optical axis is the mount rotation applied to body +z (zero mount: straight
     down). A point is visible when its angle from the optical axis is at most fov_deg / 2.
     Returns None when any point is out of view or at zero range, or the pose is missing or
-    non-finite: the law needs every point, in order, or none.
+    non-finite: the law needs every point, in order, or none. sets (a nested pad: the point
+    indices of each marker): seen while one set is wholly in view; a set out of view gets its
+    points' bearings from the pose, as the image pipeline predicts an unseen marker through
+    the pad plane (sitl/camera.py does the same from truth).
     """
     if pos_ned_m is None:
         return None
@@ -41,7 +45,8 @@ def virtual_bearings(points_ned_m: Sequence[Vec3], pos_ned_m: Vec3 | None, q_wxy
     cos_half = math.cos(math.radians(min(float(fov_deg), 360.0)) / 2.0)
     px, py, pz = pos_ned_m
     out = []
-    for p in points_ned_m:
+    outside = set()
+    for k, p in enumerate(points_ned_m):
         dn, de, dd = p[0] - px, p[1] - py, p[2] - pz
         # R^T d: the relative position in the body frame
         bx = R[0] * dn + R[3] * de + R[6] * dd
@@ -52,8 +57,12 @@ def virtual_bearings(points_ned_m: Sequence[Vec3], pos_ned_m: Vec3 | None, q_wxy
             return None
         bx, by, bz = bx / r, by / r, bz / r
         if fov_deg < 360.0 and bx * ax + by * ay + bz * az < cos_half:
-            return None
+            if not sets:
+                return None
+            outside.add(k)
         out.append((bx, by, bz))
+    if sets and all(outside.intersection(g) for g in sets):
+        return None
     return tuple(out)
 
 
