@@ -17,16 +17,6 @@ class LinkError(OffboardError, RuntimeError):
     """The MAVLink link failed: no heartbeat, malformed traffic, timeouts."""
 
 
-class OffboardRejected(LinkError):
-    """The autopilot refused a command (or never answered) where the caller must stop;
-    carries the request's `offboard.link.results.Result` (an int: the MAV_RESULT code, or the
-    link's own negative TIMEOUT / NO_VEHICLE / SUPERSEDED)."""
-
-    def __init__(self, message: str, result: int | None = None):
-        super().__init__(message)
-        self.result = result
-
-
 class ParamNotApplied(LinkError):
     """A safety parameter (the offboard-loss timeout, ArduPilot GUID_OPTIONS) was not applied:
     refused, a type mismatch, or the read-back differs. `name` is the parameter."""

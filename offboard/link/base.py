@@ -15,7 +15,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
-from offboard.errors import OffboardRejected
 from offboard.link.results import Result
 from offboard.types import Command, Observation, TruthSample
 
@@ -80,12 +79,6 @@ class Pending:
             self.result, self.message = Result.TIMEOUT, message
             return True
         return False
-
-    def raise_unless_ok(self) -> "Pending":
-        """For a caller that must stop when the request failed: OffboardRejected(result)."""
-        if self.result is not None and self.result != Result.ACCEPTED:
-            raise OffboardRejected(self.describe(), self.result)
-        return self
 
     def describe(self) -> str:
         r = "pending" if self.result is None else self.result.name

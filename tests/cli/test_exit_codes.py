@@ -108,10 +108,10 @@ def test_bad_arguments_are_exit_2_not_systemexit(capsys):
 
 def test_exit_status_of_each_error_kind():
     from offboard.cli import exit_status_of
-    from offboard.errors import ConfigError, LinkError, LogError, OffboardRejected
+    from offboard.errors import ConfigError, LinkError, LogError, ParamNotApplied
 
     assert exit_status_of(ConfigError("x")) == 2 and exit_status_of(LogError("x")) == 2
-    assert exit_status_of(LinkError("x")) == 3 and exit_status_of(OffboardRejected("x", 4)) == 3
+    assert exit_status_of(LinkError("x")) == 3 and exit_status_of(ParamNotApplied("x", "GUID_TIMEOUT")) == 3
     assert exit_status_of(KeyboardInterrupt()) == 130
     assert exit_status_of(FileNotFoundError(2, "No such file", "a.toml")) == 2
 

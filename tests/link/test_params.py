@@ -7,8 +7,6 @@ import struct
 
 import pytest
 
-from offboard.errors import ParamNotApplied
-from offboard.link import blocking
 from offboard.link.params import decode_value, encode_value
 from offboard.link.results import Result
 from tests.link.helpers import make, run, until
@@ -93,22 +91,23 @@ def test_a_set_the_vehicle_ignores_fails_prepare_naming_the_parameter():
 
 
 @pytest.mark.lockstep
-def test_an_echo_that_differs_fails_and_the_blocking_helper_raises_param_not_applied():
+def test_an_echo_that_differs_fails_prepare_naming_the_parameter():
     """ArduPilot keeps GUID_TIMEOUT (a vehicle that clamps it): the read-back says so."""
     tap, tr, link = make("ardupilot")
     run(tap, tr, link, 1.2)
 
     # the vehicle ignores the PARAM_SET (one packet per write: msgid 23 in bytes 7..9) ...
     tap.uplink = lambda b: b"" if b"GUID_TIMEOUT" in b and b[7:10] == b"\x17\x00\x00" else b
-
-    def step() -> float:  # ... and reports its unchanged value
+    p = link.prepare_offboard(tap.t_s)
+    for _ in range(800):  # 8 s of vehicle time
         tr.feed(tap.advance(0.01))
         if tap.sent("PARAM_SET"):
-            link.request_param("GUID_TIMEOUT", tap.t_s)  # the old value comes back
-        return tap.t_s
-    with pytest.raises(ParamNotApplied) as exc:
-        blocking.prepare_offboard(link, step)
-    assert exc.value.name == "GUID_TIMEOUT" and "GUID_TIMEOUT" in str(exc.value)
+            link.request_param("GUID_TIMEOUT", tap.t_s)  # ... and reports its unchanged value
+        link.poll(tap.t_s)
+        link.service(tap.t_s)
+        if p.done:
+            break
+    assert p.result is Result.FAILED and "GUID_TIMEOUT" in p.message, p.describe()
     assert tap.sim.params["GUID_TIMEOUT"] == pytest.approx(3.0)
 
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import pytest
 
-from offboard.errors import LinkError, OffboardRejected
 from offboard.link.base import Pending
 from offboard.link.requests import Requests
 from offboard.link.results import Result
@@ -18,19 +17,16 @@ def test_result_values_and_mapping():
     assert Result.from_mav(2) is Result.DENIED and Result.from_mav(99) is Result.FAILED
 
 
-def test_pending_resolves_once_times_out_on_host_time_and_raises_when_asked():
+def test_pending_resolves_once_and_times_out_on_host_time():
     p = Pending("arm", 10.0, 1.5)
     assert not p.done and p.describe() == "arm: pending"
     assert not p.expire(11.4, "no ack") and p.expire(11.6, "no COMMAND_ACK")
     assert p.result is Result.TIMEOUT and p.describe() == "arm: TIMEOUT (no COMMAND_ACK)"
     p.resolve(0)                                                            # a late answer changes nothing
-    assert p.result is Result.TIMEOUT
-    with pytest.raises(OffboardRejected) as exc:
-        p.raise_unless_ok()
-    assert exc.value.result is Result.TIMEOUT and isinstance(exc.value, LinkError)
+    assert p.result is Result.TIMEOUT and not p.ok
     ok = Pending("mode", 0.0)
     ok.resolve(Result.ACCEPTED)
-    assert ok.raise_unless_ok() is ok and ok.ok
+    assert ok.done and ok.ok
 
 
 def test_requests_supersede_answer_and_post_from_another_thread():
