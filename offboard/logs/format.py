@@ -116,10 +116,6 @@ def _json_default(x: Any) -> Any:
 
 # ---- decoding --------------------------------------------------------------------------
 
-def _t3(v) -> tuple[float, float, float]:
-    return tuple(map(float, v))  # type: ignore[return-value]
-
-
 def decode_observation(r: list) -> Observation:
     # map(float, ...) keeps the types exact even if a writer passed ints; it runs in C
     b = r[5]
@@ -146,29 +142,6 @@ def decode_command(r: list) -> Command:
 # record lengths (items incl. the kind) each kind may have: version 2 first, then version 1
 RECORD_LENS = {"o": (9, 8), "s": (15,), "c": (4,), "r": (4,), "hs": (3,), "tr": (6, 5), "fs": (7, 5), "fi": (6,),
                "hdr": (2,), "end": (2,)}
-
-
-class _Len(int):
-    """A record length that also accepts the older versions' lengths in `len(rec) != n`
-    (readers written against one int per kind keep reading version 1 logs)."""
-
-    accepted: tuple[int, ...]
-
-    def __new__(cls, lens: tuple[int, ...]):
-        obj = int.__new__(cls, lens[0])
-        obj.accepted = lens
-        return obj
-
-    def __eq__(self, other) -> bool:
-        return other in self.accepted
-
-    def __ne__(self, other) -> bool:
-        return other not in self.accepted
-
-    __hash__ = int.__hash__
-
-
-RECORD_LEN = {k: _Len(v) for k, v in RECORD_LENS.items()}
 
 
 def same_float(a: float, b: float) -> bool:

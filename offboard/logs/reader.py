@@ -3,7 +3,6 @@
 `OwnLog(path)` opens a log folder (or its flight.jsonl) and reads the header; `events()`
 yields (kind, payload) in file order. Reading stops at the first truncated or corrupt line:
 what precedes it has been yielded, and `error` then holds a LogError naming the byte offset.
-`read_events(path)` is the strict form: it raises that LogError after yielding.
 """
 
 from __future__ import annotations
@@ -91,7 +90,7 @@ class OwnLog:
             loads = json.loads
             nl = b"\n"
         decode = _DECODE
-        lens = fmt.RECORD_LEN
+        lens = fmt.RECORD_LENS
         line_no = 1
         while pos < n:
             end = data.find(nl, pos)
@@ -103,8 +102,8 @@ class OwnLog:
             try:
                 rec = loads(data[pos:end])
                 kind = rec[0]
-                if len(rec) != lens[kind]:
-                    raise ValueError(f"record {kind!r} has {len(rec)} fields, expected {lens[kind]}")
+                if len(rec) not in lens[kind]:
+                    raise ValueError(f"record {kind!r} has {len(rec)} fields, expected {lens[kind][0]}")
                 fn = decode.get(kind)
                 payload = fn(rec) if fn is not None else rec[1:]
             except (ValueError, TypeError, KeyError, IndexError) as exc:
@@ -120,11 +119,3 @@ class OwnLog:
             if kind == "end":
                 self.summary = payload[0].get("summary") if isinstance(payload[0], dict) else None
             yield kind, payload
-
-
-def read_events(path: str | Path) -> Iterator[tuple[str, Any]]:
-    """Strict reader: yields every record, then raises LogError if the log is damaged."""
-    log = OwnLog(path)
-    yield from log.events()
-    if log.error is not None:
-        raise log.error

@@ -146,13 +146,12 @@ class FlightRecorder:
         """Controller.set_hover_seed(hover_thrust_norm) happened (e.g. MPC_THR_HOVER read)."""
         self._write(fmt.encode_other("hs", t_s, hover_thrust_norm))
 
-    def event(self, kind: str, t_s: float | None, t_host_s: float, *fields: Any,
+    def event(self, kind: str, t_s: float | None, t_host_s: float | None, *fields: Any,
               t_servo_s: float | None = None) -> None:
         """A transition ('tr': from, to, reason), a failsafe ('fs': kind, action, message) or an
         injected fault starting or ending ('fi': label 'target-loss@3:1', 'start' | 'end'),
         written and flushed as it happens. t_s: vehicle time of the newest sample (None before
         any); t_host_s: the runner's clock; t_servo_s: s since engagement (failsafes)."""
-        self._live_events = True
         f = [str(x) for x in fields]
         if kind == "tr":
             self._write(fmt.encode_other("tr", t_s, *f[:3], t_host_s), force=True)
@@ -162,22 +161,6 @@ class FlightRecorder:
             self._write(fmt.encode_other("fi", t_s, *f[:2], t_host_s, t_servo_s), force=True)
         else:
             self._write(fmt.encode_other("bad", "event", str(kind)), force=True)
-
-    _live_events = False
-
-    def transition(self, t_s: float | None, from_state: str, to_state: str, reason: str,
-                   t_host_s: float | None = None) -> None:
-        """A state-machine transition (older API). Ignored once `event` wrote the events live
-        (a caller replaying the mission's list at close would write them twice)."""
-        if not self._live_events:
-            self._write(fmt.encode_other("tr", t_s, str(from_state), str(to_state), str(reason), t_host_s), force=True)
-
-    def failsafe(self, t_s: float | None, kind: str, action: str, message: str,
-                 t_host_s: float | None = None, t_servo_s: float | None = None) -> None:
-        """A failsafe (older API; see transition)."""
-        if not self._live_events:
-            self._write(fmt.encode_other("fs", t_s, str(kind), str(action), str(message), t_host_s, t_servo_s),
-                        force=True)
 
     def mavlink_in(self, t_wall_s: float, raw_bytes: bytes) -> None:
         """One MAVLink packet received (t_wall_s: any monotonic clock in s; the .tlog stamps

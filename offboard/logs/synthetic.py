@@ -79,17 +79,17 @@ def synthetic_flight(path_dir: str | Path, cfg: Config | None = None, duration_s
         rec.observation(obs)
         # the state machine of a runtime, much reduced
         if state == "takeoff" and t - t0_s >= 0.5:
-            rec.transition(t, "takeoff", "servo", "target acquired")
+            rec.event("tr", t, None, "takeoff", "servo", "target acquired")
             state = "servo"
             ctrl.reset(obs)
             if record_resets:
                 rec.controller_reset(obs.t_s, cfg.vehicle.hover_thrust_norm, None)
         elif state == "servo" and b is None:
-            rec.transition(t, "servo", "hold", "target lost")
-            rec.failsafe(t, "target_lost", "hold", "target not seen: level hold")
+            rec.event("tr", t, None, "servo", "hold", "target lost")
+            rec.event("fs", t, None, "target_lost", "hold", "target not seen: level hold")
             state = "hold"
         elif state == "hold" and b is not None:
-            rec.transition(t, "hold", "servo", "target reacquired")
+            rec.event("tr", t, None, "hold", "servo", "target reacquired")
             state = "servo"
             ctrl.reset(obs)
             if record_resets:

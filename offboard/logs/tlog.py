@@ -27,8 +27,6 @@ class TlogSource:
     config = None
 
     def __init__(self, path: Path):
-        from pymavlink.dialects.v20 import ardupilotmega as mavlink
-
         self.path = Path(path)
         try:
             self._data = self.path.read_bytes()
@@ -38,9 +36,6 @@ class TlogSource:
         self.position = 0
         self.error: LogError | None = None
         self.meta: dict[str, Any] = {"source": "tlog"}
-        self._mav = mavlink.MAVLink(None)
-        self._mav.robust_parsing = False
-        self._mavlink = mavlink
         self.packets = 0
         self.setpoints: list = []  # SET_ATTITUDE_TARGET seen (t_wall_s, rates, thrust)
 

@@ -8,6 +8,7 @@ import json
 import pytest
 
 from offboard.logs import format as fmt
+from offboard.logs.reader import OwnLog
 from offboard.logs.recorder import FlightRecorder, new_log_dir
 from offboard.runtime.clock import MonotonicClock, SimClock, as_clock
 from sitl.harness.loopback import free_port
@@ -43,16 +44,22 @@ def test_events_are_written_as_they_happen_and_not_twice(tmp_path):
     lines = [json.loads(x) for x in (tmp_path / "log" / fmt.FLIGHT_FILE).read_text().splitlines()]
     assert lines[1] == ["tr", None, "connect", "telemetry", "px4 system 1", 0.5]
     assert lines[2] == ["fs", 12.25, "target-lost", "hold", "target not seen", 13.0, 1.5]
-    rec.transition(0.5, "connect", "telemetry", "px4 system 1")  # the close-time replay: ignored
     rec.close({})
     lines = (tmp_path / "log" / fmt.FLIGHT_FILE).read_text().splitlines()
     assert sum(1 for x in lines if x.startswith('["tr"')) == 1
 
 
 @pytest.mark.unit
-def test_version_1_record_lengths_still_accepted():
-    assert 5 == fmt.RECORD_LEN["tr"] and not (5 != fmt.RECORD_LEN["tr"]) and not (6 != fmt.RECORD_LEN["tr"])
-    assert 4 != fmt.RECORD_LEN["tr"]
+def test_version_1_records_still_read(tmp_path):
+    hdr = {"format": fmt.FORMAT_NAME, "version": 1}
+    v1 = [["hdr", hdr], ["o", 1.0, [1, 0, 0, 0], [0, 0, 0], [0, 0, 0], None, None, None],
+          ["tr", 1.0, "servo", "hold", "target lost"], ["fs", 1.0, "target_lost", "hold", "not seen"]]
+    (tmp_path / fmt.FLIGHT_FILE).write_text("".join(json.dumps(r) + "\n" for r in v1))
+    log = OwnLog(tmp_path)
+    assert [k for k, _ in log.events()] == ["o", "tr", "fs"] and log.error is None
+    (tmp_path / fmt.FLIGHT_FILE).write_text("".join(json.dumps(r) + "\n" for r in v1 + [["tr", 1.0, "a", "b"]]))
+    log = OwnLog(tmp_path)
+    assert [k for k, _ in log.events()] == ["o", "tr", "fs"] and "expected 6" in str(log.error)
     old = ["o", 1.0, [1, 0, 0, 0], [0, 0, 0], [0, 0, 0], None, None, None]
     assert fmt.decode_observation(old).t_host_s is None
     assert fmt.decode_observation(old + [3.5]).t_host_s == 3.5
