@@ -126,23 +126,10 @@ class RigidBody:
             sn, se, sd = vn + c * an, ve + c * ae, vd + c * ad
             sw, sx, sy, sz = w + c * dw, qx + c * dx, qy + c * dy, qz + c * dz
             sp, sq, sr = p + c * dp, q + c * dq, r + c * dr
-        k1, k2, k3, k4 = ks
         s6 = dt_s / 6.0
-        nw = w + s6 * (k1[6] + 2.0 * (k2[6] + k3[6]) + k4[6])
-        nqx = qx + s6 * (k1[7] + 2.0 * (k2[7] + k3[7]) + k4[7])
-        nqy = qy + s6 * (k1[8] + 2.0 * (k2[8] + k3[8]) + k4[8])
-        nqz = qz + s6 * (k1[9] + 2.0 * (k2[9] + k3[9]) + k4[9])
+        x = [a + s6 * (b1 + 2.0 * (b2 + b3) + b4) for a, b1, b2, b3, b4 in zip(self.x, *ks)]
+        nw, nqx, nqy, nqz = x[6:10]
         n = math.sqrt(nw * nw + nqx * nqx + nqy * nqy + nqz * nqz)
-        self.x = [
-            pn + s6 * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0]),
-            pe + s6 * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1]),
-            pd + s6 * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2]),
-            vn + s6 * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3]),
-            ve + s6 * (k1[4] + 2.0 * (k2[4] + k3[4]) + k4[4]),
-            vd + s6 * (k1[5] + 2.0 * (k2[5] + k3[5]) + k4[5]),
-            nw / n, nqx / n, nqy / n, nqz / n,
-            p + s6 * (k1[10] + 2.0 * (k2[10] + k3[10]) + k4[10]),
-            q + s6 * (k1[11] + 2.0 * (k2[11] + k3[11]) + k4[11]),
-            r + s6 * (k1[12] + 2.0 * (k2[12] + k3[12]) + k4[12]),
-        ]
+        x[6:10] = nw / n, nqx / n, nqy / n, nqz / n
+        self.x = x
         self.t_s += dt_s

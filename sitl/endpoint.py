@@ -33,7 +33,7 @@ from sitl.messages import Telemetry
 from sitl.options import SimOptions
 from sitl.protocol import MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_FAILED, finite
 from sitl.streams import StreamScheduler
-from sitl.wire import Spec, frame, object_args, parse, spec
+from sitl.wire import Spec, frame, parse, spec
 
 KNOWN = ("HEARTBEAT", "ATTITUDE", "ATTITUDE_QUATERNION", "HIGHRES_IMU", "LOCAL_POSITION_NED",
          "ODOMETRY", "SYS_STATUS", "EXTENDED_SYS_STATE", "GLOBAL_POSITION_INT", "HOME_POSITION",
@@ -105,7 +105,7 @@ class MavEndpoint:
             return
         if self._fast:
             s = spec(type(msg))
-            self.emit_fields(s, object_args(msg, s))
+            self.emit_fields(s, s.getter(msg))
             return
         self.out += msg.pack(self._mav)
         # pack() leaves the sequence alone (pymavlink's send() steps it): step it as an

@@ -14,11 +14,8 @@ MAV_RESULT_DENIED = 2
 MAV_RESULT_UNSUPPORTED = 3
 MAV_RESULT_FAILED = 4
 
-MAV_PARAM_TYPE_UINT8 = 1
 MAV_PARAM_TYPE_INT8 = 2
-MAV_PARAM_TYPE_UINT16 = 3
 MAV_PARAM_TYPE_INT16 = 4
-MAV_PARAM_TYPE_UINT32 = 5
 MAV_PARAM_TYPE_INT32 = 6
 MAV_PARAM_TYPE_REAL32 = 9
 
@@ -34,7 +31,4 @@ LANDED_UNDEFINED, LANDED_ON_GROUND, LANDED_IN_AIR, LANDED_TAKEOFF, LANDED_LANDIN
 
 def finite(*v: float) -> bool:
     """True when every value is a finite int or float (hostile fields are checked with this)."""
-    for a in v:
-        if not isinstance(a, (int, float)) or not math.isfinite(a):
-            return False
-    return True
+    return all(isinstance(a, (int, float)) and math.isfinite(a) for a in v)

@@ -114,9 +114,8 @@ class Vehicle:
         self.body = RigidBody(params.body, pos_ned_m=pos_ned_m, q_wxyz=q0)
         self.ground_d_m = pos_ned_m[2]
         self.hover_true = params.hover_throttle * (1.0 + hover_error)
-        self._m = params.body.mass_kg
         self._g = params.body.gravity_m_s2
-        self._weight_n = self._m * self._g
+        self._weight_n = params.body.mass_kg * self._g
         self._thrust_scale_n = self._weight_n / self.hover_true ** params.thrust_exponent
         ax = (params.roll, params.pitch, params.yaw)
         # the constants `step` reads, one tuple (roll, pitch, yaw) each, computed once here
@@ -157,8 +156,6 @@ class Vehicle:
         self._gust = [0.0, 0.0, 0.0]
         self.on_ground = True
         self.crashed = False
-        self.crash_reason = ""
-        self.impact_speed_m_s = 0.0
         self._sf_in: tuple | None = None
 
     # --- setpoints ---------------------------------------------------------------------
@@ -215,12 +212,6 @@ class Vehicle:
         """Steady-state thrust (N) of a normalised throttle 0..1."""
         x = min(1.0, max(0.0, throttle))
         return self._thrust_scale_n * x ** self.p.thrust_exponent
-
-    def throttle_for_accel(self, accel_up_m_s2: float) -> float:
-        """Throttle whose thrust gives this upward specific force (m/s^2), level flight."""
-        t = max(0.0, accel_up_m_s2) * self._m / self._thrust_scale_n
-        return min(1.0, t ** (1.0 / self.p.thrust_exponent))
-
     # --- one physics step ------------------------------------------------------------------
     def step(self) -> None:
         """Advance PHYSICS_DT_S: inner loop, motors, environment, RK4, ground contact.
@@ -353,14 +344,8 @@ class Vehicle:
         vd = x[5]
         w, qx, qy = x[6], x[7], x[8]
         tilt = math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (qx * qx + qy * qy))))
-        if not self.on_ground:
-            self.impact_speed_m_s = math.sqrt(x[3] ** 2 + x[4] ** 2 + vd * vd)
-            if vd > self.p.crash_speed_m_s and not self.crashed:
-                self.crashed = True
-                self.crash_reason = f"ground impact at {vd:.1f} m/s"
-            elif tilt > self.p.crash_tilt_rad and not self.crashed:
-                self.crashed = True
-                self.crash_reason = f"ground contact at {math.degrees(tilt):.0f} deg tilt"
+        if not self.on_ground and not self.crashed:
+            self.crashed = vd > self.p.crash_speed_m_s or tilt > self.p.crash_tilt_rad
         self.on_ground = True
         # cannot fall through: settle level on the ground, keep heading
         yaw = math.atan2(2.0 * (w * x[9] + qx * qy), 1.0 - 2.0 * (qy * qy + x[9] * x[9]))

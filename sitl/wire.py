@@ -19,6 +19,7 @@ receives (random field values) and every class of the dialect.
 
 from __future__ import annotations
 
+import functools
 import struct
 from operator import attrgetter
 from typing import Any, Callable
@@ -101,15 +102,10 @@ def _args_function(cls: type, char_fields: frozenset[str]) -> Callable[[tuple[An
     return scope["args"]
 
 
-_SPECS: dict[type, Spec] = {}
-
-
+@functools.cache
 def spec(cls: type) -> Spec:
     """The (cached) encoding of a pymavlink message class."""
-    s = _SPECS.get(cls)
-    if s is None:
-        s = _SPECS[cls] = Spec(cls)
-    return s
+    return Spec(cls)
 
 
 def frame(s: Spec, payload: bytes, seq: int, sysid: int, compid: int) -> bytes:
@@ -118,12 +114,6 @@ def frame(s: Spec, payload: bytes, seq: int, sysid: int, compid: int) -> bytes:
     p = payload.rstrip(b"\x00") or payload[:1]     # pymavlink keeps at least one byte
     m = _HEAD.pack(len(p), seq, sysid, compid, s.id_lo, s.id_hi) + p
     return b"\xfd" + m + _CRC.pack(_mcrf4xx(m + s.extra))
-
-
-def object_args(msg: Any, s: Spec) -> tuple[Any, ...]:
-    """A built message's constructor arguments back (char fields: the raw bytes it was given),
-    the attributes its pack() reads."""
-    return s.getter(msg)
 
 
 def parse(data: bytes) -> list[Any] | None:

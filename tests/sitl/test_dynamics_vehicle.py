@@ -60,15 +60,6 @@ def test_thrust_curve_sets_the_vertical_acceleration(hover_error: float):
     assert v.thrust_n == pytest.approx(vp.body.mass_kg * (g - acc_d), rel=1e-12)
 
 
-@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
-def test_throttle_for_accel_inverts_the_thrust_curve(flavour: str):
-    v = Vehicle(FLAVOURS[flavour].vehicle, hover_error=0.1)
-    m = v.p.body.mass_kg
-    for acc in (0.5, 5.0, 9.80665, 14.0):
-        assert v.thrust_n_of(v.throttle_for_accel(acc)) == pytest.approx(m * acc, rel=1e-12)
-    assert v.throttle_for_accel(1e6) == 1.0 and v.throttle_for_accel(-3.0) == 0.0
-
-
 def test_disarmed_on_the_ground_rests_while_the_clock_runs():
     v = Vehicle(FLAVOURS["ardupilot"].vehicle, pos_ned_m=(2.0, -1.0, 0.3), yaw_rad=0.7)
     start = (v.body.pos_ned_m, v.body.q_wxyz)

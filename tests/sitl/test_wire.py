@@ -82,7 +82,7 @@ def test_frame_equals_pymavlink_pack(cls, data, seq, sysid, compid):
     want = _pymavlink(cls, args, seq, sysid, compid)
     assert wire.frame(s, s.payload(*args), seq, sysid, compid) == want
     built = cls(*args)
-    assert wire.frame(s, s.payload(*wire.object_args(built, s)), seq, sysid, compid) == want
+    assert wire.frame(s, s.payload(*s.getter(built)), seq, sysid, compid) == want
 
 
 @pytest.mark.parametrize("cls", SENT, ids=lambda c: c.msgname)
@@ -232,6 +232,6 @@ def test_every_class_of_the_dialect_frames_and_parses_as_pymavlink():
             s = wire.spec(cls)
             want = _pymavlink(cls, args, 200, 1, 1)
             assert wire.frame(s, s.payload(*args), 200, 1, 1) == want, cls.msgname
-            assert wire.frame(s, s.payload(*wire.object_args(cls(*args), s)), 200, 1, 1) == want
+            assert wire.frame(s, s.payload(*s.getter(cls(*args))), 200, 1, 1) == want
             got, ref = wire.parse(want), _pymavlink_parse(want)
             assert got is not None and len(got) == 1 and _same(got[0], ref[0]), cls.msgname
