@@ -24,7 +24,6 @@ class WireFaults:
         self._parser = mavlink.MAVLink(None)
         self._parser.robust_parsing = True
         self._enc: dict[tuple[int, int], mavlink.MAVLink] = {}
-        self.dropped_in = 0
         self.corrupted = 0
 
     @property
@@ -36,7 +35,6 @@ class WireFaults:
             return data
         msgs = self._parser.parse_buffer(data) or []  # always parse: keeps packet framing
         if self.drop_in:
-            self.dropped_in += len(msgs)
             return b""
         if not (self.drop_telemetry or self.nan_attitude):
             return b"".join(bytes(m.get_msgbuf()) for m in msgs if m.get_msgId() >= 0)
@@ -46,7 +44,6 @@ class WireFaults:
             if mid < 0:
                 continue
             if self.drop_telemetry and mid in TELEMETRY_IDS:
-                self.dropped_in += 1
                 continue
             if self.nan_attitude and mid in (mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, mavlink.MAVLINK_MSG_ID_ATTITUDE):
                 key = (m.get_srcSystem(), m.get_srcComponent())

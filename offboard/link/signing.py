@@ -44,20 +44,14 @@ def load_key(path: str | os.PathLike) -> bytes:
     return parse_key(data, f"signing key file {os.fspath(path)!r}")
 
 
-def signing_timestamp(unix_s: float | None = None) -> int:
-    """MAVLink signing timestamp (10 us units since 2015-01-01) for Unix time unix_s (now if None)."""
-    t = time.time() if unix_s is None else unix_s
-    return int(max(0.0, t - SIGNING_EPOCH_UNIX_S) * 100_000)
-
-
-def setup_signing(mav, key: bytes, *, link_id: int = 0, initial_timestamp: int | None = None,
-                  allow_unsigned=None) -> None:
+def setup_signing(mav, key: bytes, *, initial_timestamp: int | None = None) -> None:
     """What pymavlink's mavutil setup_signing does, on a bare MAVLink object: sign outgoing,
-    check incoming; allow_unsigned(mav, msg_id) -> bool may let named unsigned messages in
-    (None: refuse every unsigned packet)."""
+    check incoming, let no unsigned message in (a callback, not None: with None pymavlink does
+    not count the refusals in reject_count). The timestamp: 10 us units since 2015-01-01,
+    from Unix time now unless given."""
     s = mav.signing
     s.secret_key = parse_key(key)
     s.sign_outgoing = True
-    s.allow_unsigned_callback = allow_unsigned if allow_unsigned is not None else (lambda _mav, _mid: False)
-    s.link_id = int(link_id) & 0xFF
-    s.timestamp = signing_timestamp() if initial_timestamp is None else int(initial_timestamp)
+    s.allow_unsigned_callback = lambda _mav, _mid: False
+    s.timestamp = (int(max(0.0, time.time() - SIGNING_EPOCH_UNIX_S) * 100_000) if initial_timestamp is None
+                   else int(initial_timestamp))
