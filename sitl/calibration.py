@@ -101,10 +101,8 @@ def _crossing(ts: list[float], ys: list[float], level: float) -> float:
 
 
 def _std(v: list[float]) -> float:
-    if len(v) < 2:
-        return math.nan
-    m = sum(v) / len(v)
-    return math.sqrt(sum((a - m) ** 2 for a in v) / len(v))
+    m = _mean(v)
+    return math.sqrt(sum((a - m) ** 2 for a in v) / len(v)) if len(v) > 1 else math.nan
 
 
 def _mean(v: list[float]) -> float:
@@ -257,15 +255,11 @@ def simulate(autopilot: str, seed: int = 0, rec: dict | None = None, **overrides
     client_takeoff(autopilot, sim, gcs, cmd)
     run(6.0)
     hover_param = sim.params["MPC_THR_HOVER" if autopilot == "px4" else "MOT_THST_HOVER"]
-    trim = hover_param
     integ = 0.0
-    for i in range(150):        # 1.5 s of stream at the hover parameter before the mode switch
-        sp((0.0, 0.0, 0.0), trim)
+    for _ in range(150):        # 1.5 s of stream at the hover parameter before the mode switch
+        sp((0.0, 0.0, 0.0), hover_param)
         run(0.01)
-    if autopilot == "px4":
-        cmd(mav.MAV_CMD_DO_SET_MODE, 1, 6)
-    else:
-        cmd(mav.MAV_CMD_DO_SET_MODE, 1, 20)
+    cmd(mav.MAV_CMD_DO_SET_MODE, 1, 6 if autopilot == "px4" else 20)   # OFFBOARD / GUIDED_NOGPS
     # trim search: PI on vz (NED, m/s) -> throttle, 8 s, then average the last 3 s
     hist = []
     for i in range(800):
@@ -277,7 +271,7 @@ def simulate(autopilot: str, seed: int = 0, rec: dict | None = None, **overrides
         if i >= 500:
             hist.append(trim_cmd)
     trim = sum(hist) / len(hist)
-    for i in range(100):
+    for _ in range(100):
         sp((0.0, 0.0, 0.0), trim)
         run(0.01)
     t_off[0] = sim.t_s
@@ -285,7 +279,6 @@ def simulate(autopilot: str, seed: int = 0, rec: dict | None = None, **overrides
     events = []
     ev = rec["events"]
     t_end = ev[-1]["t_s"] + ev[-1]["secs"]
-    i = 0
     k = 0
     while True:
         t = sim.t_s - t_off[0]
@@ -307,6 +300,5 @@ def simulate(autopilot: str, seed: int = 0, rec: dict | None = None, **overrides
         elif e is None and t < ev[0]["t_s"] < t + dt - 1e-6:
             dt = ev[0]["t_s"] - t
         run(dt, record=True)
-        i += 1
     return {"autopilot": autopilot, "hover_param": hover_param, "hover_trim": trim,
             "events": events, "messages": out, "sim": sim}

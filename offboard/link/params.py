@@ -43,9 +43,7 @@ def decode_value(raw_value: float, ptype: int, bytewise: bool, raw_bytes: bytes 
     """PARAM_VALUE.param_value -> the parameter's value (raw_bytes: the field's 4 bytes as sent,
     when known: a NaN-patterned integer survives only that way)."""
     fmt = INT_FORMATS.get(ptype)
-    if fmt is None:
-        return float(raw_value)
-    if not bytewise:
+    if fmt is None or not bytewise:
         return float(raw_value)
     try:
         b = raw_bytes if raw_bytes is not None and len(raw_bytes) >= 4 else struct.pack("<f", raw_value)

@@ -38,9 +38,6 @@ class Requests:
             self._timeout_msg = {k: v for k, v in self._timeout_msg.items() if k in live}
         return pend
 
-    def get(self, key: Hashable) -> Pending | None:
-        return self._by_key.get(key)
-
     def answer(self, key: Hashable, result: int, message: str = "") -> Pending | None:
         """Resolve the request under key (IN_PROGRESS is not an answer yet); the Pending or None."""
         pend = self._by_key.get(key)
