@@ -1,8 +1,8 @@
 """`--signing-key FILE` of `sim` and `sitl`: the key for both ends of the wire.
 
 The key file is read by the link's `offboard.link.signing.load_key` (32 raw bytes or 64 hex
-characters, ConfigError naming the file). A build whose link or SITL cannot sign says so
-(ConfigError, exit 2) instead of flying unsigned.
+characters, ConfigError naming the file). A link or SITL that cannot sign (the MAVSDK link)
+says so (ConfigError, exit 2) instead of flying unsigned.
 """
 
 from __future__ import annotations
@@ -20,13 +20,9 @@ def add_signing_argument(p: argparse.ArgumentParser, who: str) -> None:
 
 def load_signing_key(path: str | None) -> bytes | None:
     """The 32-byte key from --signing-key, or None without one."""
-    if not path:
-        return None
-    try:
-        from offboard.link.signing import load_key
-    except ImportError:
-        raise ConfigError("--signing-key: MAVLink signing is not available in this build") from None
-    return load_key(path)
+    from offboard.link.signing import load_key
+
+    return load_key(path) if path else None
 
 
 def accepts(cls, name: str) -> bool:

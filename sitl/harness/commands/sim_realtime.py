@@ -31,16 +31,13 @@ def run_realtime(args, cfg, params, cameras, faults, rec, progress, start, serve
     try:
         url = f"udpin:127.0.0.1:{args.port or 14540}" if ap == "px4" else f"tcp:127.0.0.1:{args.port or 5760}"
         if args.link == "pymavlink":
-            link = PymavlinkLink(open_link_transport(url), vel_max_age_s=cfg.safety.telemetry_timeout_s,
-                                 on_rx=rec and rec.mavlink_in, on_tx=rec and rec.mavlink_out,
-                                 **signing_kwargs(key, PymavlinkLink, "pymavlink link"))
+            cls, what = PymavlinkLink, "pymavlink link"
         else:
             from offboard.link.mavsdk import MavsdkLink
 
-            # MAVSDK's raw connection over our socket: the recorder gets every packet
-            link = MavsdkLink(open_link_transport(url), vel_max_age_s=cfg.safety.telemetry_timeout_s,
-                              on_rx=rec and rec.mavlink_in, on_tx=rec and rec.mavlink_out,
-                              **signing_kwargs(key, MavsdkLink, "MAVSDK link"))
+            cls, what = MavsdkLink, "MAVSDK link"  # MAVSDK's raw connection: the recorder gets every packet
+        link = cls(open_link_transport(url), vel_max_age_s=cfg.safety.telemetry_timeout_s,
+                   on_rx=rec and rec.mavlink_in, on_tx=rec and rec.mavlink_out, **signing_kwargs(key, cls, what))
 
         def truth_sample():
             with server.lock:
@@ -56,13 +53,10 @@ def run_realtime(args, cfg, params, cameras, faults, rec, progress, start, serve
             with server.lock:
                 sim.pilot_set_mode(mode)
 
-        def crashed():
-            return bool(sim.crashed)
-
         t0 = time.monotonic()
         result = fly_realtime(link, cfg, params, autopilot=ap, bearings=bearings, truth=truth, recorder=rec,
                               link_name=args.link, progress=progress,
-                              faults=fault_injector(faults, ap, pilot_set_mode=pilot), crashed=crashed,
+                              faults=fault_injector(faults, ap, pilot_set_mode=pilot), crashed=lambda: bool(sim.crashed),
                               max_time_s=args.duration + 60.0, linger_s=2.0, law=law)
         result.summary["sim_time_s"] = round(sim.t_s, 3)
         result.summary["wall_time_s"] = round(time.monotonic() - t0, 3)

@@ -154,16 +154,11 @@ def run(args: argparse.Namespace) -> int:
     best = good[0]
     print(f"# best: worst-case settle {best['worst_settle_s']:.2f} s over {len(STARTS)} starts, "
           f"peak tilt {best['peak_tilt_deg']:.1f} deg; passes offboard check-gains", file=out)
-    print("[gains]", file=out)
-    for k, v in best["gains"].items():
-        print(f"{k} = {toml_value(v)}", file=out)
-    print("[control]", file=out)
-    for k, v in best["control"].items():
-        print(f"{k} = {toml_value(v)}", file=out)
-    if best["estimator"]:
-        print("[estimator]", file=out)
-        for k, v in best["estimator"].items():
-            print(f"{k} = {toml_value(v)}", file=out)
+    for section in ("gains", "control", "estimator"):   # [estimator] only when a rate was fitted
+        if best[section]:
+            print(f"[{section}]", file=out)
+            for k, v in best[section].items():
+                print(f"{k} = {toml_value(v)}", file=out)
     return 0
 
 
