@@ -33,8 +33,11 @@ def frd_to_ned(bearings_frd: Sequence[Vec3], q: Quat) -> list[Vec3]:
 def desired_points_for(model_points_m: Sequence[Vec3], desired_pos_m: Vec3,
                        taught: tuple[Sequence[Vec3], Quat] | None = None, yaw_rad: float = 0.0) -> list[tuple[float, float]]:
     """IBVS s*: level-camera points of the pad from the desired position (metric) or of the
-    bearings recorded at the goal with their attitude (taught)."""
+    bearings recorded at the goal with their attitude (taught). ValueError when the goal sees
+    a point at or above the camera's horizon (a level-camera point needs it below)."""
     ned = frd_to_ned(*taught) if taught is not None else list(desired_bearings_ned(model_points_m, desired_pos_m))
+    if not all(b[2] > 1e-3 for b in ned):
+        raise ValueError("the goal sees the pad at or above the camera's horizon: no IBVS features there")
     return level_points_from_ned(ned, yaw_rad)
 
 

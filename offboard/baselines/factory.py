@@ -13,11 +13,10 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from offboard.baselines.adapter import KINDS, BaselineController, frd_to_ned, pbvs_goal_for
-from offboard.baselines.ibvs import IbvsParams, level_points_from_ned
+from offboard.baselines.adapter import KINDS, BaselineController, desired_points_for, pbvs_goal_for
+from offboard.baselines.ibvs import IbvsParams
 from offboard.baselines.params import BaselineParams
 from offboard.baselines.pbvs import PoseSolver
-from offboard.control.features import desired_bearings_ned
 from offboard.types import Quat, Vec3
 
 CONTROLLERS = ("backstepping",) + KINDS   # what a user may pick (backstepping: the product's law)
@@ -40,11 +39,8 @@ def make_baseline(kind: str, params: BaselineParams, *, solver: PoseSolver | Non
                                                    else params.model_points_ned_m)]
     goal = tuple(float(c) for c in params.desired_pos_ned_m)
     if kind == "ibvs":
-        ned = frd_to_ned(*taught) if taught is not None else list(desired_bearings_ned(model, goal))
-        if not all(b[2] > 1e-3 for b in ned):   # level-camera points need the pad below the horizon
-            raise ValueError("the goal sees the pad at or above the camera's horizon: no IBVS features there")
-        pts = level_points_from_ned(ned, 0.0)   # what desired_points_for makes, from the bearings in hand
-        return BaselineController("ibvs", desired_points=pts, ibvs=IbvsParams(depth_est_m=ibvs_depth_m(params, depth_factor)))
+        return BaselineController("ibvs", desired_points=desired_points_for(model, goal, taught),
+                                  ibvs=IbvsParams(depth_est_m=ibvs_depth_m(params, depth_factor)))
     if solver is None:
         raise ValueError("pbvs needs a PnP solver (offboard.vision.pnp.pad_pose)")
     goal_m = pbvs_goal_for(model, goal, solver, taught[0] if taught is not None else None)

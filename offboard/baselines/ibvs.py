@@ -45,16 +45,8 @@ def level_image_points(bearings_frd: Sequence[Vec3], q_wxyz: tuple) -> list[tupl
     """Normalised image points (x, y) of the bearings in the virtual level camera; None when a
     point is at or above the horizon of that camera."""
     R = quat_to_rot(q_wxyz)
-    yaw = quat_to_euler(q_wxyz)[2]
-    c, s = math.cos(yaw), math.sin(yaw)
-    out = []
-    for b in bearings_frd:
-        n = mat_vec(R, b)
-        lx, ly, lz = c * n[0] + s * n[1], -s * n[0] + c * n[1], n[2]   # Rz(yaw)^T n
-        if lz < 1e-3:
-            return None
-        out.append((lx / lz, ly / lz))
-    return out
+    ned = [mat_vec(R, b) for b in bearings_frd]
+    return None if any(n[2] < 1e-3 for n in ned) else level_points_from_ned(ned, quat_to_euler(q_wxyz)[2])
 
 
 def level_points_from_ned(bearings_ned: Sequence[Vec3], yaw_rad: float) -> list[tuple[float, float]]:
@@ -62,7 +54,7 @@ def level_points_from_ned(bearings_ned: Sequence[Vec3], yaw_rad: float) -> list[
     c, s = math.cos(yaw_rad), math.sin(yaw_rad)
     out = []
     for n in bearings_ned:
-        lx, ly, lz = c * n[0] + s * n[1], -s * n[0] + c * n[1], n[2]
+        lx, ly, lz = c * n[0] + s * n[1], -s * n[0] + c * n[1], n[2]   # Rz(yaw)^T n
         out.append((lx / lz, ly / lz))
     return out
 
@@ -76,7 +68,6 @@ class KinematicIbvs:
     def __init__(self, desired_points: Sequence[tuple[float, float]], params: IbvsParams = IbvsParams()):
         self.p = params
         self.s_star = np.asarray(desired_points, dtype=float).reshape(-1)
-        self.last_error_norm = math.nan
 
     def gain(self, e_norm: float) -> float:
         p = self.p
@@ -98,9 +89,7 @@ class KinematicIbvs:
             L[2 * i] = (-1.0 / Z, 0.0, x / Z, y)
             L[2 * i + 1] = (0.0, -1.0 / Z, y / Z, -x)
         e = np.asarray(pts, dtype=float).reshape(-1) - self.s_star
-        en = float(np.linalg.norm(e))
-        self.last_error_norm = en
-        v = -self.gain(en) * (np.linalg.pinv(L) @ e)
+        v = -self.gain(float(np.linalg.norm(e))) * (np.linalg.pinv(L) @ e)
         yaw = quat_to_euler(obs.q_wxyz)[2]
         c, s = math.cos(yaw), math.sin(yaw)
         vn, ve = c * v[0] - s * v[1], s * v[0] + c * v[1]     # level frame -> NED

@@ -18,7 +18,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from offboard.baselines.setpoints import Envelope, PositionSetpoint, clamp_position
-from offboard.frames import quat_to_rot
+from offboard.frames import mat_t_vec, mat_vec, quat_to_rot
 from offboard.types import Mat3, Observation, Vec3
 
 PoseSolver = Callable[[Sequence[tuple[float, float]], Sequence[Vec3]], "tuple[Mat3, Vec3] | None"]
@@ -41,9 +41,8 @@ def camera_in_pad(bearings_frd: Sequence[Vec3], model_points_m: Sequence[Vec3],
     if pose is None:
         return None
     R, t = pose
-    c = (-(R[0] * t[0] + R[3] * t[1] + R[6] * t[2]), -(R[1] * t[0] + R[4] * t[1] + R[7] * t[2]),
-         -(R[2] * t[0] + R[5] * t[1] + R[8] * t[2]))
-    return c, R
+    cx, cy, cz = mat_t_vec(R, t)
+    return (-cx, -cy, -cz), R
 
 
 class Pbvs:
@@ -56,7 +55,6 @@ class Pbvs:
         self.model = [tuple(float(c) for c in p) for p in model_points_m]
         self.solver = solver
         self.p = params
-        self.last_error_m: Vec3 | None = None
 
     def step(self, obs: Observation) -> PositionSetpoint | None:
         """The setpoint for one sample; None when the target is not seen, the pose fails or the
@@ -68,14 +66,7 @@ class Pbvs:
             return None
         c, Rcm = got
         e_m = (self.goal_m[0] - c[0], self.goal_m[1] - c[1], self.goal_m[2] - c[2])
-        # pad frame -> camera/body (R_cm) -> NED (R_nb)
-        e_b = (Rcm[0] * e_m[0] + Rcm[1] * e_m[1] + Rcm[2] * e_m[2],
-               Rcm[3] * e_m[0] + Rcm[4] * e_m[1] + Rcm[5] * e_m[2],
-               Rcm[6] * e_m[0] + Rcm[7] * e_m[1] + Rcm[8] * e_m[2])
-        Rn = quat_to_rot(obs.q_wxyz)
-        e_n = (Rn[0] * e_b[0] + Rn[1] * e_b[1] + Rn[2] * e_b[2], Rn[3] * e_b[0] + Rn[4] * e_b[1] + Rn[5] * e_b[2],
-               Rn[6] * e_b[0] + Rn[7] * e_b[1] + Rn[8] * e_b[2])
-        self.last_error_m = e_n
+        e_n = mat_vec(quat_to_rot(obs.q_wxyz), mat_vec(Rcm, e_m))   # pad -> camera/body (R_cm) -> NED (R_nb)
         p = obs.pos_ned_m
         return clamp_position(PositionSetpoint(obs.t_s, (p[0] + e_n[0], p[1] + e_n[1], p[2] + e_n[2])), p,
                               self.p.envelope)
