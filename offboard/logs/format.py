@@ -52,6 +52,14 @@ from offboard.types import Command, ControllerStatus, Observation
 class LogTruncated(LogError):
     """The log ends inside a record (a crash or a cut copy): everything before it is good."""
 
+
+def damage(err: LogError | None) -> dict | None:
+    """A reader's error as replay and plot report it: {'message', 'offset', 'kind':
+    'truncated' | 'corrupt'} (None: the log read to its end)."""
+    return None if err is None else {"message": str(err), "offset": err.offset,
+                                     "kind": "truncated" if isinstance(err, LogTruncated) else "corrupt"}
+
+
 FORMAT_NAME = "offboard-log"
 FORMAT_VERSION = 2
 FLIGHT_FILE = "flight.jsonl"

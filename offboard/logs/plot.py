@@ -47,7 +47,7 @@ def plot_log(log_path: str | Path, out_png: str | Path, config_path: str | None 
     """Plot any supported log to out_png; returns the path written (with_error: and the
     damage found, as {'message', 'offset', 'kind': 'truncated'|'corrupt'}, or None). A
     damaged log is drawn up to the damage. LogError when it cannot be read at all."""
-    from offboard.logs.format import LogTruncated
+    from offboard.logs.format import LogTruncated, damage
     from offboard.logs.sources import open_log
 
     src = open_log(log_path)
@@ -70,11 +70,7 @@ def plot_log(log_path: str | Path, out_png: str | Path, config_path: str | None 
     if err is not None:
         title += f" - log {'cut' if isinstance(err, LogTruncated) else 'damaged'} at byte {err.offset}"
     path = plot_series(series, out_png, title=title)
-    if not with_error:
-        return path
-    damage = None if err is None else {"message": str(err), "offset": err.offset,
-                                       "kind": "truncated" if isinstance(err, LogTruncated) else "corrupt"}
-    return path, damage
+    return (path, damage(err)) if with_error else path
 
 
 def _gapped(t: list, ys: list, gap_s: float = 0.25) -> tuple[list, list]:

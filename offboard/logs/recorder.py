@@ -93,7 +93,17 @@ class FlightRecorder:
         self.failed = f"{type(exc).__name__}: {exc}"
         print(f"offboard: flight log {self.path} stopped recording: {self.failed}", file=sys.stderr)
 
-    def _packet(self, t_wall_s: float, raw: bytes) -> None:
+    def _record(self, encode, value: Any, what: str) -> None:
+        try:
+            line = encode(value)
+        except (TypeError, IndexError, AttributeError) as exc:  # malformed input: note it, go on
+            line = fmt.encode_other("bad", what, repr(exc))
+        self._write(line)
+
+    # ---- the API the runtime calls ---------------------------------------------------------
+    def mavlink_in(self, t_wall_s: float, raw: bytes) -> None:
+        """One MAVLink packet received (t_wall_s: any monotonic clock in s; the .tlog stamps
+        it as Unix time anchored at the first packet)."""
         if self.closed or self.failed:
             return
         try:
@@ -110,30 +120,19 @@ class FlightRecorder:
         except (OSError, ValueError, struct.error) as exc:
             self._fail(exc)
 
-    # ---- the API the runtime calls ---------------------------------------------------------
+    mavlink_out = mavlink_in  # a packet sent: the same .tlog, on the same clock
+
     def observation(self, obs: Observation) -> None:
         """An observation as the controller saw it (telemetry and image features)."""
-        try:
-            line = fmt.encode_observation(obs)
-        except (TypeError, IndexError, AttributeError) as exc:  # malformed input: note it, go on
-            line = fmt.encode_other("bad", "observation", repr(exc))
-        self._write(line)
+        self._record(fmt.encode_observation, obs, "observation")
 
     def status(self, status: ControllerStatus) -> None:
         """The ControllerStatus of a step (deltas, L, u, udot, ...)."""
-        try:
-            line = fmt.encode_status(status)
-        except (TypeError, IndexError, AttributeError) as exc:
-            line = fmt.encode_other("bad", "status", repr(exc))
-        self._write(line)
+        self._record(fmt.encode_status, status, "status")
 
     def command(self, cmd: Command) -> None:
         """The command produced by the controller for the observation just recorded."""
-        try:
-            line = fmt.encode_command(cmd)
-        except (TypeError, IndexError, AttributeError) as exc:
-            line = fmt.encode_other("bad", "command", repr(exc))
-        self._write(line)
+        self._record(fmt.encode_command, cmd, "command")
 
     def controller_reset(self, obs_t_s: float | None, hover_thrust_norm: float | None,
                          thrust_n: float | None = None) -> None:
@@ -161,15 +160,6 @@ class FlightRecorder:
             self._write(fmt.encode_other("fi", t_s, *f[:2], t_host_s, t_servo_s), force=True)
         else:
             self._write(fmt.encode_other("bad", "event", str(kind)), force=True)
-
-    def mavlink_in(self, t_wall_s: float, raw_bytes: bytes) -> None:
-        """One MAVLink packet received (t_wall_s: any monotonic clock in s; the .tlog stamps
-        it as Unix time anchored at the first packet)."""
-        self._packet(t_wall_s, raw_bytes)
-
-    def mavlink_out(self, t_wall_s: float, raw_bytes: bytes) -> None:
-        """One MAVLink packet sent (same clock as mavlink_in)."""
-        self._packet(t_wall_s, raw_bytes)
 
     def close(self, summary: dict | None = None) -> None:
         """Write the end record and close both files. Safe to call twice."""

@@ -24,7 +24,7 @@ from typing import Any
 from offboard.config import Config, config_from_dict, load_config
 from offboard.control.controller import Controller
 from offboard.errors import ConfigError
-from offboard.logs.format import LogTruncated, same_float
+from offboard.logs.format import damage, same_float
 from offboard.logs.series import FlightSeries
 from offboard.safety.envelope import clamp_to_envelope, command_in_envelope
 from offboard.types import Command, ControllerStatus, Observation
@@ -264,10 +264,7 @@ def replay(source, cfg: Config, features=None, collect: bool = False,
     r.res.elapsed_s = time.perf_counter() - t0
     if progress is not None:
         progress(source.size_bytes, max(1, source.size_bytes))
-    err = getattr(source, "error", None)
-    if err is not None:
-        r.res.log_error = {"message": str(err), "offset": err.offset,
-                           "kind": "truncated" if isinstance(err, LogTruncated) else "corrupt"}
+    r.res.log_error = damage(getattr(source, "error", None))
     if r.series is not None:
         s = r.series
         meta = source.meta or {}
