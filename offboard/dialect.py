@@ -135,8 +135,6 @@ class Dialect:
     pilot_mode: str
     truth_msg: int
     imu_msg: int
-    default_port: int
-    default_url: str
 
     def mode_is(self, generic: str, vehicle_mode_name: str | None) -> bool:
         return vehicle_mode_name is not None and vehicle_mode_name in self.mode_names.get(generic, frozenset())
@@ -201,7 +199,7 @@ PX4 = Dialect(
     handback=("hold",), handback_with_rc=("hold",),
     holds_alone=frozenset({"hold", "brake", "loiter"}), hold_escalation=("hold",), pilot_throttle=False,
     pilot_mode="pilot",
-    truth_msg=115, imu_msg=105, default_port=14540, default_url="udpin:127.0.0.1:14540",
+    truth_msg=115, imu_msg=105,
 )
 
 ARDUPILOT = Dialect(
@@ -220,7 +218,7 @@ ARDUPILOT = Dialect(
     handback=("brake", "hold"), handback_with_rc=("brake", "loiter"),
     holds_alone=frozenset({"hold", "brake", "guided"}), hold_escalation=("loiter", "brake", "hold"),
     pilot_throttle=True, pilot_mode="pilot",
-    truth_msg=108, imu_msg=27, default_port=5760, default_url="tcp:127.0.0.1:5760",
+    truth_msg=108, imu_msg=27,
 )
 
 DIALECTS: dict[str, Dialect] = {d.name: d for d in (PX4, ARDUPILOT)}

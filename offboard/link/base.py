@@ -6,8 +6,8 @@ state machine runs unchanged over an in-memory lockstep transport, UDP, TCP, ser
 Commands that need an answer (mode, arm, takeoff, parameter set) return a `Pending` handle the
 caller checks on later ticks; nothing here waits.
 
-Mode names are generic (`GENERIC_MODES`); each link maps them to its autopilot's own mode
-(PX4 OFFBOARD / AUTO.LOITER, ArduPilot GUIDED_NOGPS / LOITER, ...).
+Mode names are generic (their meanings: offboard/dialect.py); each link maps them to its
+autopilot's own mode (PX4 OFFBOARD / AUTO.LOITER, ArduPilot GUIDED_NOGPS / LOITER, ...).
 """
 
 from __future__ import annotations
@@ -21,19 +21,6 @@ from offboard.types import Command, Observation, TruthSample
 if TYPE_CHECKING:
     from offboard.baselines.setpoints import PositionSetpoint, VelocitySetpoint
     from offboard.dialect import Dialect
-
-# generic mode -> what it means (offboard/dialect.py maps each to every autopilot's own mode)
-GENERIC_MODES = {
-    "offboard": "external rate setpoints are flown (PX4 OFFBOARD, ArduPilot GUIDED_NOGPS)",
-    "guided": "external position / velocity targets are flown (PX4 OFFBOARD, ArduPilot GUIDED)",
-    "hold": "the autopilot holds position with no pilot (PX4 AUTO.LOITER, ArduPilot GUIDED)",
-    "brake": "stop now and hold (ArduPilot BRAKE; PX4 AUTO.LOITER)",
-    "loiter": "the pilot-stick position hold (PX4 AUTO.LOITER, ArduPilot LOITER: descends without RC)",
-    "takeoff": "the mode the autopilot's own takeoff is commanded from (PX4 AUTO.LOITER, ArduPilot GUIDED)",
-    "land": "the autopilot lands (PX4 AUTO.LAND, ArduPilot LAND)",
-    "rtl": "return to launch (PX4 AUTO.RTL, ArduPilot RTL)",
-    "pilot": "the manual mode a pilot takes over in (PX4 POSCTL, ArduPilot ALT_HOLD)",
-}
 
 
 @dataclass(frozen=True, slots=True)
