@@ -17,7 +17,9 @@ from collections import Counter
 
 import pytest
 
-from offboard.link.mavsdk import MavsdkLink, PacketSplitter, logroute, mav_result, rate_command_deg_s, to_mavsdk_url
+from offboard.link.mavsdk import MavsdkLink, logroute
+from offboard.link.mavsdk.convert import mav_result, rate_command_deg_s, to_mavsdk_url
+from offboard.link.mavsdk.raw import PacketSplitter
 from offboard.link.results import Result
 from offboard.link.transport import MemoryTransport, PacedTransport
 from offboard.types import Command

@@ -26,19 +26,16 @@ def mav_result(mavsdk_result: Any) -> Result:
     return _RESULT_MAP.get(name, Result.FAILED)
 
 
+_SCHEMES = {"udpin": "udpin", "udp": "udpin", "udpout": "udpout", "tcp": "tcpout", "tcpout": "tcpout", "tcpin": "tcpin"}
+
+
 def to_mavsdk_url(url: str) -> str:
     """pymavlink-style addresses (udpin:H:P, udpout:H:P, tcp:H:P, /dev/X,BAUD) -> MAVSDK's."""
     if "://" in url:
         return url
     kind, _, rest = url.partition(":")
-    if kind in ("udpin", "udp"):
-        return f"udpin://{rest}"
-    if kind == "udpout":
-        return f"udpout://{rest}"
-    if kind in ("tcp", "tcpout"):
-        return f"tcpout://{rest}"
-    if kind == "tcpin":
-        return f"tcpin://{rest}"
+    if kind in _SCHEMES:
+        return f"{_SCHEMES[kind]}://{rest}"
     if url.startswith("/") or url.upper().startswith("COM"):
         dev, _, baud = url.partition(",")
         return f"serial://{dev}:{baud or 57600}"
