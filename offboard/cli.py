@@ -203,10 +203,7 @@ def main(argv: list[str] | None = None, *, keep_signals: bool = False) -> int:
     except ConfigError as exc:
         print(f"{name}: {getattr(exc, 'label', 'config error')}: {exc}", file=sys.stderr)
         return EXIT_INPUT
-    except LogError as exc:
-        print(f"{name}: {exc}", file=sys.stderr)
-        return EXIT_INPUT
-    except (OffboardError, OSError) as exc:
+    except (OffboardError, OSError) as exc:  # a LogError among them: exit 2, like a bad config
         print(f"{name}: {exc}", file=sys.stderr)
         return exit_status_of(exc)
     except KeyboardInterrupt:
