@@ -40,11 +40,9 @@ class Event:
     def text(self) -> str:
         if self.kind == "tr":
             return f"{self.src} -> {self.dst}"
-        if self.kind == "fi":
-            return f"FAULT {self.texts[0] if self.texts else '?'} {self.texts[1] if len(self.texts) > 1 else ''}"
-        kind = self.texts[0] if self.texts else "?"
-        action = self.texts[1] if len(self.texts) > 1 else ""
-        return f"FAILSAFE {kind}: {action}"
+        first = self.texts[0] if self.texts else "?"
+        second = self.texts[1] if len(self.texts) > 1 else ""
+        return f"FAULT {first} {second}" if self.kind == "fi" else f"FAILSAFE {first}: {second}"
 
 
 def _is_num(x) -> bool:

@@ -78,8 +78,8 @@ def synthetic_flight(path_dir: str | Path, cfg: Config | None = None, duration_s
             rec.mavlink_in(wall, mav.highres_imu_encode(ms * 1000, *acc_frd, *w, 0, 0, 0, 1013.0, 0, 0, 20.0, 0x3f).pack(mav))
         rec.observation(obs)
         # the state machine of a runtime, much reduced
-        if state == "takeoff" and t - t0_s >= 0.5:
-            rec.event("tr", t, None, "takeoff", "servo", "target acquired")
+        if (state == "takeoff" and t - t0_s >= 0.5) or (state == "hold" and b is not None):
+            rec.event("tr", t, None, state, "servo", "target acquired" if state == "takeoff" else "target reacquired")
             state = "servo"
             ctrl.reset(obs)
             if record_resets:
@@ -88,12 +88,6 @@ def synthetic_flight(path_dir: str | Path, cfg: Config | None = None, duration_s
             rec.event("tr", t, None, "servo", "hold", "target lost")
             rec.event("fs", t, None, "target_lost", "hold", "target not seen: level hold")
             state = "hold"
-        elif state == "hold" and b is not None:
-            rec.event("tr", t, None, "hold", "servo", "target reacquired")
-            state = "servo"
-            ctrl.reset(obs)
-            if record_resets:
-                rec.controller_reset(obs.t_s, cfg.vehicle.hover_thrust_norm, None)
         if state == "servo":
             cmd, st = ctrl.step(obs)
             cmd = clamp_to_envelope(cmd, obs, cfg.limits, ctrl.estimator.hover_norm)[0]  # the wire gate
