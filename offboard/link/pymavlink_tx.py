@@ -41,11 +41,10 @@ class MavlinkCommands:
         d = self.dialect
         if d is None:
             return refused(f"mode {generic}", now_s, Result.NO_VEHICLE, "no vehicle identified")
-        mode = generic
-        if mode not in d.modes:
+        if generic not in d.modes:
             return refused(f"mode {generic}", now_s, Result.UNSUPPORTED, f"no {d.label} mode for {generic!r}")
-        return self.command_long(CMD_DO_SET_MODE, d.set_mode_params(mode), now_s,
-                                 f"mode {generic} ({d.label} {d.mode_name(d.custom_mode(mode))})")
+        return self.command_long(CMD_DO_SET_MODE, d.set_mode_params(generic), now_s,
+                                 f"mode {generic} ({d.label} {d.mode_name(d.custom_mode(generic))})")
 
     def arm(self, arm: bool, now_s: float) -> Pending:
         return self.command_long(CMD_COMPONENT_ARM_DISARM, (1.0 if arm else 0.0,), now_s,

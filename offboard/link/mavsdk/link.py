@@ -194,26 +194,25 @@ class MavsdkLink(identity.IdentityViews):
         d = self.dialect
         if d is None or self._system is None:
             return refused(what, now_s, Result.NO_VEHICLE, "no vehicle identified")
-        mode = generic
-        if mode not in d.modes:
+        if generic not in d.modes:
             return refused(what, now_s, Result.UNSUPPORTED, f"no {d.label} mode for {generic!r}")
         try:
             pend = self._pending(what, now_s)
             act = self._plugins["action"]
-            if mode == "offboard":
+            if generic == "offboard":
                 if not self._setpoint_set:
                     pend.resolve(Result.TEMPORARILY_REJECTED, "no setpoint yet (MAVSDK needs one before start())")
                     return pend
                 self._offboard.start_async(self._cmd.resolver(pend, "offboard start: "))
-            elif d.name == "px4" and mode in ("hold", "takeoff"):
+            elif d.name == "px4" and generic in ("hold", "takeoff"):
                 act.hold_async(self._cmd.resolver(pend, "hold: "))  # PX4 AUTO.LOITER
-            elif mode == "land":
+            elif generic == "land":
                 act.land_async(self._cmd.resolver(pend, "land: "))
-            elif mode == "rtl":
+            elif generic == "rtl":
                 act.return_to_launch_async(self._cmd.resolver(pend, "rtl: "))
             else:
                 # Action.hold is BRAKE on ArduCopter and Action has no GUIDED: DO_SET_MODE
-                self._command(CMD_DO_SET_MODE, d.set_mode_params(mode), pend)
+                self._command(CMD_DO_SET_MODE, d.set_mode_params(generic), pend)
             return pend
         except Exception as exc:  # noqa: BLE001
             return refused(what, now_s, Result.FAILED, f"{type(exc).__name__}: {exc}")
