@@ -18,32 +18,13 @@ from offboard.config import Config
 from offboard.runtime.machine import MissionParams
 from offboard.vision.camera import CameraModel, default_camera
 from offboard.vision.detect import MarkerTarget
-from offboard.vision.pipeline import ImageBearings
 from offboard.vision.render import RenderOptions
+from offboard.vision.rendered import ImagesOptions, rendered_camera
 from sitl.harness.lockstep import lockstep_runner
 from sitl.server import SimVehicle
 
 STANDARD_START = (1.5, -1.0, -3.0)
 TAIL_S = 0.5   # fly_on_images: sim time flown after the mission ended (s)
-
-
-def rendered_camera(cfg: Config, truth, *, camera: CameraModel | None = None, target: MarkerTarget | None = None,
-                    options: RenderOptions = RenderOptions(), rate_hz: float = 30.0, latency_s: float = 0.1,
-                    target_ned_m=(0.0, 0.0, 0.0), extra_markers: tuple = (), seed: int = 0,
-                    **bearing_kw) -> ImageBearings:
-    """offboard.vision.rendered.rendered_camera with the options as keywords: ImageBearings on
-    frames rendered from truth() (in process: `lambda: vehicle.truth`; an external SITL: `lambda: link.truth`), default
-    camera 640x480 90 deg HFOV with the config's mount, the target on the config's points.
-    bearing_kw: ImageBearings options (max_age_s, default latency + 0.3 s; corner_noise_px,
-    compensate, track)."""
-    from offboard.vision import rendered
-
-    opts = rendered.ImagesOptions(frame_rate_hz=rate_hz, latency_s=latency_s, render=options, seed=seed,
-                                  corner_noise_px=bearing_kw.pop("corner_noise_px", 0.0),
-                                  max_age_s=bearing_kw.pop("max_age_s", None))
-    return rendered.rendered_camera(cfg, truth, opts, camera=camera or default_camera(cfg.camera.mount_rpy_deg),
-                                    target=target, target_ned_m=target_ned_m, extra_markers=extra_markers,
-                                    **bearing_kw)
 
 
 @dataclass
@@ -82,9 +63,10 @@ def fly_on_images(cfg: Config, autopilot: str, start=STANDARD_START, *, camera: 
     duration_s + 40 s of sim time (then the runner hands back first)."""
     goal = tuple(float(c) for c in cfg.desired.position_m)
     v = SimVehicle(autopilot, seed=seed, start_pos_ned_m=(start[0], start[1], 0.0), **vehicle_overrides)
-    bearings = rendered_camera(cfg, lambda: v.truth, camera=camera, target=target, options=options, rate_hz=rate_hz,
-                               latency_s=latency_s, extra_markers=extra_markers, seed=seed,
-                               corner_noise_px=corner_noise_px, compensate=compensate, translate=translate)
+    opts = ImagesOptions(frame_rate_hz=rate_hz, latency_s=latency_s, corner_noise_px=corner_noise_px, render=options,
+                         seed=seed)
+    bearings = rendered_camera(cfg, lambda: v.truth, opts, camera=camera or default_camera(cfg.camera.mount_rpy_deg),
+                               target=target, extra_markers=extra_markers, compensate=compensate, translate=translate)
     frames = bearings.frames
     # the run ends 0.5 s after the mission: these flights judge the servo, not the hold after it
     params = MissionParams(takeoff_alt_m=-start[2], servo_duration_s=duration_s, handback_watch_s=TAIL_S)
