@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 from typing import Any
 
 from offboard.errors import LogError
@@ -51,6 +52,14 @@ from offboard.types import Command, ControllerStatus, Observation
 
 class LogTruncated(LogError):
     """The log ends inside a record (a crash or a cut copy): everything before it is good."""
+
+
+def read_log_bytes(path: Path) -> bytes:
+    """The whole file; a LogError naming it (offset 0) when it cannot be read."""
+    try:
+        return path.read_bytes()
+    except OSError as exc:
+        raise LogError(f"cannot read {path}: {exc.strerror}", 0) from None
 
 
 def damage(err: LogError | None) -> dict | None:

@@ -43,10 +43,7 @@ class OwnLog:
 
     def __init__(self, path: str | Path):
         self.path = flight_file(path)
-        try:
-            self._data = self.path.read_bytes()
-        except OSError as exc:
-            raise LogError(f"cannot read {self.path}: {exc.strerror}", 0) from None
+        self._data = fmt.read_log_bytes(self.path)
         self.size_bytes = len(self._data)
         self.error: LogError | None = None
         self.position = 0  # bytes consumed so far (progress)

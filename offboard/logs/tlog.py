@@ -9,7 +9,7 @@ from typing import Any
 
 from offboard.errors import LogError
 from offboard.frames import euler_to_quat
-from offboard.logs.format import LogTruncated
+from offboard.logs.format import LogTruncated, read_log_bytes
 from offboard.types import Observation
 
 
@@ -28,10 +28,7 @@ class TlogSource:
 
     def __init__(self, path: Path):
         self.path = Path(path)
-        try:
-            self._data = self.path.read_bytes()
-        except OSError as exc:
-            raise LogError(f"cannot read {self.path}: {exc.strerror}", 0) from None
+        self._data = read_log_bytes(self.path)
         self.size_bytes = len(self._data)
         self.position = 0
         self.error: LogError | None = None
