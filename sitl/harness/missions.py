@@ -36,11 +36,6 @@ class MissionResult:
         p = self.servo_end_pos_ned_m
         return None if p is None else p[2] - self.goal_ned_m[2]
 
-    @property
-    def above_goal_m(self) -> float | None:
-        h = self.height_error_m
-        return None if h is None else -h
-
 
 def fly_mission(cfg: Config, autopilot: str, start: Vec3 = STANDARD_START, duration_s: float = 30.0,
                 seed: int = 0, hover_error: float = 0.0, watch_s: float = 3.0, **vehicle_overrides) -> MissionResult:

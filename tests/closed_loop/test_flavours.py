@@ -114,7 +114,7 @@ def test_direct_implementation_drifts_up_on_ardupilot_as_recorded():
     # recorded: lateral error 3 cm within 10 s, height drifting metres above the goal
     res = fly_mission(_direct_implementation(), "ardupilot", duration_s=40.0, watch_s=0.0, estimate_errors="none",
                       **BOOT["ardupilot"])
-    assert res.above_goal_m > 1.0
+    assert -res.height_error_m > 1.0   # above the goal (NED down)
     assert res.summary["outcome"] != "converged"
 
 
@@ -122,4 +122,4 @@ def test_direct_implementation_does_not_settle_on_px4():
     # recorded: lateral oscillation through PX4's slower loop, height drifting up as well
     res = fly_mission(_direct_implementation(), "px4", duration_s=40.0, watch_s=0.0, estimate_errors="none")
     assert res.summary["outcome"] != "converged"
-    assert res.above_goal_m > 0.2
+    assert -res.height_error_m > 0.2
