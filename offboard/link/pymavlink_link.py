@@ -25,7 +25,6 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from offboard.baselines.setpoints import PositionSetpoint, VelocitySetpoint, finite_target_fields
 from offboard.dialect import MAV_AUTOPILOT_INVALID
 from offboard.link import identity
-from offboard.frames import euler_to_quat
 from offboard.link.assembly import SampleAssembler
 from offboard.link.base import EstimatorStatus, LinkStats, SensorHealth
 from offboard.link.params import ParamSet, ParamStore, PrepareOffboard
@@ -37,10 +36,7 @@ from offboard.link.transport import Transport
 from offboard.link.truth import TruthTracker
 from offboard.types import Command, Observation, TruthSample
 
-__all__ = ["PymavlinkLink", "euler_to_quat", "OUR_COMPONENT_ID"]
-
 OUR_COMPONENT_ID = 191  # MAV_COMP_ID_ONBOARD_COMPUTER
-MAV_TYPE_ONBOARD_CONTROLLER = identity.MAV_TYPE_ONBOARD_CONTROLLER
 MAV_STATE_ACTIVE = 4
 TYPE_MASK_RATES_ONLY = 128  # ATTITUDE_IGNORE: body rates + thrust
 
@@ -167,7 +163,7 @@ class PymavlinkLink(identity.IdentityViews, MavlinkCommands, MavlinkReceiver):
 
     def send_heartbeat(self, now_s: float) -> None:
         self._last_hb_sent_s = now_s
-        self._send(self.mav.heartbeat_encode(MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID, 0, 0,
+        self._send(self.mav.heartbeat_encode(identity.MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID, 0, 0,
                                              MAV_STATE_ACTIVE))
 
     def send_setpoint(self, cmd: Command, now_s: float) -> bool:
