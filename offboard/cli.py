@@ -80,11 +80,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=_version())
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     found = _discovered()
-    table: list[tuple[str, str, str]] = []  # name, target, fallback help
-    for name, (module, help_text) in COMMANDS.items():
-        table.append((name, found.pop(name, module), help_text))
-    for name, target in found.items():
-        table.append((name, target, ""))
+    # (name, target, fallback help): the product's commands (an entry point may replace one), then the rest
+    table = [(name, found.pop(name, module), help_text) for name, (module, help_text) in COMMANDS.items()]
+    table += [(name, target, "") for name, target in found.items()]
     for name, target, help_text in table:
         try:
             cmd = _load(target)
