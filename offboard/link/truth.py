@@ -46,13 +46,6 @@ def ned_to_geodetic(pos_ned_m: Vec3, lat0_deg: float, lon0_deg: float, alt0_m: f
 _isfinite = math.isfinite
 
 
-def _finite(*xs: float) -> bool:
-    try:
-        return all(math.isfinite(x) for x in xs)
-    except TypeError:
-        return False
-
-
 class TruthTracker:
     """Decodes truth messages into TruthSample; `sample` is the newest (None until one)."""
 
@@ -67,7 +60,7 @@ class TruthTracker:
     def on_origin(self, lat_e7: int, lon_e7: int, alt_mm: int) -> bool:
         """GPS_GLOBAL_ORIGIN: local NED (0, 0, 0) from now on."""
         lat, lon, alt = lat_e7 * 1e-7, lon_e7 * 1e-7, alt_mm * 1e-3
-        if not _finite(lat, lon, alt) or abs(lat) > 90.0 or abs(lon) > 180.0:
+        if not all(map(_isfinite, (lat, lon, alt))) or abs(lat) > 90.0 or abs(lon) > 180.0:
             return False
         self.origin, self.origin_source, self._anchor = (lat, lon, alt), "gps-global-origin", (0.0, 0.0, 0.0)
         return True
