@@ -166,25 +166,16 @@ class Vehicle:
             self._apply(item)
 
     def _apply(self, item: tuple) -> None:
+        """("rate", rates, thrust) | ("integ", rates, thrust) | ("att", q, thrust, rate_ff)."""
         kind = item[0]
-        if kind == "rate":
-            self.attitude_mode = False
-            self.integrate_target = False
-            self.rate_sp[:] = item[1]
-            self.thrust_sp = item[2]
-        elif kind == "integ":
-            if not self.attitude_mode or not self.integrate_target:
-                self.q_target = self.body.q_wxyz
-            self.attitude_mode = True
-            self.integrate_target = True
-            self.rate_sp[:] = item[1]
-            self.thrust_sp = item[2]
-        else:  # "att"
-            self.attitude_mode = True
-            self.integrate_target = False
+        if kind == "integ" and not (self.attitude_mode and self.integrate_target):
+            self.q_target = self.body.q_wxyz   # integration starts from the attitude of now
+        elif kind == "att":
             self.q_target = item[1]
-            self.rate_sp[:] = item[3]
-            self.thrust_sp = item[2]
+        self.attitude_mode = kind != "rate"
+        self.integrate_target = kind == "integ"
+        self.rate_sp[:] = item[3] if kind == "att" else item[1]
+        self.thrust_sp = item[2]
 
     def set_rates(self, rate_frd_rad_s: Vec3, thrust_norm: float) -> None:
         """Rate mode: track body rates (rad/s, FRD) directly (PX4 offboard body rates)."""
