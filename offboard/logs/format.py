@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 from typing import Any
 
 from offboard.errors import LogError
@@ -51,6 +52,22 @@ from offboard.types import Command, ControllerStatus, Observation
 
 class LogTruncated(LogError):
     """The log ends inside a record (a crash or a cut copy): everything before it is good."""
+
+
+def read_log_bytes(path: Path) -> bytes:
+    """The whole file; a LogError naming it (offset 0) when it cannot be read."""
+    try:
+        return path.read_bytes()
+    except OSError as exc:
+        raise LogError(f"cannot read {path}: {exc.strerror}", 0) from None
+
+
+def damage(err: LogError | None) -> dict | None:
+    """A reader's error as replay and plot report it: {'message', 'offset', 'kind':
+    'truncated' | 'corrupt'} (None: the log read to its end)."""
+    return None if err is None else {"message": str(err), "offset": err.offset,
+                                     "kind": "truncated" if isinstance(err, LogTruncated) else "corrupt"}
+
 
 FORMAT_NAME = "offboard-log"
 FORMAT_VERSION = 2
@@ -116,10 +133,6 @@ def _json_default(x: Any) -> Any:
 
 # ---- decoding --------------------------------------------------------------------------
 
-def _t3(v) -> tuple[float, float, float]:
-    return tuple(map(float, v))  # type: ignore[return-value]
-
-
 def decode_observation(r: list) -> Observation:
     # map(float, ...) keeps the types exact even if a writer passed ints; it runs in C
     b = r[5]
@@ -146,29 +159,6 @@ def decode_command(r: list) -> Command:
 # record lengths (items incl. the kind) each kind may have: version 2 first, then version 1
 RECORD_LENS = {"o": (9, 8), "s": (15,), "c": (4,), "r": (4,), "hs": (3,), "tr": (6, 5), "fs": (7, 5), "fi": (6,),
                "hdr": (2,), "end": (2,)}
-
-
-class _Len(int):
-    """A record length that also accepts the older versions' lengths in `len(rec) != n`
-    (readers written against one int per kind keep reading version 1 logs)."""
-
-    accepted: tuple[int, ...]
-
-    def __new__(cls, lens: tuple[int, ...]):
-        obj = int.__new__(cls, lens[0])
-        obj.accepted = lens
-        return obj
-
-    def __eq__(self, other) -> bool:
-        return other in self.accepted
-
-    def __ne__(self, other) -> bool:
-        return other not in self.accepted
-
-    __hash__ = int.__hash__
-
-
-RECORD_LEN = {k: _Len(v) for k, v in RECORD_LENS.items()}
 
 
 def same_float(a: float, b: float) -> bool:
