@@ -16,7 +16,9 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from sitl.autopilot import AutopilotBase
 from sitl.rc import pilot_climb_m_s, rc_channels
 from sitl.ground_truth import GroundTruth
-from sitl.params import Param, ParamCodec
+from sitl.ardupilot_params import ArduPilotParamCodec
+from sitl import nogps
+from sitl.params import ParamCodec
 from sitl.position_control import ARDUPILOT_CASCADE, q_from_b3_yaw, yaw_of
 from sitl.position_target import (FRAME_BODY_NED, FRAME_BODY_OFFSET_NED, FRAME_LOCAL_NED,
                                   FRAME_LOCAL_OFFSET_NED)
@@ -25,27 +27,10 @@ from sitl.protocol import (LANDED_TAKEOFF, MAV_PARAM_TYPE_INT8, MAV_PARAM_TYPE_I
                            SEV_INFO, SEV_WARNING, TM_ATTITUDE_IGNORE, TM_RATES, TM_THROTTLE_IGNORE,
                            finite)
 
-INT_RANGE = {MAV_PARAM_TYPE_INT8: (-128, 127), MAV_PARAM_TYPE_INT16: (-32768, 32767),
-             MAV_PARAM_TYPE_INT32: (-2**31, 2**31 - 1)}
 PREARM_PERIOD_S = 30.0      # AP_Arming: failing pre-arm checks are reported every 30 s
 # modes whose horizontal position controller runs (GCS_MAVLINK_Copter::base_mode: GUIDED_ENABLED)
 POS_XY_MODES = ("GUIDED", "LOITER", "BRAKE", "AUTO", "RTL", "SMART_RTL", "LAND", "CIRCLE", "POSHOLD")
 
-
-
-class ArduPilotParamCodec(ParamCodec):
-    """ArduPilot (GCS_Param.cpp, AP_Param::set_float): the value travels as a C-cast float
-    whatever the type; param_type of a PARAM_SET is not checked; an integer parameter takes the
-    value rounded toward zero after adding 0.01 (away from zero), and a value outside the type's
-    range is not applied."""
-
-    def decode(self, p: Param, value: float, ptype: int) -> float | None:
-        rng = INT_RANGE.get(p.ptype)
-        if rng is None or not math.isfinite(value):
-            return value
-        if not (rng[0] <= value <= rng[1]):
-            return None
-        return float(int(value + (0.01 if value >= 0 else -0.01)))
 
 
 class ArduPilotAutopilot(AutopilotBase):
@@ -72,7 +57,8 @@ class ArduPilotAutopilot(AutopilotBase):
                     | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
                     | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST)
     SW_VERSION = (4 << 24) | (7 << 16) | (0 << 8) | 0
-    STREAMS = AutopilotBase.STREAMS | {"SIM_STATE", "RAW_IMU", "SCALED_IMU", "EKF_STATUS_REPORT"}
+    STREAMS = AutopilotBase.STREAMS | {"SIM_STATE", "RAW_IMU", "SCALED_IMU", "EKF_STATUS_REPORT", "VFR_HUD",
+                                       "AHRS2", "SCALED_PRESSURE"}
     CASCADE = ARDUPILOT_CASCADE
     TARGET_PER_AXIS_MASK = False    # all three position (velocity) bits ignore it, or none do
     TARGET_FRAMES = frozenset({FRAME_LOCAL_NED, FRAME_LOCAL_OFFSET_NED, FRAME_BODY_NED, FRAME_BODY_OFFSET_NED})
@@ -90,6 +76,10 @@ class ArduPilotAutopilot(AutopilotBase):
     _att_q: tuple | None = None
     _prearm_next_t = 1.0
     _has_position = False
+
+    def __init__(self, *args: Any, **kw: Any):
+        super().__init__(*args, **kw)
+        self._nogps_boot = nogps.NoGpsBoot()
 
     def boot_mode(self) -> str:
         return "STABILIZE"
@@ -150,7 +140,13 @@ class ArduPilotAutopilot(AutopilotBase):
         return self.mode_from_custom(custom_mode & 0xFFFF, (custom_mode >> 24) & 0xFF)
 
     def request_mode(self, mode: str, command: int, msg: Any) -> None:
-        if mode in self.NEEDS_POSITION and not self.ready.position(self.t_s):
+        if not self.ready.gps:
+            why = nogps.mode_refusal(self, mode)
+            if why is not None:
+                self.event(why, SEV_WARNING)
+                self.ack(command, MAV_RESULT_FAILED, msg)
+                return
+        elif mode in self.NEEDS_POSITION and not self.ready.position(self.t_s):
             self.statustext(SEV_WARNING, f"Mode change failed: {mode} requires position")
             self.events.append((round(self.t_s, 6), f"mode {mode} refused: no position"))
             self.ack(command, MAV_RESULT_FAILED, msg)
@@ -160,6 +156,8 @@ class ArduPilotAutopilot(AutopilotBase):
 
     def prearm_failure(self) -> str | None:
         """The first failing pre-arm check for arming in the current mode (None: all pass)."""
+        if not self.ready.gps:
+            return nogps.prearm_failure(self)
         if not self.ready.prearm(self.t_s):
             return "PreArm: EKF3 waiting for GPS"
         if self.mode in self.NEEDS_POSITION and not self.ready.position(self.t_s):
@@ -170,7 +168,9 @@ class ArduPilotAutopilot(AutopilotBase):
         """Pre-arm failures every 30 s while disarmed; the EKF's GPS and origin texts when it
         gets a position (with GPS_GLOBAL_ORIGIN, as ArduPilot sends it when the origin is set)."""
         t = self.t_s
-        if not self._has_position and self.ready.position(t):
+        if not self.ready.gps:
+            self._nogps_boot.update(self)
+        elif not self._has_position and self.ready.position(t):
             self._has_position = True
             self.statustext(SEV_INFO, "EKF3 IMU0 is using GPS")
             self.statustext(SEV_INFO, "EKF3 IMU0 origin set")

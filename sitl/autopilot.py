@@ -77,6 +77,8 @@ class AutopilotBase:
         d = self.opts.boot_position_delay_s
         h = self.BOOT_HEADING_DELAY_S
         self.ready = Readiness(self.BOOT_POSITION_DELAY_S, h) if d is None else Readiness(d, min(d, h))
+        if not self.opts.gps:
+            self.ready = Readiness(0.0, gps=False, **({} if d is None else {"align_s": d}))
         self.rc_present = self.opts.rc_present
         self.v = vehicle
         self.rng = rng

@@ -7,6 +7,11 @@ flavour's gyro noise; the IMUs carry
 the body's specific force (FRD) with the flavour's accelerometer noise (HIGHRES_IMU in m/s^2,
 RAW_IMU / SCALED_IMU in mG and mrad/s as ArduPilot's GCS_Common sends them). Ground truth:
 sitl.ground_truth. Messages are built only when due (never at 1 kHz). Frames: NED, FRD.
+
+Height without a position (SimOptions.gps False, sitl.nogps): AHRS2.altitude is the baro's
+height above where it booted (ArduPilot's DCM: baro altitude + home altitude, and no home is
+set without a position), VFR_HUD.alt stays 0 (its location is never set without an origin) and
+VFR_HUD.climb is the EKF's vertical speed; SCALED_PRESSURE carries the static pressure.
 """
 
 from __future__ import annotations
@@ -73,8 +78,10 @@ class Telemetry:
             "ATTITUDE_TARGET": self.attitude_target, "AUTOPILOT_VERSION": self.autopilot_version,
             "RAW_IMU": self.raw_imu, "SCALED_IMU": self.scaled_imu, "GPS_RAW_INT": self.gps_raw_int,
             "EKF_STATUS_REPORT": self.ekf_status_report, "RC_CHANNELS": self.rc_channels,
-            "ESTIMATOR_STATUS": self.estimator_status,
+            "ESTIMATOR_STATUS": self.estimator_status, "VFR_HUD": self.vfr_hud, "AHRS2": self.ahrs2,
+            "SCALED_PRESSURE": self.scaled_pressure,
         }
+        self._boot_d_m = vehicle.body.x[2]      # where the baro was zeroed (NED down, m)
         truth = GroundTruth(vehicle)
         self.builders.update({"HIL_STATE_QUATERNION": truth.hil_state_quaternion,
                               "SIM_STATE": truth.sim_state, "GPS_GLOBAL_ORIGIN": self.gps_global_origin})
@@ -173,6 +180,8 @@ class Telemetry:
         """Sensors present/enabled/healthy; GPS healthy once it has a fix, PREARM_CHECK once the
         pre-arm checks pass (what ground stations show as "ready to arm")."""
         ap, s = self.ap, 0x0020_FC2F
+        if not ap.ready.gps:
+            s &= ~SENSOR_GPS    # no GPS configured: not present, not enabled
         health = s if ap.ready.gps_fix(ap.t_s) else s & ~SENSOR_GPS
         if ap.ready.prearm(ap.t_s):
             health |= PREARM_CHECK
@@ -181,8 +190,11 @@ class Telemetry:
 
     @_message(mavlink.MAVLink_gps_raw_int_message)
     def gps_raw_int(self, t_us: int) -> Fields | None:
-        """The GPS receiver: no fix (fix_type 1, 0 satellites) until it has one, then 3D (3)."""
+        """The GPS receiver: no fix (fix_type 1, 0 satellites) until it has one, then 3D (3);
+        without a GPS, NO_GPS (fix_type 0: AP_GPS sends its empty first instance)."""
         ap = self.ap
+        if not ap.ready.gps:
+            return (0, 0, 0, 0, 0, 65535, 65535, 0, 0, 0)
         if not ap.ready.gps_fix(ap.t_s):
             return (t_us, 1, 0, 0, 0, 65535, 65535, 65535, 65535, 0)
         x = self.vehicle.body.x
@@ -274,6 +286,36 @@ class Telemetry:
         return (
             self._ms(t_us), lat, lon, int(amsl_m(pd) * 1000), int(rel * 1000),
             int(vn * 100), int(ve * 100), int(vd * 100), int((hdg % 360.0) * 100))
+
+    @_message(mavlink.MAVLink_vfr_hud_message)
+    def vfr_hud(self, t_us: int) -> Fields | None:
+        """Ground speed, heading, throttle (%), altitude (m AMSL; 0 without a position) and the
+        estimate's climb rate (m/s, up)."""
+        x = self.vehicle.body.x
+        est = self.ap.estimate
+        vn, ve, vd = est.vel(x)
+        pos = self._has_position()
+        hdg = math.degrees(quat_to_euler(est.q(x))[2]) % 360.0
+        return (0.0, math.hypot(vn, ve) if pos else 0.0, int(hdg) % 360,
+                int(round(max(0.0, min(1.0, self.vehicle.thrust_sp)) * 100)),
+                amsl_m(self._est()[2]) if pos else 0.0, -vd)
+
+    @_message(mavlink.MAVLink_ahrs2_message)
+    def ahrs2(self, t_us: int) -> Fields | None:
+        """ArduPilot's second attitude (DCM) and its location: without a position, lat/lon 0 and
+        the baro's height above its boot point (m); with one, the altitude AMSL."""
+        x = self.vehicle.body.x
+        roll, pitch, yaw = quat_to_euler(self.ap.estimate.q(x))
+        if not self._has_position():
+            return (roll, pitch, yaw, self._boot_d_m - x[2], 0, 0)
+        lat, lon = ned_to_latlon_e7(*self._est()[:2])
+        return (roll, pitch, yaw, amsl_m(self._est()[2]), lat, lon)
+
+    @_message(mavlink.MAVLink_scaled_pressure_message)
+    def scaled_pressure(self, t_us: int) -> Fields | None:
+        """Static pressure (hPa, standard atmosphere at the true altitude) and temperature (cdegC)."""
+        alt = amsl_m(self.vehicle.body.x[2])
+        return (self._ms(t_us), 1013.25 * (1.0 - 2.25577e-5 * alt) ** 5.25588, 0.0, 2000, 0)
 
     @_message(mavlink.MAVLink_home_position_message)
     def home_position(self, t_us: int) -> Fields | None:

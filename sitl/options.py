@@ -18,6 +18,9 @@ foreign_heartbeat: (sysid, compid) of a second system whose HEARTBEAT the vehicl
 estimate_errors: how the autopilot's estimate errs (sitl.estimate_error): "position" (a position
     wander only, the default), "recorded" (position, velocity and heading errors fitted to the
     real SITLs' recordings) or "none" (the estimate is the truth).
+gps: the autopilot has a GPS. False: the real SITLs run without one (ArduCopter nogps.parm:
+    SIM_GPS1_ENABLE 0, GPS1_TYPE 0, EKF3 on IMU, baro and compass; sitl.nogps): no position,
+    no origin, no position messages, baro height, and the modes that need a position refused.
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ class SimOptions:
     foreign_heartbeat: tuple[int, int] | None = None
     hold_fault: str | None = None
     estimate_errors: str = "position"
+    gps: bool = True
 
     def __post_init__(self) -> None:
         d = self.boot_position_delay_s

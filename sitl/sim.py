@@ -46,7 +46,7 @@ class SimVehicle:
     overrides: fields of `sitl.vehicle.VehicleParams` (e.g. gust_std_m_s=0.5,
     gyro_noise_std_rad_s=(0, 0, 0), pos_wander_std_m=(0, 0) for an estimate equal to truth);
     `params={...}` sets autopilot parameters at boot; `system_id` (default 1); rc_present,
-    boot_position_delay_s, signing_key, foreign_heartbeat, hold_fault, estimate_errors: see
+    boot_position_delay_s, signing_key, foreign_heartbeat, hold_fault, estimate_errors, gps: see
     `sitl.options.SimOptions`.
     Unknown names raise ValueError.
     """
@@ -60,12 +60,13 @@ class SimVehicle:
                  params: dict[str, float] | None = None, system_id: int = 1,
                  rc_present: bool = False, boot_position_delay_s: float | None = None,
                  signing_key: bytes | None = None, foreign_heartbeat: tuple[int, int] | None = None,
-                 hold_fault: str | None = None, estimate_errors: str = "position", **overrides: Any):
+                 hold_fault: str | None = None, estimate_errors: str = "position", gps: bool = True,
+                 **overrides: Any):
         fl = flavour(autopilot)
         opts = SimOptions(rc_present, boot_position_delay_s,
                           bytes(signing_key) if signing_key is not None else None,
                           tuple(foreign_heartbeat) if foreign_heartbeat is not None else None,
-                          hold_fault, estimate_errors)
+                          hold_fault, estimate_errors, gps)
         if not math.isfinite(hover_error) or hover_error <= -0.5 or hover_error >= 1.0:
             raise ValueError(f"hover_error must be in (-0.5, 1.0), got {hover_error!r}")
         self.autopilot = autopilot

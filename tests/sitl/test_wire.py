@@ -30,6 +30,7 @@ SENT = [mav.MAVLink_heartbeat_message, mav.MAVLink_attitude_message, mav.MAVLink
         mav.MAVLink_gps_global_origin_message, mav.MAVLink_raw_imu_message, mav.MAVLink_scaled_imu_message,
         mav.MAVLink_estimator_status_message,
         mav.MAVLink_gps_raw_int_message, mav.MAVLink_ekf_status_report_message, mav.MAVLink_rc_channels_message,
+        mav.MAVLink_vfr_hud_message, mav.MAVLink_ahrs2_message, mav.MAVLink_scaled_pressure_message,
         mav.MAVLink_command_ack_message, mav.MAVLink_statustext_message, mav.MAVLink_param_value_message]
 
 _INT_BITS = {"uint8_t": (0, 8), "int8_t": (1, 8), "uint16_t": (0, 16), "int16_t": (1, 16),
