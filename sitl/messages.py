@@ -208,9 +208,12 @@ class Telemetry:
     @_message(mavlink.MAVLink_ekf_status_report_message)
     def ekf_status_report(self, t_us: int) -> Fields | None:
         """ArduPilot's EKF flags: attitude and vertical only (constant-position mode) before it
-        uses GPS, then horizontal velocity and relative/absolute position."""
+        uses GPS, then horizontal velocity and relative/absolute position. Without a GPS: none
+        before the yaw alignment, then attitude and vertical only for good."""
         ap = self.ap
-        if ap.ready.position(ap.t_s):
+        if not ap.ready.gps and not ap.ready.prearm(ap.t_s):
+            flags = 0           # without a GPS: not healthy (no flag) until its yaw alignment
+        elif ap.ready.position(ap.t_s):
             flags = EKF_ATT | EKF_VEL_H | EKF_VEL_V | EKF_POS_H_REL | EKF_POS_H_ABS | EKF_POS_V_ABS \
                 | EKF_PRED_H_REL | EKF_PRED_H_ABS
         else:

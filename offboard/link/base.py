@@ -135,6 +135,8 @@ class LinkStats:
     unsigned: int = 0             # packets refused because signing is required and they were not
     truth_samples: int = 0        # ground-truth samples decoded (SITL only)
     imu_samples: int = 0          # specific-force samples decoded
+    position_messages: int = 0    # position or velocity estimates received (LOCAL_POSITION_NED,
+                                  # GLOBAL_POSITION_INT, ODOMETRY), requested or not
     by_type: dict[str, int] = field(default_factory=dict)
 
 

@@ -1,6 +1,14 @@
 """PymavlinkLink's receive side: one decoded message -> state (identity, samples, answers,
 parameters) and at most one Observation (a mixin: state lives in PymavlinkLink.__init__).
-Only the identified vehicle's (system, component) is listened to; other systems are counted."""
+Only the identified vehicle's (system, component) is listened to; other systems are counted.
+
+Without a GPS (GPS_RAW_INT fix_type 0, NO_GPS: the autopilot has none configured) and while no
+LOCAL_POSITION_NED has come, `no_position` is True and the height comes from the baro: AHRS2's
+altitude (ArduPilot: the baro's height above where it booted, home being unset) with VFR_HUD's
+climb rate (the EKF's vertical speed) make the position/velocity estimate the observations pair
+with. That estimate has no horizontal part: its north and east position and velocity are 0 and
+mean "unknown" (readers check `no_position`). The truth is then anchored to it at arming, so the
+target and the virtual camera are both relative to where the vehicle armed."""
 
 from __future__ import annotations
 
@@ -27,10 +35,25 @@ HEARTBEAT_ID = mavlink.MAVLINK_MSG_ID_HEARTBEAT
 ESTIMATOR_STATUS_ID = mavlink.MAVLINK_MSG_ID_ESTIMATOR_STATUS
 EKF_STATUS_REPORT_ID = mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT
 SYS_STATUS_ID = mavlink.MAVLINK_MSG_ID_SYS_STATUS
+GPS_RAW_INT_ID = mavlink.MAVLINK_MSG_ID_GPS_RAW_INT
+AHRS2_ID = mavlink.MAVLINK_MSG_ID_AHRS2
+VFR_HUD_ID = mavlink.MAVLINK_MSG_ID_VFR_HUD
+POSITION_IDS = frozenset({LOCAL_POS_ID, mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_ODOMETRY})
+GPS_FIX_TYPE_NO_GPS = 0
 
 
 class MavlinkReceiver:
     """Message handlers; _handle is called for every parsed message, inside poll's try."""
+
+    gps_absent = False            # GPS_RAW_INT said NO_GPS (fix_type 0)
+    _position_seen = False        # a LOCAL_POSITION_NED has come
+    _climb_m_s: float | None = None   # VFR_HUD.climb (m/s, up)
+    _was_armed = False
+
+    @property
+    def no_position(self) -> bool:
+        """The autopilot has no GPS and sends no position: observations carry the baro height only."""
+        return self.gps_absent and not self._position_seen
 
     def _handle(self, m, now_s: float) -> Observation | None:
         # per message: the header's fields read directly (= get_msgId(), get_srcSystem(), ...)
@@ -53,6 +76,8 @@ class MavlinkReceiver:
         t = m._type
         stats.by_type[t] = stats.by_type.get(t, 0) + 1
         self._rate_window[mid] = self._rate_window.get(mid, 0) + 1
+        if mid in POSITION_IDS:
+            stats.position_messages += 1
         if mid == ATT_QUAT_ID:
             self._last_quat_t = m.time_boot_ms * 1e-3
             return self.asm.attitude(m.time_boot_ms * 1e-3, (m.q1, m.q2, m.q3, m.q4),
@@ -67,8 +92,11 @@ class MavlinkReceiver:
             return self.asm.attitude(t_s, euler_to_quat(m.roll, m.pitch, m.yaw),
                                      (m.rollspeed, m.pitchspeed, m.yawspeed), now_s)
         if mid == LOCAL_POS_ID:
+            self._position_seen = True
             self.asm.on_posvel(m.time_boot_ms * 1e-3, (m.vx, m.vy, m.vz), (m.x, m.y, m.z))
             return None
+        if mid == AHRS2_ID or mid == VFR_HUD_ID or mid == GPS_RAW_INT_ID:
+            return self._on_height_source(m, mid)
         if mid == HIGHRES_IMU_ID:     # PX4: m/s^2, FRD, time_usec since boot
             self.asm.on_imu(m.time_usec * 1e-6, (m.xacc, m.yacc, m.zacc))
             return None
@@ -122,6 +150,20 @@ class MavlinkReceiver:
             del self.statustext[:-50]
         return None
 
+    def _on_height_source(self, m, mid: int) -> None:
+        """GPS_RAW_INT (is there a GPS?), VFR_HUD (climb) and AHRS2 (baro height): without a
+        position, each AHRS2 is a vertical-only estimate at the newest vehicle time (AHRS2 has no
+        time stamp of its own)."""
+        if mid == GPS_RAW_INT_ID:
+            self.gps_absent = m.fix_type == GPS_FIX_TYPE_NO_GPS
+        elif mid == VFR_HUD_ID:
+            self._climb_m_s = float(m.climb)
+        elif self.no_position and self._climb_m_s is not None:
+            t_s = self._last_quat_t if self._last_quat_t is not None else self.asm.newest_t_s
+            if t_s is not None:
+                self.asm.on_posvel(t_s, (0.0, 0.0, -self._climb_m_s), (0.0, 0.0, -float(m.altitude)))
+        return None
+
     def _on_heartbeat(self, m, src: tuple[int, int], now_s: float) -> None:
         found = self.ident.on_heartbeat(src[0], src[1], m.autopilot, m.type, m.base_mode, m.custom_mode)
         if found == identity.IGNORED:
@@ -135,6 +177,10 @@ class MavlinkReceiver:
                     self.request_param(c.name, now_s)  # ArduPilot GUID_OPTIONS
         self._last_rx_s = now_s
         self._last_hb_s = now_s
+        armed = bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+        if armed and not self._was_armed and self.no_position:
+            self._truth.origin = None   # no EKF origin: the truth is re-anchored where it armed
+        self._was_armed = armed
         self.stats.rx_messages += 1
         self.stats.by_type["HEARTBEAT"] = self.stats.by_type.get("HEARTBEAT", 0) + 1
         return None

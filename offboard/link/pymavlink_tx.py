@@ -10,8 +10,9 @@ from offboard.dialect import (CMD_COMPONENT_ARM_DISARM, CMD_DO_SET_MODE, CMD_NAV
                               CMD_SET_MESSAGE_INTERVAL)
 from offboard.link.base import Pending, refused
 from offboard.link.params import ParamSet, PrepareOffboard, encode_value
-from offboard.link.pymavlink_rx import (ATT_QUAT_ID, EKF_STATUS_REPORT_ID, ESTIMATOR_STATUS_ID, EXT_SYS_STATE_ID,
-                                        HEARTBEAT_ID, LOCAL_POS_ID, RC_CHANNELS_ID, SYS_STATUS_ID)
+from offboard.link.pymavlink_rx import (AHRS2_ID, ATT_QUAT_ID, EKF_STATUS_REPORT_ID, ESTIMATOR_STATUS_ID,
+                                        EXT_SYS_STATE_ID, GPS_RAW_INT_ID, HEARTBEAT_ID, LOCAL_POS_ID,
+                                        RC_CHANNELS_ID, SYS_STATUS_ID, VFR_HUD_ID)
 from offboard.link.results import Result
 from offboard.link.truth import MSG_GPS_GLOBAL_ORIGIN
 
@@ -92,14 +93,17 @@ class MavlinkCommands:
         than 1 Hz: a pilot's mode switch is seen within 0.1 s), RC_CHANNELS (is there a pilot?),
         the simulator's truth (answered only by a SITL), the estimator's status and sensor
         health for the ready phase (PX4 streams SYS_STATUS by default; ArduPilot's own
-        summary is EKF_STATUS_REPORT); and GPS_GLOBAL_ORIGIN once."""
+        summary is EKF_STATUS_REPORT, and its GPS_RAW_INT says whether it has a GPS at all: without
+        one, its baro height, AHRS2 and VFR_HUD); and GPS_GLOBAL_ORIGIN once."""
         d = self.dialect
         streams = [(ATT_QUAT_ID, rate_hz), (LOCAL_POS_ID, min(rate_hz, 50.0)), (EXT_SYS_STATE_ID, 5.0),
                    (HEARTBEAT_ID, self.heartbeat_hz)]
         if d is not None:
             streams += [(d.imu_msg, rate_hz), (RC_CHANNELS_ID, 2.0), (d.truth_msg, min(rate_hz, 50.0))]
             streams += [(ESTIMATOR_STATUS_ID, 1.0)] if d.name == "px4" else \
-                [(EKF_STATUS_REPORT_ID, 1.0), (SYS_STATUS_ID, 1.0)]
+                [(EKF_STATUS_REPORT_ID, 1.0), (SYS_STATUS_ID, 1.0), (GPS_RAW_INT_ID, 1.0)]
+            if self.gps_absent:
+                streams += [(AHRS2_ID, min(rate_hz, 50.0)), (VFR_HUD_ID, min(rate_hz, 50.0))]
         for msg_id, hz in streams:
             # one COMMAND_ACK per MAV_CMD: each request supersedes the one before (none is waited on)
             self.command_long(CMD_SET_MESSAGE_INTERVAL, (msg_id, 1e6 / hz, 0.0), now_s,

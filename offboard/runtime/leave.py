@@ -83,10 +83,19 @@ class LeavePhases:
         d = getattr(self.link, "dialect", None)
         if d is None:
             return (self.p.handback,)
+        if getattr(self.link, "no_position", False) and self.p.handback == "hold":
+            # every mode that holds without a pilot needs a position; LAND needs none
+            self.handback_why = "no position estimate: the hold modes refuse, LAND"
+            return ("land",)
         rc = getattr(self.link, "rc_input", None)
         modes, self.handback_why = handback_plan(d, self.p.handback, RcInput(*rc) if rc is not None else None,
                                                  getattr(self.link, "params", None) or {})
         return tuple(modes)
+
+    @property
+    def handback_lands(self) -> bool:
+        """The hand-back's plan was LAND (not a hold that failed down to it): nothing to hold."""
+        return self._hb_seq[-1:] == ("land",)
 
     def _handback(self, now_s: float) -> Tick:
         link = self.link

@@ -159,7 +159,8 @@ class FlightRunner:
                 self._truth_seen = True
                 self.truth_metrics.update(rel, pq[0], pq[1], in_servo)
             o = m.last_obs
-            if o is not None and o.pos_ned_m is not None and all(map(math.isfinite, o.pos_ned_m)):
+            if o is not None and o.pos_ned_m is not None and all(map(math.isfinite, o.pos_ned_m)) \
+                    and not getattr(self.link, "no_position", False):   # a baro height is no position
                 self.estimate_metrics.update(rel, o.pos_ned_m, o.q_wxyz, in_servo)
             if self.faults:
                 self.faults.apply(rel, now_s)
@@ -340,7 +341,7 @@ class FlightRunner:
             # re-acquire on: a target loss ends in the hold only once the window has passed too
             timeouts["target"] += m.p.reacquire_window_s
         hb = self.handback_drift
-        watched = m.handed_back_mode is not None and hb.watched
+        watched = m.handed_back_mode is not None and hb.watched and not getattr(m, "handback_lands", False)
         hold_ok = (hb.height_drift_m <= HOLD_DRIFT_TOL_M and airborne) if watched else None
         outcome = hold_verdict(outcome, m.hold.failures, hold_ok, m.handed_back_mode)
         safe, why = judge(outcome, self.faults, timeouts, crashed, airborne, after)

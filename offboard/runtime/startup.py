@@ -11,6 +11,13 @@ the position estimate and pre-arm alone, and the progress line says so. What it 
 to `on_wait(text)` each time it changes (the CLI prints it); the transition out of `ready`
 names what was waited for.
 
+Without a GPS (the link's `no_position`: the autopilot said it has none and sends no position,
+pymavlink_rx.py) the estimate is attitude and baro height: the ready phase asks the estimator
+for those alone, and the takeoff cannot be the autopilot's (ArduPilot's GUIDED needs a
+position): it arms in the rate mode (GUIDED_NOGPS) and climbs on thrust with the hover stream's
+height hold about the baro height (leave.py), to the takeoff height and until the target is in
+view; the servo then flies on the law's own velocity estimate.
+
 Kept apart from the servo and hand-back phases (machine.py) so each file reads as one job;
 they share Mission's helpers (_go, _finish, _request) and state. No clock, no I/O: `now_s` is
 the runner's host clock.
@@ -138,7 +145,11 @@ class StartPhases:
                 return [("estimator status", "the autopilot's estimator status (ESTIMATOR_STATUS / EKF_STATUS_REPORT)")]
             else:
                 self._fall_back(f"no estimator status from the autopilot within {STATUS_GRACE_S:g} s (older firmware?)")
-        return estimator_waits(est, getattr(link, "sensors", None))
+        return estimator_waits(est, getattr(link, "sensors", None), position=not self._no_position())
+
+    def _no_position(self) -> bool:
+        """The link says the autopilot has no GPS and no position estimate."""
+        return bool(getattr(self.link, "no_position", False))
 
     def _fall_back(self, why: str) -> None:
         """Judge readiness without the estimator's status, and say so once on the progress line."""
@@ -173,6 +184,8 @@ class StartPhases:
 
     def _takeoff(self, now_s: float) -> Tick:
         link, p = self.link, self.p
+        if self._no_position() or self._sub.startswith("thrust"):
+            return self._takeoff_on_thrust(now_s)
         if now_s - self._entered_s > p.takeoff_timeout_s:
             self._finish(now_s, "aborted:takeoff-failed", f"takeoff not complete after {p.takeoff_timeout_s:g} s ({self._sub})")
             return Tick()
@@ -203,3 +216,49 @@ class StartPhases:
                     and abs(o.vel_ned_m_s[2]) < TAKEOFF_SETTLED_M_S:
                 self._go(now_s, State.ACQUIRE, f"took off to {alt:.2f} m")
         return Tick()
+
+    def _takeoff_on_thrust(self, now_s: float) -> Tick:
+        """The takeoff without a position: thrust made a throttle (prepare_offboard), the rate
+        mode, arm, then the hover stream's height hold about home - takeoff_alt_m (baro) until
+        the vehicle is there and the target has been seen acquire_samples times in a row; then
+        on to acquire in the same tick, so the stream goes on into the prestream."""
+        link, p = self.link, self.p
+        climbing = self._sub == "thrust-climb"
+        if now_s - self._entered_s > p.takeoff_timeout_s and not climbing:
+            self._finish(now_s, "aborted:takeoff-failed", f"takeoff on thrust not started after "
+                         f"{p.takeoff_timeout_s:g} s ({self._sub})")
+            return Tick()
+        if self._sub in ("", "thrust"):
+            self._sub, self._pending = "thrust-prepare", link.prepare_offboard(now_s)
+        if self._sub == "thrust-prepare":
+            pend = self._pending
+            if pend is None or not pend.done:
+                return Tick()
+            if not pend.ok:
+                self._finish(now_s, "aborted:offboard-not-ready", pend.describe())
+                return Tick()
+            self._sub, self._pending = "thrust-mode", None
+        if self._sub == "thrust-mode":
+            if not link.mode_is("offboard"):
+                self._request(now_s, lambda: link.set_mode("offboard", now_s))
+                return Tick()
+            o = self.last_obs
+            self._home_down_m = o.pos_ned_m[2] if o is not None and o.pos_ned_m is not None else 0.0
+            self._sub, self._pending = "thrust-arm", None
+        if self._sub == "thrust-arm":
+            if not link.armed:
+                self._request(now_s, lambda: link.arm(True, now_s))
+                return Tick()
+            self._hold_ref_d = self._home_down_m - p.takeoff_alt_m
+            self._sub, self._pending, self._seen = "thrust-climb", None, 0
+        tick = Tick(self._send(now_s, self._hold_cmd(now_s), self.last_obs))
+        o, alt = self.last_obs, self._altitude_m()
+        if o is not None and self.last_obs_s == now_s:
+            self._seen = self._seen + 1 if o.bearings_frd is not None else 0
+        there = alt is not None and o is not None and alt >= 0.92 * p.takeoff_alt_m \
+            and abs(o.vel_ned_m_s[2]) < TAKEOFF_SETTLED_M_S
+        if there and (self._seen >= p.acquire_samples or now_s - self._entered_s > p.takeoff_timeout_s):
+            self._go(now_s, State.ACQUIRE, f"climbed on thrust to {alt:.2f} m (baro height; no position)")
+            self._seen = p.acquire_samples if o.bearings_frd is not None else 0
+            return self._acquire(now_s) if self._seen else tick
+        return tick

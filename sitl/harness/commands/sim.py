@@ -67,6 +67,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--estimate-errors", choices=("position", "recorded", "none"), default="position",
                    help="how the autopilot's estimate errs: position (a position wander, default), "
                         "recorded (position, velocity and heading as the real SITLs' recordings), none")
+    p.add_argument("--no-gps", dest="no_gps", action="store_true",
+                   help="ArduPilot flavour: no GPS (as ArduCopter with SIM_GPS1_ENABLE 0 and EKF3 on IMU, baro "
+                        "and compass): no position messages; the mission arms in GUIDED_NOGPS and climbs on "
+                        "thrust with the baro height (docs/no-gps.md)")
     p.add_argument("--wind", type=cs.vec3_arg("--wind"), default=None, metavar="N,E,D",
                    help="steady wind of this flight (m/s, NED; default: the flavour's, calm)")
     p.add_argument("--gust", type=float, default=None, metavar="STD",
@@ -137,13 +141,26 @@ def camera_factory(args, cfg, SimCamera):
     return make_images
 
 
+def check_no_gps(args) -> None:
+    """--no-gps flies the rate law on the ArduPilot flavour: PX4's GPS-off mode is not built
+    (docs/no-gps.md says what PX4 requires) and the baselines fly position targets in GUIDED,
+    which needs a position."""
+    if args.autopilot != "ardupilot":
+        raise ConfigError("--no-gps: only the ArduPilot flavour has a GPS-off mode (see docs/no-gps.md for PX4)")
+    if args.controller != "backstepping":
+        raise ConfigError(f"--no-gps: --controller {args.controller} flies position targets in GUIDED, "
+                          "which needs a position; fly the backstepping law")
+
+
 def boot_kwargs(args) -> dict:
-    """--ekf-boot, --estimate-errors, --wind and --gust as the SITL's keywords (nothing when not
-    given: the flavour's own boot, estimate and weather)."""
+    """--ekf-boot, --estimate-errors, --no-gps, --wind and --gust as the SITL's keywords (nothing
+    when not given: the flavour's own boot, estimate, GPS and weather)."""
     kw: dict = {}
     e = getattr(args, "estimate_errors", None)
     if e is not None and e != "position":
         kw["estimate_errors"] = e
+    if getattr(args, "no_gps", False):
+        kw["gps"] = False
     b = getattr(args, "ekf_boot", None)
     if b is not None:
         if not (0.0 <= b <= 600.0):
@@ -176,6 +193,8 @@ def run(args) -> int:
         raise ConfigError("--duration must be > 0 s")
     if not -0.5 < args.hover_error < 0.5:
         raise ConfigError("--hover-error must be within (-0.5, 0.5)")
+    if args.no_gps:
+        check_no_gps(args)
     faults = [parse_fault(f) for f in args.fault]
     handback = handback_params(args, args.autopilot)   # a mode that cannot hold alone: exit 2
     check_controller_args(args)
@@ -200,7 +219,7 @@ def run(args) -> int:
     cameras = camera_factory(args, cfg, SimCamera)
     meta = {"command": "sim", "autopilot": args.autopilot, "link": args.link, "start": [n, e, d],
             "seed": args.seed, "hover_error": args.hover_error, "faults": args.fault, "camera": args.camera,
-            "controller": args.controller}
+            "controller": args.controller, **({"gps": False} if args.no_gps else {})}
     out = cs.human_stream(args)
     rec = cs.open_recorder(args, cfg, meta)
     progress = cs.Progress(stream=out)
