@@ -28,13 +28,13 @@ BRAKE_MAX_S = 3.0
 class LeavePhases:
     """_hold_cmd / _hold_height (the hover stream) and _handback."""
 
-    def _hold_cmd(self, now_s: float) -> Command:
+    def _hold_cmd(self, now_s: float, max_frac: float = HOLD_MAX_FRAC) -> Command:
         fresh = self.last_obs is not None and self.last_obs_s is not None and \
             now_s - self.last_obs_s <= self.cfg.safety.telemetry_timeout_s
         # stale attitude: zero rates (integrating a P law on an old attitude could tilt us away)
         cmd = level_hold_command(self.last_obs if fresh else None, self.hover_norm, self.cfg.limits)
         if fresh:
-            cmd = self._hold_height(cmd, self.last_obs)
+            cmd = self._hold_height(cmd, self.last_obs, max_frac)
         if not fresh:
             # stamp it on the vehicle clock (level_hold_command without an observation has no
             # time of its own: it said 0.0)
@@ -43,10 +43,10 @@ class LeavePhases:
                 cmd = dataclasses.replace(cmd, t_s=t)
         return cmd
 
-    def _hold_height(self, cmd: Command, o: Observation) -> Command:
+    def _hold_height(self, cmd: Command, o: Observation, max_frac: float = HOLD_MAX_FRAC) -> Command:
         """Hold the height the stream started at: the hover thrust corrected by a PD on the
         height error and the vertical speed (HOLD_KP_1_S2, HOLD_KD_1_S), at most
-        +-HOLD_MAX_FRAC of hover. A hover parameter a few percent off (ArduPilot's thrust
+        +-max_frac of hover (HOLD_MAX_FRAC; more for the climb on thrust, startup.py). A hover parameter a few percent off (ArduPilot's thrust
         curve) otherwise climbs or sinks while the stream flies the vehicle before the servo
         (GUIDED flies attitude targets, the engage and hand-back seconds)."""
         vd = o.vel_ned_m_s[2]
@@ -56,7 +56,7 @@ class LeavePhases:
         ref, d = self._hold_ref_d, (o.pos_ned_m[2] if o.pos_ned_m is not None else None)
         if ref is not None and d is not None and math.isfinite(d):
             corr += HOLD_KP_1_S2 * (d - ref)
-        frac = max(-HOLD_MAX_FRAC, min(HOLD_MAX_FRAC, corr / GRAVITY_M_S2))
+        frac = max(-max_frac, min(max_frac, corr / GRAVITY_M_S2))
         lim = self.cfg.limits
         th = min(max(cmd.thrust_norm * (1.0 + frac), lim.thrust_min_norm), lim.thrust_max_norm)
         if type(cmd) is Command:  # every hold tick: dataclasses.replace(cmd, thrust_norm=th), built directly

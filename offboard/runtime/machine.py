@@ -189,7 +189,7 @@ class Mission(StartPhases, LeavePhases, TargetServo):
 
     def _update_hover(self) -> None:
         h = self.link.hover_thrust_norm
-        if h is not None and self.hover_source != "autopilot":
+        if h is not None and self.hover_source == "config":   # a measured hover stays
             self.hover_norm = h
             self.hover_source = "autopilot"
 

@@ -31,6 +31,10 @@ from offboard.runtime.estimator_ready import STATUS_GRACE_S, estimator_waits
 from offboard.runtime.state import State, Tick
 
 TAKEOFF_SETTLED_M_S = 0.15   # the takeoff is over when the climb has (nearly) stopped
+# the climb on thrust holds its height for seconds on a hover parameter that may be 20 % off
+# the true hover (ArduPilot's MOT_THST_HOVER against its thrust curve, a payload): the hover
+# stream's +-15 % could then not stop the climb
+CLIMB_MAX_FRAC = 0.4
 PREARM_PREFIXES = ("PreArm:", "Preflight Fail", "Arm: ")
 PREARM_RECENT_S = 12.0   # ArduPilot repeats a failing PreArm text every ~30 s; PX4 on each try
 
@@ -221,7 +225,8 @@ class StartPhases:
         """The takeoff without a position: thrust made a throttle (prepare_offboard), the rate
         mode, arm, then the hover stream's height hold about home - takeoff_alt_m (baro) until
         the vehicle is there and the target has been seen acquire_samples times in a row; then
-        on to acquire in the same tick, so the stream goes on into the prestream."""
+        on to acquire in the same tick, so the stream goes on into the prestream. The thrust
+        that held it there is the hover thrust from then on."""
         link, p = self.link, self.p
         climbing = self._sub == "thrust-climb"
         if now_s - self._entered_s > p.takeoff_timeout_s and not climbing:
@@ -251,13 +256,16 @@ class StartPhases:
                 return Tick()
             self._hold_ref_d = self._home_down_m - p.takeoff_alt_m
             self._sub, self._pending, self._seen = "thrust-climb", None, 0
-        tick = Tick(self._send(now_s, self._hold_cmd(now_s), self.last_obs))
+        tick = Tick(self._send(now_s, self._hold_cmd(now_s, CLIMB_MAX_FRAC), self.last_obs))
         o, alt = self.last_obs, self._altitude_m()
         if o is not None and self.last_obs_s == now_s:
             self._seen = self._seen + 1 if o.bearings_frd is not None else 0
         there = alt is not None and o is not None and alt >= 0.92 * p.takeoff_alt_m \
             and abs(o.vel_ned_m_s[2]) < TAKEOFF_SETTLED_M_S
         if there and (self._seen >= p.acquire_samples or now_s - self._entered_s > p.takeoff_timeout_s):
+            if tick.command is not None:
+                # settled: the thrust that holds it is the hover thrust, for the stream and the law
+                self.hover_norm, self.hover_source = tick.command.thrust_norm, "measured in the climb on thrust"
             self._go(now_s, State.ACQUIRE, f"climbed on thrust to {alt:.2f} m (baro height; no position)")
             self._seen = p.acquire_samples if o.bearings_frd is not None else 0
             return self._acquire(now_s) if self._seen else tick
