@@ -62,6 +62,7 @@ class AutopilotBase:
         "ATTITUDE_TARGET", "GPS_GLOBAL_ORIGIN", "GPS_RAW_INT", "RC_CHANNELS"})
     BOOT_POSITION_DELAY_S = 0.0         # sim seconds from boot to a position estimate
     BOOT_HEADING_DELAY_S = 0.0          # ... and to a heading reference (sitl.readiness)
+    FAKE_POSITION_WITHOUT_GPS = False   # without a GPS, a held local position is still sent (sitl.messages)
     DEFAULT_RC_RATES_US: dict[str, int] = {}   # streams added to the defaults when RC is present
     BUMPLESS_Z = False                  # keep the vertical integrator across mode changes
     # SET_POSITION_TARGET_LOCAL_NED rules (sitl.position_target) and the cascade that flies it

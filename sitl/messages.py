@@ -82,6 +82,7 @@ class Telemetry:
             "SCALED_PRESSURE": self.scaled_pressure,
         }
         self._boot_d_m = vehicle.body.x[2]      # where the baro was zeroed (NED down, m)
+        self._boot_ne_m = (vehicle.body.x[0], vehicle.body.x[1])   # PX4's fake position without a GPS
         truth = GroundTruth(vehicle)
         self.builders.update({"HIL_STATE_QUATERNION": truth.hil_state_quaternion,
                               "SIM_STATE": truth.sim_state, "GPS_GLOBAL_ORIGIN": self.gps_global_origin})
@@ -153,23 +154,37 @@ class Telemetry:
             0.21, 0.01, 0.42, 1013.25 * (1.0 - 2.25577e-5 * alt) ** 5.25588, 0.0, alt, 20.0,
             0x1FFF, 0)
 
+    def _local_estimate(self) -> tuple[tuple[float, float, float], tuple[float, float, float]] | None:
+        """The local position (m) and velocity (m/s) estimate, NED; None while the autopilot
+        sends none. Without a GPS a flavour with FAKE_POSITION_WITHOUT_GPS (PX4: EKF2 fuses a
+        fake position when nothing aids it horizontally) still sends one: north and east held
+        at its boot point, no horizontal velocity, the height its own."""
+        x = self.vehicle.body.x
+        if self._has_position():
+            return self._est(), self.ap.estimate.vel(x)
+        if self.ap.ready.gps or not self.ap.FAKE_POSITION_WITHOUT_GPS:
+            return None
+        vd = self.ap.estimate.vel(x)[2]
+        return (self._boot_ne_m[0], self._boot_ne_m[1], self._est()[2]), (0.0, 0.0, vd)
+
     @_message(mavlink.MAVLink_local_position_ned_message)
     def local_position(self, t_us: int) -> Fields | None:
-        if not self._has_position():
+        e = self._local_estimate()
+        if e is None:
             return None
-        pn, pe, pd = self._est()
-        return (self._ms(t_us), pn, pe, pd, *self.ap.estimate.vel(self.vehicle.body.x))
+        return (self._ms(t_us), *e[0], *e[1])
 
     @_message(mavlink.MAVLink_odometry_message)
     def odometry(self, t_us: int) -> Fields | None:
-        if not self._has_position():
+        e = self._local_estimate()
+        if e is None:
             return None
         x = self.vehicle.body.x
-        pn, pe, pd = self._est()
+        (pn, pe, pd), vel = e
         est = self.ap.estimate
         q_wxyz = est.q(x)
         # velocity in the child frame (body FRD): R^T v
-        bx, by, bz = mat_t_vec(quat_to_rot(q_wxyz), est.vel(x))
+        bx, by, bz = mat_t_vec(quat_to_rot(q_wxyz), vel)
         p, q, r = self._gyro()
         return (
             t_us, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_FRD, pn, pe, pd,
@@ -193,8 +208,8 @@ class Telemetry:
         """The GPS receiver: no fix (fix_type 1, 0 satellites) until it has one, then 3D (3);
         without a GPS, NO_GPS (fix_type 0: AP_GPS sends its empty first instance)."""
         ap = self.ap
-        if not ap.ready.gps:
-            return (0, 0, 0, 0, 0, 65535, 65535, 0, 0, 0)
+        if not ap.ready.gps:   # PX4 streams it only from a GPS driver's data
+            return None if ap.FAKE_POSITION_WITHOUT_GPS else (0, 0, 0, 0, 0, 65535, 65535, 0, 0, 0)
         if not ap.ready.gps_fix(ap.t_s):
             return (t_us, 1, 0, 0, 0, 65535, 65535, 65535, 65535, 0)
         x = self.vehicle.body.x

@@ -58,3 +58,27 @@ class NoGpsBoot:
             self.aligned = True
             ap.statustext(SEV_INFO, ALIGNED_TEXT)
             ap.event("EKF aligned (no GPS)")
+
+
+# --- PX4 1.18 (src/modules/commander: ModeUtil/mode_requirements.cpp, Commander.cpp) ----------
+# OFFBOARD needs only rates, attitude and the offboard signal (and, per offboardCheck.cpp, a
+# local position for position setpoints, a velocity for velocity ones: body rates need neither).
+# These need a (local or global) position, which EKF2 without GPS does not have:
+PX4_NEEDS_POSITION = {"AUTO.LOITER": "Hold", "AUTO.TAKEOFF": "Takeoff", "AUTO.MISSION": "Mission",
+                      "AUTO.RTL": "Return", "AUTO.LAND": "Land", "POSCTL": "Position"}
+PX4_NOT_ALIGNED_TEXT = "Preflight Fail: no heading reference"
+
+
+def px4_mode_refusal(ap: Any, mode: str) -> str | None:
+    """Commander::printRejectMode's text for a mode that cannot run without a position."""
+    name = PX4_NEEDS_POSITION.get(mode)
+    return None if name is None else f"Switching to {name} is currently not available"
+
+
+def px4_arm_refusal(ap: Any) -> str | None:
+    """Why PX4 without a GPS refuses to arm in its current mode (None: it arms)."""
+    if not ap.ready.prearm(ap.t_s):
+        return PX4_NOT_ALIGNED_TEXT
+    if ap.mode in PX4_NEEDS_POSITION:
+        return "Arming denied: Resolve system health failures first"
+    return None

@@ -16,6 +16,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from sitl.autopilot import AutopilotBase
 from sitl.geodesy import HOME_ALT_AMSL_M
 from sitl.params import Param, ParamCodec
+from sitl import nogps
 from sitl.position_control import q_from_b3_yaw
 from sitl.protocol import (MAV_PARAM_TYPE_INT32, MAV_PARAM_TYPE_REAL32, MAV_RESULT_ACCEPTED,
                            MAV_RESULT_DENIED, MAV_RESULT_TEMPORARILY_REJECTED, SEV_CRITICAL, SEV_INFO,
@@ -85,6 +86,7 @@ class Px4Autopilot(AutopilotBase):
     SW_VERSION = (1 << 24) | (18 << 16) | (0 << 8) | 255
     STREAMS = AutopilotBase.STREAMS | {"HIL_STATE_QUATERNION", "ESTIMATOR_STATUS"}
     BOOT_HEADING_DELAY_S = 3.0      # SIH: no heading at boot; the real flags were full <= 3.9 s after it
+    FAKE_POSITION_WITHOUT_GPS = True   # EKF2's fake position: LOCAL_POSITION_NED goes on without GPS
     DEFAULT_RC_RATES_US = {"RC_CHANNELS": 200_000}
     # COM_OBL_RC_ACT: offboard-loss action when RC is present (src/modules/commander)
     OBL_RC_ACTION = {0: "POSCTL", 1: "ALTCTL", 2: "MANUAL", 3: "AUTO.RTL", 4: "AUTO.LAND", 5: "AUTO.LOITER"}
@@ -151,6 +153,11 @@ class Px4Autopilot(AutopilotBase):
 
     # --- commands --------------------------------------------------------------------------
     def request_mode(self, mode: str, command: int, msg: Any) -> None:
+        why = None if self.ready.gps else nogps.px4_mode_refusal(self, mode)
+        if why is not None:
+            self.event(why, SEV_CRITICAL)
+            self.ack(command, MAV_RESULT_TEMPORARILY_REJECTED, msg)
+            return
         if mode == "OFFBOARD" and self.armed and not self.offboard_available():
             self.event("Switching to Offboard is currently not possible", SEV_CRITICAL)
             self.ack(command, MAV_RESULT_TEMPORARILY_REJECTED, msg)
@@ -165,6 +172,11 @@ class Px4Autopilot(AutopilotBase):
         if arm:
             if self.armed:
                 self.ack(command, MAV_RESULT_ACCEPTED, msg)
+                return
+            why = None if self.ready.gps else nogps.px4_arm_refusal(self)
+            if why is not None:
+                self.event(why, SEV_CRITICAL)
+                self.ack(command, MAV_RESULT_TEMPORARILY_REJECTED, msg)
                 return
             if self.mode == "OFFBOARD" and not self.offboard_available():
                 self.event("Arming denied: Resolve system health failures first", SEV_CRITICAL)
@@ -279,6 +291,11 @@ class Px4Autopilot(AutopilotBase):
             if self.rc_present:
                 target = self.OBL_RC_ACTION.get(int(self.p("COM_OBL_RC_ACT")), "POSCTL")
                 self.set_mode(target, "failsafe: offboard signal lost")
+            elif not self.ready.gps:
+                # RTL and Land need a position: the failsafe falls back to Descend, which
+                # PX4's HEARTBEAT shows as AUTO.LAND
+                self.set_mode("AUTO.LAND", "failsafe: offboard signal lost, descend")
+                self.statustext(SEV_CRITICAL, "Failsafe activated: Autopilot disengaged, switching to Descend")
             else:
                 # with no RC connected PX4 goes to RTL (COM_OBL_RC_ACT applies only with RC)
                 self.set_mode("AUTO.RTL", "failsafe: offboard signal lost")

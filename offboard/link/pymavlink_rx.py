@@ -2,13 +2,15 @@
 parameters) and at most one Observation (a mixin: state lives in PymavlinkLink.__init__).
 Only the identified vehicle's (system, component) is listened to; other systems are counted.
 
-Without a GPS (GPS_RAW_INT fix_type 0, NO_GPS: the autopilot has none configured) and while no
-LOCAL_POSITION_NED has come, `no_position` is True and the height comes from the baro: AHRS2's
-altitude (ArduPilot: the baro's height above where it booted, home being unset) with VFR_HUD's
-climb rate (the EKF's vertical speed) make the position/velocity estimate the observations pair
-with. That estimate has no horizontal part: its north and east position and velocity are 0 and
-mean "unknown" (readers check `no_position`). The truth is then anchored to it at arming, so the
-target and the virtual camera are both relative to where the vehicle armed."""
+Without a GPS (GPS_RAW_INT fix_type 0, NO_GPS, or SYS_STATUS with no GPS sensor present: the
+autopilot has none configured) and while its estimator reports no horizontal position,
+`no_position` is True and the estimate the observations pair with is vertical only: the height
+and vertical speed of LOCAL_POSITION_NED where it still comes (PX4: EKF2's fake position holds
+north and east), else AHRS2's altitude (ArduPilot: the baro's height above where it booted,
+home being unset) with VFR_HUD's climb rate (the EKF's vertical speed). Its north and east
+position and velocity are 0 and mean "unknown" (readers check `no_position`). The truth is then
+anchored to it at arming, so the target and the virtual camera are both relative to where the
+vehicle armed."""
 
 from __future__ import annotations
 
@@ -40,20 +42,23 @@ AHRS2_ID = mavlink.MAVLINK_MSG_ID_AHRS2
 VFR_HUD_ID = mavlink.MAVLINK_MSG_ID_VFR_HUD
 POSITION_IDS = frozenset({LOCAL_POS_ID, mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_ODOMETRY})
 GPS_FIX_TYPE_NO_GPS = 0
+SENSOR_GPS = mavlink.MAV_SYS_STATUS_SENSOR_GPS
+POS_HORIZ_REL_FLAG = mavlink.ESTIMATOR_POS_HORIZ_REL
 
 
 class MavlinkReceiver:
     """Message handlers; _handle is called for every parsed message, inside poll's try."""
 
-    gps_absent = False            # GPS_RAW_INT said NO_GPS (fix_type 0)
+    gps_absent = False            # the newest GPS_RAW_INT (fix_type 0) or SYS_STATUS said: no GPS
     _position_seen = False        # a LOCAL_POSITION_NED has come
     _climb_m_s: float | None = None   # VFR_HUD.climb (m/s, up)
     _was_armed = False
 
     @property
     def no_position(self) -> bool:
-        """The autopilot has no GPS and sends no position: observations carry the baro height only."""
-        return self.gps_absent and not self._position_seen
+        """The autopilot has no GPS and no horizontal position: observations carry a height only."""
+        est = getattr(self, "estimator", None)
+        return self.gps_absent and not (est is not None and est.flags & POS_HORIZ_REL_FLAG)
 
     def _handle(self, m, now_s: float) -> Observation | None:
         # per message: the header's fields read directly (= get_msgId(), get_srcSystem(), ...)
@@ -93,7 +98,10 @@ class MavlinkReceiver:
                                      (m.rollspeed, m.pitchspeed, m.yawspeed), now_s)
         if mid == LOCAL_POS_ID:
             self._position_seen = True
-            self.asm.on_posvel(m.time_boot_ms * 1e-3, (m.vx, m.vy, m.vz), (m.x, m.y, m.z))
+            if self.no_position:   # north and east are not an estimate: only the height is
+                self.asm.on_posvel(m.time_boot_ms * 1e-3, (0.0, 0.0, m.vz), (0.0, 0.0, m.z))
+            else:
+                self.asm.on_posvel(m.time_boot_ms * 1e-3, (m.vx, m.vy, m.vz), (m.x, m.y, m.z))
             return None
         if mid == AHRS2_ID or mid == VFR_HUD_ID or mid == GPS_RAW_INT_ID:
             return self._on_height_source(m, mid)
@@ -138,6 +146,7 @@ class MavlinkReceiver:
                                              m.pos_horiz_variance, m.compass_variance)
             return None
         if mid == SYS_STATUS_ID:
+            self.gps_absent = not m.onboard_control_sensors_present & SENSOR_GPS
             self.sensors = SensorHealth(m.onboard_control_sensors_present, m.onboard_control_sensors_enabled,
                                         m.onboard_control_sensors_health)
             return None
@@ -158,7 +167,7 @@ class MavlinkReceiver:
             self.gps_absent = m.fix_type == GPS_FIX_TYPE_NO_GPS
         elif mid == VFR_HUD_ID:
             self._climb_m_s = float(m.climb)
-        elif self.no_position and self._climb_m_s is not None:
+        elif self.no_position and not self._position_seen and self._climb_m_s is not None:
             t_s = self._last_quat_t if self._last_quat_t is not None else self.asm.newest_t_s
             if t_s is not None:
                 self.asm.on_posvel(t_s, (0.0, 0.0, -self._climb_m_s), (0.0, 0.0, -float(m.altitude)))

@@ -243,20 +243,21 @@ class StartPhases:
                 self._finish(now_s, "aborted:offboard-not-ready", pend.describe())
                 return Tick()
             self._sub, self._pending = "thrust-mode", None
+        # the stream flows before arming too: PX4 arms in OFFBOARD only with a setpoint stream
+        tick = Tick(self._send(now_s, self._hold_cmd(now_s, CLIMB_MAX_FRAC), self.last_obs))
         if self._sub == "thrust-mode":
             if not link.mode_is("offboard"):
                 self._request(now_s, lambda: link.set_mode("offboard", now_s))
-                return Tick()
+                return tick
             o = self.last_obs
             self._home_down_m = o.pos_ned_m[2] if o is not None and o.pos_ned_m is not None else 0.0
+            self._hold_ref_d = self._home_down_m - p.takeoff_alt_m
             self._sub, self._pending = "thrust-arm", None
         if self._sub == "thrust-arm":
             if not link.armed:
                 self._request(now_s, lambda: link.arm(True, now_s))
-                return Tick()
-            self._hold_ref_d = self._home_down_m - p.takeoff_alt_m
+                return tick
             self._sub, self._pending, self._seen = "thrust-climb", None, 0
-        tick = Tick(self._send(now_s, self._hold_cmd(now_s, CLIMB_MAX_FRAC), self.last_obs))
         o, alt = self.last_obs, self._altitude_m()
         if o is not None and self.last_obs_s == now_s:
             self._seen = self._seen + 1 if o.bearings_frd is not None else 0

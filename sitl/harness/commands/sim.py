@@ -68,9 +68,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="how the autopilot's estimate errs: position (a position wander, default), "
                         "recorded (position, velocity and heading as the real SITLs' recordings), none")
     p.add_argument("--no-gps", dest="no_gps", action="store_true",
-                   help="ArduPilot flavour: no GPS (as ArduCopter with SIM_GPS1_ENABLE 0 and EKF3 on IMU, baro "
-                        "and compass): no position messages; the mission arms in GUIDED_NOGPS and climbs on "
-                        "thrust with the baro height (docs/no-gps.md)")
+                   help="no GPS (ArduPilot: as ArduCopter with SIM_GPS1_ENABLE 0 and EKF3 on IMU, baro and "
+                        "compass, no position messages; PX4: EKF2 without GNSS): the mission arms in the rate "
+                        "mode and climbs on thrust with the baro height (docs/no-gps.md)")
     p.add_argument("--wind", type=cs.vec3_arg("--wind"), default=None, metavar="N,E,D",
                    help="steady wind of this flight (m/s, NED; default: the flavour's, calm)")
     p.add_argument("--gust", type=float, default=None, metavar="STD",
@@ -142,11 +142,8 @@ def camera_factory(args, cfg, SimCamera):
 
 
 def check_no_gps(args) -> None:
-    """--no-gps flies the rate law on the ArduPilot flavour: PX4's GPS-off mode is not built
-    (docs/no-gps.md says what PX4 requires) and the baselines fly position targets in GUIDED,
-    which needs a position."""
-    if args.autopilot != "ardupilot":
-        raise ConfigError("--no-gps: only the ArduPilot flavour has a GPS-off mode (see docs/no-gps.md for PX4)")
+    """--no-gps flies the rate law: the baselines fly position or velocity targets (ArduPilot
+    GUIDED, PX4 OFFBOARD position/velocity), which need a position."""
     if args.controller != "backstepping":
         raise ConfigError(f"--no-gps: --controller {args.controller} flies position targets in GUIDED, "
                           "which needs a position; fly the backstepping law")
