@@ -1,6 +1,6 @@
-"""ArduCopter without a GPS (SimOptions.gps False): the rules its source gives, as the real SITL
-with ../shared/real-sitl/nogps.parm runs (SIM_GPS1_ENABLE 0, GPS1_TYPE 0, EKF3 on IMU, baro and
-compass).
+"""The flavours without a GPS (SimOptions.gps False): the rules their sources give
+(docs/no-gps.md). ArduCopter as the real SITL with ../shared/real-sitl/nogps.parm runs
+(SIM_GPS1_ENABLE 0, GPS1_TYPE 0, EKF3 on IMU, baro and compass):
 
 - Modes: Mode::requires_GPS() (GUIDED, LOITER, AUTO, RTL, CIRCLE, POSHOLD, BRAKE, SMART_RTL,
   DRIFT, THROW) cannot be entered while armed: Copter::set_mode says "Mode change to GUIDED
@@ -18,6 +18,8 @@ compass).
   with attitude, vertical velocity and height, in constant-position mode; the height in AHRS2
   and VFR_HUD.climb.
 - LAND needs no position (it descends without holding its horizontal position); RTL needs one.
+
+PX4 1.18 without GNSS: below (PX4_*), used by sitl.px4.
 """
 
 from __future__ import annotations
