@@ -2,8 +2,8 @@
 parameters) and at most one Observation (a mixin: state lives in PymavlinkLink.__init__).
 Only the identified vehicle's (system, component) is listened to; other systems are counted.
 
-Without a GPS (GPS_RAW_INT fix_type 0, NO_GPS, or SYS_STATUS with no GPS sensor present: the
-autopilot has none configured) and while its estimator reports no horizontal position,
+Without a GPS (GPS_RAW_INT fix_type 0, NO_GPS, or SYS_STATUS with no GPS sensor present, for
+NO_GPS_CONFIRM_S: the autopilot has none) and while its estimator reports no horizontal position,
 `no_position` is True and the estimate the observations pair with is vertical only: the height
 and vertical speed of LOCAL_POSITION_NED where it still comes (PX4: EKF2's fake position holds
 north and east), else AHRS2's altitude (ArduPilot: the baro's height above where it booted,
@@ -42,6 +42,7 @@ AHRS2_ID = mavlink.MAVLINK_MSG_ID_AHRS2
 VFR_HUD_ID = mavlink.MAVLINK_MSG_ID_VFR_HUD
 POSITION_IDS = frozenset({LOCAL_POS_ID, mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_ODOMETRY})
 GPS_FIX_TYPE_NO_GPS = 0
+NO_GPS_CONFIRM_S = 3.0   # a GPS is detected within this after boot (ArduCopter SITL: ~1 s)
 SENSOR_GPS = mavlink.MAV_SYS_STATUS_SENSOR_GPS
 POS_HORIZ_REL_FLAG = mavlink.ESTIMATOR_POS_HORIZ_REL
 
@@ -49,10 +50,23 @@ POS_HORIZ_REL_FLAG = mavlink.ESTIMATOR_POS_HORIZ_REL
 class MavlinkReceiver:
     """Message handlers; _handle is called for every parsed message, inside poll's try."""
 
-    gps_absent = False            # the newest GPS_RAW_INT (fix_type 0) or SYS_STATUS said: no GPS
+    _no_gps_since_s: float | None = None   # since when every GPS report said: no GPS (host s)
     _position_seen = False        # a LOCAL_POSITION_NED has come
     _climb_m_s: float | None = None   # VFR_HUD.climb (m/s, up)
     _was_armed = False
+
+    @property
+    def gps_absent(self) -> bool:
+        """Every GPS report for NO_GPS_CONFIRM_S said there is no GPS: an autopilot says so of
+        a GPS it has not detected yet too, in its first seconds."""
+        since, last = self._no_gps_since_s, self._last_rx_s
+        return since is not None and last is not None and last - since >= NO_GPS_CONFIRM_S
+
+    def _gps_report(self, absent: bool, now_s: float) -> None:
+        if not absent:
+            self._no_gps_since_s = None
+        elif self._no_gps_since_s is None:
+            self._no_gps_since_s = now_s
 
     @property
     def no_position(self) -> bool:
@@ -104,7 +118,7 @@ class MavlinkReceiver:
                 self.asm.on_posvel(m.time_boot_ms * 1e-3, (m.vx, m.vy, m.vz), (m.x, m.y, m.z))
             return None
         if mid == AHRS2_ID or mid == VFR_HUD_ID or mid == GPS_RAW_INT_ID:
-            return self._on_height_source(m, mid)
+            return self._on_height_source(m, mid, now_s)
         if mid == HIGHRES_IMU_ID:     # PX4: m/s^2, FRD, time_usec since boot
             self.asm.on_imu(m.time_usec * 1e-6, (m.xacc, m.yacc, m.zacc))
             return None
@@ -146,7 +160,7 @@ class MavlinkReceiver:
                                              m.pos_horiz_variance, m.compass_variance)
             return None
         if mid == SYS_STATUS_ID:
-            self.gps_absent = not m.onboard_control_sensors_present & SENSOR_GPS
+            self._gps_report(not m.onboard_control_sensors_present & SENSOR_GPS, now_s)
             self.sensors = SensorHealth(m.onboard_control_sensors_present, m.onboard_control_sensors_enabled,
                                         m.onboard_control_sensors_health)
             return None
@@ -159,12 +173,12 @@ class MavlinkReceiver:
             del self.statustext[:-50]
         return None
 
-    def _on_height_source(self, m, mid: int) -> None:
+    def _on_height_source(self, m, mid: int, now_s: float) -> None:
         """GPS_RAW_INT (is there a GPS?), VFR_HUD (climb) and AHRS2 (baro height): without a
         position, each AHRS2 is a vertical-only estimate at the newest vehicle time (AHRS2 has no
         time stamp of its own)."""
         if mid == GPS_RAW_INT_ID:
-            self.gps_absent = m.fix_type == GPS_FIX_TYPE_NO_GPS
+            self._gps_report(m.fix_type == GPS_FIX_TYPE_NO_GPS, now_s)
         elif mid == VFR_HUD_ID:
             self._climb_m_s = float(m.climb)
         elif self.no_position and not self._position_seen and self._climb_m_s is not None:

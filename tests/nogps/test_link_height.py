@@ -12,6 +12,8 @@ from offboard.link.transport import MemoryTransport
 from offboard.runtime.estimator_ready import estimator_waits
 
 pytestmark = pytest.mark.unit
+NO_GPS = mav.MAVLink_gps_raw_int_message(0, 0, 0, 0, 0, 65535, 65535, 0, 0, 0)
+NO_FIX = mav.MAVLink_gps_raw_int_message(0, 1, 0, 0, 0, 65535, 65535, 0, 0, 0)
 
 
 class Autopilot:
@@ -38,11 +40,14 @@ def test_no_gps_observations_carry_the_baro_height_and_climb_only():
     ap = Autopilot()
     ap.send(ap.heartbeat())
     assert ap.send(ap.attitude(1.0)) == []                               # nothing to pair with yet
-    ap.send(mav.MAVLink_gps_raw_int_message(0, 0, 0, 0, 0, 65535, 65535, 0, 0, 0))
+    ap.send(NO_GPS)
+    ap.send(ap.attitude(3.9), NO_GPS)
+    assert not ap.link.no_position                                       # not for 3 s yet
+    ap.send(ap.attitude(4.1), NO_GPS)
     assert ap.link.no_position
     ap.send(mav.MAVLink_vfr_hud_message(0.0, 0.0, 90, 40, 0.0, 0.7),           # alt 0: no location
             mav.MAVLink_ahrs2_message(0.0, 0.0, 0.0, 2.25, 0, 0))
-    obs = ap.send(ap.attitude(1.02))
+    obs = ap.send(ap.attitude(4.12))
     assert len(obs) == 1
     o = obs[0]
     assert o.pos_ned_m == (0.0, 0.0, -2.25) and o.vel_ned_m_s == pytest.approx((0.0, 0.0, -0.7))
@@ -75,3 +80,11 @@ def test_without_a_position_the_estimator_is_asked_for_attitude_and_height():
     # the horizontal position's ratio means nothing without one; the others still count
     assert estimator_waits(EstimatorStatus(0.0, "x", 1 | 32, 0.2, 5.0, 0.1), None, position=False) == []
     assert estimator_waits(EstimatorStatus(0.0, "x", 1 | 32, 1.5, 5.0, 0.1), None, position=False) != []
+
+
+def test_a_gps_detected_in_the_first_seconds_is_not_taken_for_none():
+    ap = Autopilot()
+    ap.send(ap.heartbeat(), ap.attitude(0.5), NO_GPS)
+    ap.send(ap.attitude(2.0), NO_FIX)                                    # detected: no fix yet
+    ap.send(ap.attitude(6.0), NO_FIX)
+    assert not ap.link.gps_absent and not ap.link.no_position
