@@ -156,9 +156,10 @@ class Telemetry:
 
     def _local_estimate(self) -> tuple[tuple[float, float, float], tuple[float, float, float]] | None:
         """The local position (m) and velocity (m/s) estimate, NED; None while the autopilot
-        sends none. Without a GPS a flavour with FAKE_POSITION_WITHOUT_GPS (PX4: EKF2 fuses a
-        fake position when nothing aids it horizontally) still sends one: north and east held
-        at its boot point, no horizontal velocity, the height its own."""
+        sends none. Without a GPS a flavour with FAKE_POSITION_WITHOUT_GPS (PX4: its stream
+        sends every local position, valid or not) still sends one: north and east held at its
+        boot point (the real SIH's wandered by tens of metres), no horizontal velocity, the
+        height its own."""
         x = self.vehicle.body.x
         if self._has_position():
             return self._est(), self.ap.estimate.vel(x)

@@ -67,8 +67,13 @@ class NoGpsBoot:
 # local position for position setpoints, a velocity for velocity ones: body rates need neither).
 # These need a (local or global) position, which EKF2 without GPS does not have:
 PX4_NEEDS_POSITION = {"AUTO.LOITER": "Hold", "AUTO.TAKEOFF": "Takeoff", "AUTO.MISSION": "Mission",
-                      "AUTO.RTL": "Return", "AUTO.LAND": "Land", "POSCTL": "Position"}
+                      "AUTO.RTL": "Return", "POSCTL": "Position"}
 PX4_NOT_ALIGNED_TEXT = "Preflight Fail: no heading reference"
+# Land needs a position too (mode_req_local_position_relaxed), but the real 1.18 SIH without GNSS
+# ACCEPTED a DO_SET_MODE AUTO.LAND in flight, said "Failsafe activated" and descended (Descend,
+# shown as AUTO.LAND), landed and disarmed (tests/data/real-sitl/px4-nogps.tlog.xz); the
+# flavour's offboard loss ends the same way
+PX4_DESCEND_TEXT = "Failsafe activated"
 
 
 def px4_mode_refusal(ap: Any, mode: str) -> str | None:

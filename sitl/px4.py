@@ -86,7 +86,7 @@ class Px4Autopilot(AutopilotBase):
     SW_VERSION = (1 << 24) | (18 << 16) | (0 << 8) | 255
     STREAMS = AutopilotBase.STREAMS | {"HIL_STATE_QUATERNION", "ESTIMATOR_STATUS"}
     BOOT_HEADING_DELAY_S = 3.0      # SIH: no heading at boot; the real flags were full <= 3.9 s after it
-    FAKE_POSITION_WITHOUT_GPS = True   # EKF2's fake position: LOCAL_POSITION_NED goes on without GPS
+    FAKE_POSITION_WITHOUT_GPS = True   # LOCAL_POSITION_NED goes on without GPS (its height only an estimate)
     DEFAULT_RC_RATES_US = {"RC_CHANNELS": 200_000}
     # COM_OBL_RC_ACT: offboard-loss action when RC is present (src/modules/commander)
     OBL_RC_ACTION = {0: "POSCTL", 1: "ALTCTL", 2: "MANUAL", 3: "AUTO.RTL", 4: "AUTO.LAND", 5: "AUTO.LOITER"}
@@ -158,6 +158,8 @@ class Px4Autopilot(AutopilotBase):
             self.event(why, SEV_CRITICAL)
             self.ack(command, MAV_RESULT_TEMPORARILY_REJECTED, msg)
             return
+        if not self.ready.gps and mode == "AUTO.LAND" and self.armed and self.mode != mode:
+            self.statustext(SEV_CRITICAL, nogps.PX4_DESCEND_TEXT)   # Descend, shown as Land
         if mode == "OFFBOARD" and self.armed and not self.offboard_available():
             self.event("Switching to Offboard is currently not possible", SEV_CRITICAL)
             self.ack(command, MAV_RESULT_TEMPORARILY_REJECTED, msg)
@@ -295,7 +297,7 @@ class Px4Autopilot(AutopilotBase):
                 # RTL and Land need a position: the failsafe falls back to Descend, which
                 # PX4's HEARTBEAT shows as AUTO.LAND
                 self.set_mode("AUTO.LAND", "failsafe: offboard signal lost, descend")
-                self.statustext(SEV_CRITICAL, "Failsafe activated: Autopilot disengaged, switching to Descend")
+                self.statustext(SEV_CRITICAL, nogps.PX4_DESCEND_TEXT)
             else:
                 # with no RC connected PX4 goes to RTL (COM_OBL_RC_ACT applies only with RC)
                 self.set_mode("AUTO.RTL", "failsafe: offboard signal lost")

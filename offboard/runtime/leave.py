@@ -138,12 +138,6 @@ class LeavePhases:
                 self._hb_i += 1
                 self._hb_step_since = None
                 self._pending, self._pending_s = None, -math.inf
-        if seq == ("land",) and pend is not None and pend.done and not pend.ok and self.handback_lands \
-                and getattr(link, "no_position", False):
-            # PX4's Land needs a position too: stop the stream, its offboard-loss failsafe descends
-            self._finish(now_s, self._handback_outcome(), f"LAND refused ({pend.describe()}); stopped the stream: "
-                         f"the autopilot's offboard-loss failsafe descends ({self._handback_reason})")
-            return Tick()
         ours = (self.servo_mode, "land") + seq
         if self._sub != "" and self._hb_from_offboard and link.mode_name is not None \
                 and not any(link.mode_is(m) for m in ours):

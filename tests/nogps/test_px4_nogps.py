@@ -1,7 +1,7 @@
 """PX4 1.18 without GNSS, as its commander and EKF2 sources give it (docs/no-gps.md): OFFBOARD
 with body rates needs no position, the position modes cannot run, LOCAL_POSITION_NED still comes
-(EKF2's fake position: north/east held, the height its own), and an offboard loss descends.
-Then the product's flight on it, judged by the simulator's truth."""
+(EKF2 without aiding: the flavour holds north/east, the height is its own), and an offboard loss
+descends. Then the product's flight on it, judged by the simulator's truth."""
 
 import math
 
@@ -39,7 +39,7 @@ def test_offboard_rates_arm_and_fly_without_gnss_while_the_position_modes_refuse
     c.stream(1.5, thrust=0.62)
     assert height(c.sim) > 0.5
     lp = c.last("LOCAL_POSITION_NED")
-    assert (lp.x, lp.y, lp.vx, lp.vy) == (1.5, -1.0, 0.0, 0.0)           # north/east held at boot
+    assert (lp.x, lp.y, lp.vx, lp.vy) == (1.5, -1.0, 0.0, 0.0)           # the flavour's: held at boot
     assert -lp.z == pytest.approx(height(c.sim), abs=0.3)                # the height is its own
     for name in ("GPS_RAW_INT", "GLOBAL_POSITION_INT", "HOME_POSITION", "GPS_GLOBAL_ORIGIN"):
         assert c.last(name) is None, name
@@ -51,7 +51,7 @@ def test_offboard_rates_arm_and_fly_without_gnss_while_the_position_modes_refuse
     assert c.sim.landed
 
 
-def test_the_product_flies_px4_without_gnss_and_the_failsafe_descends_after_the_hand_back():
+def test_the_product_flies_px4_without_gnss_and_hands_back_to_its_descent():
     sim = SimVehicle("px4", seed=1, start_pos_ned_m=(-1.0, 1.2, 0.0), gps=False)
     cam = SimCamera(CFG.target.points_m, CFG.camera.mount_rpy_deg, CFG.camera.fov_deg, CFG.camera.noise_rad, seed=1)
     res = fly_lockstep(sim, CFG, MissionParams(takeoff_alt_m=3.0, servo_duration_s=30.0), autopilot="px4",
@@ -60,6 +60,7 @@ def test_the_product_flies_px4_without_gnss_and_the_failsafe_descends_after_the_
     assert s["outcome"] == "converged" and s["position_source"] == "sim-truth"
     assert s["final_error_m"] < 0.10
     assert res.mission.link.no_position and "on thrust" in s["transitions"][3]["reason"]
-    assert "AUTO.RTL" not in [e for _, e in sim.events] and sim.mode_name == "AUTO.LAND"
-    assert any("offboard signal lost, descend" in e for _, e in sim.events)
+    assert sim.mode_name == "AUTO.LAND" and s["handback_mode"] == "AUTO.LAND"
+    assert any("OFFBOARD -> AUTO.LAND (commanded)" in e for _, e in sim.events)
+    assert not any("RTL" in e for _, e in sim.events)
     assert math.isfinite(s["hover_thrust_norm"]) and s["hover_source"] == "measured in the climb on thrust"
