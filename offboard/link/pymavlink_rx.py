@@ -1,6 +1,16 @@
 """PymavlinkLink's receive side: one decoded message -> state (identity, samples, answers,
 parameters) and at most one Observation (a mixin: state lives in PymavlinkLink.__init__).
-Only the identified vehicle's (system, component) is listened to; other systems are counted."""
+Only the identified vehicle's (system, component) is listened to; other systems are counted.
+
+Without a GPS (GPS_RAW_INT fix_type 0, NO_GPS, or SYS_STATUS with no GPS sensor present, for
+NO_GPS_CONFIRM_S: the autopilot has none) and while its estimator reports no horizontal position,
+`no_position` is True and the estimate the observations pair with is vertical only: the height
+and vertical speed of LOCAL_POSITION_NED where it still comes (PX4: EKF2's fake position holds
+north and east), else AHRS2's altitude (ArduPilot: the baro's height above where it booted,
+home being unset) with VFR_HUD's climb rate (the EKF's vertical speed). Its north and east
+position and velocity are 0 and mean "unknown" (readers check `no_position`). The truth is then
+anchored to it at arming, so the target and the virtual camera are both relative to where the
+vehicle armed."""
 
 from __future__ import annotations
 
@@ -27,10 +37,42 @@ HEARTBEAT_ID = mavlink.MAVLINK_MSG_ID_HEARTBEAT
 ESTIMATOR_STATUS_ID = mavlink.MAVLINK_MSG_ID_ESTIMATOR_STATUS
 EKF_STATUS_REPORT_ID = mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT
 SYS_STATUS_ID = mavlink.MAVLINK_MSG_ID_SYS_STATUS
+GPS_RAW_INT_ID = mavlink.MAVLINK_MSG_ID_GPS_RAW_INT
+AHRS2_ID = mavlink.MAVLINK_MSG_ID_AHRS2
+VFR_HUD_ID = mavlink.MAVLINK_MSG_ID_VFR_HUD
+POSITION_IDS = frozenset({LOCAL_POS_ID, mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_ODOMETRY})
+GPS_FIX_TYPE_NO_GPS = 0
+NO_GPS_CONFIRM_S = 3.0   # a GPS is detected within this after boot (ArduCopter SITL: ~1 s)
+SENSOR_GPS = mavlink.MAV_SYS_STATUS_SENSOR_GPS
+POS_HORIZ_REL_FLAG = mavlink.ESTIMATOR_POS_HORIZ_REL
 
 
 class MavlinkReceiver:
     """Message handlers; _handle is called for every parsed message, inside poll's try."""
+
+    _no_gps_since_s: float | None = None   # since when every GPS report said: no GPS (host s)
+    _position_seen = False        # a LOCAL_POSITION_NED has come
+    _climb_m_s: float | None = None   # VFR_HUD.climb (m/s, up)
+    _was_armed = False
+
+    @property
+    def gps_absent(self) -> bool:
+        """Every GPS report for NO_GPS_CONFIRM_S said there is no GPS: an autopilot says so of
+        a GPS it has not detected yet too, in its first seconds."""
+        since, last = self._no_gps_since_s, self._last_rx_s
+        return since is not None and last is not None and last - since >= NO_GPS_CONFIRM_S
+
+    def _gps_report(self, absent: bool, now_s: float) -> None:
+        if not absent:
+            self._no_gps_since_s = None
+        elif self._no_gps_since_s is None:
+            self._no_gps_since_s = now_s
+
+    @property
+    def no_position(self) -> bool:
+        """The autopilot has no GPS and no horizontal position: observations carry a height only."""
+        est = getattr(self, "estimator", None)
+        return self.gps_absent and not (est is not None and est.flags & POS_HORIZ_REL_FLAG)
 
     def _handle(self, m, now_s: float) -> Observation | None:
         # per message: the header's fields read directly (= get_msgId(), get_srcSystem(), ...)
@@ -53,6 +95,8 @@ class MavlinkReceiver:
         t = m._type
         stats.by_type[t] = stats.by_type.get(t, 0) + 1
         self._rate_window[mid] = self._rate_window.get(mid, 0) + 1
+        if mid in POSITION_IDS:
+            stats.position_messages += 1
         if mid == ATT_QUAT_ID:
             self._last_quat_t = m.time_boot_ms * 1e-3
             return self.asm.attitude(m.time_boot_ms * 1e-3, (m.q1, m.q2, m.q3, m.q4),
@@ -67,8 +111,14 @@ class MavlinkReceiver:
             return self.asm.attitude(t_s, euler_to_quat(m.roll, m.pitch, m.yaw),
                                      (m.rollspeed, m.pitchspeed, m.yawspeed), now_s)
         if mid == LOCAL_POS_ID:
-            self.asm.on_posvel(m.time_boot_ms * 1e-3, (m.vx, m.vy, m.vz), (m.x, m.y, m.z))
+            self._position_seen = True
+            if self.no_position:   # north and east are not an estimate: only the height is
+                self.asm.on_posvel(m.time_boot_ms * 1e-3, (0.0, 0.0, m.vz), (0.0, 0.0, m.z))
+            else:
+                self.asm.on_posvel(m.time_boot_ms * 1e-3, (m.vx, m.vy, m.vz), (m.x, m.y, m.z))
             return None
+        if mid == AHRS2_ID or mid == VFR_HUD_ID or mid == GPS_RAW_INT_ID:
+            return self._on_height_source(m, mid, now_s)
         if mid == HIGHRES_IMU_ID:     # PX4: m/s^2, FRD, time_usec since boot
             self.asm.on_imu(m.time_usec * 1e-6, (m.xacc, m.yacc, m.zacc))
             return None
@@ -110,6 +160,7 @@ class MavlinkReceiver:
                                              m.pos_horiz_variance, m.compass_variance)
             return None
         if mid == SYS_STATUS_ID:
+            self._gps_report(not m.onboard_control_sensors_present & SENSOR_GPS, now_s)
             self.sensors = SensorHealth(m.onboard_control_sensors_present, m.onboard_control_sensors_enabled,
                                         m.onboard_control_sensors_health)
             return None
@@ -120,6 +171,20 @@ class MavlinkReceiver:
             text = m.text if isinstance(m.text, str) else m.text.decode(errors="replace")
             self.statustext.append((now_s, m.severity, text.rstrip("\x00")))
             del self.statustext[:-50]
+        return None
+
+    def _on_height_source(self, m, mid: int, now_s: float) -> None:
+        """GPS_RAW_INT (is there a GPS?), VFR_HUD (climb) and AHRS2 (baro height): without a
+        position, each AHRS2 is a vertical-only estimate at the newest vehicle time (AHRS2 has no
+        time stamp of its own)."""
+        if mid == GPS_RAW_INT_ID:
+            self._gps_report(m.fix_type == GPS_FIX_TYPE_NO_GPS, now_s)
+        elif mid == VFR_HUD_ID:
+            self._climb_m_s = float(m.climb)
+        elif self.no_position and not self._position_seen and self._climb_m_s is not None:
+            t_s = self._last_quat_t if self._last_quat_t is not None else self.asm.newest_t_s
+            if t_s is not None:
+                self.asm.on_posvel(t_s, (0.0, 0.0, -self._climb_m_s), (0.0, 0.0, -float(m.altitude)))
         return None
 
     def _on_heartbeat(self, m, src: tuple[int, int], now_s: float) -> None:
@@ -135,6 +200,10 @@ class MavlinkReceiver:
                     self.request_param(c.name, now_s)  # ArduPilot GUID_OPTIONS
         self._last_rx_s = now_s
         self._last_hb_s = now_s
+        armed = bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+        if armed and not self._was_armed and self.no_position:
+            self._truth.origin = None   # no EKF origin: the truth is re-anchored where it armed
+        self._was_armed = armed
         self.stats.rx_messages += 1
         self.stats.by_type["HEARTBEAT"] = self.stats.by_type.get("HEARTBEAT", 0) + 1
         return None
