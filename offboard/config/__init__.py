@@ -6,10 +6,10 @@ describe, DEFAULT_TOML, PRESETS_DIR, AUTOPILOTS, SECTIONS and the section classe
 """
 
 from offboard.config.layering import AUTOPILOTS, DEFAULT_TOML, PRESETS_DIR, describe, load_config, toml_value
-from offboard.config.schema import (P, SECTIONS, Camera, Config, Control, Desired, Estimator, Gains, Limits,
-                                    Safety, Target, Vehicle)
+from offboard.config.schema import (P, SECTIONS, Camera, Config, Control, Desired, Estimator, Gains, Land,
+                                    Limits, Safety, Target, Vehicle)
 from offboard.config.validation import config_from_dict
 
 __all__ = ["AUTOPILOTS", "DEFAULT_TOML", "PRESETS_DIR", "P", "SECTIONS", "Camera", "Config", "Control",
-           "Desired", "Estimator", "Gains", "Limits", "Safety", "Target", "Vehicle", "config_from_dict",
+           "Desired", "Estimator", "Gains", "Land", "Limits", "Safety", "Target", "Vehicle", "config_from_dict",
            "describe", "load_config", "toml_value"]

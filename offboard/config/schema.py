@@ -1,6 +1,6 @@
 """The parameter schema: every parameter declared once with its default, unit, range and doc.
 
-Sections: vehicle, target, desired, gains, limits, control, estimator, camera, safety. The
+Sections: vehicle, target, desired, gains, limits, control, estimator, camera, safety, land. The
 defaults here are the values in offboard/default.toml, which documents each parameter; a test
 keeps the two identical. Validation of user input against these declarations is in
 validation.py, the TOML layering (defaults, autopilot preset, --config) in layering.py.
@@ -127,9 +127,32 @@ class Safety:
     link_timeout_s: float = P(1.5, "s", "no MAVLink traffic for this long -> stop sending; the autopilot's failsafe takes over", 0.05, 60.0)
 
 
+@dataclass(frozen=True)
+class Land:
+    settle_tol_m: float = P(0.05, "m", "--land: the descent begins once the servo's own estimate of the camera position is within this of the desired one ...", 0.005, 1.0)
+    settle_s: float = P(2.0, "s", "... for this long (the vision filter's position, else the bearings' fix)", 0.0, 60.0)
+    descent_gain_1_s: float = P(0.5, "1/s", "descent speed v = clamp(k (h - rest_height_m), min_speed, max_speed) at height h (corners rounded)", 0.01, 10.0)
+    min_speed_m_s: float = P(0.2, "m/s", "slowest descent speed: the last segment, near the pad", 0.02, 1.0)
+    max_speed_m_s: float = P(0.5, "m/s", "fastest descent speed", 0.02, 3.0)
+    ramp_s: float = P(1.0, "s", "the descent speed blends in from zero over this", 0.0, 10.0)
+    end_height_m: float = P(-0.15, "m", "the profile's last desired height, below the pad surface: the goal presses the vehicle onto the pad", -1.0, 0.0)
+    rest_height_m: float = P(0.0, "m", "height of the camera above the pad when the vehicle rests on it (landing gear)", 0.0, 2.0)
+    lost_height_m: float = P(0.6, "m", "target lost below this height: lost_action; above it the servo's target-lost failsafe (level hold, hand back)", 0.0, 50.0)
+    lost_action: str = P("continue", "-", "target lost low: continue (descend on the estimate) or climb (climb on the estimate back to the start height to re-acquire)",
+                         choices=("continue", "climb"))
+    touchdown: str = P("own", "-", "own: detect the touchdown, cut the thrust, disarm; autopilot: hand over to the autopilot's LAND at handover_height_m",
+                       choices=("own", "autopilot"))
+    handover_height_m: float = P(0.3, "m", "touchdown = autopilot: switch to its LAND when the estimated height is below this", 0.0, 10.0)
+    contact_vz_m_s: float = P(0.25, "m/s", "own touchdown detector: |vertical speed| at most this (PX4 LNDMC_Z_VEL_MAX)", 0.01, 2.0)
+    trigger_s: float = P(1.0, "s", "own touchdown detector: ground contact, maybe landed, landed need a third of this each (PX4 LNDMC_TRIG_TIME)", 0.1, 10.0)
+    disarm_timeout_s: float = P(10.0, "s", "after touchdown, how long to ask for the disarm (MAV_CMD_COMPONENT_ARM_DISARM 0) before giving up", 0.5, 120.0)
+    off_pad_limit_m: float = P(0.1, "m", "a touchdown farther than this from the pad centre (horizontal, by truth) is reported landed:off-pad", 0.0, 10.0)
+
+
 SECTIONS: dict[str, type] = {
     "vehicle": Vehicle, "target": Target, "desired": Desired, "gains": Gains,
     "limits": Limits, "control": Control, "estimator": Estimator, "camera": Camera, "safety": Safety,
+    "land": Land,
 }
 
 
@@ -144,6 +167,7 @@ class Config:
     estimator: Estimator = field(default_factory=Estimator)
     camera: Camera = field(default_factory=Camera)
     safety: Safety = field(default_factory=Safety)
+    land: Land = field(default_factory=Land)
 
     @property
     def weights(self) -> tuple[float, ...]:

@@ -100,6 +100,11 @@ def _cross_checks(cfg: Config) -> None:
         raise ConfigError("control.inner_gain must be positive")
     if lim.thrust_min_norm >= lim.thrust_max_norm:
         raise ConfigError("limits.thrust_min_norm must be below limits.thrust_max_norm")
+    ld = cfg.land
+    if ld.min_speed_m_s > ld.max_speed_m_s:
+        raise ConfigError(f"land.min_speed_m_s = {ld.min_speed_m_s:g} exceeds land.max_speed_m_s = {ld.max_speed_m_s:g}")
+    if not ld.end_height_m < ld.rest_height_m:
+        raise ConfigError(f"land.end_height_m = {ld.end_height_m:g} must be below land.rest_height_m = {ld.rest_height_m:g}")
     tp = cfg.target_params()
     try:
         validate_view(tp.points_ned_m, tp.weights, tp.desired_pos_ned_m, tp.optical_axis_ned, tp.fov_deg)

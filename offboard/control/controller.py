@@ -75,7 +75,7 @@ class Controller:
         # yaw 0, where NED and FRD coincide); no view limit for an all-round camera
         self._view_axis_frd: Vec3 = tp.optical_axis_ned
         fov = tp.fov_deg
-        self._view_max = math.radians(fov / 2.0 - VIEW_MARGIN_DEG) if fov < 360.0 else None
+        self._view_max = self._view_max_cfg = math.radians(fov / 2.0 - VIEW_MARGIN_DEG) if fov < 360.0 else None
         # the envelope pulled in by the wire gate's float32 margin, so that what this sends
         # passes offboard.safety.envelope.clamp_to_envelope unchanged (the gate is a net)
         lim = params.limits
@@ -95,6 +95,13 @@ class Controller:
         est.seed_hover = hover_thrust_norm
         est.reset()
         self.state.thrust_norm_sent = hover_thrust_norm
+
+    def set_reference(self, sstar_ned: Vec3, cond_ned: Vec3 | None, view_limit: bool = True) -> None:
+        """Move the goal centroid s* (NED) and the feature's NED scaling diag(cond_ned) (None:
+        the plain centroid): the landing's slowly moving reference (DERIVATION.md section 10).
+        view_limit False while the bearings come from the estimate, not from a camera."""
+        self.sstar_ned, self.cond_ned = sstar_ned, cond_ned
+        self._view_max = self._view_max_cfg if view_limit else None
 
     def reset(self, obs: Observation | None = None, thrust_n: float | None = None) -> None:
         """Start servoing: u at hover (m g) or a given thrust, udot = 0, rate setpoint = measured."""
