@@ -37,6 +37,7 @@ ENTRY_POINT_GROUP = "offboard.commands"
 COMMANDS: dict[str, tuple[str, str]] = {
     "check-gains": ("offboard.commands.check_gains", "check gains against Theorem 1 and the inner loop"),
     "fly": ("offboard.commands.fly", "fly against a real or external SITL autopilot over MAVLink"),
+    "land": ("offboard.commands.land", "land on the target: fly --land"),
     "replay": ("offboard.commands.replay", "feed a recorded flight log through the controller"),
     "plot": ("offboard.commands.plot", "plot a flight log to PNG"),
     "calibrate": ("offboard.commands.calibrate", "calibrate the camera from images of a known pattern"),

@@ -49,6 +49,9 @@ class Px4ParamCodec(ParamCodec):
         return value
 
 
+LAND_THR_MIN = 0.12   # PX4's MPC_THR_MIN default: the land detector's low-throttle reference
+
+
 class Px4Autopilot(AutopilotBase):
     """PX4 1.18 as observed: commander mode rules, offboard signal, failsafe to AUTO.RTL."""
 
@@ -312,9 +315,13 @@ class Px4Autopilot(AutopilotBase):
         return mode
 
     def auto_disarm(self, mode: str) -> None:
-        """Landed for COM_DISARM_LAND, or never took off within COM_DISARM_PRFLT."""
+        """Landed for COM_DISARM_LAND, or never took off within COM_DISARM_PRFLT. Landed as
+        PX4's land detector has it: on the ground with the throttle at most 10 % of the way
+        from MPC_THR_MIN to hover (its maybe-landed rule), not merely resting under a thrust
+        below the weight (a client's rate stream pressing the vehicle down is still flying)."""
         v, t = self.v, self.t_s
-        if v.landed:
+        low = v.thrust_sp <= LAND_THR_MIN + 0.1 * (self.hover_param() - LAND_THR_MIN)
+        if v.landed and low:
             if self.landed_since <= 0.0:
                 self.landed_since = t
             limit = self.p("COM_DISARM_LAND") if self.took_off else self.p("COM_DISARM_PRFLT")

@@ -77,6 +77,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_reacquire_arguments(p)
     add_handback_argument(p)
     add_images_arguments(p)
+    from offboard.commands.land import add_land_argument
+
+    add_land_argument(p)
     p.add_argument("--anchor-tau", type=float, default=30.0, metavar="S",
                    help="--pose-source anchored: its position follows the velocity and is pulled to "
                         "the position estimate with this time constant (s, default 30)")
@@ -229,6 +232,13 @@ def _fly(args, link, out) -> int:
         print(f"offboard fly: the config does not pass the gain checker; refusing to fly ({PX4_LOOP_DELAY_NOTE})",
               file=sys.stderr)
         return 2
+    if getattr(args, "land", False):
+        from offboard.commands.land import refuse_bad_profile
+
+        if is_baseline(args):
+            raise ConfigError("--land flies the backstepping law's descent: not with --controller ibvs|pbvs")
+        if refuse_bad_profile(cfg, False, "offboard fly"):
+            return 2
     target = args.target_ned
     points = [tuple(t + p for t, p in zip(target, pt)) for pt in cfg.target.points_m]
     goal = tuple(t + d for t, d in zip(target, cfg.desired.position_m))
@@ -257,7 +267,8 @@ def _fly(args, link, out) -> int:
 
     params = MissionParams(takeoff_alt_m=args.takeoff, servo_duration_s=args.duration,
                            connect_timeout_s=args.connect_timeout, ready_timeout_s=args.ready_timeout,
-                           **teach_params(args), **reacquire_params(args), **handback_params(args, autopilot))
+                           **teach_params(args), **reacquire_params(args), **handback_params(args, autopilot),
+                           land=bool(getattr(args, "land", False)))
     progress = cs.Progress(stream=out)
     shown = {"key": None}
 
@@ -274,7 +285,8 @@ def _fly(args, link, out) -> int:
 
     result = fly_realtime(link, cfg, params, autopilot=autopilot, bearings=bearings, truth=truth,
                           truth_label=label, recorder=rec, on_wait=on_wait, law=law, goal_ned_m=goal, link_name=args.link, progress=progress,
-                          max_time_s=args.duration + args.ready_timeout + (args.takeoff is not None) * 90.0 + 30.0)
+                          max_time_s=args.duration + args.ready_timeout + (args.takeoff is not None) * 90.0 + 30.0
+                          + params.land * 60.0)
     progress.done()
     s = result.summary
     s["camera"] = args.camera

@@ -96,12 +96,17 @@ class Controller:
         est.reset()
         self.state.thrust_norm_sent = hover_thrust_norm
 
-    def set_reference(self, sstar_ned: Vec3, cond_ned: Vec3 | None, view_limit: bool = True) -> None:
+    def set_reference(self, sstar_ned: Vec3, cond_ned: Vec3 | None, ref_vel_ned_m_s: Vec3 | None = None,
+                      view_limit: bool = True) -> None:
         """Move the goal centroid s* (NED) and the feature's NED scaling diag(cond_ned) (None:
-        the plain centroid): the landing's slowly moving reference (DERIVATION.md section 10).
-        view_limit False while the bearings come from the estimate, not from a camera."""
-        self.sstar_ned, self.cond_ned = sstar_ned, cond_ned
+        the plain centroid): the landing's moving reference (DERIVATION.md section 10).
+        ref_vel_ned_m_s: the desired camera position's velocity, fed forward (the law acts on
+        the velocity relative to it); view_limit False while the bearings come from the
+        estimate, not from a camera."""
+        self.sstar_ned, self.cond_ned, self.ref_vel_ned = sstar_ned, cond_ned, ref_vel_ned_m_s
         self._view_max = self._view_max_cfg if view_limit else None
+
+    ref_vel_ned: Vec3 | None = None
 
     def reset(self, obs: Observation | None = None, thrust_n: float | None = None) -> None:
         """Start servoing: u at hover (m g) or a given thrust, udot = 0, rate setpoint = measured."""
@@ -144,10 +149,14 @@ class Controller:
         R = quat_to_rot(obs.q_wxyz)
         rel = self.relative
         if rel is None:
-            vel_frd = mat_t_vec(R, obs.vel_ned_m_s)
+            vel_ned = obs.vel_ned_m_s
         else:  # the camera's velocity relative to the target, from bearings and IMU (relative.py)
             rel.update(obs.t_s, R, obs.accel_frd_m_s2, obs.bearings_frd, obs.vel_ned_m_s)
-            vel_frd = mat_t_vec(R, rel.velocity(obs.vel_ned_m_s))
+            vel_ned = rel.velocity(obs.vel_ned_m_s)
+        rv = self.ref_vel_ned
+        if rv is not None:   # a moving reference: the velocity relative to it (set_reference)
+            vel_ned = (vel_ned[0] - rv[0], vel_ned[1] - rv[1], vel_ned[2] - rv[2])
+        vel_frd = mat_t_vec(R, vel_ned)
         rate = obs.rate_frd_rad_s
         fc = mp.rate_filter_hz
         if fc > 0.0:

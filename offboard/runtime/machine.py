@@ -1,6 +1,6 @@
 """The mission state machine: one `step(now_s, obs)` per loop tick, no clock or I/O of its own.
 
-    connect -> telemetry -> ready -> [takeoff] -> acquire -> prestream -> engage -> servo -> handback -> done
+    connect -> telemetry -> ready -> [takeoff] -> acquire -> prestream -> engage -> servo -> [land] -> handback -> done
 
 It talks to the vehicle only through a VehicleLink's non-blocking calls, so the same machine is
 driven by the lockstep SIM clock (tests, `offboard sim`) or by wall time (`offboard fly`): the
@@ -32,6 +32,7 @@ from offboard.config import Config
 from offboard.control.controller import Controller
 from offboard.link.base import Pending, VehicleLink
 from offboard.runtime.hold import HoldKeeper
+from offboard.runtime.landing import LandingPhases, LandingRun
 from offboard.runtime.leave import LeavePhases
 from offboard.runtime.startup import StartPhases
 from offboard.runtime.state import MissionParams
@@ -48,7 +49,7 @@ EventSink = Callable[[str, object], None]
 __all__ = ["Mission", "MissionParams", "Failsafe", "Transition", "Tick", "State", "Outcome", "STATES"]
 
 
-class Mission(StartPhases, LeavePhases, TargetServo):
+class Mission(StartPhases, LandingPhases, LeavePhases, TargetServo):
     """Drive one flight. Read `state`, `outcome`, `failsafes`, `transitions` from outside.
     law: None = the backstepping Controller (rates, "offboard"); a BaselineController flies its
     targets in "guided" (target_servo.py), same phases and safety rules."""
@@ -99,6 +100,7 @@ class Mission(StartPhases, LeavePhases, TargetServo):
         # after the hand-back: is it holding? (falls back through the dialect's holding modes)
         self.hold = HoldKeeper(params.handback_watch_s, params.hold_descent_limit_m, params.hold_move_limit_m)
         self.handback_why = ""               # why the hand-back chose its modes
+        self.landing = LandingRun() if params.land else None   # landing.py: after the servo settles
 
     # ---------------------------------------------------------------- external requests
     def stop(self, reason: str = "interrupted") -> None:
@@ -242,7 +244,7 @@ class Mission(StartPhases, LeavePhases, TargetServo):
             return Tick()
         if self._stop_reason is not None and st != State.HANDBACK:
             reason = self._stop_reason
-            if st in (State.PRESTREAM, State.ENGAGE, State.SERVO):
+            if st in STREAMING_STATES:
                 self._failsafe(now_s, "stop", "handback", f"stop requested: {reason}")
                 self._handback_reason, self._handback_kind = reason, "stopped"
                 self._go(now_s, State.HANDBACK, reason)
@@ -251,38 +253,6 @@ class Mission(StartPhases, LeavePhases, TargetServo):
             self._finish(now_s, f"aborted:{reason}", f"stopped before servo ({reason})")
             return Tick()
         return self._PHASES[st](self, now_s)
-
-    def _acquire(self, now_s: float) -> Tick:
-        o = self.last_obs
-        if o is not None and self.last_obs_s == now_s:
-            self._seen = self._seen + 1 if o.bearings_frd is not None else 0
-        if self._seen >= self.p.acquire_samples and getattr(self.p, "teach_s", None) is not None:
-            return self._teach(now_s)
-        if self._seen >= self.p.acquire_samples:
-            self._go(now_s, State.PRESTREAM, "target in view")
-            p = self.last_obs.pos_ned_m if self.last_obs is not None else None
-            self._hold_ref_d = p[2] if p is not None and math.isfinite(p[2]) else None
-            if self._hold_ref_d is not None and self._home_down_m is not None and self.p.takeoff_alt_m is not None:
-                # after our takeoff: hold its height, never what its overshoot reached
-                self._hold_ref_d = max(self._hold_ref_d, self._home_down_m - self.p.takeoff_alt_m)
-            self._pending = self.link.prepare_offboard(now_s)
-            self._streaming = True
-            self._ask_rc_params(now_s)
-            return self._prestream(now_s)
-        if now_s - self._entered_s > self.p.acquire_timeout_s:
-            self._finish(now_s, "aborted:target-not-found", f"target not in view within {self.p.acquire_timeout_s:g} s")
-        return Tick()
-
-    def _teach(self, now_s: float) -> Tick:
-        """Teach by showing: record the observations with bearings (each with its attitude)
-        for teach_s, then finish 'done:taught'; nothing is sent, the autopilot keeps flying (the
-        acquire timeout still bounds it: the commands keep teach_s well below it)."""
-        o = self.last_obs
-        if o is not None and self.last_obs_s == now_s and o.bearings_frd is not None:
-            self.taught.append(o)
-        if self.taught and self.taught[-1].t_s - self.taught[0].t_s >= self.p.teach_s:
-            self._finish(now_s, "done:taught", f"taught {len(self.taught)} samples over {self.p.teach_s:g} s; no servo")
-        return Tick()
 
     def _stream_hold(self, now_s: float) -> Tick:
         if self.law is not None:
@@ -360,8 +330,11 @@ class Mission(StartPhases, LeavePhases, TargetServo):
             self._handback_reason, self._handback_kind = verdict.message, verdict.problem
             self._go(now_s, State.HANDBACK, verdict.problem)
             return self._handback(now_s)
-        # the servo time counts from the first engagement (a re-engagement does not extend it)
-        if self._complete or (self.p.servo_duration_s is not None and now_s - self.first_engaged_s >= self.p.servo_duration_s):
+        if self.landing is not None and self.law is None and self._settled_for_landing(now_s):
+            return self._begin_landing(now_s)
+        # the servo time counts from the first engagement (a re-engagement does not extend it);
+        # a landing ends by its own rule, not by the judge's
+        if (self._complete and self.landing is None) or (self.p.servo_duration_s is not None and now_s - self.first_engaged_s >= self.p.servo_duration_s):
             self._handback_reason = "goal reached" if self._complete else "servo duration elapsed"
             self._handback_kind = "done"
             self._go(now_s, State.HANDBACK, self._handback_reason)
@@ -394,7 +367,7 @@ class Mission(StartPhases, LeavePhases, TargetServo):
 # state -> its phase (one method per state; DONE is handled in _step)
 Mission._PHASES = {
     State.CONNECT: StartPhases._connect, State.TELEMETRY: StartPhases._telemetry, State.READY: StartPhases._ready,
-    State.TAKEOFF: StartPhases._takeoff, State.ACQUIRE: Mission._acquire,
+    State.TAKEOFF: StartPhases._takeoff, State.ACQUIRE: StartPhases._acquire,
     State.PRESTREAM: Mission._prestream, State.ENGAGE: Mission._engage,
-    State.SERVO: Mission._servo, State.HANDBACK: LeavePhases._handback,
+    State.SERVO: Mission._servo, State.LAND: LandingPhases._land, State.HANDBACK: LeavePhases._handback,
 }

@@ -107,7 +107,7 @@ class FlightResult:
     def exit_status(self) -> int:
         if self.summary.get("faults"):
             return 0 if self.safe else 1
-        return 0 if self.outcome == "converged" else 1
+        return 0 if self.outcome in ("converged", "landed") else 1
 
     def to_json(self) -> dict:
         return self.summary
@@ -209,4 +209,48 @@ def mission_summary(mission, metrics: Metrics, sim_time_s: float, wall_s: float,
         "setpoints_refused": link.stats.setpoints_refused,
         "envelope_clamps": mission.envelope_clamps,
         "params_restored": list(getattr(mission, "params_restored", [])),
+    }
+
+
+# what counts as an estimate of position or velocity from the autopilot (by message name)
+POSITION_MESSAGES = ("LOCAL_POSITION_NED", "LOCAL_POSITION_NED_COV", "GLOBAL_POSITION_INT",
+                     "GLOBAL_POSITION_INT_COV", "ODOMETRY", "GPS_RAW_INT", "GPS2_RAW")
+
+
+def position_messages(link) -> int | None:
+    """How many position or velocity estimates the autopilot sent (the link's count by type)."""
+    by_type = getattr(getattr(link, "stats", None), "by_type", None)
+    if by_type is None:
+        return None
+    return sum(by_type.get(n, 0) for n in POSITION_MESSAGES)
+
+
+def landing_outcome(outcome: str, mission, watch) -> str:
+    """'done:landed' becomes 'landed', or 'landed:off-pad' when the truth put the first contact
+    farther than land.off_pad_limit_m from the pad centre; other outcomes stand."""
+    if outcome != "done:landed":
+        return outcome
+    err = watch.error_m if watch is not None else None
+    if err is not None and err > mission.cfg.land.off_pad_limit_m:
+        return "landed:off-pad"
+    return "landed"
+
+
+def landing_fields(mission, watch, link) -> dict:
+    """The landing's keys of the JSON summary (only a flight with --land has them):
+    touchdown_error_m (horizontal, truth, from the pad centre), touchdown_speed_m_s (vertical,
+    truth, just before contact), bounced (airborne again after the first contact), disarmed,
+    touchdown_by, landing_phase (how far it got), blind_s (vehicle time the law first flew on
+    the estimate), position_messages."""
+    run = mission.landing
+    return {
+        "touchdown_error_m": fin(watch.error_m) if watch is not None else None,
+        "touchdown_speed_m_s": fin(watch.speed_m_s) if watch is not None else None,
+        "bounced": watch.bounced if watch is not None and watch.contact_t_s is not None else None,
+        "disarmed": bool(run.disarmed) or not bool(getattr(link, "armed", True)),
+        "touchdown_by": run.touchdown_by or None,
+        "landing_phase": run.sub,
+        "landing_blind_t_s": fin(run.blind_s),
+        "landing_climbs": run.climbs,
+        "position_messages": position_messages(link),
     }

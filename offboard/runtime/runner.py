@@ -29,7 +29,9 @@ from offboard.runtime.driver import BearingSource, Driver
 from offboard.runtime.faults import FaultInjector
 from offboard.runtime.hold import DriftWatch, hold_verdict
 from offboard.runtime.machine import Mission
-from offboard.runtime.report import FlightResult, Metrics, final_outcome, fin, judge, mission_summary
+from offboard.runtime.report import (FlightResult, Metrics, final_outcome, fin, judge, landing_fields, landing_outcome,
+                                     mission_summary)
+from offboard.runtime.touchdown import TouchdownWatch
 from offboard.types import Vec3
 
 STOP_BOUND_S = 10.0          # longest hand-back after a stop request (s, host clock)
@@ -99,6 +101,9 @@ class FlightRunner:
         self._takeover_seen: tuple[float, int] | None = None
         self._done_at: float | None = None
         self.handback_drift = DriftWatch()
+        # a landing is judged by truth: first contact, where, how fast, and no bounce
+        pad = tuple(g - d for g, d in zip(goal, mission.cfg.desired.position_m))   # the target centre
+        self.touchdown = TouchdownWatch(mission.cfg.land.rest_height_m, pad) if getattr(mission, "landing", None) else None
         self._t0 = 0.0
         if mission.on_event is None:
             mission.on_event = self._on_event
@@ -158,6 +163,8 @@ class FlightRunner:
             if pq is not None:
                 self._truth_seen = True
                 self.truth_metrics.update(rel, pq[0], pq[1], in_servo)
+                if self.touchdown is not None:
+                    self.touchdown.update(now_s, pq[0])
             o = m.last_obs
             if o is not None and o.pos_ned_m is not None and all(map(math.isfinite, o.pos_ned_m)):
                 self.estimate_metrics.update(rel, o.pos_ned_m, o.q_wxyz, in_servo)
@@ -343,6 +350,8 @@ class FlightRunner:
         watched = m.handed_back_mode is not None and hb.watched
         hold_ok = (hb.height_drift_m <= HOLD_DRIFT_TOL_M and airborne) if watched else None
         outcome = hold_verdict(outcome, m.hold.failures, hold_ok, m.handed_back_mode)
+        if self.touchdown is not None:
+            outcome = landing_outcome(outcome, m, self.touchdown)
         safe, why = judge(outcome, self.faults, timeouts, crashed, airborne, after)
         faults = bool(self.faults)
         sim_s = self.sim_time() if self.sim_time is not None else wall_s
@@ -369,5 +378,7 @@ class FlightRunner:
         s["signal"] = self.signal_name
         s["reacquires"] = getattr(m, "reacquires", 0)   # re-engagements after a target-lost hold
         s["controller"] = getattr(m, "controller_name", "backstepping")   # which law flew
+        if self.touchdown is not None:
+            s.update(landing_fields(m, self.touchdown if self._truth_seen else None, link))
         s["warnings"] = list(self.warnings) + [str(w) for w in (getattr(link, "warnings", None) or [])]
         return FlightResult(outcome, m.message, s, safe, m)

@@ -1,4 +1,4 @@
-"""The mission's start phases: connect, telemetry, ready, takeoff (a mixin of `Mission`).
+"""The mission's start phases: connect, telemetry, ready, takeoff, acquire (a mixin of `Mission`).
 
 ready: before anything of ours flies the vehicle, wait (up to MissionParams.ready_timeout_s,
 90 s by default: a real ArduPilot's EKF needs ~40 s after boot) for telemetry with a position
@@ -50,7 +50,7 @@ def prearm_problem(link, now_s: float, since_s: float = -math.inf) -> str | None
 
 
 class StartPhases:
-    """connect -> telemetry -> ready -> [takeoff] -> acquire."""
+    """connect -> telemetry -> ready -> [takeoff] -> acquire (-> prestream, or teach)."""
 
     def _connect(self, now_s: float) -> Tick:
         if self.link.info is not None:
@@ -202,4 +202,36 @@ class StartPhases:
             if alt is not None and o is not None and alt >= 0.92 * p.takeoff_alt_m \
                     and abs(o.vel_ned_m_s[2]) < TAKEOFF_SETTLED_M_S:
                 self._go(now_s, State.ACQUIRE, f"took off to {alt:.2f} m")
+        return Tick()
+
+    def _acquire(self, now_s: float) -> Tick:
+        o = self.last_obs
+        if o is not None and self.last_obs_s == now_s:
+            self._seen = self._seen + 1 if o.bearings_frd is not None else 0
+        if self._seen >= self.p.acquire_samples and getattr(self.p, "teach_s", None) is not None:
+            return self._teach(now_s)
+        if self._seen >= self.p.acquire_samples:
+            self._go(now_s, State.PRESTREAM, "target in view")
+            p = self.last_obs.pos_ned_m if self.last_obs is not None else None
+            self._hold_ref_d = p[2] if p is not None and math.isfinite(p[2]) else None
+            if self._hold_ref_d is not None and self._home_down_m is not None and self.p.takeoff_alt_m is not None:
+                # after our takeoff: hold its height, never what its overshoot reached
+                self._hold_ref_d = max(self._hold_ref_d, self._home_down_m - self.p.takeoff_alt_m)
+            self._pending = self.link.prepare_offboard(now_s)
+            self._streaming = True
+            self._ask_rc_params(now_s)
+            return self._prestream(now_s)
+        if now_s - self._entered_s > self.p.acquire_timeout_s:
+            self._finish(now_s, "aborted:target-not-found", f"target not in view within {self.p.acquire_timeout_s:g} s")
+        return Tick()
+
+    def _teach(self, now_s: float) -> Tick:
+        """Teach by showing: record the observations with bearings (each with its attitude)
+        for teach_s, then finish 'done:taught'; nothing is sent, the autopilot keeps flying (the
+        acquire timeout still bounds it: the commands keep teach_s well below it)."""
+        o = self.last_obs
+        if o is not None and self.last_obs_s == now_s and o.bearings_frd is not None:
+            self.taught.append(o)
+        if self.taught and self.taught[-1].t_s - self.taught[0].t_s >= self.p.teach_s:
+            self._finish(now_s, "done:taught", f"taught {len(self.taught)} samples over {self.p.teach_s:g} s; no servo")
         return Tick()

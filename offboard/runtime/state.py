@@ -15,7 +15,7 @@ from offboard.types import Command, ControllerStatus
 
 class State(StrEnum):
     """connect -> telemetry -> ready -> [takeoff] -> acquire -> prestream -> engage -> servo
-    -> handback -> done. A StrEnum, so `state == "servo"` and JSON keep the plain names."""
+    -> [land] -> handback | done. A StrEnum, so `state == "servo"` and JSON keep the plain names."""
 
     CONNECT = "connect"
     TELEMETRY = "telemetry"
@@ -25,12 +25,13 @@ class State(StrEnum):
     PRESTREAM = "prestream"
     ENGAGE = "engage"
     SERVO = "servo"
+    LAND = "land"
     HANDBACK = "handback"
     DONE = "done"
 
 
 REPEAT_MAX_S = 0.05  # servo: longest a setpoint is repeated while no sample comes (s)
-STREAMING_STATES = frozenset({State.PRESTREAM, State.ENGAGE, State.SERVO, State.HANDBACK})
+STREAMING_STATES = frozenset({State.PRESTREAM, State.ENGAGE, State.SERVO, State.LAND, State.HANDBACK})
 
 
 @dataclass(frozen=True, eq=False)
@@ -135,6 +136,8 @@ class MissionParams:
     teach_s: teach by showing instead of servoing: once the target is in view after the
       takeoff, record teach_s seconds of observations with bearings (`Mission.taught`), then
       finish 'done:taught' without ever switching to offboard (None: servo).
+    land: once the servo has settled on its own estimate, descend onto the target, touch down
+      and disarm (offboard/runtime/landing.py, config section [land]); outcome done:landed.
     """
 
     takeoff_alt_m: float | None = 3.0
@@ -158,3 +161,4 @@ class MissionParams:
     reacquire_max: int = 0
     reacquire_window_s: float = 3.0
     teach_s: float | None = None
+    land: bool = False

@@ -91,7 +91,7 @@ class TouchdownWatch:
     error_m: float | None = None          # horizontal, at first contact
     speed_m_s: float | None = None        # vertical, just before first contact (down positive)
     bounced: bool = False
-    _prev: tuple | None = None            # (t, down, vd) of the last airborne sample
+    _prev: tuple = ()                     # the last two airborne samples (t, down, vd)
 
     def update(self, t_s: float, pos_ned_m, vel_ned_m_s=None) -> None:
         if pos_ned_m is None or not all(map(math.isfinite, pos_ned_m)):
@@ -102,19 +102,23 @@ class TouchdownWatch:
             if h <= CONTACT_TOL_M:
                 self.contact_t_s = t_s
                 self.error_m = math.hypot(pos_ned_m[0] - self.pad_ned_m[0], pos_ned_m[1] - self.pad_ned_m[1])
-                self.speed_m_s = self._speed_before(t_s, pos_ned_m[2], vd)
+                self.speed_m_s = self._speed_before()
             else:
-                self._prev = (t_s, pos_ned_m[2], vd)
+                self._prev = (self._prev + ((t_s, pos_ned_m[2], vd),))[-2:]
         elif h > AIRBORNE_M:
             self.bounced = True
 
-    def _speed_before(self, t_s: float, down_m: float, vd: float | None) -> float | None:
+    def _speed_before(self) -> float | None:
         """The vertical speed the vehicle arrived with: the last airborne sample's velocity,
-        else the finite difference from it (a simulator zeroes the velocity at contact)."""
-        p = self._prev
-        if p is None:
-            return vd
-        if p[2] is not None:
-            return max(p[2], vd) if vd is not None else p[2]
-        dt = t_s - p[0]
-        return (down_m - p[1]) / dt if dt > 0 else None
+        else the finite difference of the last two airborne samples (a simulator zeroes the
+        velocity at contact, so the contact sample itself does not tell)."""
+        if not self._prev:
+            return None
+        last = self._prev[-1]
+        if last[2] is not None:
+            return last[2]
+        if len(self._prev) < 2:
+            return None
+        first = self._prev[0]
+        dt = last[0] - first[0]
+        return (last[1] - first[1]) / dt if dt > 0 else None

@@ -81,6 +81,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_handback_argument(p)
     add_controller_argument(p)
     add_teach_arguments(p, "take off to --start and hover")
+    from offboard.commands.land import add_land_argument
+
+    add_land_argument(p)
     from offboard.vision.rendered import add_images_arguments
 
     add_images_arguments(p)
@@ -182,6 +185,13 @@ def run(args) -> int:
     law = build_law(args, cfg)   # None: backstepping (whose gains the checker judges; a baseline has none)
     if law is None and refuse_bad_gains(cfg, args.force):
         return cs.EXIT_INPUT
+    if args.land:
+        from offboard.commands.land import refuse_bad_profile
+
+        if law is not None:
+            raise ConfigError("--land flies the backstepping law's descent: not with --controller ibvs|pbvs")
+        if refuse_bad_profile(cfg, args.force, "offboard sim"):
+            return cs.EXIT_INPUT
     memory = args.link == "mavsdk" and args.mavsdk_transport == "memory"
     if args.signing_key and (args.link == "inprocess" or memory):
         raise ConfigError("--signing-key signs what goes over a socket: use it with --link pymavlink "
@@ -196,11 +206,11 @@ def run(args) -> int:
         print(f"offboard sim: the built-in SITL is not available ({exc})", file=sys.stderr)
         return cs.EXIT_INPUT
     params = MissionParams(takeoff_alt_m=-d, servo_duration_s=args.duration, **reacquire_params(args), **handback,
-                           **teach_params(args))
+                           **teach_params(args), land=args.land)
     cameras = camera_factory(args, cfg, SimCamera)
     meta = {"command": "sim", "autopilot": args.autopilot, "link": args.link, "start": [n, e, d],
             "seed": args.seed, "hover_error": args.hover_error, "faults": args.fault, "camera": args.camera,
-            "controller": args.controller}
+            "controller": args.controller, **({"land": True} if args.land else {})}
     out = cs.human_stream(args)
     rec = cs.open_recorder(args, cfg, meta)
     progress = cs.Progress(stream=out)
@@ -212,7 +222,7 @@ def run(args) -> int:
         # (telemetry attitude and times), not the truth
         source = {"bearings": lambda tr: cam(tr)} if args.camera == "points" else {"camera": cam}
         result = fly_lockstep(vehicle, cfg, params, autopilot=args.autopilot, faults=faults, law=law,
-                              recorder=rec, progress=progress, max_time_s=args.duration + 120.0, **source)
+                              recorder=rec, progress=progress, max_time_s=args.duration + 120.0 + 60.0 * args.land, **source)
     else:
         from sitl.harness.commands import sim_realtime
 
