@@ -97,3 +97,21 @@ def fly_servo_rates(cfg: Config, start_ned_m: Vec3, servo_s: float, autopilot: s
     rec["t"] = [t - t0 for t in rec["t"]]
     rec["summary"] = r.summary
     return rec
+
+
+def fly_landing(cfg: Config, autopilot: str, start: Vec3 = STANDARD_START, seed: int = 0, hover_error: float = 0.0,
+                duration_s: float = 40.0, faults=(), **vehicle_overrides) -> dict:
+    """Take off from (N, E) on the ground to -D, servo, land on the target (MissionParams.land)
+    with the points camera; the flight's JSON summary (touchdown_error_m, touchdown_speed_m_s,
+    bounced, disarmed: judged by the SITL's truth). duration_s bounds the servo before the
+    descent; faults: FaultSpecs (offboard.runtime.faults.parse_fault)."""
+    from sitl.harness.lockstep import fly_lockstep
+    from offboard.runtime.machine import MissionParams
+
+    cam = SimCamera(cfg.target.points_m, cfg.camera.mount_rpy_deg, cfg.camera.fov_deg, cfg.camera.noise_rad, seed=seed)
+    v = SimVehicle(autopilot, seed=seed, start_pos_ned_m=(start[0], start[1], 0.0), hover_error=hover_error,
+                   **vehicle_overrides)
+    r = fly_lockstep(v, cfg, MissionParams(takeoff_alt_m=-start[2], servo_duration_s=duration_s, land=True),
+                     autopilot=autopilot, bearings=lambda tr: cam.observe(tr.pos_ned_m, tr.q_wxyz),
+                     faults=list(faults), max_time_s=duration_s + 120.0, linger_s=1.0)
+    return r.summary
