@@ -39,6 +39,7 @@ from offboard.runtime.touchdown import LandDetector
 from offboard.safety.envelope import level_hold_command
 from offboard.types import Observation, Vec3
 
+BIAS_TAU_S = 1.0            # the autopilot velocity's error, as the vision filter sees it, low-passed over this
 CUT_S = 0.3                 # thrust ramp from the law's to the minimum after ground contact
 HANDOVER_TIMEOUT_S = 30.0   # the autopilot's LAND has this long to land and disarm
 
@@ -64,6 +65,9 @@ class LandingRun:
     climbs: int = 0
     height_m: float | None = None           # the profile's desired height now
     offset_ned_m: Vec3 | None = None        # bearings' fix minus the autopilot's position
+    vel_bias_ned_m_s: Vec3 = (0.0, 0.0, 0.0)  # vision filter's velocity minus the autopilot's
+    blind_pos_ned_m: Vec3 | None = None     # the dead-reckoned position below the view
+    blind_t_s: float = 0.0
     last_t_s: float | None = None
     since_s: float = 0.0                    # host time the sub-phase began
     cut_from: float = 0.0
@@ -79,13 +83,14 @@ class LandingPhases:
     def _relative_position(self, o: Observation) -> Vec3 | None:
         """The camera's estimated NED position about the target centre (m), or None.
 
-        With the target in view: the vision filter's position (else the bearings' fix), and
-        the offset from the autopilot's position estimate to it is learnt. Without: the
-        filter's prediction to this sample's time, horizontally on the IMU, vertically on the
-        autopilot's vertical speed (its baro and IMU see the ground stop the vehicle, the
-        filter on the IMU alone does not: a touchdown's deceleration is a spike between two
-        samples); without the filter, the autopilot's position plus the learnt offset (the
-        last bearings' correction)."""
+        With the target in view: the vision filter's position (else the bearings' fix); the
+        offset from the autopilot's position to it, and the autopilot's velocity error as the
+        filter sees it (low-passed over BIAS_TAU_S), are learnt. Without: the filter's position
+        when the view was lost, carried on by the autopilot's velocity corrected by that error
+        (the last bearings' correction). Not on the filter's own IMU prediction: the accelerometer's noise,
+        integrated twice, moved it by centimetres within the second below the view, and it
+        misses the touchdown's stop (a spike between two samples), which the autopilot's
+        velocity shows. Without the filter: the autopilot's position plus the learnt offset."""
         L = self.landing
         ap = o.pos_ned_m if o.pos_ned_m is not None and all(map(math.isfinite, o.pos_ned_m)) else None
         rel = self.controller.relative if self.controller is not None else None
@@ -95,10 +100,21 @@ class LandingPhases:
             # back to where it was, and its velocity down with it)
             dt = o.t_s - rel.t_s if rel.t_s is not None and o.t_s > rel.t_s else 0.0
             a = rel.acc_ned
-            pred = [rel.x[i][0] + rel.x[i][1] * dt + 0.5 * a[i] * dt * dt for i in range(3)]
-            if o.bearings_frd is None and math.isfinite(o.vel_ned_m_s[2]):
-                pred[2] = rel.x[2][0] + o.vel_ned_m_s[2] * dt
-            pred = tuple(pred)
+            pred = tuple(rel.x[i][0] + rel.x[i][1] * dt + 0.5 * a[i] * dt * dt for i in range(3))
+            vap = o.vel_ned_m_s
+            if all(map(math.isfinite, vap)):
+                b = L.vel_bias_ned_m_s
+                if o.bearings_frd is not None:   # the autopilot's velocity error, as the filter sees it
+                    k = min(1.0, dt / BIAS_TAU_S)
+                    L.vel_bias_ned_m_s = tuple(bi + k * (rel.x[i][1] - vap[i] - bi) for i, bi in enumerate(b))
+                    L.blind_pos_ned_m = None
+                else:
+                    # dead reckoning from where the filter was when the view was lost, on its own
+                    # track: pinned to the filter's drifting position it would drift with it
+                    dr_dt = o.t_s - L.blind_t_s if L.blind_pos_ned_m is not None else dt
+                    start = L.blind_pos_ned_m if L.blind_pos_ned_m is not None else (rel.x[0][0], rel.x[1][0], rel.x[2][0])
+                    pred = tuple(start[i] + (vap[i] + b[i]) * dr_dt for i in range(3))
+                    L.blind_pos_ned_m, L.blind_t_s = pred, o.t_s
         if o.bearings_frd is not None:
             x = pred if pred is not None else position_fix(quat_to_rot(o.q_wxyz), o.bearings_frd, self.cfg.target.points_m)
             if x is not None and ap is not None:
