@@ -51,13 +51,44 @@ def p90(xs: list[float]) -> float:
     return s[min(len(s) - 1, int(0.9 * len(s)))] if s else float("nan")
 
 
+def bound_table(autopilot: str) -> None:
+    """Per height of the gain check: the profile's speed v, the moving reference's gain
+    g = max(0, d ln a_j/dt) + |d ln Q/dh| v and the frozen law's rate c = (k1/m) x the quadratic
+    form's smallest eigenvalue (offboard/control/DERIVATION.md section 10): g < c certifies."""
+    import math
+
+    from offboard.runtime.descent import FeatureScaling, check_profile, descent_speed, nominal_q_diag
+    from offboard.runtime.landing import profile_params
+
+    cfg = load_config(autopilot=autopilot)
+    g = cfg.gains
+    base = (1.0, 1.0, g.depth_gain) if g.feature == "conditioned" else (1.0, 1.0, 1.0)
+    fs = FeatureScaling(cfg.target.points_m, cfg.weights, cfg.desired.position_m, base)
+    p, dh = profile_params(cfg), 1e-4
+    print(f"| {autopilot}: height m | v m/s | g 1/s | c 1/s | certified |\n|---|---|---|---|---|")
+    for h, rep in check_profile(cfg.gain_check_params(), p):
+        v = descent_speed(p, h)
+        q0, q1 = nominal_q_diag(fs.points, fs.weights, fs.pose(h)), nominal_q_diag(fs.points, fs.weights, fs.pose(h + dh))
+        a0, a1 = fs.cond(h), fs.cond(h + dh)
+        dlnq = max(abs(math.log(b / a)) / dh for a, b in zip(q0, q1))
+        da = max(0.0, max(-math.log(y / x) / dh * v for x, y in zip(a0, a1)))
+        gain, c = da + dlnq * v, rep.qform_min_eig * g.k1 / cfg.vehicle.mass_kg
+        print(f"| {h:.2f} | {v:.2f} | {gain:.3f} | {c:.3f} | {'yes' if gain < c else 'no'} |")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--autopilot", choices=FLAVOURS, action="append", help="a flavour (repeatable; default: both)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--touchdown", choices=("own", "autopilot"), default="own",
                     help="land.touchdown: our detector and disarm, or the autopilot's LAND for the last part")
+    ap.add_argument("--bound", action="store_true",
+                    help="print the descent's stability bound per height instead of flying")
     args = ap.parse_args(argv)
+    if args.bound:
+        for autopilot in args.autopilot or FLAVOURS:
+            bound_table(autopilot)
+        return 0
     starts = [STANDARD_START] + GRID_STARTS
     print(f"land.touchdown = {args.touchdown}; cells: touchdown error cm, vertical speed m/s\n")
     print("| flavour | start N, E, D (m) | " + " | ".join(f"hover {h:+.0%}" for h in HOVER_ERRORS) + " |")

@@ -137,7 +137,7 @@ class Land:
     ramp_s: float = P(1.0, "s", "the descent speed blends in from zero over this", 0.0, 10.0)
     end_height_m: float = P(-0.5, "m", "the profile goes on below the pad surface at min_speed until touchdown, at most down to this: the goal presses the vehicle onto the pad", -5.0, 0.0)
     rest_height_m: float = P(0.0, "m", "height of the camera above the pad when the vehicle rests on it (landing gear)", 0.0, 2.0)
-    lost_height_m: float = P(0.6, "m", "target lost below this height: lost_action; above it the servo's target-lost failsafe (level hold, hand back)", 0.0, 50.0)
+    lost_height_m: float = P(1.0, "m", "target lost below this height: lost_action; above it the servo's target-lost failsafe (level hold, hand back)", 0.0, 50.0)
     lost_action: str = P("continue", "-", "target lost low: continue (descend on the estimate) or climb (climb on the estimate back to the start height to re-acquire)",
                          choices=("continue", "climb"))
     touchdown: str = P("own", "-", "own: detect the touchdown, cut the thrust, disarm; autopilot: hand over to the autopilot's LAND at handover_height_m",

@@ -23,7 +23,17 @@ LOG_FLOOR = 1e-6
 def series_from_own_log(log) -> FlightSeries:
     """What an own log recorded (an OwnLog), as plot columns. Stops where the log is damaged."""
     s = FlightSeries()
-    add = {"o": s.add_obs, "s": s.add_status, "c": s.add_command}
+    land_t: list[float] = []
+    land_h: list[float] = []
+
+    def add_status(st) -> None:
+        s.add_status(st)
+        h = (st.extra or {}).get("land_height_m")
+        if h is not None:   # a landing: the profile's desired height above the pad (m)
+            land_t.append(st.t_s)
+            land_h.append(h)
+
+    add = {"o": s.add_obs, "s": add_status, "c": s.add_command}
     for kind, payload in log.events():
         f = add.get(kind)
         if f is not None:
@@ -39,6 +49,7 @@ def series_from_own_log(log) -> FlightSeries:
     s.mount_rpy_deg = tuple(cfg.get("camera", {}).get("mount_rpy_deg", (0.0, 0.0, 0.0)))
     s.legacy_clocks = int((log.header or {}).get("version", 1)) < 2  # v1 mixed clocks in tr/fs
     s.finish()
+    s.land_profile = (land_t, land_h)
     return s
 
 
@@ -124,6 +135,21 @@ def _time_span(s: FlightSeries, pad: float = 0.02) -> tuple[float, float] | None
     return lo - d, hi + d
 
 
+def _land_profile(ax, s: FlightSeries, pad_d_m: float, ref_d_m: float) -> None:
+    """A landing's descent profile on the position panel (the desired D, dashed, in the
+    panel's frame: pad at pad_d_m, the panel showing D - ref_d_m) and its touchdown."""
+    lt, lh = getattr(s, "land_profile", ([], []))
+    if not lt:
+        return
+    ax.plot(lt, [pad_d_m - h - ref_d_m for h in lh], color="tab:green", lw=1.4, ls="--", label="D profile")
+    ax.axhline(pad_d_m - ref_d_m, color="k", lw=0.8, ls="-.")          # the pad's surface
+    for t, kind, text in s.events:
+        if kind == "tr" and "landed" in text:
+            ax.axvline(t, color="k", lw=1.4)
+            ax.annotate("landed", (t, 0.02), xycoords=("data", "axes fraction"), xytext=(3, 0),
+                        textcoords="offset points", fontsize=8)
+
+
 def plot_series(series: FlightSeries | None, out_png: str | Path, title: str = "") -> Path:
     """Draw the standard figure: errors and L, position error, attitude, rates, thrust, the
     target's image trajectory, with failsafes (red) and transitions (grey dotted) marked."""
@@ -174,6 +200,8 @@ def plot_series(series: FlightSeries | None, out_png: str | Path, title: str = "
             ref, lab, ylab = [0.0, 0.0, 0.0], ("N", "E", "D"), "position NED, estimate (m)"
         for k in range(3):
             ax_p.plot(t, [s.pos[i][k] - ref[k] for i in have_pos], color=colors[k], lw=1, label=lab[k])
+        _land_profile(ax_p, s, ref[2] - (s.desired_rel_m or (0, 0, 0))[2] if s.target_ned_m is not None else 0.0,
+                      ref[2] if s.target_ned_m is not None else 0.0)
         ax_p.axhline(0.0, color="0.7", lw=0.6)
         ax_p.legend(loc="upper right", ncol=3, fontsize=8)
         ax_p.set_ylabel(ylab)
