@@ -144,6 +144,16 @@ class FeatureScaling:
         pbar = desired_bearings_ned(self.points, self.pose(h_m))
         return tuple(sum(a * p[i] for a, p in zip(self.weights, pbar)) for i in range(3))  # type: ignore[return-value]
 
+    def view_floor_m(self, fov_deg: float) -> float:
+        """The height (m) below which a camera of this full field of view (cone, optical axis
+        down) at the desired lateral position cannot see every target point: 0 for 180 deg
+        and more."""
+        half = math.radians(fov_deg) / 2.0
+        if half >= math.pi / 2.0:
+            return 0.0
+        rho = max(math.hypot(P[0] - self.north_m, P[1] - self.east_m) for P in self.points)
+        return rho / math.tan(half)
+
     def farthest_range_m(self, h_m: float) -> float:
         """Range from the desired pose at height h to the farthest target point (m)."""
         c = self.pose(h_m)

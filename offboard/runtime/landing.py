@@ -22,7 +22,9 @@
 - Failsafes: the target lost above lost_height_m is the servo's (level hold, hand back:
   hold:target-lost); below it lost_action: continue (default: descend on the estimate) or climb
   (back up on the estimate to the start height; the descent resumes when the target is seen
-  acquire_samples times in a row, the hand-back follows if it is not). Link lost: stop sending,
+  acquire_samples times in a row, the hand-back follows if it is not). Near the view's floor
+  (the height where the camera's cone no longer holds every point) the loss is the view
+  ending: the descent goes on either way. Link lost: stop sending,
   the autopilot's failsafe (as in the servo). A pilot's mode change: stop sending.
 """
 
@@ -40,6 +42,7 @@ from offboard.safety.envelope import level_hold_command
 from offboard.types import Observation, Vec3
 
 BIAS_TAU_S = 1.0            # the autopilot velocity's error, as the vision filter sees it, low-passed over this
+VIEW_FLOOR_MARGIN = 1.2      # a loss this close above the view's floor is the view ending, not a fault
 CUT_S = 0.3                 # thrust ramp from the law's to the minimum after ground contact
 HANDOVER_TIMEOUT_S = 30.0   # the autopilot's LAND has this long to land and disarm
 
@@ -145,6 +148,7 @@ class LandingPhases:
         base = (1.0, 1.0, g.depth_gain) if g.feature == "conditioned" else (1.0, 1.0, 1.0)
         self._profile = Profile(profile_params(cfg))
         self._scaling = FeatureScaling(cfg.target.points_m, cfg.weights, cfg.desired.position_m, base)
+        self._view_floor_m = self._scaling.view_floor_m(cfg.camera.fov_deg)
         self._detector = LandDetector(cfg.limits.thrust_min_norm, cfg.land.contact_vz_m_s, cfg.land.trigger_s)
         L.begun_s, L.height_m = now_s, self._profile.height_m
         L.last_t_s = self.last_obs.t_s if self.last_obs is not None else None
@@ -202,7 +206,8 @@ class LandingPhases:
             hold = level_hold_command(o, self.controller.estimator.hover_norm, self.cfg.limits)
             self._servo_cmd_s = now_s
             return Tick(self._send(now_s, hold, o))
-        if not seen and ld.lost_action == "climb" and prof.direction > 0:
+        expected = L.height_m is not None and L.height_m < VIEW_FLOOR_MARGIN * self._view_floor_m
+        if not seen and ld.lost_action == "climb" and prof.direction > 0 and not expected:
             L.climbs += 1
             prof.restart_ramp(-1)
             self._failsafe(now_s, "target-lost", "climb on the estimate to re-acquire",

@@ -112,3 +112,17 @@ def test_unscaled_gains_would_fail_near_the_ground():
     r_far = math.dist((0.0, 0.0, -0.5), cfg.target.points_m[0])
     low = dataclasses.replace(g, target=t, depth_min_m=0.9 * r_far, depth_max_m=1.18 * r_far)
     assert not check_gains(low).ok
+
+
+@pytest.mark.parametrize("fov", [150.0, 90.0])
+def test_view_floor_is_where_the_simulated_camera_loses_a_point(fov):
+    from sitl.camera import SimCamera
+
+    cfg = load_config(autopilot="px4")
+    fs = FeatureScaling(cfg.target.points_m, cfg.weights, cfg.desired.position_m, (1.0, 1.0, 1.0))
+    floor = fs.view_floor_m(fov)
+    cam = SimCamera(cfg.target.points_m, (0.0, 0.0, 0.0), fov, 0.0, seed=0)
+    level = (1.0, 0.0, 0.0, 0.0)
+    assert cam.observe((0.0, 0.0, -floor * 1.001), level) is not None
+    assert cam.observe((0.0, 0.0, -floor * 0.999), level) is None
+    assert fs.view_floor_m(200.0) == 0.0

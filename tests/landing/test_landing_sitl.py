@@ -91,6 +91,7 @@ def test_link_lost_while_landing_leaves_it_to_the_autopilot():
     T = t_servo_at_height(flight("px4"), "px4", 1.0)
     s = flight("px4", faults=(f"link-loss@{T}:60",))
     assert s["outcome"] == "aborted:link-lost"
-    assert [f["kind"] for f in s["failsafes"]] == ["link-lost"]
+    # as in the servo: the telemetry timeout trips first (level hold), then the link timeout
+    assert [f["kind"] for f in s["failsafes"]] == ["telemetry-stale", "link-lost"]
     # nothing of ours flies it: PX4's own offboard-loss failsafe (RTL without RC) does
     assert s["vehicle_mode_at_end"] == "AUTO.RTL"
