@@ -143,11 +143,13 @@ def _land_profile(ax, s: FlightSeries, pad_d_m: float, ref_d_m: float) -> None:
         return
     ax.plot(lt, [pad_d_m - h - ref_d_m for h in lh], color="tab:green", lw=1.4, ls="--", label="D profile")
     ax.axhline(pad_d_m - ref_d_m, color="k", lw=0.8, ls="-.")          # the pad's surface
-    for t, kind, text in s.events:
-        if kind == "tr" and "landed" in text:
-            ax.axvline(t, color="k", lw=1.4)
-            ax.annotate("landed", (t, 0.02), xycoords=("data", "axes fraction"), xytext=(3, 0),
-                        textcoords="offset points", fontsize=8)
+    # the law's last step is where the land detector saw ground contact and the thrust was cut
+    marks = [(lt[-1], "ground contact")]
+    marks += [(t, "landed") for t, kind, text in s.events if kind == "tr" and text.startswith("land -> done")]
+    for i, (t, label) in enumerate(marks):
+        ax.axvline(t, color="k", lw=1.2)
+        ax.annotate(label, (t, 0.04 + 0.12 * i), xycoords=("data", "axes fraction"), xytext=(3, 0),
+                    textcoords="offset points", fontsize=8)
 
 
 def plot_series(series: FlightSeries | None, out_png: str | Path, title: str = "") -> Path:
