@@ -164,7 +164,7 @@ class FlightRunner:
                 self._truth_seen = True
                 self.truth_metrics.update(rel, pq[0], pq[1], in_servo)
                 if self.touchdown is not None:
-                    self.touchdown.update(now_s, pq[0])
+                    self.touchdown.update(now_s, pq[0], getattr(self.truth(), "vel_ned_m_s", None))
             o = m.last_obs
             if o is not None and o.pos_ned_m is not None and all(map(math.isfinite, o.pos_ned_m)):
                 self.estimate_metrics.update(rel, o.pos_ned_m, o.q_wxyz, in_servo)

@@ -103,7 +103,8 @@ class TouchdownWatch:
                 self.contact_t_s = t_s
                 self.error_m = math.hypot(pos_ned_m[0] - self.pad_ned_m[0], pos_ned_m[1] - self.pad_ned_m[1])
                 self.speed_m_s = self._speed_before()
-            else:
+            elif not self._prev or pos_ned_m[2] != self._prev[-1][1] or vd is not None:
+                # (a truth source slower than the ticks repeats its sample: not a new one)
                 self._prev = (self._prev + ((t_s, pos_ned_m[2], vd),))[-2:]
         elif h > AIRBORNE_M:
             self.bounced = True

@@ -76,3 +76,12 @@ def test_watch_prefers_the_velocity_the_truth_reports():
     w.update(0.0, (0.0, 0.0, -0.1), (0.0, 0.0, 0.42))
     w.update(0.01, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     assert w.speed_m_s == pytest.approx(0.42)
+
+
+def test_watch_ignores_a_truth_sample_repeated_between_ticks():
+    # truth at 50 Hz, ticks at 100 Hz: every sample seen twice; the speed is still the fall's
+    w = TouchdownWatch()
+    for i in range(400):
+        d = -0.4 + 0.25 * 0.02 * (i // 2)
+        w.update(0.01 * i, (0.0, 0.0, min(d, 0.0)))
+    assert w.contact_t_s is not None and w.speed_m_s == pytest.approx(0.25, rel=1e-6)
