@@ -193,7 +193,10 @@ class LandingPhases:
         if not fresh or self.controller is None:
             if self.last_cmd is not None and now_s - self._servo_cmd_s <= REPEAT_MAX_S:
                 return Tick(self._send(now_s, self.last_cmd, o))
-            return self._stream_hold(now_s)
+            # level on the law's hover estimate: the hover stream's height hold would climb
+            # back to the height the stream began at
+            hover = self.controller.estimator.hover_norm if self.controller is not None else self.hover_norm
+            return Tick(self._send(now_s, level_hold_command(o, hover, self.cfg.limits), o))
         return self._descend(now_s, o, low)
 
     def _descend(self, now_s: float, o: Observation, low: bool) -> Tick:
@@ -279,7 +282,7 @@ class LandingPhases:
                 # not on the ground after all (it sank or moved as the thrust fell): the law
                 # flies the profile again, from a fresh engagement
                 self._land_sub(now_s, "descend")
-                return self._stream_hold(now_s)
+                return Tick(self._send(now_s, level_hold_command(o, self.controller.estimator.hover_norm, lim), o))
             if stage >= 3 or (stage >= 1 and r >= 1.0 and link.landed is True):
                 L.touchdown_t_s = o.t_s if o is not None else None
                 L.touchdown_by = "detector" if stage >= 3 else "autopilot landed state"
