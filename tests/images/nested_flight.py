@@ -14,8 +14,8 @@ from dataclasses import dataclass, field
 from offboard.config import Config
 from offboard.runtime.machine import MissionParams
 from offboard.vision.render import RenderOptions
+from offboard.vision.rendered import ImagesOptions, rendered_camera
 from sitl.harness.lockstep import lockstep_runner
-from sitl.harness.render_loop import rendered_camera
 from sitl.server import SimVehicle
 
 
@@ -55,8 +55,8 @@ def fly_nested(cfg: Config, autopilot: str, heights_m: tuple, *, hold_s: float =
                options: RenderOptions = RenderOptions(noise_gray=4.0, blur_px=0.6), seed: int = 0) -> NestedTrace:
     """Fly cfg (with a nested marker) on images, the desired height following height_schedule."""
     v = SimVehicle(autopilot, seed=seed, start_pos_ned_m=(start[0], start[1], 0.0))
-    cam = rendered_camera(cfg, lambda: v.truth, options=options, latency_s=latency_s, seed=seed,
-                          corner_noise_px=corner_noise_px)
+    cam = rendered_camera(cfg, lambda: v.truth, ImagesOptions(latency_s=latency_s, corner_noise_px=corner_noise_px,
+                                                              render=options, seed=seed))
     total = hold_s * len(heights_m) + sum(abs(a - b) for a, b in zip(heights_m, heights_m[1:])) / rate_m_s
     params = MissionParams(takeoff_alt_m=-start[2], servo_duration_s=total, handback_watch_s=0.5)
     runner, vehicle_step = lockstep_runner(v, cfg, params, autopilot=autopilot, bearings=cam,
