@@ -12,18 +12,24 @@ from offboard.frames import quat_to_euler
 
 
 def _sent_while_blind(rows: list) -> "tuple[list, list]":
-    """(the last command sent before the target loss, [(command, the observation it was sent
-    on)] for every command sent while it lasted). 'When sent' is the log's line order: a
-    command's own t is the sample it was computed for, so a repeated command keeps an old t
-    and would fall outside a window chosen by t (the bug this test guards against)."""
+    """(the last command sent before the servo went blind, [(command, the observation it was
+    sent on)] for every command sent while it was blind). 'When sent' is the log's line order:
+    a command's own t is the sample it was computed for, so a repeated command keeps an old t
+    and would fall outside a window chosen by t (the bug this test guards against).
+
+    Blind starts at the first observation logged after the fault's start, not at the start
+    row itself: the runner turns the camera off after the tick that crossed the start, so the
+    tick after it may carry no new sample and repeat the command computed on the last frame
+    the camera saw (in real time ticks come with and without a sample)."""
     fi = [i for i, r in enumerate(rows) if r[0] == "fi"]
     assert [rows[i][3] for i in fi] == ["start", "end"], [rows[i] for i in fi]
+    first_blind = next(i for i in range(fi[0], fi[1]) if rows[i][0] == "o")
     before, sent, obs = None, [], None
     for i, r in enumerate(rows[:fi[1]]):
         if r[0] == "o":
             obs = r
         elif r[0] == "c":
-            if i < fi[0]:
+            if i < first_blind:
                 before = r
             else:
                 sent.append((r, obs))
