@@ -35,10 +35,11 @@ def lyapunov_rate_bound(As: Sequence[np.ndarray], mass_kg: float, k1: float, k2:
     """Largest gamma (N^2/s) keeping L_a' negative definite over the error matrices As (12x12)."""
     c3 = mass_kg / (k1 * k1 * k2)
     Es = _residual_form()
-    syms = [(k1 / mass_kg) * (A + A.T) / 2.0 for A in As]
+    # one stacked eigvalsh per gamma: a call per 12x12 matrix costs more in overhead than in LAPACK
+    syms = np.stack([(k1 / mass_kg) * (A + A.T) / 2.0 for A in As])
 
     def ok(gamma: float) -> bool:
-        return all(np.linalg.eigvalsh(S + (c3 * gamma / k1) * Es).max() < 0.0 for S in syms)
+        return bool(np.linalg.eigvalsh(syms + (c3 * gamma / k1) * Es).max() < 0.0)
 
     if not ok(0.0):
         return 0.0

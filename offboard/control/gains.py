@@ -176,12 +176,18 @@ def error_dynamics_matrix(Q: np.ndarray, k1: float, k2: float, k3: float, k4: fl
     I = np.eye(n)
     K = k2 * I - Q
     a = (k1 * k2 + k3) / k1
-    return np.block([
-        [-Q, -Q, 0 * I, 0 * I],
-        [Q, -K, k2 * I, 0 * I],
-        [Q, -K, -(k3 / k1) * I, a * I],
-        [Q, -K, -a * I, -(k4 / k1) * I],
-    ])
+    # filled block by block: np.block's generality costs more than the eigenvalues taken of it
+    A = np.zeros((4 * n, 4 * n))
+    for r, row in enumerate((
+        (-Q, -Q, None, None),
+        (Q, -K, k2 * I, None),
+        (Q, -K, -(k3 / k1) * I, a * I),
+        (Q, -K, -a * I, -(k4 / k1) * I),
+    )):
+        for c, block in enumerate(row):
+            if block is not None:
+                A[r * n:(r + 1) * n, c * n:(c + 1) * n] = block
+    return A
 
 
 def qform_min_eig(Q: np.ndarray, k1: float, k2: float, k3: float, k4: float) -> float:
