@@ -14,10 +14,13 @@ left out behind it).
 developer loop is `python -m pytest -m "not realtime and not slow"`.
 
 Parallel by default (pytest-xdist, in the test extra): a run of the whole tree (no paths given:
-the README's `python -m pytest`, any `-m` tier) without -n gets one worker per core, plus
-REALTIME_GROUPS - 1 unless `-m` says "not realtime" (the real-time tests mostly sleep on the wall
-clock: three of them use about half a core), scheduled
-`--dist loadgroup`.
+the README's `python -m pytest`, any `-m` tier) without -n gets one worker per core for the
+CPU-bound tests, plus one per real-time group unless `-m` says "not realtime" (a group holds its
+worker for the whole run of its tests, which mostly sleep on the wall clock: three of them use
+about half a core), scheduled `--dist loadgroup`. Under xdist the collection is ordered so that
+the long work starts first and the short unit tests fill the tail: xdist deals the largest
+groups first, then single tests in collection order, here the `slow` ones, then the other
+flights, then the unit tier.
 The real-time tests are dealt, in collection order, to REALTIME_GROUPS xdist groups: each group
 runs on one worker, one test after the other, so at most REALTIME_GROUPS wall-clock tests run at
 once, beside the lockstep ones. A module whose tests share one flight (a cache or a
@@ -85,7 +88,7 @@ def tier_of(item, cache: dict) -> str:
 
 @pytest.hookimpl(tryfirst=True)  # before xdist's own: it turns numprocesses into workers
 def pytest_cmdline_main(config) -> None:
-    """The whole tree and no -n: one xdist worker per core (+REALTIME_GROUPS - 1 while realtime tests may run);
+    """The whole tree and no -n: one xdist worker per core (+REALTIME_GROUPS while realtime tests may run);
     any -n without --dist: `--dist loadgroup` (module docstring). Left alone: xdist absent or
     disabled (-p no:xdist), inside a worker, a --dist or --tx the user chose, and for the
     default worker count named paths (a file or a test: worker start-up would cost more than
@@ -101,9 +104,10 @@ def pytest_cmdline_main(config) -> None:
         if (opt.capture == "no" or getattr(opt, "usepdb", False) or getattr(opt, "trace", False)
                 or opt.collectonly):
             return
-        # one worker per core, plus REALTIME_GROUPS - 1 while wall-clock tests may run (they mostly sleep)
+        # one worker per core for the CPU-bound tests, plus one per real-time group: a group keeps
+        # its worker busy (mostly asleep) for its whole run, which must not starve the cores
         no_realtime = "not realtime" in (opt.markexpr or "")
-        opt.numprocesses = (os.cpu_count() or 1) + (0 if no_realtime else REALTIME_GROUPS - 1)
+        opt.numprocesses = (os.cpu_count() or 1) + (0 if no_realtime else REALTIME_GROUPS)
     if opt.numprocesses:
         opt.dist = "loadgroup"
 
@@ -135,6 +139,17 @@ def pytest_collection_modifyitems(config, items) -> None:
             # every worker collects the same items in the same order: the same groups
             item.add_marker(pytest.mark.xdist_group(f"realtime-{realtime % REALTIME_GROUPS}"))
             realtime += 1
+    if hasattr(config, "workerinput"):
+        # xdist deals single tests in collection order: the long ones first, so that the last
+        # to start are short (a stable sort: every worker collects the same order)
+        items.sort(key=_start_order)
+
+
+def _start_order(item) -> int:
+    """0: slow, 1: the other lockstep and real-time tests, 2: the unit tier."""
+    if item.get_closest_marker("slow"):
+        return 0
+    return 2 if item.get_closest_marker("unit") else 1
 
 
 @pytest.fixture(scope="session")

@@ -11,7 +11,8 @@ import pytest
 from offboard.config import load_config
 from sitl.harness.missions import GRID_STARTS, STANDARD_START, fly_servo_rates
 
-pytestmark = [pytest.mark.lockstep, pytest.mark.xdist_group("flavours")]
+# no xdist group: every flight here is its own (nothing cached), so the workers share them out
+pytestmark = pytest.mark.lockstep
 
 STARTS = [STANDARD_START] + GRID_STARTS
 BOOT = {"px4": {}, "ardupilot": {"boot_position_delay_s": 2.0}}
@@ -31,19 +32,19 @@ def _first_second(cfg, autopilot: str, start, hover_error: float) -> tuple[float
     return rate, thrust
 
 
-@pytest.mark.slow  # 78 short missions
+@pytest.mark.slow  # 78 short missions: one test per start, so the workers share them out
+@pytest.mark.parametrize("start", STARTS, ids=lambda s: "{:+.2f},{:+.2f},{:+.2f}".format(*s))
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
-def test_no_jolt_at_engagement_from_any_start(autopilot):
+def test_no_jolt_at_engagement_from_any_start(autopilot, start):
     cfg = load_config(autopilot=autopilot)
     assert cfg.control.engage_blend_s > 0.0
-    for start in STARTS:
-        for h in (-0.10, 0.0, 0.10):
-            got = _first_second(cfg, autopilot, start, h)
-            if (autopilot, h, start) in NO_SERVO:
-                continue
-            assert got is not None, f"{autopilot} {start} {h:+.0%}: no servo"
-            rate, thrust = got
-            assert rate < 0.5 and thrust < 0.1, f"{autopilot} {start} hover {h:+.0%}: rate {rate:.2f}, thrust {thrust:.3f}"
+    for h in (-0.10, 0.0, 0.10):
+        got = _first_second(cfg, autopilot, start, h)
+        if (autopilot, h, start) in NO_SERVO:
+            continue
+        assert got is not None, f"{autopilot} {start} {h:+.0%}: no servo"
+        rate, thrust = got
+        assert rate < 0.5 and thrust < 0.1, f"{autopilot} {start} hover {h:+.0%}: rate {rate:.2f}, thrust {thrust:.3f}"
 
 
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])

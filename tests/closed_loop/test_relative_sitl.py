@@ -5,7 +5,8 @@ import pytest
 from offboard.config import load_config
 from sitl.harness.missions import fly_mission
 
-pytestmark = [pytest.mark.lockstep, pytest.mark.xdist_group("flavours")]
+# no xdist group: each flight is its own (nothing cached), so the workers share them out
+pytestmark = pytest.mark.lockstep
 
 BOOT = {"px4": {}, "ardupilot": {"boot_position_delay_s": 2.0}}
 

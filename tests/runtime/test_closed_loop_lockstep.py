@@ -148,6 +148,7 @@ def test_ctrl_c_hands_back_to_hold():
     assert any(f["kind"] == "stop" for f in r.summary["failsafes"])
 
 
+@pytest.mark.xdist_group("default-sim-flight")  # one worker flies the session's flight (tests/conftest.py)
 def test_default_sim_command(default_sim_flight):
     rc, s = default_sim_flight  # `offboard sim --no-log --json F`, flown once (tests/conftest.py)
     for key in ("outcome", "final_error_m", "settle_time_s", "peak_tilt_deg", "min_altitude_m", "setpoints_sent",

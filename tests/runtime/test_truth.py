@@ -76,6 +76,7 @@ def test_camera_pose_default_is_truth_when_sent_else_anchored():
 
 
 @pytest.mark.lockstep
+@pytest.mark.xdist_group("default-sim-flight")  # one worker flies the session's flight (tests/conftest.py)
 def test_sim_lockstep_is_judged_by_sim_truth(default_sim_flight):
     """`offboard sim` in lockstep: the SITL's estimate wanders like a GPS (+-0.6 m) while the
     true vehicle sits on the goal: judged by truth, the estimate's error reported beside."""

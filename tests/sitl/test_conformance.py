@@ -18,7 +18,8 @@ from sitl.server import SimVehicle
 from tests.real_sitl import real_tlog, require_recordings
 from tests.sitl.conformance_traffic import Tap, read_tlog
 
-pytestmark = pytest.mark.lockstep
+# one worker for the module: its module-scoped flights and recordings are paid once
+pytestmark = [pytest.mark.lockstep, pytest.mark.xdist_group("conformance")]
 
 REAL = {"ardupilot": "arducopter-4.7dev-from-boot.tlog.xz", "px4": "px4-1.18-sih-from-boot.tlog.xz"}
 

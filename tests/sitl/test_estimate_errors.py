@@ -63,6 +63,7 @@ def _within(sim: float, rec: float) -> bool:
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("estimate-errors")  # one worker: the module-scoped recordings are read once
 @pytest.mark.parametrize("name", sorted(FLIGHTS))
 def test_recorded_errors_match_the_recordings(name, recordings, flown):
     rec, sim = recordings[name], flown(name)
