@@ -14,10 +14,10 @@ left out behind it).
 developer loop is `python -m pytest -m "not realtime and not slow"`.
 
 Parallel by default (pytest-xdist, in the test extra): a run of the whole tree (no paths given:
-the README's `python -m pytest`, any `-m` tier) without -n gets one worker per core for the
-CPU-bound tests, plus one per real-time group unless `-m` says "not realtime" (a group holds its
-worker for the whole run of its tests, which mostly sleep on the wall clock: three of them use
-about half a core), scheduled `--dist loadgroup`. Under xdist the collection is ordered so that
+the README's `python -m pytest`, any `-m` tier) without -n gets one worker per core, plus
+REALTIME_GROUPS - 1 unless `-m` says "not realtime" (the real-time tests mostly sleep on the wall
+clock: three of them use about half a core; a worker more starves them on a loaded machine),
+scheduled `--dist loadgroup`. Under xdist the collection is ordered so that
 the long work starts first and the short unit tests fill the tail: xdist deals the largest
 groups first, then single tests in collection order, here the `slow` ones, then the other
 flights, then the unit tier.
@@ -88,7 +88,7 @@ def tier_of(item, cache: dict) -> str:
 
 @pytest.hookimpl(tryfirst=True)  # before xdist's own: it turns numprocesses into workers
 def pytest_cmdline_main(config) -> None:
-    """The whole tree and no -n: one xdist worker per core (+REALTIME_GROUPS while realtime tests may run);
+    """The whole tree and no -n: one xdist worker per core (+REALTIME_GROUPS - 1 while realtime tests may run);
     any -n without --dist: `--dist loadgroup` (module docstring). Left alone: xdist absent or
     disabled (-p no:xdist), inside a worker, a --dist or --tx the user chose, and for the
     default worker count named paths (a file or a test: worker start-up would cost more than
@@ -104,10 +104,9 @@ def pytest_cmdline_main(config) -> None:
         if (opt.capture == "no" or getattr(opt, "usepdb", False) or getattr(opt, "trace", False)
                 or opt.collectonly):
             return
-        # one worker per core for the CPU-bound tests, plus one per real-time group: a group keeps
-        # its worker busy (mostly asleep) for its whole run, which must not starve the cores
+        # one worker per core, plus REALTIME_GROUPS - 1 while wall-clock tests may run (they mostly sleep)
         no_realtime = "not realtime" in (opt.markexpr or "")
-        opt.numprocesses = (os.cpu_count() or 1) + (0 if no_realtime else REALTIME_GROUPS)
+        opt.numprocesses = (os.cpu_count() or 1) + (0 if no_realtime else REALTIME_GROUPS - 1)
     if opt.numprocesses:
         opt.dist = "loadgroup"
 
@@ -155,14 +154,25 @@ def _start_order(item) -> int:
 @pytest.fixture(scope="session")
 def default_sim_flight(tmp_path_factory) -> tuple[int, dict]:
     """`offboard sim --no-log --json F` with every default (PX4, standard start, seed 0), flown
-    once per session for the tests that assert on that one flight: (exit code, JSON summary)."""
+    once per session for the tests that assert on that one flight: (exit code, JSON summary,
+    the time.sleep calls made during it: lockstep waits for no wall clock)."""
     import json
+    import time
 
     from offboard.cli import main
 
     out = tmp_path_factory.mktemp("default_sim") / "run.json"
-    rc = main(["sim", "--no-log", "--json", str(out)])
-    return rc, json.loads(out.read_text())
+    sleeps: list[float] = []
+    real_sleep = time.sleep
+
+    def counted_sleep(s: float) -> None:
+        sleeps.append(s)
+        real_sleep(s)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(time, "sleep", counted_sleep)
+        rc = main(["sim", "--no-log", "--json", str(out)])
+    return rc, json.loads(out.read_text()), len(sleeps)
 
 
 def pytest_sessionfinish(session, exitstatus) -> None:

@@ -150,13 +150,15 @@ def test_ctrl_c_hands_back_to_hold():
 
 @pytest.mark.xdist_group("default-sim-flight")  # one worker flies the session's flight (tests/conftest.py)
 def test_default_sim_command(default_sim_flight):
-    rc, s = default_sim_flight  # `offboard sim --no-log --json F`, flown once (tests/conftest.py)
+    rc, s, sleeps = default_sim_flight  # `offboard sim --no-log --json F`, flown once (tests/conftest.py)
     for key in ("outcome", "final_error_m", "settle_time_s", "peak_tilt_deg", "min_altitude_m", "setpoints_sent",
                 "setpoint_rate_hz", "sim_time_s", "wall_time_s", "failsafes"):
         assert key in s
     assert rc == 0 and s["outcome"] == "converged"
     assert s["settle_time_s"] is not None and s["settle_time_s"] <= 25.0
-    assert s["wall_time_s"] < s["sim_time_s"]   # lockstep never waits for the wall clock: faster than real time
+    # lockstep never waits for the wall clock (its speed is the machine's: a loaded one runs it
+    # slower than real time, so the wall time is no evidence either way)
+    assert sleeps == 0
 
 
 @pytest.mark.parametrize("argv", [["sim", "--fault", "bogus@1"], ["sim", "--start", "1,2"],

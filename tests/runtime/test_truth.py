@@ -80,7 +80,7 @@ def test_camera_pose_default_is_truth_when_sent_else_anchored():
 def test_sim_lockstep_is_judged_by_sim_truth(default_sim_flight):
     """`offboard sim` in lockstep: the SITL's estimate wanders like a GPS (+-0.6 m) while the
     true vehicle sits on the goal: judged by truth, the estimate's error reported beside."""
-    rc, s = default_sim_flight  # `offboard sim --no-log --json F`, flown once (tests/conftest.py)
+    rc, s, _ = default_sim_flight  # `offboard sim --no-log --json F`, flown once (tests/conftest.py)
     assert rc == 0
     assert s["position_source"] == "sim-truth" and s["outcome"] == "converged"
     assert s["final_error_m"] < 0.05 and s["estimate_error_m"] is not None
