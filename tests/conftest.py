@@ -16,8 +16,11 @@ developer loop is `python -m pytest -m "not realtime and not slow"`.
 Parallel by default (pytest-xdist, in the test extra): a run of the whole tree (no paths given:
 the README's `python -m pytest`, any `-m` tier) without -n gets one worker per core, plus
 REALTIME_GROUPS - 1 unless `-m` says "not realtime" (the real-time tests mostly sleep on the wall
-clock: three of them use about half a core), scheduled
-`--dist loadgroup`.
+clock: three of them use about half a core; a worker more starves them on a loaded machine),
+scheduled `--dist loadgroup`. Under xdist the collection is ordered so that
+the long work starts first and the short unit tests fill the tail: xdist deals the largest
+groups first, then single tests in collection order, here the `slow` ones, then the other
+flights, then the unit tier.
 The real-time tests are dealt, in collection order, to REALTIME_GROUPS xdist groups: each group
 runs on one worker, one test after the other, so at most REALTIME_GROUPS wall-clock tests run at
 once, beside the lockstep ones. A module whose tests share one flight (a cache or a
@@ -135,19 +138,41 @@ def pytest_collection_modifyitems(config, items) -> None:
             # every worker collects the same items in the same order: the same groups
             item.add_marker(pytest.mark.xdist_group(f"realtime-{realtime % REALTIME_GROUPS}"))
             realtime += 1
+    if hasattr(config, "workerinput"):
+        # xdist deals single tests in collection order: the long ones first, so that the last
+        # to start are short (a stable sort: every worker collects the same order)
+        items.sort(key=_start_order)
+
+
+def _start_order(item) -> int:
+    """0: slow, 1: the other lockstep and real-time tests, 2: the unit tier."""
+    if item.get_closest_marker("slow"):
+        return 0
+    return 2 if item.get_closest_marker("unit") else 1
 
 
 @pytest.fixture(scope="session")
 def default_sim_flight(tmp_path_factory) -> tuple[int, dict]:
     """`offboard sim --no-log --json F` with every default (PX4, standard start, seed 0), flown
-    once per session for the tests that assert on that one flight: (exit code, JSON summary)."""
+    once per session for the tests that assert on that one flight: (exit code, JSON summary,
+    the time.sleep calls made during it: lockstep waits for no wall clock)."""
     import json
+    import time
 
     from offboard.cli import main
 
     out = tmp_path_factory.mktemp("default_sim") / "run.json"
-    rc = main(["sim", "--no-log", "--json", str(out)])
-    return rc, json.loads(out.read_text())
+    sleeps: list[float] = []
+    real_sleep = time.sleep
+
+    def counted_sleep(s: float) -> None:
+        sleeps.append(s)
+        real_sleep(s)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(time, "sleep", counted_sleep)
+        rc = main(["sim", "--no-log", "--json", str(out)])
+    return rc, json.loads(out.read_text()), len(sleeps)
 
 
 def pytest_sessionfinish(session, exitstatus) -> None:
