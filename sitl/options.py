@@ -15,9 +15,10 @@ hold_fault: the flavour's name of a hold mode ('BRAKE', 'AUTO.LOITER', ...) that
 foreign_heartbeat: (sysid, compid) of a second system whose HEARTBEAT the vehicle's link also
     carries (compid 1: a second autopilot of the same flavour, with decoy telemetry; otherwise a
     GCS), so a client can show it ignores systems other than the one it identified.
-estimate_errors: how the autopilot's estimate errs (sitl.estimate_error): "position" (a position
-    wander only, the default), "recorded" (position, velocity and heading errors fitted to the
-    real SITLs' recordings) or "none" (the estimate is the truth).
+estimate_errors: how the autopilot's estimate errs (sitl.estimate_error): "recorded" (position,
+    velocity and heading errors fitted to the real SITLs' recordings, the default: a law is
+    judged on an estimate as wrong as the real autopilots'), "position" (a position wander
+    only) or "none" (the estimate is the truth, for tests whose subject needs an exact one).
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ class SimOptions:
     signing_key: bytes | None = None
     foreign_heartbeat: tuple[int, int] | None = None
     hold_fault: str | None = None
-    estimate_errors: str = "position"
+    estimate_errors: str = "recorded"
 
     def __post_init__(self) -> None:
         d = self.boot_position_delay_s

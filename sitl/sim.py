@@ -60,7 +60,8 @@ class SimVehicle:
                  params: dict[str, float] | None = None, system_id: int = 1,
                  rc_present: bool = False, boot_position_delay_s: float | None = None,
                  signing_key: bytes | None = None, foreign_heartbeat: tuple[int, int] | None = None,
-                 hold_fault: str | None = None, estimate_errors: str = "position", **overrides: Any):
+                 hold_fault: str | None = None, estimate_errors: str = SimOptions.estimate_errors,
+                 **overrides: Any):
         fl = flavour(autopilot)
         opts = SimOptions(rc_present, boot_position_delay_s,
                           bytes(signing_key) if signing_key is not None else None,

@@ -64,9 +64,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--ekf-boot", type=float, default=None, metavar="S",
                    help="ArduPilot flavour: sim seconds from boot until its EKF has a position "
                         "(default 40, as the real ArduCopter SITL; the mission waits for it)")
-    p.add_argument("--estimate-errors", choices=("position", "recorded", "none"), default="position",
-                   help="how the autopilot's estimate errs: position (a position wander, default), "
-                        "recorded (position, velocity and heading as the real SITLs' recordings), none")
+    p.add_argument("--estimate-errors", choices=("recorded", "position", "none"), default=None,
+                   help="how the autopilot's estimate errs: recorded (position, velocity and heading as "
+                        "the real SITLs' recordings, default), position (a position wander only), none")
     p.add_argument("--wind", type=cs.vec3_arg("--wind"), default=None, metavar="N,E,D",
                    help="steady wind of this flight (m/s, NED; default: the flavour's, calm)")
     p.add_argument("--gust", type=float, default=None, metavar="STD",
@@ -142,7 +142,7 @@ def boot_kwargs(args) -> dict:
     given: the flavour's own boot, estimate and weather)."""
     kw: dict = {}
     e = getattr(args, "estimate_errors", None)
-    if e is not None and e != "position":
+    if e is not None:
         kw["estimate_errors"] = e
     b = getattr(args, "ekf_boot", None)
     if b is not None:
