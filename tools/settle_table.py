@@ -1,10 +1,14 @@
 """The presets' settle table: each flavour's preset flown from the standard start and every
 start of the grid, with the hover parameter 10 % low, exact and 10 % high; one markdown row per
 start, each cell the settle time (s) and peak tilt (deg), and the outcome where it did not
-converge. tests/closed_loop/test_flavours.py asserts what every cell must satisfy.
+converge. tests/closed_loop/test_flavours.py asserts what every cell must satisfy (on rendered
+images, for a fixed subset of the starts: the whole table is too slow for the suite).
 
-Run: python tools/settle_table.py [--autopilot px4|ardupilot]. Lockstep, deterministic (seed
-0); ArduPilot's 40 s boot is shortened to 2 s (the servo is the subject, not the boot).
+Run: python tools/settle_table.py [--autopilot px4|ardupilot] [--camera points|images]
+[--estimate-errors recorded|position|none]. Lockstep, deterministic (seed 0); the flavour's
+default estimate errors (recorded); PX4 from boot, ArduPilot's 40 s boot shortened to 2 s (the
+servo is the subject, not the boot). images: rendered frames -> detect -> bearings, as
+`offboard sim --camera images --pixel-noise 1`.
 """
 
 from __future__ import annotations
@@ -34,14 +38,20 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--autopilot", choices=FLAVOURS, action="append",
                     help="a flavour (repeatable; default: both)")
+    ap.add_argument("--camera", choices=("points", "images"), default="points")
+    ap.add_argument("--estimate-errors", choices=("recorded", "position", "none"), default=None,
+                    help="the flavours' estimate errors (default: theirs, recorded)")
     args = ap.parse_args(argv)
+    kw = {"camera": args.camera}
+    if args.estimate_errors is not None:
+        kw["estimate_errors"] = args.estimate_errors
     print("| flavour | start N, E, D (m) | "
           + " | ".join(f"hover {h:+.0%}: settle s, tilt deg" for h in HOVER_ERRORS) + " |")
     print("|---|---|" + "---|" * len(HOVER_ERRORS))
     for autopilot in args.autopilot or FLAVOURS:
         cfg = load_config(autopilot=autopilot)
         for start in [STANDARD_START] + GRID_STARTS:
-            cells = [cell(fly_mission(cfg, autopilot, start, hover_error=h, watch_s=0.0, **BOOT[autopilot]).summary)
+            cells = [cell(fly_mission(cfg, autopilot, start, hover_error=h, watch_s=0.0, **BOOT[autopilot], **kw).summary)
                      for h in HOVER_ERRORS]
             print(f"| {autopilot} | {start[0]:+.2f}, {start[1]:+.2f}, {start[2]:+.2f} | " + " | ".join(cells) + " |",
                   flush=True)

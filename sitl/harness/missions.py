@@ -43,15 +43,26 @@ class MissionResult:
 
 
 def fly_mission(cfg: Config, autopilot: str, start: Vec3 = STANDARD_START, duration_s: float = 30.0,
-                seed: int = 0, hover_error: float = 0.0, watch_s: float = 3.0, **vehicle_overrides) -> MissionResult:
+                seed: int = 0, hover_error: float = 0.0, watch_s: float = 3.0, camera: str = "points",
+                law=None, **vehicle_overrides) -> MissionResult:
     """Take off from (N, E) on the ground to -D, servo for up to duration_s, hand back, then
-    watch the vehicle watch_s more (the hand-back's hold; 0 when a test is not about it)."""
+    watch the vehicle watch_s more (the hand-back's hold; 0 when a test is not about it).
+    camera: "points" (the target points projected from the true pose) or "images" (rendered
+    frames -> detect -> bearings, as `offboard sim --camera images --pixel-noise 1`). law: a
+    baseline (offboard.baselines.factory.make_baseline) instead of this law (None)."""
     from sitl.harness.lockstep import fly_lockstep
     from offboard.runtime.machine import MissionParams
 
-    cam = SimCamera(cfg.target.points_m, cfg.camera.mount_rpy_deg, cfg.camera.fov_deg, cfg.camera.noise_rad, seed=seed)
     v = SimVehicle(autopilot, seed=seed, start_pos_ned_m=(start[0], start[1], 0.0), hover_error=hover_error,
                    **vehicle_overrides)
+    if camera == "images":
+        source = {"camera": images_camera(cfg, lambda: v.truth, seed)}
+    elif camera == "points":
+        cam = SimCamera(cfg.target.points_m, cfg.camera.mount_rpy_deg, cfg.camera.fov_deg, cfg.camera.noise_rad,
+                        seed=seed)
+        source = {"bearings": lambda tr: cam.observe(tr.pos_ned_m, tr.q_wxyz)}
+    else:
+        raise ValueError(f"camera must be points or images, got {camera!r}")
     last: dict = {"pos": None}
 
     def progress(t, mission, metrics):
@@ -60,9 +71,19 @@ def fly_mission(cfg: Config, autopilot: str, start: Vec3 = STANDARD_START, durat
 
     r = fly_lockstep(v, cfg, MissionParams(takeoff_alt_m=-start[2], servo_duration_s=duration_s,
                                            handback_watch_s=watch_s),
-                     autopilot=autopilot, bearings=lambda tr: cam.observe(tr.pos_ned_m, tr.q_wxyz),
-                     max_time_s=duration_s + 60.0, progress=progress, linger_s=watch_s)
+                     autopilot=autopilot, max_time_s=duration_s + 60.0, progress=progress, linger_s=watch_s,
+                     law=law, **source)
     return MissionResult(r.summary, last["pos"], tuple(cfg.desired.position_m))
+
+
+def images_camera(cfg: Config, truth, seed: int = 0):
+    """The camera pipeline of `offboard sim --camera images --pixel-noise 1` on frames rendered
+    from truth(): 30 Hz, 100 ms latency, 1 px of corner noise, a little image noise and blur."""
+    from offboard.vision.render import RenderOptions
+    from sitl.harness.render_loop import rendered_camera
+
+    return rendered_camera(cfg, truth, options=RenderOptions(noise_gray=4.0, blur_px=0.6, seed=seed + 1),
+                           corner_noise_px=1.0, seed=seed)
 
 
 def fly_servo_rates(cfg: Config, start_ned_m: Vec3, servo_s: float, autopilot: str = "px4", seed: int = 0,

@@ -76,7 +76,9 @@ def test_sim_json_names_the_default_controller(tmp_path):
 def test_sim_ibvs_on_rendered_images_converges_by_truth(tmp_path):
     """The camera source is whatever the command has: a baseline on the image pipeline too."""
     out = tmp_path / "sim.json"
-    assert main(["sim", "--controller", "ibvs", "--camera", "images", "--no-log", "--json", str(out)]) == 0
+    # the wiring is the subject: IBVS trusts the autopilot's velocity, which the recorded errors move
+    assert main(["sim", "--controller", "ibvs", "--camera", "images", "--estimate-errors", "position", "--no-log",
+                 "--json", str(out)]) == 0
     s = json.loads(out.read_text())
     assert s["controller"] == "ibvs" and s["outcome"] == "converged" and s["position_source"] == "sim-truth"
     assert s["final_error_m"] < 0.05 and s["handback_hold_ok"] is True

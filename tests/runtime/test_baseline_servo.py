@@ -25,6 +25,10 @@ from sitl.server import SimVehicle
 # one worker for the module: its flights are module fixtures / cached, shared by its tests
 pytestmark = [pytest.mark.lockstep, pytest.mark.xdist_group("baseline-servo")]
 CFGS = {ap: load_config(None, autopilot=ap) for ap in ("px4", "ardupilot")}
+# the runtime's handling of a baseline is the subject, not its accuracy: the baselines trust the
+# autopilot's estimate and wander with PX4's recorded errors
+# (tests/closed_loop/test_laws_on_recorded_errors.py)
+ESTIMATE = "position"
 HOLD_MODE = {"px4": "AUTO.LOITER", "ardupilot": "GUIDED"}   # the dialect's "hold" without RC
 
 
@@ -66,7 +70,8 @@ def law_for(kind, cfg):
 def fly(autopilot, kind, faults=(), duration=25.0, law=None, **kw):
     cfg = CFGS[autopilot]
     cam = SimCamera(cfg.target.points_m, cfg.camera.mount_rpy_deg, cfg.camera.fov_deg)
-    v = TargetCheck(SimVehicle(autopilot, seed=0, start_pos_ned_m=(1.5, -1.0, 0.0), boot_position_delay_s=0.0))
+    v = TargetCheck(SimVehicle(autopilot, seed=0, start_pos_ned_m=(1.5, -1.0, 0.0), boot_position_delay_s=0.0,
+                               estimate_errors=ESTIMATE))
     r = fly_lockstep(v, cfg, MissionParams(takeoff_alt_m=3.0, servo_duration_s=duration), autopilot=autopilot,
                      bearings=lambda tr: cam.observe(tr.pos_ned_m, tr.q_wxyz), law=law or law_for(kind, cfg),
                      faults=[parse_fault(f) for f in faults], max_time_s=duration + 40.0, **kw)
@@ -132,7 +137,7 @@ def test_target_loss_holds_position(autopilot, kind):
 def test_target_loss_with_reacquire_re_engages_the_law():
     cfg = CFGS["px4"]
     cam = SimCamera(cfg.target.points_m, cfg.camera.mount_rpy_deg, cfg.camera.fov_deg)
-    v = TargetCheck(SimVehicle("px4", seed=0, start_pos_ned_m=(1.5, -1.0, 0.0)))
+    v = TargetCheck(SimVehicle("px4", seed=0, start_pos_ned_m=(1.5, -1.0, 0.0), estimate_errors=ESTIMATE))
     params = MissionParams(takeoff_alt_m=3.0, servo_duration_s=25.0, reacquire_max=1, reacquire_window_s=3.0)
     r = fly_lockstep(v, cfg, params, autopilot="px4", bearings=lambda tr: cam.observe(tr.pos_ned_m, tr.q_wxyz),
                      law=law_for("ibvs", cfg), faults=[parse_fault("target-loss@2:1")], max_time_s=60.0)

@@ -56,7 +56,11 @@ def truth_drift_m(after) -> tuple[float, float]:
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
 @pytest.mark.parametrize("controller", ["backstepping", "ibvs", "pbvs"])
 def test_the_default_mission_ends_holding_by_truth(autopilot, controller):
-    v, r, after = fly(autopilot, controller)
+    # the hold after the hand-back is the subject: a baseline trusts the autopilot's estimate and
+    # does not converge on PX4's recorded errors (tests/closed_loop/test_laws_on_recorded_errors.py),
+    # so it flies the position wander alone; this law flies the flavour's default
+    kw = {} if controller == "backstepping" else {"estimate_errors": "position"}
+    v, r, after = fly(autopilot, controller, **kw)
     s = r.summary
     drift, watched = truth_drift_m(after)
     print(controller, autopilot, s["outcome"], s["handback_mode"], s["handback_plan"], round(drift, 3))

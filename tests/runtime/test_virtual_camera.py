@@ -1,5 +1,7 @@
-"""The virtual camera of `offboard fly`, in lockstep against the PX4 flavour (its position
-estimate wanders +-0.6 m like PX4 SIH while its velocity does not)."""
+"""The virtual camera of `offboard fly`, in lockstep against the PX4 flavour with its position
+estimate wandering +-0.6 m like PX4 SIH's while its velocity does not (estimate_errors
+"position"): the anchoring integrates the autopilot's velocity, so it is the answer to a
+position wander only; on the recorded errors, whose velocity errs too, it is not."""
 
 from __future__ import annotations
 
@@ -47,7 +49,7 @@ def test_anchored_position_follows_velocity_and_is_pulled_to_the_estimate():
 
 def _fly_virtual(anchor_tau_s):
     cfg = load_config(None, autopilot="px4")
-    sim = SimVehicle("px4", seed=0, start_pos_ned_m=(1.5, -1.0, 0.0))
+    sim = SimVehicle("px4", seed=0, start_pos_ned_m=(1.5, -1.0, 0.0), estimate_errors="position")
     tr = MemoryTransport(sim.receive)
     link = PymavlinkLink(tr, vel_max_age_s=cfg.safety.telemetry_timeout_s)
     mission = Mission(cfg, link, MissionParams(takeoff_alt_m=3.0, servo_duration_s=25.0))
