@@ -26,6 +26,9 @@ class Observation:
     accel_frd_m_s2: specific force from the IMU (for thrust estimation), optional.
     t_host_s: when the sample arrived, on the driving clock (the runtime's one clock: sim time
     in lockstep, time.monotonic() in real time); None where there is no host (a log's own).
+    bearings_capture: (t_capture_s on the vehicle's clock, unit bearings in NED at that time,
+    in target-point order, None for a point not seen) of the camera frame bearings_frd came
+    from, where the camera has a latency; None: bearings_frd are of t_s.
     """
 
     t_s: float
@@ -36,6 +39,7 @@ class Observation:
     pos_ned_m: Vec3 | None = None
     accel_frd_m_s2: Vec3 | None = None
     t_host_s: float | None = None
+    bearings_capture: tuple[float, tuple[Vec3 | None, ...]] | None = None
 
 
 @dataclass(frozen=True, slots=True)

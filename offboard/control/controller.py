@@ -139,7 +139,7 @@ class Controller:
         if rel is None:
             vel_frd = mat_t_vec(R, obs.vel_ned_m_s)
         else:  # the camera's velocity relative to the target, from bearings and IMU (relative.py)
-            rel.update(obs.t_s, R, obs.accel_frd_m_s2, obs.bearings_frd, obs.vel_ned_m_s)
+            rel.update(obs.t_s, R, obs.accel_frd_m_s2, obs.bearings_frd, obs.vel_ned_m_s, obs.bearings_capture)
             vel_frd = mat_t_vec(R, rel.velocity(obs.vel_ned_m_s))
         rate = obs.rate_frd_rad_s
         fc = mp.rate_filter_hz

@@ -14,12 +14,20 @@ The three NED axes share every model (isotropic noise), so the filter is three i
 filters on (p, v, b) with one 3x3 covariance between them. ESTIMATOR.md section 4 says what is observable and why the
 Lyapunov result survives. The camera is taken at the body origin (its lever arm is ignored).
 
+Capture time: a camera's fix belongs to the frame's exposure, which the runtime learns a
+latency later. The filter state is therefore kept at the time of its newest fix, with the IMU
+segments since then buffered: a new fix (`capture = (t_capture_s, NED bearings)`) advances
+the state through the buffer to its own time and is fused there, once per frame; the velocity
+the law takes is that state carried forward through the rest of the buffer to now. Bearings
+without a capture time (a camera without latency) are a fix at the observation's time.
+
 Pure: plain floats, no clock; times from the observations. Never raises on bad input.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -33,6 +41,9 @@ GATE_SIGMA = 4.0              # a position fix this far off the prediction is cl
 # velocity, and the law with it, about at engagement; a narrow one keeps the autopilot's error
 # for longer (its recorded error is a few tenths of a m/s)
 INIT_VEL_STD_M_S = 0.2
+MAX_LAG_S = 0.5               # a fix captured longer ago than this is dropped; the state lags at most this
+MAX_STEP_S = 0.5              # one prediction step spans at most this (a gap in the samples is not flown through)
+IDENTITY: Mat3 = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
 
 
 @dataclass(frozen=True, slots=True)
@@ -91,9 +102,11 @@ def position_fix(R: Mat3, bearings_frd: Sequence[Vec3 | None], points_ned_m: Seq
 
 
 class RelativeEstimator:
-    """Per NED axis a Kalman filter on (p, v, b); velocity() is what the law uses (m/s, NED)."""
+    """Per NED axis a Kalman filter on (p, v, b) at the time of its newest fix (t_s), and the
+    IMU segments since (end time, NED acceleration, process noise, autopilot velocity);
+    velocity() is what the law uses (m/s, NED, now)."""
 
-    __slots__ = ("p", "points", "x", "P", "t_s", "acc_ned", "t_acc_s", "fixes")
+    __slots__ = ("p", "points", "x", "P", "t_s", "acc_ned", "t_acc_s", "fixes", "segments", "dv")
 
     def __init__(self, params: RelativeParams, points_ned_m: Sequence[Vec3]):
         self.p = params
@@ -107,21 +120,28 @@ class RelativeEstimator:
         self.acc_ned: Vec3 = (0.0, 0.0, 0.0)
         self.t_acc_s: float | None = None
         self.fixes = 0
+        self.segments: deque = deque()
+        self.dv: list[float] = [0.0, 0.0, 0.0]    # the buffered segments' velocity change (m/s)
 
     def velocity(self, fallback_ned_m_s: Vec3) -> Vec3:
-        """The estimated velocity, or fallback until the first position fix has arrived."""
-        if self.x is None:
+        """The estimated velocity now, or fallback until the first position fix has arrived."""
+        x = self.x
+        if x is None:
             return fallback_ned_m_s
-        return (self.x[0][1], self.x[1][1], self.x[2][1])
+        dv = self.dv
+        return (_clamp(x[0][1] + dv[0]), _clamp(x[1][1] + dv[1]), _clamp(x[2][1] + dv[2]))
 
-    def update(self, t_s: float, R: Mat3, accel_frd_m_s2: Vec3 | None, bearings_frd, vel_ned_m_s: Vec3) -> None:
-        """One observation: predict to t_s with the last specific force, then fuse what came."""
+    def update(self, t_s: float, R: Mat3, accel_frd_m_s2: Vec3 | None, bearings_frd, vel_ned_m_s: Vec3,
+               capture=None) -> None:
+        """One observation at t_s: its specific force extends the buffer to t_s; the fix, from
+        capture = (t_capture_s, NED bearings) when given, else from bearings_frd at t_s, is fused
+        at its own time."""
         try:
-            self._update(t_s, R, accel_frd_m_s2, bearings_frd, vel_ned_m_s)
+            self._update(t_s, R, accel_frd_m_s2, bearings_frd, vel_ned_m_s, capture)
         except Exception:  # noqa: BLE001 - per-tick code never raises; start over
             self.reset()
 
-    def _update(self, t_s, R, acc, bearings, vel) -> None:
+    def _update(self, t_s, R, acc, bearings, vel, capture) -> None:
         if not math.isfinite(t_s):
             return
         if acc is not None and all(math.isfinite(a) for a in acc):
@@ -130,34 +150,86 @@ class RelativeEstimator:
                             R[3] * acc[0] + R[4] * acc[1] + R[5] * acc[2],
                             R[6] * acc[0] + R[7] * acc[1] + R[8] * acc[2] + GRAVITY_M_S2)
             self.t_acc_s = t_s
-        fix = position_fix(R, bearings, self.points) if bearings is not None else None
+        if capture is not None:
+            t_fix, ned = capture
+            ok = ned is not None and t_s - MAX_LAG_S <= t_fix <= t_s   # (False for a NaN time)
+            fix = position_fix(IDENTITY, ned, self.points) if ok else None
+        else:
+            t_fix = t_s
+            fix = position_fix(R, bearings, self.points) if bearings is not None else None
+        fin_vel = all(math.isfinite(v) for v in vel)
         if self.x is None:
             if fix is None:
                 return
-            v0 = vel if all(math.isfinite(v) for v in vel) else (0.0, 0.0, 0.0)
+            v0 = vel if fin_vel else (0.0, 0.0, 0.0)
             self.x = [[fix[i], v0[i], 0.0] for i in range(3)]
             self.P = [self.p.vision_noise_m ** 2, 0.0, 0.0, INIT_VEL_STD_M_S ** 2, 0.0, 0.25]
-            self.t_s = t_s
+            self.t_s = t_fix
+            self._push(t_s, vel if fin_vel else None)
             return
-        dt = t_s - self.t_s if self.t_s is not None else 0.0
-        if dt > 0.0:
-            self.t_s = t_s
-            stale = self.t_acc_s is None or t_s - self.t_acc_s > IMU_STALE_S
-            # without the IMU the filter is a constant-velocity model with a larger process noise
-            self._predict(min(dt, 0.5), (0.0, 0.0, 0.0) if stale else self.acc_ned,
-                          self.p.accel_noise_m_s2 ** 2 * (25.0 if stale else 1.0))
-        if fix is not None:
+        self._push(t_s, vel if fin_vel else None)
+        if fix is not None and t_fix > self.t_s:
+            pending = self._advance(t_fix)
             self._measure_position(fix)
             self.fixes += 1
-        if self.p.mode == "fused" and all(math.isfinite(v) for v in vel):
-            self._measure_velocity(vel)
+            if pending is not None:
+                self._measure_velocity(pending)
+        if self.t_s < t_s - MAX_LAG_S:   # no fix for a while: the state follows the IMU alone
+            pending = self._advance(t_s - MAX_LAG_S)
+            if pending is not None:
+                self._measure_velocity(pending)
         for xi in self.x:
-            if xi[1] > MAX_SPEED_M_S:
-                xi[1] = MAX_SPEED_M_S
-            elif xi[1] < -MAX_SPEED_M_S:
-                xi[1] = -MAX_SPEED_M_S
+            xi[1] = _clamp(xi[1])
+        self._sum_segments()
         if not all(math.isfinite(v) for xi in self.x for v in xi):
             self.reset()
+
+    def _push(self, t_end: float, vel) -> None:
+        """The IMU segment from the last one's end (or the state's time) to t_end: the newest
+        specific force, or without the IMU a constant-velocity model with a larger process noise."""
+        segs = self.segments
+        start = segs[-1][0] if segs else self.t_s
+        if not t_end > start:
+            return
+        stale = self.t_acc_s is None or t_end - self.t_acc_s > IMU_STALE_S
+        a = (0.0, 0.0, 0.0) if stale else self.acc_ned
+        q = self.p.accel_noise_m_s2 ** 2 * (25.0 if stale else 1.0)
+        segs.append((t_end, a, q, vel if self.p.mode == "fused" else None))
+
+    def _advance(self, t: float):
+        """Predict the state through the buffered segments to t (fused: with the autopilot's
+        velocity at each segment's end). Returns the velocity measurement of a segment that
+        ends exactly at t, to be fused after the fix of that time."""
+        segs = self.segments
+        pending = None
+        while segs and segs[0][0] <= t:
+            if pending is not None:
+                self._measure_velocity(pending)
+            end, a, q, pending = segs.popleft()
+            dt = end - self.t_s
+            if dt > 0.0:
+                self._predict(min(dt, MAX_STEP_S), a, q)
+            self.t_s = end
+        if segs and t > self.t_s:
+            if pending is not None:
+                self._measure_velocity(pending)
+                pending = None
+            _, a, q, _ = segs[0]
+            self._predict(min(t - self.t_s, MAX_STEP_S), a, q)
+            self.t_s = t
+        return pending
+
+    def _sum_segments(self) -> None:
+        """dv: the velocity change over the buffered segments (the state carried to now)."""
+        start = self.t_s
+        d0 = d1 = d2 = 0.0
+        for end, a, _, _ in self.segments:
+            h = min(end - start, MAX_STEP_S)
+            d0 += a[0] * h
+            d1 += a[1] * h
+            d2 += a[2] * h
+            start = end
+        self.dv = [d0, d1, d2]
 
     # One covariance for the three axes, upper triangle [Ppp, Ppv, Ppb, Pvv, Pvb, Pbb]: the axes
     # share the model, the noises, the start and every measurement's timing, so their
@@ -203,3 +275,7 @@ class RelativeEstimator:
             xi[1] += k1 * e
             xi[2] += k2 * e
         self.P = [pp - k0 * h0, pv - k0 * h1, pb - k0 * h2, vv - k1 * h1, vb - k1 * h2, bb - k2 * h2]
+
+
+def _clamp(v: float) -> float:
+    return MAX_SPEED_M_S if v > MAX_SPEED_M_S else -MAX_SPEED_M_S if v < -MAX_SPEED_M_S else v

@@ -24,7 +24,8 @@ Kinds (vectors are lists; frames as in offboard/types.py):
            "wall_time_s": unix seconds}]                              first line
   ["o", t, [qw,qx,qy,qz], [p,q,r] rad/s FRD, [vn,ve,vd] m/s NED,
         bearings [[x,y,z], ...] FRD | null, pos [n,e,d] m | null, accel [x,y,z] FRD m/s^2 | null,
-        t_host | null]                                              (version 1: no t_host)
+        t_host | null, [t_capture, [[n,e,d] | null, ...] NED]]       (version 1: no t_host;
+        the last element only where the bearings came from a camera frame with a latency)
   ["s", t, d1, d2, d3, d4, L, u_n, udot_n_s, [w1,w2,w3] rad/s^2, v_n_s2,
         hover_thrust_norm, thrust_gain_n_per_norm, saturation bitmask, extra {} ]
   ["c", t, [p,q,r] rad/s FRD setpoint, thrust_norm 0..1]
@@ -74,8 +75,12 @@ def encode_observation(o: Observation) -> str:
     p = "null" if o.pos_ned_m is None else _v3(o.pos_ned_m)
     a = "null" if o.accel_frd_m_s2 is None else _v3(o.accel_frd_m_s2)
     th = "null" if o.t_host_s is None else repr(o.t_host_s)
+    c = o.bearings_capture
+    cap = "" if c is None else (f",[{c[0]!r},["
+                                + ",".join(["null" if x is None else f"[{x[0]!r},{x[1]!r},{x[2]!r}]" for x in c[1]])
+                                + "]]")
     body = (f'{o.t_s!r},[{q[0]!r},{q[1]!r},{q[2]!r},{q[3]!r}],[{w[0]!r},{w[1]!r},{w[2]!r}],'
-            f'[{v[0]!r},{v[1]!r},{v[2]!r}],{bs},{p},{a},{th}]\n')
+            f'[{v[0]!r},{v[1]!r},{v[2]!r}],{bs},{p},{a},{th}{cap}]\n')
     if "a" in body or "i" in body:
         body = _fix_nonfinite(body)
     return '["o",' + body
@@ -129,6 +134,8 @@ def decode_observation(r: list) -> Observation:
         None if r[6] is None else tuple(map(float, r[6])),  # type: ignore[arg-type]
         None if r[7] is None else tuple(map(float, r[7])),  # type: ignore[arg-type]
         None if len(r) < 9 or r[8] is None else float(r[8]),
+        None if len(r) < 10 or r[9] is None else
+        (float(r[9][0]), tuple([None if x is None else tuple(map(float, x)) for x in r[9][1]])),  # type: ignore[misc]
     )
 
 

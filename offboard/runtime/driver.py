@@ -48,7 +48,11 @@ class Driver:
             changes: dict = {}
             if self.bearings is not None:
                 try:
-                    changes["bearings_frd"] = self.bearings(o)
+                    changes["bearings_frd"] = b = self.bearings(self._camera_obs(o))
+                    # a camera with a latency says which frame, of when: the velocity filter fuses it there
+                    cap = getattr(self.bearings, "capture", None) if b is not None else None
+                    if cap is not None:
+                        changes["bearings_capture"] = cap
                 except Exception:  # noqa: BLE001 - a camera fault is "target not seen"
                     changes["bearings_frd"] = None
                     self.bearing_errors += 1
@@ -60,6 +64,18 @@ class Driver:
             if self.recorder is not None:
                 _safe(self.recorder.observation, o)
         return self.pending_obs is not None
+
+    def _camera_obs(self, o: Observation) -> Observation:
+        """The observation the camera sees: with the law's own velocity estimate in place of
+        the autopilot's where the law has one, so that the latency compensation moves the
+        bearings by what the law believes (the autopilot's velocity errs; its error would
+        become a pose error of the size latency x error)."""
+        rel = getattr(getattr(self.mission, "controller", None), "relative", None)
+        # only for a camera that says its frames' capture times: the filter then fuses each frame
+        # at its own time; fused at now, a fix moved by the filter's own velocity would feed it back
+        if rel is None or rel.x is None or not hasattr(self.bearings, "capture"):
+            return o
+        return dataclasses.replace(o, vel_ned_m_s=rel.velocity(o.vel_ned_m_s))
 
     def step(self, now_s: float) -> Tick:
         obs, self.pending_obs = self.pending_obs, None

@@ -74,6 +74,7 @@ class AttitudeHistory:
         self.span_s = span_s
         self._buf: deque = deque()
         self.offset_s: float | None = None
+        self.shift_s = 0.0     # driving clock minus vehicle clock for the newest sample
 
     def add(self, obs) -> float | None:
         """Record an observation-like object (t_s, q_wxyz, optional t_host_s); returns its time
@@ -86,7 +87,8 @@ class AttitudeHistory:
         if th is not None and math.isfinite(th):
             off = th - t
             self.offset_s = off if self.offset_s is None else min(self.offset_s, off)
-        tt = t + (self.offset_s or 0.0) if th is not None else t
+        self.shift_s = (self.offset_s or 0.0) if th is not None else 0.0
+        tt = t + self.shift_s
         if self._buf and tt <= self._buf[-1][0]:
             if tt < self._buf[-1][0] - self.span_s:  # time went backwards (reboot): start again
                 self._buf.clear()
@@ -165,8 +167,11 @@ class ImageBearings:
     camera's latency (default 0.4 s: 0.1 s latency + 0.3 s of coasting).
     compensate: rotate by the attitude change since capture (False: use the frame as is).
     corner_noise_px: extra Gaussian noise on detected corners (tests; 0 in use). seed: its seed.
-    translate: also remove the translation since capture (velocity from telemetry integrated,
-    ranges from the target's known geometry: p_now ~ r_i p_i - displacement).
+    translate: also remove the translation since capture (the observations' velocity
+    integrated, ranges from the target's known geometry: p_now ~ r_i p_i - displacement).
+    After each call, `capture` is (capture time on the vehicle clock, NED bearings at capture)
+    of the frame the bearings came from, None when there were none: the velocity filter fuses
+    the frame at its own time (Observation.bearings_capture).
     track: search the next frame only around where the whole target was (fewer pixels to
     search); the whole frame is searched whenever that finds less than every target marker.
     """
@@ -200,13 +205,19 @@ class ImageBearings:
         self._points = np.asarray(self.target.points_m, dtype=float).reshape(-1, 3)
         self._roi = None
         self.full_searches = 0
+        self.capture: tuple | None = None
+        self._capture: tuple | None = None      # the newest frame that showed the target's
 
     def __call__(self, obs) -> tuple | None:
+        self.capture = None
         try:
-            return self._bearings(obs)
+            b = self._bearings(obs)
         except Exception:  # noqa: BLE001 - a vision fault is "target not seen", never a crash
             self.errors += 1
             return None
+        if b is not None:
+            self.capture = self._capture
+        return b
 
     def _bearings(self, obs) -> tuple | None:
         now = self.history.add(obs)
@@ -251,6 +262,7 @@ class ImageBearings:
         self._t_seen = frame.t_capture_s
         self._cam_body = view.bearings_frd
         self._ned = view.bearings_frd @ _rot(q_c).T
+        self._capture = (frame.t_capture_s - self.history.shift_s, tuple(map(tuple, self._ned.tolist())))
         self._ranges = None
         if self.translate and len(self.target.points_m) >= 2:
             try:  # ranges at capture from the target's geometry (least-squares camera position)

@@ -70,3 +70,35 @@ def test_bad_input_stays_finite_and_bounded():
         assert all(map(math.isfinite, est.velocity((0.0, 0.0, 0.0))))
     est.update(float("nan"), LEVEL, None, None, (0.0, 0.0, 0.0))
     assert all(map(math.isfinite, est.velocity((0.0, 0.0, 0.0))))
+
+
+def _fly_delayed(with_capture, accel=(0.5, -0.3, 0.2), latency_s=0.1, frame_hz=30.0, hz=100.0, seconds=6.0):
+    """Constant-acceleration truth, an exact IMU, frames exposed at frame_hz that arrive
+    latency_s later (NED bearings of the exposure), fused at their capture time or, without
+    it, as bearings of the observation's time."""
+    est = RelativeEstimator(RelativeParams(mode="vision", vision_noise_m=0.01), POINTS)
+
+    def pos(t):
+        return tuple((1.0, -0.5, -2.5)[i] + 0.5 * accel[i] * t * t for i in range(3))
+    acc_frd = (accel[0], accel[1], accel[2] - G)           # specific force, level vehicle
+    errs, frames = [], set()
+    for k in range(int(seconds * hz)):
+        t = k / hz
+        t_cap = math.floor((t - latency_s) * frame_hz + 1e-9) / frame_hz   # newest frame delivered by t
+        if t_cap < 0.0:
+            continue
+        b = _bearings(pos(t_cap))
+        frames.add(t_cap)
+        est.update(t, LEVEL, acc_frd, b, (0.0, 0.0, 0.0), (t_cap, b) if with_capture else None)
+        errs.append(math.dist(est.velocity((0.0, 0.0, 0.0)), tuple(a * t for a in accel)))
+    return est, errs, frames
+
+
+def test_a_late_frame_is_fused_at_its_capture_time_once():
+    est, errs, frames = _fly_delayed(True)
+    assert est.fixes == len(frames) - 1                 # every frame once (the first starts the filter)
+    assert max(errs[-100:]) < 0.005                     # the velocity now, not of the frame
+    _, late, _ = _fly_delayed(False)
+    # fused as if of now, the fix lags by the latency: the velocity errs by about |a| x latency
+    lag_error = math.hypot(0.5, -0.3, 0.2) * 0.1
+    assert sorted(late[-100:])[50] > 0.5 * lag_error and max(errs[-100:]) < 0.1 * lag_error
