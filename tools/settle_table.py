@@ -5,7 +5,7 @@ converge. tests/closed_loop/test_flavours.py asserts what every cell must satisf
 images, for a fixed subset of the starts: the whole table is too slow for the suite).
 
 Run: python tools/settle_table.py [--autopilot px4|ardupilot] [--camera points|images]
-[--estimate-errors recorded|position|none]. Lockstep, deterministic (seed 0); the flavour's
+[--estimate-errors recorded|position|none] [--config F]. Lockstep, deterministic (seed 0); the flavour's
 default estimate errors (recorded); PX4 from boot, ArduPilot's 40 s boot shortened to 2 s (the
 servo is the subject, not the boot). images: rendered frames -> detect -> bearings, as
 `offboard sim --camera images --pixel-noise 1`.
@@ -41,6 +41,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--camera", choices=("points", "images"), default="points")
     ap.add_argument("--estimate-errors", choices=("recorded", "position", "none"), default=None,
                     help="the flavours' estimate errors (default: theirs, recorded)")
+    ap.add_argument("--config", default=None, help="a TOML config applied over the flavour's preset")
     args = ap.parse_args(argv)
     kw = {"camera": args.camera}
     if args.estimate_errors is not None:
@@ -49,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
           + " | ".join(f"hover {h:+.0%}: settle s, tilt deg" for h in HOVER_ERRORS) + " |")
     print("|---|---|" + "---|" * len(HOVER_ERRORS))
     for autopilot in args.autopilot or FLAVOURS:
-        cfg = load_config(autopilot=autopilot)
+        cfg = load_config(args.config, autopilot=autopilot)
         for start in [STANDARD_START] + GRID_STARTS:
             cells = [cell(fly_mission(cfg, autopilot, start, hover_error=h, watch_s=0.0, **BOOT[autopilot], **kw).summary)
                      for h in HOVER_ERRORS]

@@ -46,6 +46,10 @@ class Driver:
         if obs:
             o = obs[-1]  # the newest wins; older ones in the same read are superseded
             changes: dict = {}
+            if len(obs) > 1:
+                acc = _mean_accel(obs)
+                if acc is not None:   # a late read (a stall): the specific force over it, not its last sample
+                    changes["accel_frd_m_s2"] = acc
             if self.bearings is not None:
                 try:
                     changes["bearings_frd"] = b = self.bearings(self._camera_obs(o))
@@ -112,6 +116,20 @@ class Driver:
         if vel is not None:
             extra = status.extra or {}
             self.velocity_errors.update(extra.get("velocity_estimate_ned_m_s", obs.vel_ned_m_s), vel)
+
+
+def _mean_accel(obs: list[Observation]) -> Vec3 | None:
+    """The mean of the read's finite specific-force samples (m/s^2, FRD), or None. After a
+    stall the link delivers every sample since; the velocity filter integrates the newest
+    one over the whole gap, and one noisy sample (PX4's accelerometer: ~1 m/s^2) held for a
+    few tenths of a second is a velocity error of that size times the gap."""
+    n = 0
+    sx = sy = sz = 0.0
+    for ob in obs:
+        a = ob.accel_frd_m_s2
+        if a is not None and a[0] == a[0] and a[1] == a[1] and a[2] == a[2] and abs(a[0]) + abs(a[1]) + abs(a[2]) < 1e6:
+            sx, sy, sz, n = sx + a[0], sy + a[1], sz + a[2], n + 1
+    return (sx / n, sy / n, sz / n) if n else None
 
 
 def _safe(fn, *args) -> None:

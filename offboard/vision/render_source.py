@@ -6,7 +6,10 @@ that the link receives: `offboard fly --camera images`).
 driving clock, lockstep: sim time) a frame is exposed whenever a frame period has passed,
 rendered from `truth()` at that moment and stamped with that capture time; it is delivered
 `latency_s` later. `stop_at_s` makes the camera stop delivering (a camera fault), until
-`resume_at_s` when given (a camera that comes back).
+`resume_at_s` when given (a camera that comes back). `stamp(truth, now_s)`, when set, gives
+the capture time of a frame rendered from that truth sample on the driving clock: an external
+SITL's truth is a sample of its own time, a few ms before the observation that asked for the
+frame, and the pipeline rotates the frame with the attitude of its stamp.
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ class RenderedFrames:
         self._queue: deque = deque()
         self._newest: Frame | None = None
         self.rendered = 0
+        self.stamp: Callable[[object, float], float] | None = None
 
     def stopped(self, now_s: float) -> bool:
         """Is the camera not delivering at now_s (between stop_at_s and resume_at_s)?"""
@@ -52,7 +56,8 @@ class RenderedFrames:
             if tr is not None:  # no ground truth yet (an external SITL before its first sample)
                 img = self.renderer.render(tr.pos_ned_m, tr.q_wxyz, getattr(tr, "rate_frd_rad_s", None) or (0.0, 0.0, 0.0))
                 self.rendered += 1
-                self._queue.append(Frame(img, now_s, self.rendered, "render"))
+                t_cap = now_s if self.stamp is None else min(now_s, self.stamp(tr, now_s))
+                self._queue.append(Frame(img, t_cap, self.rendered, "render"))
             # the next exposure one period after this one's slot: no drift, no burst
             self._next_capture_s += self.period_s * max(1, int((now_s - self._next_capture_s) / self.period_s) + 1)
         while self._queue and self._queue[0].t_capture_s + self.latency_s <= now_s + 1e-9:

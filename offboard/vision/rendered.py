@@ -15,6 +15,7 @@ The pipeline's frame times are on the driving clock (ImageBearings maps the tele
 from __future__ import annotations
 
 import argparse
+import math
 from dataclasses import dataclass
 from typing import Callable
 
@@ -96,8 +97,16 @@ def rendered_camera(cfg, truth: Callable[[], object], opts: ImagesOptions = Imag
     renderer = target_renderer(camera, target, target_ned_m, opts.render, extra_markers, seed=opts.seed)
     frames = RenderedFrames(renderer, truth, opts.frame_rate_hz, opts.latency_s)
     max_age = opts.max_age_s if opts.max_age_s is not None else opts.latency_s + 0.3
-    return ImageBearings(camera, target, frames, seed=opts.seed, max_age_s=max_age,
-                         corner_noise_px=opts.corner_noise_px, **bearing_kw)
+    cam = ImageBearings(camera, target, frames, seed=opts.seed, max_age_s=max_age,
+                        corner_noise_px=opts.corner_noise_px, **bearing_kw)
+
+    def stamp(tr, now_s: float) -> float:
+        # a truth sample with its own vehicle time (an external SITL's): that time, on the
+        # pipeline's driving clock; the in-process truth is of now
+        t = getattr(tr, "t_s", None)
+        return now_s if t is None or not math.isfinite(t) else t + cam.history.shift_s
+    frames.stamp = stamp
+    return cam
 
 
 def images_summary(cam: ImageBearings | None) -> dict | None:

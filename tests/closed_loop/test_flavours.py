@@ -1,7 +1,9 @@
-"""On the calibrated SITL flavours (lag, overshoot, noise, thrust curve, hover gap):
-the shipped presets converge from a grid of starts, with the hover parameter further off,
-and the direct implementation of the law fails the way the sysid README recorded. The
-per-flight settle table: python tools/settle_table.py."""
+"""On the calibrated SITL flavours (lag, overshoot, noise, thrust curve, hover gap) with their
+default estimate errors (recorded: as wrong as the real SITLs', PX4's heading included), PX4
+from boot: the shipped presets converge from a grid of starts, with the hover parameter
+further off, on the projected target points and, for a fixed subset of starts, on rendered
+images; the direct implementation of the law fails the way the sysid README recorded. The
+per-flight settle table: python tools/settle_table.py [--camera images]."""
 
 import functools
 
@@ -39,18 +41,29 @@ LOST_BEFORE_SERVO = {("ardupilot", 0.10, GRID_STARTS[9])}
 FAST_STARTS = [STANDARD_START, GRID_STARTS[9], GRID_STARTS[6], GRID_STARTS[7]]
 
 
+# Rendered images (tools/settle_table.py --camera images has every start; 39 image flights per
+# flavour are too slow for the suite): the standard start, the start whose flight the autopilot's
+# velocity error used to throw off through the latency compensation, the farthest, and one low
+# and close to the edge of the view.
+IMAGE_STARTS = [STANDARD_START, GRID_STARTS[5], GRID_STARTS[6], GRID_STARTS[3]]
+# The rendered camera (640x480, 90 deg across) sees less than the projection camera's 150 deg
+# cone: from these starts the target is outside its image after the takeoff, so the mission
+# never finds it and never servos. The start's geometry, not the law's doing.
+IMAGES_OUT_OF_VIEW = (GRID_STARTS[9], GRID_STARTS[10])
+
+
 @functools.cache
-def _fly(autopilot: str, hover_error: float, start, errors: str | None = None) -> object:
+def _fly(autopilot: str, hover_error: float, start, errors: str | None = None, camera: str = "points") -> object:
     """One mission, flown once per module run and shared by every test that needs it. The
     hand-back is not these tests' subject (tests/runtime watch it): no watch after it.
     errors: the flavour's estimate errors (None: its default)."""
     kw = {} if errors is None else {"estimate_errors": errors}
     return fly_mission(load_config(autopilot=autopilot), autopilot, start, hover_error=hover_error,
-                       watch_s=0.0, **BOOT[autopilot], **kw)
+                       watch_s=0.0, camera=camera, **BOOT[autopilot], **kw)
 
 
-def _grid(autopilot: str, hover_error: float, starts=STARTS, errors: str | None = None) -> list:
-    return [(start, _fly(autopilot, hover_error, start, errors)) for start in starts]
+def _grid(autopilot: str, hover_error: float, starts=STARTS, errors: str | None = None, camera: str = "points") -> list:
+    return [(start, _fly(autopilot, hover_error, start, errors, camera)) for start in starts]
 
 
 def _check(res):
@@ -62,8 +75,9 @@ def _check(res):
     assert s["settle_time_s"] is not None and s["settle_time_s"] < 15.0
 
 
-def _check_grid(autopilot: str, hover_error: float, starts=STARTS, errors: str | None = None) -> None:
-    for start, res in _grid(autopilot, hover_error, starts, errors):
+def _check_grid(autopilot: str, hover_error: float, starts=STARTS, errors: str | None = None,
+                camera: str = "points") -> None:
+    for start, res in _grid(autopilot, hover_error, starts, errors, camera):
         if (autopilot, hover_error, start) in LOST_BEFORE_SERVO:
             assert res.summary["outcome"] == "hold:target-lost", res.summary["outcome"]
             assert res.summary["servo_time_s"] < 1.0 and res.summary["peak_tilt_deg"] < 1.0
@@ -89,13 +103,19 @@ def test_preset_converges_from_every_start(autopilot, hover_error):
     _check_grid(autopilot, hover_error)
 
 
-@pytest.mark.slow  # 78 missions
+@pytest.mark.slow  # 8 missions on rendered images
 @pytest.mark.parametrize("autopilot", FLAVOURS)
-@pytest.mark.parametrize("hover_error", HOVER_ERRORS)
-def test_preset_converges_from_every_start_with_the_recorded_estimate_errors(autopilot, hover_error):
-    """The same with the estimate erring as the real SITLs' did (velocity, position, PX4's
-    heading): the law on its own velocity estimate does not wander with the autopilot's."""
-    _check_grid(autopilot, hover_error, errors="recorded")
+def test_preset_converges_on_rendered_images(autopilot):
+    """The same on rendered images (render -> detect -> bearings, 1 px corner noise, 100 ms
+    latency), from IMAGE_STARTS."""
+    _check_grid(autopilot, 0.0, IMAGE_STARTS, camera="images")
+
+
+@pytest.mark.slow  # 2 missions on rendered images, aborted early
+def test_rendered_camera_cannot_find_the_target_from_the_starts_outside_its_view():
+    for start in IMAGES_OUT_OF_VIEW:
+        s = _fly("px4", 0.0, start, camera="images").summary
+        assert s["outcome"] == "aborted:target-not-found" and s["servo_time_s"] == 0.0, (start, s["outcome"])
 
 
 def _direct_implementation():
