@@ -195,6 +195,7 @@ class ImageBearings:
         self._t_capture: float | None = None   # newest frame's capture time
         self._t_seen: float | None = None      # ... of the newest frame that showed the target
         self.ticks_coasted = 0
+        self.frames_partial = 0   # frames that showed the target partly (points predicted)
         self.last_view: TargetView | None = None
         self.frames_used = 0
         self.frames_lost = 0
@@ -262,7 +263,12 @@ class ImageBearings:
         self._t_seen = frame.t_capture_s
         self._cam_body = view.bearings_frd
         self._ned = view.bearings_frd @ _rot(q_c).T
-        self._capture = (frame.t_capture_s - self.history.shift_s, tuple(map(tuple, self._ned.tolist())))
+        # the fix takes the measured points only: a point predicted from the others (a target
+        # partly out of view) adds no information, and at the image's edge it is the worst one
+        meas = view.measured if len(view.measured) == len(self._ned) else (True,) * len(self._ned)
+        self.frames_partial += not all(meas)
+        self._capture = (frame.t_capture_s - self.history.shift_s,
+                         tuple(tuple(r) if m else None for r, m in zip(self._ned.tolist(), meas)))
         self._ranges = None
         if self.translate and len(self.target.points_m) >= 2:
             try:  # ranges at capture from the target's geometry (least-squares camera position)

@@ -65,6 +65,7 @@ class ImageFlight:
     ticks_coasted: int
     failsafes: list = field(default_factory=list)
     trace: list = field(default_factory=list)   # (t_s, true error m, target seen) at 10 Hz in servo
+    frames_partial: int = 0                      # frames that showed the target partly
 
 
 def fly_on_images(cfg: Config, autopilot: str, start=STANDARD_START, *, camera: CameraModel | None = None,
@@ -115,4 +116,4 @@ def fly_on_images(cfg: Config, autopilot: str, start=STANDARD_START, *, camera: 
     return ImageFlight(res.outcome, mission.message, runner.metrics.final_error_m, st["min"], v.t_s,
                        res.summary["wall_time_s"], frames.rendered, bearings.frames_used, bearings.frames_lost,
                        bearings.ticks_coasted, [(round(f.t_s, 2), f.kind, f.message) for f in mission.failsafes],
-                       trace)
+                       trace, bearings.frames_partial)

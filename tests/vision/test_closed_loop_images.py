@@ -29,11 +29,12 @@ def test_converges_on_rendered_images_from_the_standard_start(autopilot):
 def test_target_starting_at_the_image_corner_is_kept_while_the_vehicle_tilts():
     """The target centre starts 10 px from the image edge (2.5, 1.8 m off at 2.5 m): the first
     tilt takes markers out of view; the missing points are predicted from the markers still
-    seen, a moment with none is bridged on the last inertial bearings, and it converges."""
+    seen for the law (the velocity filter's fix takes the measured ones only: the predicted
+    ones at the edge were metres off and threw the velocity off), and it converges."""
     f = fly_on_images(load_config(autopilot="px4"), "px4", (2.5, 1.8, -2.5), options=NOISY, corner_noise_px=1.0)
     assert f.outcome == "converged", (f.message, f.failsafes)
     assert f.final_error_m < 0.05 and not f.failsafes
-    assert f.frames_lost > 0 and f.ticks_coasted > 0   # the hard part did happen
+    assert f.frames_lost > 0 and f.frames_partial > 0   # the hard part did happen
 
 
 def test_a_camera_that_stops_delivering_ends_in_the_target_lost_hold():
