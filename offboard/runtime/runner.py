@@ -105,13 +105,17 @@ class FlightRunner:
         cam = bearings
 
         def bearings_fn(obs):
+            return None if self.faults.camera_off or cam is None else cam(obs)
+
+        if hasattr(cam, "capture"):   # a camera that says its frames' capture (Driver): pass it on
+            def bearings_fn(obs):  # noqa: F811
+                bearings_fn.capture = None
+                if self.faults.camera_off:
+                    return None
+                b = cam(obs)
+                bearings_fn.capture = cam.capture
+                return b
             bearings_fn.capture = None
-            if self.faults.camera_off or cam is None:
-                return None
-            b = cam(obs)
-            bearings_fn.capture = getattr(cam, "capture", None)   # the frame's capture (Driver)
-            return b
-        bearings_fn.capture = None
 
         self.driver = Driver(mission, link, bearings_fn if cam is not None else None, recorder, truth=self.truth)
 
