@@ -156,7 +156,7 @@ class Controller:
         if rel is None:
             vel_ned = obs.vel_ned_m_s
         else:  # the camera's velocity relative to the target, from bearings and IMU (relative.py)
-            rel.update(obs.t_s, R, obs.accel_frd_m_s2, obs.bearings_frd, obs.vel_ned_m_s)
+            rel.update(obs.t_s, R, obs.accel_frd_m_s2, obs.bearings_frd, obs.vel_ned_m_s, obs.bearings_capture)
             vel_ned = rel.velocity(obs.vel_ned_m_s)
         rv = self.ref_vel_ned
         if rv is not None:   # a moving reference: the velocity relative to it (set_reference)

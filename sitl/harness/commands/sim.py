@@ -64,9 +64,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--ekf-boot", type=float, default=None, metavar="S",
                    help="ArduPilot flavour: sim seconds from boot until its EKF has a position "
                         "(default 40, as the real ArduCopter SITL; the mission waits for it)")
-    p.add_argument("--estimate-errors", choices=("position", "recorded", "none"), default="position",
-                   help="how the autopilot's estimate errs: position (a position wander, default), "
-                        "recorded (position, velocity and heading as the real SITLs' recordings), none")
+    p.add_argument("--estimate-errors", choices=("recorded", "position", "none"), default=None,
+                   help="how the autopilot's estimate errs: recorded (position, velocity and heading as "
+                        "the real SITLs' recordings, default), position (a position wander only), none")
     p.add_argument("--no-gps", dest="no_gps", action="store_true",
                    help="no GPS (ArduPilot: as ArduCopter with SIM_GPS1_ENABLE 0 and EKF3 on IMU, baro and "
                         "compass, no position messages; PX4: EKF2 without GNSS): the mission arms in the rate "
@@ -157,7 +157,7 @@ def boot_kwargs(args) -> dict:
     when not given: the flavour's own boot, estimate, GPS and weather)."""
     kw: dict = {}
     e = getattr(args, "estimate_errors", None)
-    if e is not None and e != "position":
+    if e is not None:
         kw["estimate_errors"] = e
     if getattr(args, "no_gps", False):
         kw["gps"] = False
