@@ -74,6 +74,16 @@ def solve_position(points_m: Sequence[Sequence[float]], bearings_ned: np.ndarray
     return c, res
 
 
+def _captured(sample) -> np.ndarray | None:
+    """The frame's own NED bearings at its capture time (Observation.bearings_capture), when
+    every point was measured: bearings_frd are moved over the camera's latency by a velocity
+    estimate, and teaching must record where the camera saw the target, not that guess."""
+    cap = getattr(sample, "bearings_capture", None)
+    if cap is None or any(b is None for b in cap[1]):
+        return None
+    return np.asarray(cap[1], dtype=float).reshape(-1, 3)
+
+
 def teach(samples: Iterable, points_m: Sequence[Sequence[float]]) -> Taught:
     """samples: objects with q_wxyz, bearings_frd (None skipped) and t_s (e.g. Observations).
     Averages R(q) p_i over all samples given. Raises ConfigError when none saw the target."""
@@ -86,7 +96,9 @@ def teach(samples: Iterable, points_m: Sequence[Sequence[float]]) -> Taught:
             continue
         if len(b) != len(points_m):
             raise ConfigError(f"samples have {len(b)} bearings but the target has {len(points_m)} points")
-        ned = inertial_bearings(b, s.q_wxyz)
+        ned = _captured(s)
+        if ned is None:
+            ned = inertial_bearings(b, s.q_wxyz)
         if not np.all(np.isfinite(ned)):
             continue
         acc = ned if acc is None else acc + ned
