@@ -68,7 +68,12 @@ def test_target_lost_low_continues_on_the_estimate():
     T = t_servo_at_height(flight("px4"), "px4", 0.45)
     s = flight("px4", faults=(f"target-loss@{T}:30",))
     assert s["faults_fired"] == ["target-loss"]
-    assert_on_the_pad(s)
+    # blind from 0.45 m the estimate drifts with PX4's recorded velocity error, so the touchdown
+    # is judged against the off-pad limit (outcome "landed", not "landed:off-pad"), not the
+    # 5 cm a landing that sees the pad down to its view's end must reach
+    assert s["outcome"] == "landed", s["message"]
+    assert s["touchdown_error_m"] < load_config(autopilot="px4").land.off_pad_limit_m
+    assert s["touchdown_speed_m_s"] < SPEED_M_S and not s["bounced"] and s["disarmed"]
     assert s["failsafes"] == []     # below land.lost_height_m a loss is expected, not a failsafe
 
 
