@@ -24,15 +24,18 @@ from sitl.harness.missions import GRID_STARTS, STANDARD_START, fly_landing  # no
 FLAVOURS = ("px4", "ardupilot")
 HOVER_ERRORS = (-0.10, 0.0, 0.10)
 BOOT = {"px4": {}, "ardupilot": {"boot_position_delay_s": 2.0}}
-KEYS = ("outcome", "touchdown_error_m", "touchdown_speed_m_s", "bounced", "disarmed", "touchdown_by")
+KEYS = ("outcome", "touchdown_error_m", "touchdown_speed_m_s", "bounced", "disarmed", "touchdown_by",
+        "position_messages")
 
 
 def fly(job: tuple) -> dict:
-    autopilot, start, hover, touchdown = job
+    autopilot, start, hover, touchdown, gps = job
     cfg = load_config(autopilot=autopilot)
     if touchdown != cfg.land.touchdown:
         cfg = cfg.replace(land={"touchdown": touchdown})
-    s = fly_landing(cfg, autopilot, start, hover_error=hover, **BOOT[autopilot])
+    # without a GPS the EKF aligns on its own short boot (sitl.nogps): no position delay to shorten
+    boot = BOOT[autopilot] if gps else {"gps": False}
+    s = fly_landing(cfg, autopilot, start, hover_error=hover, **boot)
     return {k: s.get(k) for k in KEYS}
 
 
@@ -82,6 +85,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--touchdown", choices=("own", "autopilot"), default="own",
                     help="land.touchdown: our detector and disarm, or the autopilot's LAND for the last part")
+    ap.add_argument("--no-gps", dest="gps", action="store_false",
+                    help="the flavours without GPS (as offboard sim --no-gps): arm in the rate mode, climb on baro")
     ap.add_argument("--bound", action="store_true",
                     help="print the descent's stability bound per height instead of flying")
     args = ap.parse_args(argv)
@@ -90,13 +95,14 @@ def main(argv: list[str] | None = None) -> int:
             bound_table(autopilot)
         return 0
     starts = [STANDARD_START] + GRID_STARTS
-    print(f"land.touchdown = {args.touchdown}; cells: touchdown error cm, vertical speed m/s\n")
+    print(f"land.touchdown = {args.touchdown}{'' if args.gps else '; no GPS'}; "
+          "cells: touchdown error cm, vertical speed m/s\n")
     print("| flavour | start N, E, D (m) | " + " | ".join(f"hover {h:+.0%}" for h in HOVER_ERRORS) + " |")
     print("|---|---|" + "---|" * len(HOVER_ERRORS))
     totals = []
     with ProcessPoolExecutor(max_workers=max(1, args.workers)) as pool:
         for autopilot in args.autopilot or FLAVOURS:
-            jobs = [(autopilot, s, h, args.touchdown) for s in starts for h in HOVER_ERRORS]
+            jobs = [(autopilot, s, h, args.touchdown, args.gps) for s in starts for h in HOVER_ERRORS]
             rows = list(pool.map(fly, jobs))
             for i, start in enumerate(starts):
                 cells = [cell(r) for r in rows[3 * i:3 * i + 3]]
@@ -110,7 +116,8 @@ def main(argv: list[str] | None = None) -> int:
         landed = sum(r["outcome"] == "landed" for r in rows)
         print(f"{autopilot}: {landed}/{len(rows)} landed, touchdown error p90 {100 * p90(errs):.1f} cm "
               f"(max {100 * max(errs, default=float('nan')):.1f}), speed max {max(speeds, default=float('nan')):.2f} m/s, "
-              f"{sum(bool(r['bounced']) for r in rows)} bounced, {sum(bool(r['disarmed']) for r in rows)} disarmed")
+              f"{sum(bool(r['bounced']) for r in rows)} bounced, {sum(bool(r['disarmed']) for r in rows)} disarmed, "
+              f"position messages max {max((r['position_messages'] or 0) for r in rows)}")
     return 0
 
 

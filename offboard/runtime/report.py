@@ -213,19 +213,6 @@ def mission_summary(mission, metrics: Metrics, sim_time_s: float, wall_s: float,
     }
 
 
-# what counts as an estimate of position or velocity from the autopilot (by message name)
-POSITION_MESSAGES = ("LOCAL_POSITION_NED", "LOCAL_POSITION_NED_COV", "GLOBAL_POSITION_INT",
-                     "GLOBAL_POSITION_INT_COV", "ODOMETRY", "GPS_RAW_INT", "GPS2_RAW")
-
-
-def position_messages(link) -> int | None:
-    """How many position or velocity estimates the autopilot sent (the link's count by type)."""
-    by_type = getattr(getattr(link, "stats", None), "by_type", None)
-    if by_type is None:
-        return None
-    return sum(by_type.get(n, 0) for n in POSITION_MESSAGES)
-
-
 def landing_outcome(outcome: str, mission, watch) -> str:
     """'done:landed' becomes 'landed', or 'landed:off-pad' when the truth put the first contact
     farther than land.off_pad_limit_m from the pad centre; other outcomes stand."""
@@ -242,7 +229,7 @@ def landing_fields(mission, watch, link) -> dict:
     touchdown_error_m (horizontal, truth, from the pad centre), touchdown_speed_m_s (vertical,
     truth, just before contact), bounced (airborne again after the first contact), disarmed,
     touchdown_by, landing_phase (how far it got), blind_s (vehicle time the law first flew on
-    the estimate), position_messages."""
+    the estimate); position_messages is the link's counter, in every summary."""
     run = mission.landing
     return {
         "touchdown_error_m": fin(watch.error_m) if watch is not None else None,
@@ -253,5 +240,4 @@ def landing_fields(mission, watch, link) -> dict:
         "landing_phase": run.sub,
         "landing_blind_t_s": fin(run.blind_s),
         "landing_climbs": run.climbs,
-        "position_messages": position_messages(link),
     }

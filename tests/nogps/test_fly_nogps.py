@@ -14,6 +14,7 @@ from offboard.config import load_config
 from offboard.runtime.machine import MissionParams
 from sitl.camera import SimCamera
 from sitl.harness.lockstep import fly_lockstep
+from sitl.harness.missions import fly_landing
 from sitl.server import SimVehicle
 
 pytestmark = pytest.mark.lockstep
@@ -93,3 +94,12 @@ def test_with_gps_the_position_messages_are_counted():
     assert res.summary["position_messages"] <= sum(veh.types.get(t, 0) for t in
                                                     ("LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "ODOMETRY"))
     assert not res.mission.link.no_position and res.summary["outcome"] == "converged"
+
+
+@pytest.mark.parametrize("start,hover_error", [((1.5, -1.0, -3.0), 0.0), ((-1.2, 0.8, -2.5), 0.1)])
+def test_no_gps_lands_on_the_pad_by_truth_with_no_position_message(start, hover_error):
+    s = fly_landing(load_config(autopilot="ardupilot"), "ardupilot", start, hover_error=hover_error, gps=False)
+    assert s["position_messages"] == 0
+    assert s["outcome"] == "landed", s["message"]
+    assert s["touchdown_error_m"] < 0.10                                # issue 21: within 10 cm, by truth
+    assert s["touchdown_speed_m_s"] < 0.5 and s["bounced"] is False and s["disarmed"] is True
