@@ -17,6 +17,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 
 from sitl.harness.campaign_scenario import CONTROLLERS, sample
+from sitl.options import SimOptions
 
 Progress = Callable[[int, int, float], None]
 
@@ -25,7 +26,8 @@ Progress = Callable[[int, int, float], None]
 class CampaignSettings:
     """runs: scenarios (each flown by every controller); seed: the campaign's draw;
     autopilots: flavours scenarios alternate over; servo_s: servo time per flight (s);
-    config: a TOML config path applied under the autopilot preset (None: defaults)."""
+    config: a TOML config path applied under the autopilot preset (None: defaults);
+    estimate_errors: how the SITL's estimate errs (sitl.estimate_error; SimOptions' default)."""
 
     runs: int = 200
     seed: int = 0
@@ -33,6 +35,7 @@ class CampaignSettings:
     controllers: tuple[str, ...] = CONTROLLERS
     servo_s: float = 20.0
     config: str | None = None
+    estimate_errors: str = SimOptions.estimate_errors
 
 
 def fly_index(settings: CampaignSettings, index: int) -> list[dict]:
@@ -45,7 +48,7 @@ def fly_index(settings: CampaignSettings, index: int) -> list[dict]:
     rows = []
     for c in settings.controllers:
         try:
-            row = fly(scn, c, cfg, settings.servo_s)
+            row = fly(scn, c, cfg, settings.servo_s, settings.estimate_errors)
         except Exception as exc:  # noqa: BLE001 - one broken flight must not lose the campaign
             row = {"index": index, "controller": c, "goal": scn.goal, "autopilot": scn.autopilot,
                    "success": False, "outcome": f"error: {type(exc).__name__}: {exc}"}

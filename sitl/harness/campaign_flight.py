@@ -29,6 +29,7 @@ from offboard.runtime.report import tilt_deg
 from offboard.types import Observation
 from sitl.harness.campaign_scenario import PerturbedCamera, Scenario
 from sitl.harness.campaign_wire import DelayedVehicle
+from sitl.options import SimOptions
 from sitl.server import SimVehicle
 
 SERVO_S = 20.0           # servo time per flight (s): the default scenario settles in < 8 s; slower laws get time
@@ -70,8 +71,10 @@ def make_law(controller: str, cfg: Config, taught):
     return make_baseline(controller, cfg.baseline_params(), solver=pad_pose, taught=taught)
 
 
-def fly(scn: Scenario, controller: str, cfg: Config | None = None, servo_s: float = SERVO_S) -> dict:
-    """Fly one scenario with one controller; the result row (plain JSON types)."""
+def fly(scn: Scenario, controller: str, cfg: Config | None = None, servo_s: float = SERVO_S,
+        estimate_errors: str = SimOptions.estimate_errors) -> dict:
+    """Fly one scenario with one controller; the result row (plain JSON types). estimate_errors:
+    how the SITL's estimate errs (sitl.estimate_error), the same for every law."""
     from sitl.harness.lockstep import fly_lockstep
     from offboard.runtime.machine import MissionParams
 
@@ -79,7 +82,8 @@ def fly(scn: Scenario, controller: str, cfg: Config | None = None, servo_s: floa
     lcfg, taught = law_config(scn, base)
     law = make_law(controller, lcfg, taught)
     sim = SimVehicle(scn.autopilot, seed=scn.seed, start_pos_ned_m=(scn.start_n_m, scn.start_e_m, 0.0),
-                     boot_position_delay_s=0.0, wind_ned_m_s=scn.wind_ned_m_s, gust_std_m_s=scn.gust_std_m_s)
+                     boot_position_delay_s=0.0, estimate_errors=estimate_errors,
+                     wind_ned_m_s=scn.wind_ned_m_s, gust_std_m_s=scn.gust_std_m_s)
     sim.vehicle.body.set_state(q_wxyz=euler_to_quat(0.0, 0.0, math.radians(scn.yaw_deg)))
     veh = DelayedVehicle(sim, scn.latency_s, scn.dropout_per_s, scn.dropout_len_s, seed=scn.seed + 2)
     camera = PerturbedCamera(base.target.points_m, base.camera.fov_deg, scn)

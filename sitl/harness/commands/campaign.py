@@ -4,6 +4,7 @@ PBVS, each flown through the product's runtime on the in-process SITL (sitl.harn
 
     offboard campaign [--config F] [--runs N] [--workers K] [--json PATH] [--dask tcp://HOST:PORT]
                       [--seed S] [--autopilot px4|ardupilot|both] [--servo S] [--out DIR]
+                      [--estimate-errors none|position|recorded]
 Same seed -> the same rows whatever --workers or --dask.
 """
 
@@ -14,6 +15,9 @@ import json
 import os
 import sys
 import time
+
+from sitl.estimate_error import MODES
+from sitl.options import SimOptions
 
 HELP = "Monte-Carlo side by side: backstepping vs kinematic IBVS vs PBVS on the in-process SITL"
 
@@ -28,6 +32,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--autopilot", choices=("px4", "ardupilot", "both"), default="px4")
     p.add_argument("--controllers", default="backstepping,ibvs,pbvs", help="comma-separated subset")
     p.add_argument("--servo", type=float, default=20.0, metavar="S", help="servo time per flight (s, default 20)")
+    p.add_argument("--estimate-errors", choices=MODES, default=SimOptions.estimate_errors,
+                   help="how the SITL's estimate errs, the same for every law (sitl.estimate_error; "
+                        f"default {SimOptions.estimate_errors})")
     p.add_argument("--out", default="campaign-report", metavar="DIR", help="where campaign.md / campaign.png go")
     p.add_argument("--from-json", metavar="PATH",
                    help="fly nothing: write the report of the rows a previous --json saved")
@@ -49,11 +56,11 @@ def run(args: argparse.Namespace) -> int:
     aps = ("px4", "ardupilot") if args.autopilot == "both" else (args.autopilot,)
     for ap in aps:
         load_config(args.config, autopilot=ap)          # a bad config fails here (exit 2), not in a worker
-    st = CampaignSettings(args.runs, args.seed, aps, ctrls, args.servo, args.config)
+    st = CampaignSettings(args.runs, args.seed, aps, ctrls, args.servo, args.config, args.estimate_errors)
     t0 = time.perf_counter()
     if args.from_json:
         rows, st, wall, how = saved_rows(args.from_json)
-        args.runs, args.seed, args.servo = st.runs, st.seed, st.servo_s
+        args.runs, args.seed, args.servo, args.estimate_errors = st.runs, st.seed, st.servo_s, st.estimate_errors
         args.autopilot = "both" if len(st.autopilots) > 1 else st.autopilots[0]
         aps, ctrls = st.autopilots, st.controllers
     elif args.dask:
@@ -68,9 +75,11 @@ def run(args: argparse.Namespace) -> int:
         how = "--dask ADDRESS" if args.dask else f"--workers {args.workers}"
         if args.config:
             how += f" --config {args.config}"
+        if args.estimate_errors != SimOptions.estimate_errors:
+            how += f" --estimate-errors {args.estimate_errors}"
     os.makedirs(args.out, exist_ok=True)
     title = (f"Campaign: {args.runs} scenarios x {len(ctrls)} controllers, seed {args.seed}, "
-             f"{'/'.join(aps)}, {args.servo:g} s servo")
+             f"{'/'.join(aps)}, {args.servo:g} s servo, SITL estimate errors {args.estimate_errors}")
     md = markdown(rows, ctrls, title)
     md += f"\n`offboard campaign --runs {args.runs} --seed {args.seed} --autopilot {args.autopilot} {how}` " \
           f"took {wall:.0f} s of wall time.\n"
@@ -101,7 +110,8 @@ def saved_rows(path: str):
             data = json.load(f)
         st = data["settings"]
         settings = CampaignSettings(st["runs"], st["seed"], tuple(st["autopilots"]), tuple(st["controllers"]),
-                                    st["servo_s"], st.get("config"))
+                                    st["servo_s"], st.get("config"),
+                                    st.get("estimate_errors", SimOptions.estimate_errors))
         return data["rows"], settings, float(data.get("wall_s", 0.0)), data.get("how", "")
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise ConfigError(f"--from-json {path}: not a campaign's --json ({type(exc).__name__}: {exc})") from exc
