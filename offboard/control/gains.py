@@ -22,6 +22,8 @@ the Q eigenvalues sampled, plus the control rate resolving the fastest mode.
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -36,7 +38,7 @@ from offboard.control.params import GainCheckParams
 # continuous margins do not see).
 MAX_FAST_MODE_X_DT = 0.8      # |lambda_fast| * control period
 __all__ = ["GainReport", "Inequality", "check_gains", "error_dynamics_matrix", "fopdt_from_step",
-           "qform_min_eig", "sample_q", "theorem1"]
+           "qform_min_eig", "sample_q", "schedule_for_rate", "theorem1"]
 
 
 @dataclass
@@ -292,3 +294,37 @@ def check_gains(params) -> GainReport:
         rep.disturbance_rate_lyapunov = lyapunov_rate_bound(As, m, k1, k2)
         rep.disturbance_rate_timescale = timescale_rate_bound(As, m, k1, slow)
     return rep
+
+
+# Rate scheduling (DERIVATION.md section 8): a control rate below the inner-loop table's adds
+# half its extra period of delay, which the preset's margins may not hold. k1 is the gain that
+# moves the lateral crossover down without touching the lead mapping fitted to the autopilot.
+K1_SCHEDULE_STEP = 0.9        # each try lowers k1 by this factor
+K1_SCHEDULE_FLOOR = 0.4       # ... down to this fraction of the configured k1
+SCHEDULE_ADAPT_FRACTION = 0.8  # a scheduled disturbance rate keeps this fraction of its bound at most
+
+
+@functools.lru_cache(maxsize=64)
+def schedule_for_rate(params: GainCheckParams) -> GainCheckParams | None:
+    """The gains to fly at params.rate_hz, for the checks the control rate enters (the loop
+    margins through the inner loop and the fastest mode per period, GainReport.timescale_ok):
+    params itself when they hold; else k1 lowered in steps of K1_SCHEDULE_STEP, the first that
+    holds them, with the disturbance rate times (k1'/k1)^3 (the estimate's time constant
+    3 k1^3 / (gamma m) stays, ESTIMATOR.md section 3) and at most SCHEDULE_ADAPT_FRACTION of
+    its bounds at k1'. None when no k1 down to K1_SCHEDULE_FLOOR x k1 holds them. The checks
+    the rate does not enter (Theorem 1, the quadratic form) are the config's own."""
+    if check_gains(params).timescale_ok:
+        return params
+    lp, dp = params.law, params.disturbance
+    k1 = lp.k1 * K1_SCHEDULE_STEP
+    while k1 >= K1_SCHEDULE_FLOOR * lp.k1 - 1e-12:
+        cand = dataclasses.replace(params, law=dataclasses.replace(lp, k1=round(k1, 4)))
+        rep = check_gains(cand)
+        if rep.timescale_ok:
+            rate = dp.rate * (cand.law.k1 / lp.k1) ** 3
+            bound = min(rep.disturbance_rate_lyapunov, rep.disturbance_rate_timescale)
+            if bound > 0.0:
+                rate = min(rate, SCHEDULE_ADAPT_FRACTION * bound)
+            return dataclasses.replace(cand, disturbance=dataclasses.replace(dp, rate=round(rate, 5)))
+        k1 *= K1_SCHEDULE_STEP
+    return None

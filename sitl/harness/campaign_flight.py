@@ -39,7 +39,8 @@ LEVEL_Q = (1.0, 0.0, 0.0, 0.0)
 
 def law_config(scn: Scenario, base: Config) -> tuple[Config, tuple | None]:
     """The config a user of this scenario flies (every controller the same): the marker model
-    scaled by marker_scale, the depth bounds times depth_factor, the scenario's control rate,
+    scaled by marker_scale, the depth bounds times depth_factor, the scenario's control rate
+    with the law's gains scheduled for it (rate_scheduled),
     and for a taught goal the desired position the product's teach-by-showing solves from the
     bearings seen at the true goal (with that model). Returns (cfg, taught) with taught =
     (bearings_frd, q_wxyz) recorded at the goal (None: metric goal)."""
@@ -50,6 +51,7 @@ def law_config(scn: Scenario, base: Config) -> tuple[Config, tuple | None]:
     cfg = base.replace(target={"points_m": model}, control={"rate_hz": scn.control_rate_hz},
                        gains={"depth_min_m": g.depth_min_m * scn.depth_factor,
                               "depth_max_m": g.depth_max_m * scn.depth_factor})
+    cfg = rate_scheduled(cfg)
     if scn.goal != "taught":
         return cfg, None
     goal = tuple(base.desired.position_m)
@@ -59,6 +61,18 @@ def law_config(scn: Scenario, base: Config) -> tuple[Config, tuple | None]:
         return cfg, None
     taught = teach([Observation(0.0, LEVEL_Q, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), b)], cfg.target.points_m)
     return cfg.replace(desired={"position_m": [float(c) for c in taught.position_m]}), (b, LEVEL_Q)
+
+
+def rate_scheduled(cfg: Config) -> Config:
+    """The gains the product's checker passes at cfg's control rate (gains.schedule_for_rate):
+    a user at a low rate cannot fly gains `offboard fly` refuses. cfg unchanged when they pass
+    already or when no scheduled k1 does (the flight then shows what the failing gains do)."""
+    from offboard.control.gains import schedule_for_rate
+
+    g = schedule_for_rate(cfg.gain_check_params())
+    if g is None or g.law.k1 == cfg.gains.k1:
+        return cfg
+    return cfg.replace(gains={"k1": g.law.k1}, estimator={"disturbance_rate": g.disturbance.rate})
 
 
 def make_law(controller: str, cfg: Config, taught):

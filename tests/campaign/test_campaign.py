@@ -12,7 +12,7 @@ import json
 import pytest
 
 from sitl.harness.campaign import CampaignSettings, fly_index, print_progress, run_dask, run_local
-from sitl.harness.campaign_flight import SUCCESS_TOL_M, fly
+from sitl.harness.campaign_flight import SUCCESS_TOL_M, fly, law_config
 from sitl.harness.campaign_report import by_perturbation, markdown, pct, summarise, wins
 from sitl.harness.campaign_scenario import CONTROLLERS, PERTURBATIONS, nominal, sample
 
@@ -119,12 +119,14 @@ def test_campaign_command_writes_table_plot_and_json(tmp_path):
     campaign.add_arguments(p)
     out = tmp_path / "rep"
     args = p.parse_args(["--runs", "1", "--workers", "1", "--servo", "2", "--controllers", "ibvs",
-                         "--out", str(out), "--json", str(tmp_path / "c.json")])
+                         "--estimate-errors", "recorded", "--out", str(out), "--json", str(tmp_path / "c.json")])
     assert campaign.run(args) == 0
     assert (out / "campaign.png").stat().st_size > 1000
     assert "| ibvs |" in (out / "campaign.md").read_text()
     data = json.loads((tmp_path / "c.json").read_text())
     assert len(data["rows"]) == 1 and data["rows"][0]["controller"] == "ibvs" and data["rows"][0]["engaged"]
+    assert data["settings"]["estimate_errors"] == "recorded"
+    assert "estimate errors recorded" in (out / "campaign.md").read_text()
     again = tmp_path / "again"     # the report again from the saved rows, nothing flown
     assert campaign.run(p.parse_args(["--from-json", str(tmp_path / "c.json"), "--out", str(again)])) == 0
     assert (again / "campaign.md").read_text() == (out / "campaign.md").read_text()
@@ -153,3 +155,51 @@ def test_dropouts_meet_the_products_telemetry_rule():
     r = fly(long, "ibvs", servo_s=4.0)
     assert r["dropouts"] >= 1 and r["mission"] == "hold:telemetry-stale" and r["holds_stale"] == 1
     assert not r["success"] and r["servo_s"] < 4.0
+
+
+@pytest.mark.unit
+def test_estimate_errors_default_follows_the_sitl_options():
+    """The campaign flies the SITL's own default estimate unless told otherwise."""
+    from sitl.harness.commands import campaign
+    from sitl.options import SimOptions
+
+    p = argparse.ArgumentParser()
+    campaign.add_arguments(p)
+    assert p.parse_args([]).estimate_errors == SimOptions().estimate_errors
+    assert CampaignSettings().estimate_errors == SimOptions().estimate_errors
+    assert p.parse_args(["--estimate-errors", "recorded"]).estimate_errors == "recorded"
+
+
+@pytest.mark.lockstep
+def test_estimate_errors_reach_the_flights():
+    """A baseline trusts the autopilot's estimate: with the recorded errors its flight differs
+    from the one on the exact estimate, the same scenario and seed otherwise."""
+    scn = nominal()
+    exact = fly(scn, "ibvs", servo_s=4.0, estimate_errors="none")
+    recorded = fly(scn, "ibvs", servo_s=4.0, estimate_errors="recorded")
+    assert exact["engaged"] and recorded["engaged"]
+    assert exact["final_error_m"] != recorded["final_error_m"]
+    again = fly(scn, "ibvs", servo_s=4.0, estimate_errors="recorded")
+    assert again == recorded
+
+
+@pytest.mark.unit
+@pytest.mark.parametrize("rate_hz", [20.0, 30.0])
+def test_low_control_rates_fly_gains_the_checker_passes_at_that_rate(rate_hz):
+    """At 20 and 30 Hz the PX4 preset fails the margin rule (a low rate adds delay); the
+    campaign's config for such a scenario carries the scheduled gains, which hold every
+    rate-dependent check, with a lower k1 and the disturbance rate inside its bounds."""
+    from offboard.config import load_config
+    from offboard.control.gains import check_gains
+
+    base = load_config(None, autopilot="px4")
+    assert not check_gains(base.replace(control={"rate_hz": rate_hz})).timescale_ok
+    scn = dataclasses.replace(nominal(), control_rate_hz=rate_hz)
+    cfg, _ = law_config(scn, base)
+    rep = check_gains(cfg)
+    assert rep.ok, rep.failures()
+    assert cfg.control.rate_hz == rate_hz and cfg.gains.k1 < base.gains.k1
+    assert (cfg.gains.k2, cfg.gains.k3, cfg.gains.k4, cfg.control.lead_s) == \
+        (base.gains.k2, base.gains.k3, base.gains.k4, base.control.lead_s)
+    at_100, _ = law_config(nominal(), base)      # the table's own rate: the preset unchanged
+    assert at_100.gains.k1 == base.gains.k1 and at_100.estimator.disturbance_rate == base.estimator.disturbance_rate
