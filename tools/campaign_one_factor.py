@@ -3,6 +3,7 @@ with a single perturbation set to the edge of the campaign's range, flown by eve
 Shows which single perturbation breaks which law (the campaign mixes them all).
 
     python tools/campaign_one_factor.py [--autopilot px4|ardupilot] [--goal metric|taught]
+                                        [--estimate-errors none|position|recorded]
 Prints a Markdown table: final true error (m) / peak tilt (deg), * = success.
 """
 
@@ -13,6 +14,8 @@ import dataclasses
 
 from sitl.harness.campaign_flight import fly
 from sitl.harness.campaign_scenario import CONTROLLERS, nominal
+from sitl.estimate_error import MODES
+from sitl.options import SimOptions
 
 CASES = {
     "none (default scenario)": {},
@@ -30,14 +33,17 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4")
     ap.add_argument("--goal", choices=("metric", "taught"), default="metric")
+    ap.add_argument("--estimate-errors", choices=MODES, default=SimOptions.estimate_errors,
+                    help="how the SITL's estimate errs (sitl.estimate_error)")
     a = ap.parse_args()
-    print(f"| perturbation ({a.autopilot}, {a.goal} goal) | " + " | ".join(CONTROLLERS) + " |")
+    errs = "" if a.estimate_errors == SimOptions.estimate_errors else f", estimate errors {a.estimate_errors}"
+    print(f"| perturbation ({a.autopilot}, {a.goal} goal{errs}) | " + " | ".join(CONTROLLERS) + " |")
     print("|---|" + "---|" * len(CONTROLLERS))
     for name, kw in CASES.items():
         scn = dataclasses.replace(nominal(autopilot=a.autopilot, goal=a.goal), **kw)
         cells = []
         for c in CONTROLLERS:
-            r = fly(scn, c)
+            r = fly(scn, c, estimate_errors=a.estimate_errors)
             cells.append(f"{r['final_error_m']:.3f} / {r['peak_tilt_deg']:.0f}{' *' if r['success'] else ''}")
         print(f"| {name} | " + " | ".join(cells) + " |", flush=True)
 
