@@ -29,6 +29,7 @@ from offboard.runtime.report import tilt_deg
 from offboard.types import Observation
 from sitl.harness.campaign_scenario import PerturbedCamera, Scenario
 from sitl.harness.campaign_wire import DelayedVehicle
+from sitl.options import SimOptions
 from sitl.server import SimVehicle
 
 SERVO_S = 20.0           # servo time per flight (s): the default scenario settles in < 8 s; slower laws get time
@@ -38,7 +39,8 @@ LEVEL_Q = (1.0, 0.0, 0.0, 0.0)
 
 def law_config(scn: Scenario, base: Config) -> tuple[Config, tuple | None]:
     """The config a user of this scenario flies (every controller the same): the marker model
-    scaled by marker_scale, the depth bounds times depth_factor, the scenario's control rate,
+    scaled by marker_scale, the depth bounds times depth_factor, the scenario's control rate
+    with the law's gains scheduled for it (rate_scheduled),
     and for a taught goal the desired position the product's teach-by-showing solves from the
     bearings seen at the true goal (with that model). Returns (cfg, taught) with taught =
     (bearings_frd, q_wxyz) recorded at the goal (None: metric goal)."""
@@ -49,6 +51,7 @@ def law_config(scn: Scenario, base: Config) -> tuple[Config, tuple | None]:
     cfg = base.replace(target={"points_m": model}, control={"rate_hz": scn.control_rate_hz},
                        gains={"depth_min_m": g.depth_min_m * scn.depth_factor,
                               "depth_max_m": g.depth_max_m * scn.depth_factor})
+    cfg = rate_scheduled(cfg)
     if scn.goal != "taught":
         return cfg, None
     goal = tuple(base.desired.position_m)
@@ -58,6 +61,18 @@ def law_config(scn: Scenario, base: Config) -> tuple[Config, tuple | None]:
         return cfg, None
     taught = teach([Observation(0.0, LEVEL_Q, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), b)], cfg.target.points_m)
     return cfg.replace(desired={"position_m": [float(c) for c in taught.position_m]}), (b, LEVEL_Q)
+
+
+def rate_scheduled(cfg: Config) -> Config:
+    """The gains the product's checker passes at cfg's control rate (gains.schedule_for_rate):
+    a user at a low rate cannot fly gains `offboard fly` refuses. cfg unchanged when they pass
+    already or when no scheduled k1 does (the flight then shows what the failing gains do)."""
+    from offboard.control.gains import schedule_for_rate
+
+    g = schedule_for_rate(cfg.gain_check_params())
+    if g is None or g.law.k1 == cfg.gains.k1:
+        return cfg
+    return cfg.replace(gains={"k1": g.law.k1}, estimator={"disturbance_rate": g.disturbance.rate})
 
 
 def make_law(controller: str, cfg: Config, taught):
@@ -70,8 +85,10 @@ def make_law(controller: str, cfg: Config, taught):
     return make_baseline(controller, cfg.baseline_params(), solver=pad_pose, taught=taught)
 
 
-def fly(scn: Scenario, controller: str, cfg: Config | None = None, servo_s: float = SERVO_S) -> dict:
-    """Fly one scenario with one controller; the result row (plain JSON types)."""
+def fly(scn: Scenario, controller: str, cfg: Config | None = None, servo_s: float = SERVO_S,
+        estimate_errors: str = SimOptions.estimate_errors) -> dict:
+    """Fly one scenario with one controller; the result row (plain JSON types). estimate_errors:
+    how the SITL's estimate errs (sitl.estimate_error), the same for every law."""
     from sitl.harness.lockstep import fly_lockstep
     from offboard.runtime.machine import MissionParams
 
@@ -79,7 +96,8 @@ def fly(scn: Scenario, controller: str, cfg: Config | None = None, servo_s: floa
     lcfg, taught = law_config(scn, base)
     law = make_law(controller, lcfg, taught)
     sim = SimVehicle(scn.autopilot, seed=scn.seed, start_pos_ned_m=(scn.start_n_m, scn.start_e_m, 0.0),
-                     boot_position_delay_s=0.0, wind_ned_m_s=scn.wind_ned_m_s, gust_std_m_s=scn.gust_std_m_s)
+                     boot_position_delay_s=0.0, estimate_errors=estimate_errors,
+                     wind_ned_m_s=scn.wind_ned_m_s, gust_std_m_s=scn.gust_std_m_s)
     sim.vehicle.body.set_state(q_wxyz=euler_to_quat(0.0, 0.0, math.radians(scn.yaw_deg)))
     veh = DelayedVehicle(sim, scn.latency_s, scn.dropout_per_s, scn.dropout_len_s, seed=scn.seed + 2)
     camera = PerturbedCamera(base.target.points_m, base.camera.fov_deg, scn)
