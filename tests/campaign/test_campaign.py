@@ -23,8 +23,10 @@ SHORT = CampaignSettings(runs=2, seed=5, servo_s=3.0)
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
 @pytest.mark.parametrize("controller", CONTROLLERS)
 def test_every_law_converges_on_the_default_scenario(autopilot, controller):
-    """Perfect camera, exact marker: a baseline failing here would be a broken baseline."""
-    r = fly(nominal(autopilot=autopilot), controller)
+    """Perfect camera, exact marker: a baseline failing here would be a broken baseline. The
+    autopilot's estimate errs by a position wander only: on the recorded PX4 velocity errors
+    the baselines, which fly on that estimate, end off the goal (test_laws_on_recorded_errors)."""
+    r = fly(nominal(autopilot=autopilot), controller, estimate_errors="position")
     assert r["engaged"] and not r["crashed"]
     assert r["success"], r
     assert r["final_error_m"] < SUCCESS_TOL_M / 2 and r["settle_s"] < 10.0
