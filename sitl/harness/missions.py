@@ -75,10 +75,11 @@ def images_camera(cfg: Config, truth, seed: int = 0):
     """The camera pipeline of `offboard sim --camera images --pixel-noise 1` on frames rendered
     from truth(): 30 Hz, 100 ms latency, 1 px of corner noise, a little image noise and blur."""
     from offboard.vision.render import RenderOptions
-    from sitl.harness.render_loop import rendered_camera
+    from offboard.vision.rendered import ImagesOptions, rendered_camera
+    from sitl.harness.render_loop import default_camera
 
-    return rendered_camera(cfg, truth, options=RenderOptions(noise_gray=4.0, blur_px=0.6, seed=seed + 1),
-                           corner_noise_px=1.0, seed=seed)
+    opts = ImagesOptions(corner_noise_px=1.0, render=RenderOptions(noise_gray=4.0, blur_px=0.6, seed=seed + 1), seed=seed)
+    return rendered_camera(cfg, truth, opts, camera=default_camera(cfg.camera.mount_rpy_deg))
 
 
 def fly_servo_rates(cfg: Config, start_ned_m: Vec3, servo_s: float, autopilot: str = "px4", seed: int = 0,

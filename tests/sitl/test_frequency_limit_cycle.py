@@ -71,6 +71,9 @@ def fly(seed: int = 0, **overrides) -> dict:
     servo is never ended early. Returns the true body rates and errors after engagement."""
     from sitl.harness.missions import fly_servo_rates
 
+    # the subject is the rate loop's phase, found and calibrated on the position-only estimate
+    # error: the recorded PX4 velocity error would add a wander to the cycle being measured
+    overrides.setdefault("estimate_errors", "position")
     return fly_servo_rates(old_config(), START_NED_M, SERVO_S, seed=seed, **overrides)
 
 

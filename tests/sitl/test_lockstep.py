@@ -351,7 +351,9 @@ def test_lockstep_is_bit_for_bit_repeatable():
 
 
 def test_px4_reported_position_wanders_like_sih_in_loiter():
-    sim, c = px4_airborne(seed=2)
+    # the position wander alone (the recorded mode adds velocity and heading errors on top,
+    # held against the recordings in tests/sitl/test_estimate_errors.py)
+    sim, c = px4_airborne(seed=2, estimate_errors="position")
     c.msgs.clear()
     c.run(20.0)
     lp = [m for m in c.msgs if m.get_type() == "LOCAL_POSITION_NED"]

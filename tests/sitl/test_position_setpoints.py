@@ -44,6 +44,9 @@ def estimate(sim):
 
 
 def px4_offboard(**kw):
+    # the subject is PX4's own cascade flying targets in its estimate's frame; estimate() knows
+    # the position wander only, so the recorded velocity and heading errors are left out here
+    kw.setdefault("estimate_errors", "position")
     sim, c = px4_airborne(**kw)
     p = sim.truth.pos_ned_m
     stream(c, 1.2, mask=POS_ONLY, pos=p)            # the offboard signal first, as PX4 asks

@@ -51,7 +51,9 @@ def test_latency_compensation_is_what_makes_200_ms_flyable():
     """200 ms from exposure to bearings: rotating the bearings by the attitude change since
     capture converges; using the frame as it is does not (the delayed rotation feeds back)."""
     cfg = load_config(autopilot="px4")
-    kw = dict(options=NOISY, corner_noise_px=1.0, latency_s=0.2, duration_s=15.0)
+    # 25 s: fusing each frame once at its capture time settles image flights later than the
+    # old per-tick fusion did (not within 15 s here at 200 ms); uncompensated still loses the target
+    kw = dict(options=NOISY, corner_noise_px=1.0, latency_s=0.2, duration_s=25.0)
     good = fly_on_images(cfg, "px4", STANDARD_START, compensate=True, **kw)
     raw = fly_on_images(cfg, "px4", STANDARD_START, compensate=False, **kw)
     assert good.outcome == "converged" and good.final_error_m < 0.05, good.message
