@@ -25,7 +25,9 @@ def test_fly_ibvs_against_the_loopback_sitl_converges_and_its_log_says_so(tmp_pa
     from sitl.server import serve
 
     port = free_port("udp")
-    server = serve("px4", port=port, start_pos_ned_m=(0.8, -0.5, 0.0))
+    # the position-only estimate error: on PX4's recorded velocity error IBVS, which flies on
+    # it, ends off the goal by design (tests/closed_loop/test_laws_on_recorded_errors.py)
+    server = serve("px4", port=port, start_pos_ned_m=(0.8, -0.5, 0.0), estimate_errors="position")
     out, log = tmp_path / "fly.json", tmp_path / "log"
     try:
         rc = main(["fly", "--connect", f"udpin:127.0.0.1:{port}", "--camera", "virtual", "--target-ned", "0,0,0",

@@ -180,8 +180,10 @@ def test_sim_ibvs_through_mavsdk_converges(tmp_path):
 
     port = free_port("udp")
     out = tmp_path / "m.json"
+    # the subject is the link, not the baseline: PX4's recorded velocity error would leave
+    # IBVS, which flies on it, off the goal (tests/closed_loop/test_laws_on_recorded_errors.py)
     rc = main(["sim", "--link", "mavsdk", "--controller", "ibvs", "--port", str(port), "--duration", "20",
-               "--json", str(out), "--no-log"])
+               "--estimate-errors", "position", "--json", str(out), "--no-log"])
     r = json.loads(out.read_text())
     print({k: r[k] for k in ("outcome", "final_error_m", "settle_time_s", "setpoint_rate_hz", "wall_time_s")})
     assert rc == 0 and r["outcome"] == "converged" and r["controller"] == "ibvs", r["message"]
