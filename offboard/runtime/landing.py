@@ -89,11 +89,13 @@ class LandingPhases:
         With the target in view: the vision filter's position (else the bearings' fix); the
         offset from the autopilot's position to it, and the autopilot's velocity error as the
         filter sees it (low-passed over BIAS_TAU_S), are learnt. Without: the filter's position
-        when the view was lost, carried on by the autopilot's velocity corrected by that error
-        (the last bearings' correction). Not on the filter's own IMU prediction: the accelerometer's noise,
-        integrated twice, moved it by centimetres within the second below the view, and it
-        misses the touchdown's stop (a spike between two samples), which the autopilot's
-        velocity shows. Without the filter: the autopilot's position plus the learnt offset."""
+        when the view was lost, carried on horizontally by the filter's own velocity (its last
+        fix carried on by the IMU) and vertically by the autopilot's velocity corrected by that
+        error (the last bearings' correction). Horizontally because the autopilot's velocity
+        error (PX4's) changes within the seconds below the view, so a learnt correction goes
+        stale; vertically because the filter misses the touchdown's stop (a spike between two
+        IMU samples), which the autopilot's velocity shows. Without the filter: the autopilot's
+        position plus the learnt offset."""
         L = self.landing
         ap = o.pos_ned_m if o.pos_ned_m is not None and all(map(math.isfinite, o.pos_ned_m)) else None
         rel = self.controller.relative if self.controller is not None else None
@@ -116,7 +118,9 @@ class LandingPhases:
                     # track: pinned to the filter's drifting position it would drift with it
                     dr_dt = o.t_s - L.blind_t_s if L.blind_pos_ned_m is not None else dt
                     start = L.blind_pos_ned_m if L.blind_pos_ned_m is not None else (rel.x[0][0], rel.x[1][0], rel.x[2][0])
-                    pred = tuple(start[i] + (vap[i] + b[i]) * dr_dt for i in range(3))
+                    vf = rel.velocity(vap)   # the filter's own velocity: its last fix carried on by the IMU
+                    v_dr = (vf[0], vf[1], vap[2] + b[2])
+                    pred = tuple(start[i] + v_dr[i] * dr_dt for i in range(3))
                     L.blind_pos_ned_m, L.blind_t_s = pred, o.t_s
         if o.bearings_frd is not None:
             x = pred if pred is not None else position_fix(quat_to_rot(o.q_wxyz), o.bearings_frd, self.cfg.target.points_m)
