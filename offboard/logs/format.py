@@ -163,8 +163,9 @@ def decode_command(r: list) -> Command:
     return Command(float(r[1]), tuple(map(float, r[2])), float(r[3]))  # type: ignore[arg-type]
 
 
-# record lengths (items incl. the kind) each kind may have: version 2 first, then version 1
-RECORD_LENS = {"o": (9, 8), "s": (15,), "c": (4,), "r": (4,), "hs": (3,), "tr": (6, 5), "fs": (7, 5), "fi": (6,),
+# record lengths (items incl. the kind) each kind may have: version 2 first, then version 1; an
+# observation of a camera with a latency carries its frame's capture as a tenth item
+RECORD_LENS = {"o": (9, 8, 10), "s": (15,), "c": (4,), "r": (4,), "hs": (3,), "tr": (6, 5), "fs": (7, 5), "fi": (6,),
                "hdr": (2,), "end": (2,)}
 
 

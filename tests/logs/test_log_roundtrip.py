@@ -114,3 +114,19 @@ def test_recorder_refuses_to_overwrite_and_survives_a_closed_file(tmp_path, caps
     rec.command(Command(0.0, (0.0, 0.0, 0.0), 0.5))  # must not raise
     assert rec.failed and "stopped recording" in capsys.readouterr().err
     rec.close({})
+
+
+def test_an_observation_with_its_frames_capture_is_read_back(tmp_path):
+    """A camera with a latency: the observation carries the frame's capture (time, NED bearings,
+    None for a point not seen) as a tenth item; the reader takes it back, it is not corrupt."""
+    cfg = load_config(None)
+    rec = FlightRecorder(tmp_path / "cap", cfg, {"hover_thrust_norm": 0.5})
+    b = ((0.2, 0.2, 0.96), (0.2, -0.2, 0.96), (-0.2, -0.2, 0.96), (-0.2, 0.2, 0.96))
+    cap = (0.9, ((0.21, 0.2, 0.955), None, (-0.19, -0.2, 0.96), (-0.2, 0.21, 0.955)))
+    o = Observation(1.0, (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), b, (0.0, 0.0, -2.0), None,
+                    bearings_capture=cap)
+    rec.observation(o)
+    rec.close()
+    log = OwnLog(tmp_path / "cap")
+    obs = [x for k, x in log.events() if k == "o"]
+    assert log.error is None and obs == [o]
