@@ -82,11 +82,6 @@ class Target:
         n, e, d = self.nested_centre_m
         return tuple((n + sn * h, e + se * h, d) for sn, se in ((1, -1), (1, 1), (-1, 1), (-1, -1)))
 
-    @property
-    def all_points_m(self) -> tuple:
-        """points_m, then the nested marker's corners: the points the camera reports."""
-        return tuple(tuple(p) for p in self.points_m) + self.nested_points_m
-
 
 @dataclass(frozen=True)
 class Desired:

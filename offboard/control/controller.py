@@ -20,11 +20,11 @@ from offboard.control.backstepping import LawGains, centroid_error, law
 from offboard.control.disturbance import DisturbanceEstimator
 from offboard.control.estimator import ThrustEstimator
 from offboard.control.features import desired_bearings_ned
-from offboard.control.nested import NestedSwitch
+from offboard.control.nested import NestedSwitch, smoothstep5
 from offboard.control.params import ControllerParams
 from offboard.control.relative import RelativeEstimator
 from offboard.control.view import VIEW_MARGIN_DEG, view_limit
-from offboard.frames import mat_t_vec, quat_to_rot
+from offboard.frames import mat_t_vec, mat_vec, quat_to_rot
 from offboard.safety.envelope import WIRE_MARGIN
 from offboard.types import (SAT_RATE, SAT_THRUST_HIGH, SAT_THRUST_LOW, SAT_THRUST_RATE, SAT_TILT,
                             Command, ControllerStatus, Observation, Vec3)
@@ -154,10 +154,10 @@ class Controller:
         R = quat_to_rot(obs.q_wxyz)
         rel = self.relative
         if rel is None:
-            vel_ned = obs.vel_ned_m_s
+            vel_est = vel_ned = obs.vel_ned_m_s
         else:  # the camera's velocity relative to the target, from bearings and IMU (relative.py)
             rel.update(obs.t_s, R, obs.accel_frd_m_s2, obs.bearings_frd, obs.vel_ned_m_s, obs.bearings_capture)
-            vel_ned = rel.velocity(obs.vel_ned_m_s)
+            vel_est = vel_ned = rel.velocity(obs.vel_ned_m_s)
         rv = self.ref_vel_ned
         if rv is not None:   # a moving reference: the velocity relative to it (set_reference)
             vel_ned = (vel_ned[0] - rv[0], vel_ned[1] - rv[1], vel_ned[2] - rv[2])
@@ -262,7 +262,7 @@ class Controller:
         if nested is not None:
             status.extra["feature_blend"] = nested.sigma
         if rel is not None:
-            status.extra["velocity_estimate_ned_m_s"] = rel.velocity(obs.vel_ned_m_s)
+            status.extra["velocity_estimate_ned_m_s"] = vel_est
         return cmd, status
 
     def _blending(self, obs: Observation) -> bool:
@@ -283,15 +283,13 @@ class Controller:
             sx = sy = sz = 0.0
             for (px, py, pz), a in zip(obs.bearings_frd, self.weights):
                 sx, sy, sz = sx + a * px, sy + a * py, sz + a * pz
-            s.blend_from_ned = (R[0] * sx + R[1] * sy + R[2] * sz, R[3] * sx + R[4] * sy + R[5] * sz,
-                                R[6] * sx + R[7] * sy + R[8] * sz)
+            s.blend_from_ned = mat_vec(R, (sx, sy, sz))
             s.blend_t0_s = obs.t_s
         r = (obs.t_s - s.blend_t0_s) / T
         s0 = s.blend_from_ned
-        if not r < 1.0 or s0 is None:
+        if not r < 1.0:
             return self.sstar_ned
-        r = r if r > 0.0 else 0.0
-        k = 1.0 - r * r * r * (10.0 - 15.0 * r + 6.0 * r * r)
+        k = 1.0 - smoothstep5(r)
         g = self.sstar_ned
         return (g[0] + k * (s0[0] - g[0]), g[1] + k * (s0[1] - g[1]), g[2] + k * (s0[2] - g[2]))
 

@@ -43,7 +43,10 @@ class NestedParams:
 def smoothstep5(r: float) -> float:
     """sigma(r) = 10 r^3 - 15 r^4 + 6 r^5 on [0, 1] (clamped): zero first and second
     derivatives at both ends."""
-    r = 0.0 if r < 0.0 else (1.0 if r > 1.0 else r)
+    if not r > 0.0:
+        return 0.0
+    if r >= 1.0:
+        return 1.0
     return r * r * r * (10.0 - 15.0 * r + 6.0 * r * r)
 
 
@@ -156,16 +159,3 @@ class NestedSwitch:
     def weighted_bearings(self, bearings_frd: Sequence[Vec3], weights: Sequence[float]) -> tuple[Vec3, ...]:
         """The bearings the feature uses now (weight > 0): what the view limit must keep in view."""
         return tuple(b for b, a in zip(bearings_frd, weights) if a > 0.0)
-
-    def no_usable_view(self, bearings_frd: Sequence[Vec3] | None, max_angle_deg: float) -> bool:
-        """True when nothing the feature can use is in view: no bearings, or the blend is on the
-        inner points and one of them is more than max_angle_deg off the optical axis (the
-        landing phase then decides: descend on the estimate, or climb)."""
-        if bearings_frd is None:
-            return True
-        if self.sigma < 1.0:
-            return False
-        ax, ay, az = self.axis_frd
-        cos_max = math.cos(math.radians(max_angle_deg))
-        return any(bearings_frd[i][0] * ax + bearings_frd[i][1] * ay + bearings_frd[i][2] * az < cos_max
-                   for i in self.p.inner)

@@ -27,6 +27,7 @@ import math
 from dataclasses import dataclass
 
 from offboard.control.features import desired_bearings_ned
+from offboard.control.nested import smoothstep5
 from offboard.types import Vec3
 
 CHECK_HEIGHTS = 12           # heights the gain check visits, geometrically spaced
@@ -48,22 +49,13 @@ class ProfileParams:
     rest_height_m: float = 0.0
 
 
-def smoothstep(r: float) -> float:
-    """10 r^3 - 15 r^4 + 6 r^5 on [0, 1], 0 below, 1 above (zero slope and curvature at both ends)."""
-    if not r > 0.0:
-        return 0.0
-    if r >= 1.0:
-        return 1.0
-    return r * r * r * (10.0 - 15.0 * r + 6.0 * r * r)
-
-
 def descent_speed(p: ProfileParams, h_m: float) -> float:
     """v(h) (m/s, down positive): clamp(k (h - h_rest), v_min, v_max), corners rounded."""
     span = p.max_speed_m_s - p.min_speed_m_s
     if not span > 0.0:
         return p.min_speed_m_s
     x = (p.gain_1_s * (h_m - p.rest_height_m) - p.min_speed_m_s) / span
-    return p.min_speed_m_s + span * smoothstep(x)
+    return p.min_speed_m_s + span * smoothstep5(x)
 
 
 class Profile:
@@ -85,7 +77,7 @@ class Profile:
 
     def speed_m_s(self) -> float:
         """The current descent speed (m/s, down positive; negative while climbing)."""
-        v = descent_speed(self.p, self.height_m) * smoothstep(self.t_s / self.p.ramp_s if self.p.ramp_s > 0 else 1.0)
+        v = descent_speed(self.p, self.height_m) * smoothstep5(self.t_s / self.p.ramp_s if self.p.ramp_s > 0 else 1.0)
         return self.direction * v
 
     def advance(self, dt_s: float) -> float:

@@ -82,19 +82,13 @@ def camera_for(cfg, calibration: str | None) -> CameraModel:
     return default_camera(mount)
 
 
-def target_for(cfg, **kw) -> MarkerTarget:
-    """The default marker target on the config's target points (ids 0..n-1, centres; then a
-    nested marker's corners)."""
-    return target_from_config(cfg, **kw)
-
-
 def rendered_camera(cfg, truth: Callable[[], object], opts: ImagesOptions = ImagesOptions(), *,
                     camera: CameraModel | None = None, target: MarkerTarget | None = None,
                     target_ned_m=(0.0, 0.0, 0.0), extra_markers: tuple = (), **bearing_kw) -> ImageBearings:
     """ImageBearings on RenderedFrames rendered from truth() (see the module docstring).
     bearing_kw: further ImageBearings options (compensate, translate, track)."""
     camera = camera or camera_for(cfg, opts.calibration)
-    target = target or target_for(cfg)
+    target = target or target_from_config(cfg)
     renderer = target_renderer(camera, target, target_ned_m, opts.render, extra_markers, seed=opts.seed)
     frames = RenderedFrames(renderer, truth, opts.frame_rate_hz, opts.latency_s)
     max_age = opts.max_age_s if opts.max_age_s is not None else opts.latency_s + 0.3

@@ -16,7 +16,7 @@ from offboard.frames import euler_to_quat
 from offboard.vision.camera import default_camera
 from offboard.vision.detect import TargetLocator
 from offboard.vision.render import RenderOptions, target_points_ned, target_renderer
-from offboard.vision.rendered import target_for
+from offboard.vision.settings import target_from_config
 
 sys.path.insert(0, str(Path(__file__).parent))
 from nested_flight import fly_nested  # noqa: E402
@@ -33,7 +33,7 @@ def test_the_nested_marker_is_seen_down_to_0_2_m_and_says_which_markers_are_whol
     (their centres then predicted through the pad plane), the nested one is whole at every
     height."""
     cfg = load_config().replace(target=NESTED)
-    cam, target = default_camera(), target_for(cfg)
+    cam, target = default_camera(), target_from_config(cfg)
     q = euler_to_quat(math.radians(2.0), math.radians(-1.5), math.radians(10.0))
     pos = (0.02, -0.01, -height_m)
     r = target_renderer(cam, target, options=RenderOptions(noise_gray=4.0, blur_px=0.6))

@@ -70,11 +70,11 @@ def test_teach_by_showing_then_the_controller_returns_there():
     from offboard.vision.detect import TargetLocator
     from offboard.vision.teach import teach
     from offboard.vision.render import target_renderer
-    from offboard.vision.rendered import target_for
+    from offboard.vision.settings import target_from_config
 
     cfg = load_config(autopilot="ardupilot")
     shown, q = (0.2, -0.1, -2.1), euler_to_quat(math.radians(4), math.radians(-3), math.radians(25))
-    cam, target = default_camera(), target_for(cfg)
+    cam, target = default_camera(), target_from_config(cfg)
     b = TargetLocator(cam, target).bearings(target_renderer(cam, target).render(shown, q))
     taught = teach([type("S", (), {"q_wxyz": q, "bearings_frd": b, "t_s": 0.0})()], cfg.target.points_m)
     assert math.dist(taught.position_m, shown) < 0.01
