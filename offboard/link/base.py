@@ -101,6 +101,10 @@ class SensorHealth:
     health: int
 
 
+# the messages that carry the autopilot's position or velocity estimate (LinkStats.position_messages)
+POSITION_MESSAGES = ("LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "ODOMETRY")
+
+
 @dataclass(slots=True)
 class LinkStats:
     """Counters a link keeps (never reset while the link lives)."""
@@ -115,9 +119,13 @@ class LinkStats:
     unsigned: int = 0             # packets refused because signing is required and they were not
     truth_samples: int = 0        # ground-truth samples decoded (SITL only)
     imu_samples: int = 0          # specific-force samples decoded
-    position_messages: int = 0    # position or velocity estimates received (LOCAL_POSITION_NED,
-                                  # GLOBAL_POSITION_INT, ODOMETRY), requested or not
     by_type: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def position_messages(self) -> int:
+        """Position or velocity estimates received (LOCAL_POSITION_NED, GLOBAL_POSITION_INT,
+        ODOMETRY), requested or not: from the count by type."""
+        return sum(self.by_type.get(n, 0) for n in POSITION_MESSAGES)
 
 
 @runtime_checkable

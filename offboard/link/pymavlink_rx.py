@@ -40,7 +40,6 @@ SYS_STATUS_ID = mavlink.MAVLINK_MSG_ID_SYS_STATUS
 GPS_RAW_INT_ID = mavlink.MAVLINK_MSG_ID_GPS_RAW_INT
 AHRS2_ID = mavlink.MAVLINK_MSG_ID_AHRS2
 VFR_HUD_ID = mavlink.MAVLINK_MSG_ID_VFR_HUD
-POSITION_IDS = frozenset({LOCAL_POS_ID, mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_ODOMETRY})
 GPS_FIX_TYPE_NO_GPS = 0
 NO_GPS_CONFIRM_S = 3.0   # a GPS is detected within this after boot (ArduCopter SITL: ~1 s)
 SENSOR_GPS = mavlink.MAV_SYS_STATUS_SENSOR_GPS
@@ -95,8 +94,6 @@ class MavlinkReceiver:
         t = m._type
         stats.by_type[t] = stats.by_type.get(t, 0) + 1
         self._rate_window[mid] = self._rate_window.get(mid, 0) + 1
-        if mid in POSITION_IDS:
-            stats.position_messages += 1
         if mid == ATT_QUAT_ID:
             self._last_quat_t = m.time_boot_ms * 1e-3
             return self.asm.attitude(m.time_boot_ms * 1e-3, (m.q1, m.q2, m.q3, m.q4),

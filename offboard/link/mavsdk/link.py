@@ -304,7 +304,6 @@ class MavsdkLink(identity.IdentityViews):
             self._last_rx_s = now_s
             self.stats.rx_messages = n_rx
             self.stats.by_type = by_type
-            self.stats.position_messages = by_type.get("LOCAL_POSITION_NED", 0)
         for hb in hbs:
             found = self.ident.on_heartbeat(*hb)
             if found == identity.IGNORED:
