@@ -20,6 +20,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from offboard.config import load_config  # noqa: E402
+from sitl.estimate_error import MODES  # noqa: E402
 from sitl.harness.missions import GRID_STARTS, STANDARD_START, fly_mission  # noqa: E402
 
 FLAVOURS = ("px4", "ardupilot")
@@ -39,7 +40,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--autopilot", choices=FLAVOURS, action="append",
                     help="a flavour (repeatable; default: both)")
     ap.add_argument("--camera", choices=("points", "images"), default="points")
-    ap.add_argument("--estimate-errors", choices=("recorded", "position", "none"), default=None,
+    ap.add_argument("--estimate-errors", choices=MODES, default=None,
                     help="the flavours' estimate errors (default: theirs, recorded)")
     ap.add_argument("--config", default=None, help="a TOML config applied over the flavour's preset")
     args = ap.parse_args(argv)

@@ -39,6 +39,7 @@ from offboard.runtime.machine import MissionParams
 from sitl.harness.lockstep import fly_lockstep
 from sitl.harness.commands.ports import check_layout, port_number
 from sitl.harness.commands.signing import add_signing_argument, load_signing_key
+from sitl.estimate_error import MODES
 
 HELP = "fly the default mission on the built-in simulated vehicle"
 LINKS = ("inprocess", "pymavlink", "mavsdk", "udp")
@@ -64,7 +65,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--ekf-boot", type=float, default=None, metavar="S",
                    help="ArduPilot flavour: sim seconds from boot until its EKF has a position "
                         "(default 40, as the real ArduCopter SITL; the mission waits for it)")
-    p.add_argument("--estimate-errors", choices=("recorded", "position", "none"), default=None,
+    p.add_argument("--estimate-errors", choices=MODES, default=None,
                    help="how the autopilot's estimate errs: recorded (position, velocity and heading as "
                         "the real SITLs' recordings, default), position (a position wander only), none")
     p.add_argument("--no-gps", dest="no_gps", action="store_true",

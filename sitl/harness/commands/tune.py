@@ -18,12 +18,12 @@ import sys
 from offboard.commands import common as cs
 from offboard.config import Config, toml_value, load_config
 from offboard.errors import ConfigError
+from offboard.control.gains import SCHEDULE_ADAPT_FRACTION
 
 STARTS = ((1.5, -1.0, -3.0), (-1.8, 1.2, -2.5), (0.8, 1.8, -3.5))
 # sim seconds from boot to the EKF's position on ArduPilot (40 s by default, like the real one):
 # tuning flies the servo, not the boot, so every candidate's flights boot in 2 s
 BOOT_POSITION_DELAY_S = 2.0
-ADAPT_MARGIN = 0.8   # a candidate's disturbance rate: at most this fraction of its check-gains bound
 # Around both presets (PX4 k 0.8, 3, 3, 5, lead 0.15 s; ArduPilot k 1, 3, 6, 6, lead 0.08 s):
 # k3 and k4 apart, and the lead mapping's lead_s about the base's own (it is set by the
 # autopilot's loop delay: 0.15 s for PX4, 0.08 s for ArduPilot), which moves the phase margin
@@ -81,7 +81,7 @@ def candidates(base: Config, rng: random.Random) -> list[dict]:
 def checked(cfg: Config):
     """check_gains(cfg), with the disturbance estimate's rate fitted to the candidate: its bound
     moves with the gains, so a candidate whose gains pass flies with a rate below both bounds by
-    ADAPT_MARGIN (never above the configured one) instead of being rejected for it.
+    SCHEDULE_ADAPT_FRACTION (never above the configured one) instead of being rejected for it.
     Returns (cfg, report, the [estimator] keys changed)."""
     from offboard.control.gains import check_gains
 
@@ -92,7 +92,7 @@ def checked(cfg: Config):
     if not bound > 0.0:  # no rate keeps L_a' < 0 with these gains: they fly without the estimate
         est = {"disturbance": False}
     else:
-        est = {"disturbance_rate": float(f"{min(cfg.estimator.disturbance_rate, ADAPT_MARGIN * bound):.3g}")}
+        est = {"disturbance_rate": float(f"{min(cfg.estimator.disturbance_rate, SCHEDULE_ADAPT_FRACTION * bound):.3g}")}
     cfg = cfg.replace(estimator=est)
     return cfg, check_gains(cfg), est
 
