@@ -60,7 +60,6 @@ class LandingRun:
 
     sub: str = "settle"
     settled_since_s: float | None = None
-    begun_s: float | None = None
     touchdown_t_s: float | None = None      # vehicle time the touchdown was detected
     touchdown_by: str = ""                  # "detector" | "autopilot landed state" | "autopilot LAND"
     disarmed: bool = False
@@ -68,7 +67,7 @@ class LandingRun:
     climbs: int = 0
     height_m: float | None = None           # the profile's desired height now
     offset_ned_m: Vec3 | None = None        # bearings' fix minus the autopilot's position
-    vel_bias_ned_m_s: Vec3 = (0.0, 0.0, 0.0)  # vision filter's velocity minus the autopilot's
+    vz_bias_m_s: float = 0.0                # vision filter's vertical velocity minus the autopilot's
     blind_pos_ned_m: Vec3 | None = None     # the dead-reckoned position below the view
     blind_t_s: float = 0.0
     last_t_s: float | None = None
@@ -87,7 +86,7 @@ class LandingPhases:
         """The camera's estimated NED position about the target centre (m), or None.
 
         With the target in view: the vision filter's position (else the bearings' fix); the
-        offset from the autopilot's position to it, and the autopilot's velocity error as the
+        offset from the autopilot's position to it, and the autopilot's vertical velocity error as the
         filter sees it (low-passed over BIAS_TAU_S), are learnt. Without: the filter's position
         when the view was lost, carried on horizontally by the filter's own velocity (its last
         fix carried on by the IMU) and vertically by the autopilot's velocity corrected by that
@@ -108,10 +107,9 @@ class LandingPhases:
             pred = tuple(rel.x[i][0] + rel.x[i][1] * dt + 0.5 * a[i] * dt * dt for i in range(3))
             vap = o.vel_ned_m_s
             if all(map(math.isfinite, vap)):
-                b = L.vel_bias_ned_m_s
                 if o.bearings_frd is not None:   # the autopilot's velocity error, as the filter sees it
                     k = min(1.0, dt / BIAS_TAU_S)
-                    L.vel_bias_ned_m_s = tuple(bi + k * (rel.x[i][1] - vap[i] - bi) for i, bi in enumerate(b))
+                    L.vz_bias_m_s += k * (rel.x[2][1] - vap[2] - L.vz_bias_m_s)
                     L.blind_pos_ned_m = None
                 else:
                     # dead reckoning from where the filter was when the view was lost, on its own
@@ -119,7 +117,7 @@ class LandingPhases:
                     dr_dt = o.t_s - L.blind_t_s if L.blind_pos_ned_m is not None else dt
                     start = L.blind_pos_ned_m if L.blind_pos_ned_m is not None else (rel.x[0][0], rel.x[1][0], rel.x[2][0])
                     vf = rel.velocity(vap)   # the filter's own velocity: its last fix carried on by the IMU
-                    v_dr = (vf[0], vf[1], vap[2] + b[2])
+                    v_dr = (vf[0], vf[1], vap[2] + L.vz_bias_m_s)
                     pred = tuple(start[i] + v_dr[i] * dr_dt for i in range(3))
                     L.blind_pos_ned_m, L.blind_t_s = pred, o.t_s
         if o.bearings_frd is not None:
@@ -154,7 +152,7 @@ class LandingPhases:
         self._scaling = FeatureScaling(cfg.target.points_m, cfg.weights, cfg.desired.position_m, base)
         self._view_floor_m = self._scaling.view_floor_m(cfg.camera.fov_deg)
         self._detector = LandDetector(cfg.limits.thrust_min_norm, cfg.land.contact_vz_m_s, cfg.land.trigger_s)
-        L.begun_s, L.height_m = now_s, self._profile.height_m
+        L.height_m = self._profile.height_m
         L.last_t_s = self.last_obs.t_s if self.last_obs is not None else None
         self._land_sub(now_s, "descend")
         self._go(now_s, State.LAND, f"servo settled within {cfg.land.settle_tol_m:g} m for {cfg.land.settle_s:g} s "

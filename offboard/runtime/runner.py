@@ -109,17 +109,19 @@ class FlightRunner:
             mission.on_event = self._on_event
         cam = bearings
 
-        def bearings_fn(obs):
-            return None if self.faults.camera_off or cam is None else cam(obs)
+        # a camera that says its frames' capture (Driver reads it beside the bearings): pass it
+        # on; only such a camera may have the attribute (the Driver judges by its presence)
+        has_capture = hasattr(cam, "capture")
 
-        if hasattr(cam, "capture"):   # a camera that says its frames' capture (Driver): pass it on
-            def bearings_fn(obs):  # noqa: F811
-                bearings_fn.capture = None
-                if self.faults.camera_off:
-                    return None
-                b = cam(obs)
+        def bearings_fn(obs):
+            if self.faults.camera_off:
+                return None
+            b = cam(obs)
+            if has_capture:
                 bearings_fn.capture = cam.capture
-                return b
+            return b
+
+        if has_capture:
             bearings_fn.capture = None
 
         self.driver = Driver(mission, link, bearings_fn if cam is not None else None, recorder, truth=self.truth)
