@@ -4,6 +4,7 @@ camera fault counted as 'not seen'), the arrival time filled in only where it is
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import pytest
 
@@ -55,6 +56,17 @@ def test_the_newest_sample_with_bearings_and_arrival_time(cls, t_host, camera):
     if cls is _Tagged:
         assert got.tag == "x"
     assert d.bearing_errors == (1 if camera == "raises" else 0)
+
+
+def test_after_a_stall_the_specific_force_is_the_mean_of_the_read():
+    """Several samples in one read (a stall): the newest wins, but its specific force is the
+    mean of the read's finite samples (a NaN one is left out), not the newest alone."""
+    older = dataclasses.replace(_obs(0.5), accel_frd_m_s2=(0.2, 0.0, -9.6))
+    broken = dataclasses.replace(_obs(0.7), accel_frd_m_s2=(math.nan, 0.0, -9.8))
+    d = Driver(None, _Link([older, broken, _obs(1.0)]), None)
+    assert d.poll(7.0)
+    got = d.pending_obs
+    assert got.t_s == 1.0 and got.accel_frd_m_s2 == pytest.approx((0.1, 0.0, -9.7))
 
 
 def test_a_sample_needing_nothing_is_passed_on_as_it_is():
