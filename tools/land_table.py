@@ -20,6 +20,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from offboard.config import load_config  # noqa: E402
 from sitl.harness.missions import GRID_STARTS, STANDARD_START, fly_landing  # noqa: E402
+from sitl.estimate_error import MODES  # noqa: E402
+from sitl.harness.estimate_stats import quantile  # noqa: E402
+from sitl.options import SimOptions  # noqa: E402
 
 FLAVOURS = ("px4", "ardupilot")
 HOVER_ERRORS = (-0.10, 0.0, 0.10)
@@ -29,12 +32,12 @@ KEYS = ("outcome", "touchdown_error_m", "touchdown_speed_m_s", "bounced", "disar
 
 
 def fly(job: tuple) -> dict:
-    autopilot, start, hover, touchdown, gps = job
+    autopilot, start, hover, touchdown, gps, errors = job
     cfg = load_config(autopilot=autopilot)
     if touchdown != cfg.land.touchdown:
         cfg = cfg.replace(land={"touchdown": touchdown})
     # without a GPS the EKF aligns on its own short boot (sitl.nogps): no position delay to shorten
-    boot = BOOT[autopilot] if gps else {"gps": False}
+    boot = dict(BOOT[autopilot] if gps else {"gps": False}, estimate_errors=errors)
     s = fly_landing(cfg, autopilot, start, hover_error=hover, **boot)
     return {k: s.get(k) for k in KEYS}
 
@@ -47,11 +50,6 @@ def cell(r: dict) -> str:
     if not r["disarmed"]:
         text += " armed"
     return text if r["outcome"] == "landed" else f"{text} ({r['outcome']})"
-
-
-def p90(xs: list[float]) -> float:
-    s = sorted(xs)
-    return s[min(len(s) - 1, int(0.9 * len(s)))] if s else float("nan")
 
 
 def bound_table(autopilot: str) -> None:
@@ -87,6 +85,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="land.touchdown: our detector and disarm, or the autopilot's LAND for the last part")
     ap.add_argument("--no-gps", dest="gps", action="store_false",
                     help="the flavours without GPS (as offboard sim --no-gps): arm in the rate mode, climb on baro")
+    ap.add_argument("--estimate-errors", choices=MODES, default=SimOptions.estimate_errors,
+                    help="how the SITL's estimate errs (sitl.estimate_error; default: the SITL's own)")
     ap.add_argument("--bound", action="store_true",
                     help="print the descent's stability bound per height instead of flying")
     args = ap.parse_args(argv)
@@ -95,14 +95,14 @@ def main(argv: list[str] | None = None) -> int:
             bound_table(autopilot)
         return 0
     starts = [STANDARD_START] + GRID_STARTS
-    print(f"land.touchdown = {args.touchdown}{'' if args.gps else '; no GPS'}; "
+    print(f"land.touchdown = {args.touchdown}{'' if args.gps else '; no GPS'}; estimate errors {args.estimate_errors}; "
           "cells: touchdown error cm, vertical speed m/s\n")
     print("| flavour | start N, E, D (m) | " + " | ".join(f"hover {h:+.0%}" for h in HOVER_ERRORS) + " |")
     print("|---|---|" + "---|" * len(HOVER_ERRORS))
     totals = []
     with ProcessPoolExecutor(max_workers=max(1, args.workers)) as pool:
         for autopilot in args.autopilot or FLAVOURS:
-            jobs = [(autopilot, s, h, args.touchdown, args.gps) for s in starts for h in HOVER_ERRORS]
+            jobs = [(autopilot, s, h, args.touchdown, args.gps, args.estimate_errors) for s in starts for h in HOVER_ERRORS]
             rows = list(pool.map(fly, jobs))
             for i, start in enumerate(starts):
                 cells = [cell(r) for r in rows[3 * i:3 * i + 3]]
@@ -114,7 +114,7 @@ def main(argv: list[str] | None = None) -> int:
         errs = [r["touchdown_error_m"] for r in rows if r["touchdown_error_m"] is not None]
         speeds = [r["touchdown_speed_m_s"] for r in rows if r["touchdown_speed_m_s"] is not None]
         landed = sum(r["outcome"] == "landed" for r in rows)
-        print(f"{autopilot}: {landed}/{len(rows)} landed, touchdown error p90 {100 * p90(errs):.1f} cm "
+        print(f"{autopilot}: {landed}/{len(rows)} landed, touchdown error p90 {100 * (quantile(errs, 0.9) if errs else float('nan')):.1f} cm "
               f"(max {100 * max(errs, default=float('nan')):.1f}), speed max {max(speeds, default=float('nan')):.2f} m/s, "
               f"{sum(bool(r['bounced']) for r in rows)} bounced, {sum(bool(r['disarmed']) for r in rows)} disarmed, "
               f"position messages max {max((r['position_messages'] or 0) for r in rows)}")
